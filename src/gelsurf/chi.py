@@ -1,0 +1,95 @@
+"""Mixing parameter laws ``chi(T)``: constant, `eq:chib` (tanh) and linear (crawler, SPEC §2.4).
+
+Each law is a frozen dataclass callable on a float (float out) or an ndarray of
+temperatures in K.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def _out(x):
+    x = np.asarray(x, dtype=float)
+    return float(x) if x.ndim == 0 else x
+
+
+@dataclass(frozen=True)
+class ConstantChi:
+    """``chi(T) = value``."""
+
+    value: float
+
+    def __call__(self, T):
+        return _out(np.full(np.shape(T), self.value))
+
+
+@dataclass(frozen=True)
+class TanhChi:
+    """`eq:chib`: ``chi(T) = (chi_L + chi_H)/2 - (chi_L - chi_H)/2 tanh((T - T_t)/delta_T)``;
+    ``chi -> chi_L`` below ``T_t`` and ``chi -> chi_H`` above (SPEC §2.1)."""
+
+    chi_L: float
+    chi_H: float
+    T_t: float
+    delta_T: float
+
+    def __post_init__(self):
+        if not self.delta_T > 0:
+            raise ConfigError(f"delta_T = {self.delta_T} must be > 0")
+
+    def __call__(self, T):
+        T = np.asarray(T, dtype=float)
+        mean, half = 0.5 * (self.chi_L + self.chi_H), 0.5 * (self.chi_L - self.chi_H)
+        return _out(mean - half * np.tanh((T - self.T_t) / self.delta_T))
+
+
+@dataclass(frozen=True)
+class LinearChi:
+    """``chi(T) = chi_0 + slope (T - T_0)`` (crawler: 0.2 + 0.1/K (T - 298 K))."""
+
+    chi_0: float
+    T_0: float
+    slope: float
+
+    def __call__(self, T):
+        return _out(self.chi_0 + self.slope * (np.asarray(T, dtype=float) - self.T_0))
+
+
+_LAWS = {"tanh": TanhChi, "linear": LinearChi}
+
+
+def _number(value, where):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ConfigError(f"{where} = {value!r} must be a finite number")
+    return float(value)
+
+
+def chi_law_from_config(value, name="chi"):
+    """A chi law from configuration data: a number (constant) or a table
+    ``{law = "tanh", chi_L, chi_H, T_t, delta_T}`` / ``{law = "linear", chi_0, T_0, slope}``.
+    Errors name ``name`` and the offending key."""
+    if not isinstance(value, dict):
+        return ConstantChi(_number(value, name))
+    law = value.get("law")
+    if law not in _LAWS:
+        raise ConfigError(f"{name}.law = {law!r}: expected one of {sorted(_LAWS)}")
+    cls = _LAWS[law]
+    keys = [f.name for f in fields(cls)]
+    unknown = sorted(set(value) - set(keys) - {"law"})
+    if unknown:
+        raise ConfigError(f"{name}.{unknown[0]}: unknown key for law {law!r} (expected {', '.join(keys)})")
+    missing = [k for k in keys if k not in value]
+    if missing:
+        raise ConfigError(f"{name}.{missing[0]}: missing for law {law!r}")
+    params = {k: _number(value[k], f"{name}.{k}") for k in keys}
+    try:
+        return cls(**params)
+    except ConfigError as err:
+        raise ConfigError(f"{name}.{err}") from None
