@@ -1,0 +1,296 @@
+"""Declarative configuration: one schema mechanism for every scenario.
+
+A scenario declares its parameters as a :class:`Schema` of :class:`Field` s
+with dotted keys (``"body.G"`` is key ``G`` of TOML table ``[body]``).
+Configuration is data, never code: TOML files and ``--set key=value``
+overrides are parsed with :mod:`tomllib`, checked against the schema (unknown
+keys, types, ranges, choices) and returned as plain nested dicts with the
+defaults filled in.  Every rejection is one :class:`ConfigError` naming the
+key, the value and what is accepted.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import ConfigError, GelsurfError
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+REQUIRED = _Required()
+"""Default of a field that has no default: the configuration must give it."""
+
+_EXPECTED = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
+
+
+def _show(value: Any) -> str:
+    """Short printable form of a configuration value for messages."""
+    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _what(value: Any) -> str:
+    """The TOML kind of ``value``, for 'got ...' in messages."""
+    for kind, name in ((bool, "a boolean"), ((int, float), "a number"), (str, "a string"),
+                       (dict, "a table"), (list, "an array")):
+        if isinstance(value, kind):
+            return name
+    return f"a {type(value).__name__}"
+
+
+@dataclass(frozen=True)
+class Field:
+    """One configuration key.
+
+    ``kind`` is ``float``, ``int``, ``str`` or ``bool`` (type-checked here;
+    ints are accepted for floats, bools are never numbers), or any tag such as
+    ``"history"`` or ``"chi_law"`` whose raw TOML value is handed to ``parse``.
+    ``parse(value, key)`` (optional for the plain kinds) turns the checked raw
+    value into the object the scenario uses; on bad input it raises
+    ConfigError (best naming ``key``) or ValueError.  ``default=REQUIRED`` makes the key mandatory; ``default=None``
+    makes it optional (absent -> None).  ``low``/``high`` bound numbers
+    (inclusive unless ``low_open``/``high_open``); ``choices`` lists the
+    allowed values.
+    """
+
+    name: str
+    kind: Any = float
+    default: Any = REQUIRED
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple | None = None
+    doc: str = ""
+    parse: Callable[[Any], Any] | None = None
+
+    def __post_init__(self):
+        if self.kind not in _EXPECTED and self.parse is None:
+            raise ValueError(f"field {self.name}: kind {self.kind!r} needs a parse callable")
+        if (self.low is not None or self.high is not None) and self.kind not in (float, int):
+            raise ValueError(f"field {self.name}: bounds need kind float or int")
+        if self.choices is not None:
+            object.__setattr__(self, "choices", tuple(self.choices))
+        if self.default is not REQUIRED and self.default is not None and self.kind in _EXPECTED:
+            try:
+                self.check(self.default)
+            except ConfigError as err:
+                raise ValueError(f"field {self.name}: bad default: {err}") from None
+
+    def range_text(self, with_unit: bool = True) -> str:
+        """Accepted values in words: '> 0 Pa', 'in (0, 1]', 'one of ...', or ''."""
+        unit = f" {self.unit}" if self.unit and with_unit else ""
+        if self.choices is not None:
+            return "one of " + ", ".join(_show(c) for c in self.choices)
+        if self.low is not None and self.high is not None:
+            return (f"in {'(' if self.low_open else '['}{self.low:g}, "
+                    f"{self.high:g}{')' if self.high_open else ']'}{unit}")
+        if self.low is not None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}{unit}"
+        if self.high is not None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}{unit}"
+        return ""
+
+    def check(self, value: Any, label: str | None = None) -> Any:
+        """Return ``value`` type-checked and normalised (ints -> float for floats), or raise
+        ConfigError naming ``label`` (default: the field name)."""
+        key = label or self.name
+        if self.kind in _EXPECTED:
+            value = self._coerce(value, key)
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(f"{key} = {_show(value)} is not allowed: must be {self.range_text()}")
+        if self.low is not None or self.high is not None:
+            too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
+            too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
+            if too_low or too_high:
+                raise ConfigError(f"{key} = {_show(value)} is out of range: must be {self.range_text()}")
+        return value
+
+    def _coerce(self, value: Any, key: str) -> Any:
+        kind = self.kind
+        numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if kind is float and numeric:
+            try:
+                number = float(value)
+            except OverflowError:
+                number = math.inf
+            if not math.isfinite(number):
+                raise ConfigError(f"{key} = {_show(value)} is not a finite number")
+            return number
+        if kind is int and numeric and (isinstance(value, int) or value.is_integer()):
+            return int(value)
+        if kind in (str, bool) and isinstance(value, kind):
+            return value
+        unit = f" ({self.unit})" if self.unit else ""
+        raise ConfigError(f"{key} = {_show(value)} has the wrong type: "
+                          f"expected {_EXPECTED[kind]}{unit}, got {_what(value)}")
+
+
+class Schema:
+    """The set of fields of one scenario.  ``sections`` optionally documents the
+    tables (``{"body": "the gel body", ...}``) for :meth:`describe`."""
+
+    def __init__(self, fields, sections: dict[str, str] | None = None):
+        fields = list(fields)
+        self.fields: dict[str, Field] = {f.name: f for f in fields}
+        if len(self.fields) != len(fields):
+            raise ValueError("duplicate field names in schema")
+        self._tables = {f.name.rsplit(".", i)[0] for f in fields for i in range(1, f.name.count(".") + 1)}
+        if clash := self._tables & set(self.fields):
+            raise ValueError(f"names used both as key and as table: {sorted(clash)}")
+        self.sections = dict(sections or {})
+        if stray := set(self.sections) - self._tables:
+            raise ValueError(f"documented sections without fields: {sorted(stray)}")
+
+    def check(self, data: dict) -> dict:
+        """Validate a nested dict (as parsed from TOML) and fill defaults; values stay raw
+        (parse-fields are not parsed yet) so the result is plain data."""
+        return self._check_flat(self._flatten(data))
+
+    def parse(self, checked: dict) -> dict:
+        """Apply the fields' ``parse`` callables to a dict returned by :meth:`check`."""
+        out: dict = {}
+        for name, field in self.fields.items():
+            value = _get(checked, name)
+            if field.parse is not None and value is not None:
+                try:
+                    value = field.parse(value, name)
+                except (GelsurfError, ValueError) as err:
+                    message = str(err)
+                    if not message.startswith(name):
+                        message = f"{name} = {_show(value)} is not valid: {message}"
+                    raise ConfigError(message) from None
+            _set(out, name, value)
+        return out
+
+    def describe(self) -> str:
+        """Text table of every key: default, unit, accepted range, description."""
+        rows = [("key", "default", "unit", "range", "description")]
+        for f in self.fields.values():
+            default = ("(required)" if f.default is REQUIRED else "-" if f.default is None
+                       else f"{f.default:g}" if isinstance(f.default, float) else _show(f.default))
+            rows.append((f.name, default, f.unit, f.range_text(with_unit=False), f.doc))
+        widths = [max(len(r[i]) for r in rows) for i in range(4)]
+        lines, table = [], None
+        for i, row in enumerate(rows):
+            section = row[0].split(".")[0] if i and "." in row[0] else None
+            if i and section != table and section in self.sections:
+                lines.append(f"[{section}]  {self.sections[section]}")
+            table = section
+            lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[4])
+        return "\n".join(line.rstrip() for line in lines)
+
+    # --- internals ---------------------------------------------------------------
+
+    def _flatten(self, data: dict, prefix: str = "") -> dict[str, Any]:
+        flat: dict[str, Any] = {}
+        for k, value in data.items():
+            key = f"{prefix}{k}"
+            if key in self.fields:
+                flat[key] = value
+            elif key in self._tables:
+                if not isinstance(value, dict):
+                    raise ConfigError(f"{key} = {_show(value)}: '{key}' is a table, not a value; "
+                                      f"its keys are {', '.join(self._children(key))}")
+                flat.update(self._flatten(value, key + "."))
+            else:
+                raise self._unknown(key)
+        return flat
+
+    def _check_flat(self, flat: dict[str, Any]) -> dict:
+        out: dict = {}
+        for name, field in self.fields.items():
+            if name in flat:
+                value = field.check(flat[name])
+            elif field.default is REQUIRED:
+                raise ConfigError(f"missing required key '{name}'" + (f" ({field.doc})" if field.doc else ""))
+            else:
+                value = copy.deepcopy(field.default)
+            _set(out, name, value)
+        return out
+
+    def _children(self, table: str) -> list[str]:
+        names = [n for n in [*self.fields, *sorted(self._tables)] if n.startswith(table + ".")]
+        return [n for n in names if "." not in n[len(table) + 1:]]
+
+    def _unknown(self, key: str) -> ConfigError:
+        close = difflib.get_close_matches(key, [*self.fields, *self._tables], n=1)
+        if close:
+            hint = f"did you mean '{close[0]}'?"
+        else:
+            parent = key.rpartition(".")[0]
+            known = self._children(parent) if parent in self._tables else sorted(
+                n for n in [*self.fields, *self._tables] if "." not in n)
+            hint = "known keys: " + ", ".join(known)
+        return ConfigError(f"unknown key {key!r}; {hint}")
+
+
+def _get(data: dict, dotted: str) -> Any:
+    for part in dotted.split("."):
+        data = data[part]
+    return data
+
+
+def _set(data: dict, dotted: str, value: Any) -> None:
+    *tables, last = dotted.split(".")
+    for part in tables:
+        data = data.setdefault(part, {})
+    data[last] = value
+
+
+def read_toml(path) -> dict:
+    """Parse a TOML file; ConfigError naming the file (and the TOML error's line) if it
+    cannot be read or is ill-formed."""
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as err:
+        raise ConfigError(f"cannot read config file '{path}': {err.strerror or err}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"config file '{path}' is not UTF-8 text") from None
+    try:
+        return tomllib.loads(text)
+    except ValueError as err:  # tomllib.TOMLDecodeError
+        raise ConfigError(f"config file '{path}' is not valid TOML: {err}") from None
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Split ``"body.G=2e4"`` into key and TOML-literal value.  A value that is not a TOML
+    literal (``mesh.file=disk.vol``) is taken as a plain string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. --set body.G=2e4")
+    try:
+        parsed = tomllib.loads(f"x = {raw}")
+    except ValueError:
+        return key, raw.strip()
+    return key, parsed["x"] if list(parsed) == ["x"] else raw.strip()
+
+
+def load_raw(schema: Schema, path=None, overrides=()) -> dict:
+    """File (optional) + ``--set`` overrides (which win) checked against ``schema``, defaults
+    filled, parse-fields still raw: plain data, fit to record in summary.json."""
+    flat = schema._flatten(read_toml(path)) if path is not None else {}
+    for text in overrides:
+        key, value = parse_override(text)
+        if key not in schema.fields:
+            raise schema._unknown(key)
+        flat[key] = value
+    return schema._check_flat(flat)
+
+
+def load_config(schema: Schema, path=None, overrides=()) -> dict:
+    """The configuration a scenario runs with: :func:`load_raw` with the parse-fields parsed."""
+    return schema.parse(load_raw(schema, path, overrides))

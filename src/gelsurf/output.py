@@ -1,0 +1,227 @@
+"""Result folders that never look complete when they are not.
+
+Every file is written atomically (temporary file in the same folder, fsync,
+``os.replace``), so a reader sees the old file or the new one, never half of
+one.  ``summary.json`` says ``"status": "running"`` from the moment a run
+starts, and only :meth:`ResultDir.complete` turns it into ``"complete"``; a
+run that raises (or ends without completing) leaves ``"failed"`` with a
+``"reason"``.  A lock file holding the pid keeps two runs out of one folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import datetime as dt
+import json
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .errors import GelsurfError
+
+SUMMARY = "summary.json"
+LOCK = ".gelsurf.lock"
+
+
+def to_jsonable(obj: Any) -> Any:
+    """``obj`` as strict-JSON data: NumPy scalars/arrays -> numbers/lists, non-finite floats
+    -> None (null), paths and dates -> strings, dataclasses -> dicts.  TypeError otherwise."""
+    if isinstance(obj, (str, bool, int)) or obj is None:
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, (np.ndarray, np.generic)):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, Path):
+        return str(obj)
+    if isinstance(obj, (dt.date, dt.time)):
+        return obj.isoformat()
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return to_jsonable(dataclasses.asdict(obj))
+    raise TypeError(f"cannot write {type(obj).__name__} to JSON: {obj!r}")
+
+
+def _atomic_write(path, write: Callable, binary: bool = False) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(path, obj: Any) -> None:
+    """Write ``obj`` as strict, indented JSON, atomically."""
+    text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
+    _atomic_write(path, lambda fh: fh.write(text))
+
+
+def write_csv(path, columns: dict[str, Any]) -> None:
+    """Write equally long 1-D columns (header = the dict's keys), atomically; floats keep
+    full precision."""
+    cols = {str(k): np.asarray(v) for k, v in columns.items()}
+    if not cols or any(c.ndim != 1 for c in cols.values()) or len({len(c) for c in cols.values()}) != 1:
+        raise ValueError(f"write_csv needs equally long 1-D columns, got shapes "
+                         f"{ {k: c.shape for k, c in cols.items()} }")
+
+    def write(fh):
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(cols)
+        writer.writerows(zip(*(c.tolist() for c in cols.values())))
+
+    _atomic_write(path, write)
+
+
+def save_figure(fig, path, **savefig_kwargs) -> None:
+    """``fig.savefig`` atomically; the format follows the file's suffix."""
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    _atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **savefig_kwargs), binary=True)
+
+
+def _lock_owner(lock: Path) -> int | None:
+    """Pid of the live process holding ``lock``, or None if the lock is stale or unreadable."""
+    try:
+        pid = int(lock.read_text().split()[0])
+        os.kill(pid, 0)
+    except PermissionError:  # alive, owned by someone else
+        return pid
+    except (OSError, ValueError, IndexError, OverflowError):
+        return None
+    return pid
+
+
+class ResultDir:
+    """One run's output folder.  Use as a context manager::
+
+        with ResultDir(out, force=args.force, info={"scenario": name}) as rd:
+            rd.write_csv("timeseries.csv", {...})
+            rd.complete({"released_percent": 42.0})
+
+    ``info`` is written into every state of summary.json (running, failed, complete).
+    """
+
+    def __init__(self, path, force: bool = False, info: dict | None = None):
+        self.path = Path(path)
+        self.info = dict(info or {})
+        self.status = "running"
+        self.files: list[str] = []
+        self._lock = self.path / LOCK
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise GelsurfError(f"cannot create result folder '{self.path}': {err.strerror or err}") from None
+        self._take_lock()
+        try:
+            summary = self.path / SUMMARY
+            if summary.exists() and not force:
+                try:
+                    old = json.loads(summary.read_text()).get("status", "unknown")
+                except (OSError, ValueError, AttributeError):
+                    old = "unreadable"
+                raise GelsurfError(f"result folder '{self.path}' already holds a result "
+                                   f"(summary.json, status {old}); use --force to overwrite it")
+            self._t0 = time.perf_counter()
+            self._started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+            self._write_summary({})
+        except BaseException:
+            self._lock.unlink(missing_ok=True)
+            raise
+
+    def _take_lock(self) -> None:
+        try:
+            fd, tmp = tempfile.mkstemp(dir=self.path, prefix=".gelsurf.", suffix=".pid")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(f"{os.getpid()}\n")
+            try:
+                for _ in range(2):
+                    try:
+                        os.link(tmp, self._lock)  # atomic create-with-content
+                        return
+                    except FileExistsError:
+                        if (pid := _lock_owner(self._lock)) is not None:
+                            raise GelsurfError(f"result folder '{self.path}' is in use by another gelsurf "
+                                               f"run (pid {pid}, lock file {LOCK})") from None
+                        self._lock.unlink(missing_ok=True)  # stale: its process is gone
+            finally:
+                os.unlink(tmp)
+        except OSError as err:
+            raise GelsurfError(f"cannot lock result folder '{self.path}': {err.strerror or err}") from None
+        raise GelsurfError(f"cannot lock result folder '{self.path}': lock file {LOCK} keeps reappearing")
+
+    def _write_summary(self, items: dict) -> None:
+        summary = {"status": self.status, **self.info, **items}
+        summary["status"] = self.status
+        summary["started"] = self._started
+        if self.status != "running":
+            summary["finished"] = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+            summary["wall_time_s"] = time.perf_counter() - self._t0
+            summary["files"] = sorted(set(self.files))
+        write_json(self.path / SUMMARY, summary)
+
+    def file(self, name: str) -> Path:
+        """Path of an output file in the folder (recorded in the summary's "files")."""
+        if name == SUMMARY:
+            raise ValueError("summary.json is written by ResultDir.complete()")
+        self.files.append(name)
+        return self.path / name
+
+    def write_json(self, name: str, obj: Any) -> None:
+        write_json(self.file(name), obj)
+
+    def write_csv(self, name: str, columns: dict[str, Any]) -> None:
+        write_csv(self.file(name), columns)
+
+    def save_figure(self, fig, name: str, **savefig_kwargs) -> None:
+        save_figure(fig, self.file(name), **savefig_kwargs)
+
+    def complete(self, summary: dict) -> None:
+        """Write the final summary with status "complete" and release the folder."""
+        self._finish("complete", summary)
+
+    def fail(self, reason: str) -> None:
+        """Write status "failed" with ``reason`` and release the folder."""
+        self._finish("failed", {"reason": reason})
+
+    def _finish(self, status: str, items: dict) -> None:
+        if self.status != "running":
+            raise RuntimeError(f"result folder '{self.path}' is already {self.status}")
+        self.status = status
+        try:
+            self._write_summary(items)
+        except BaseException:
+            self.status = "running"
+            raise
+        self._lock.unlink(missing_ok=True)
+
+    def __enter__(self) -> ResultDir:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if self.status == "running":
+            if exc is None:
+                self.fail("the run ended without completing")
+            elif isinstance(exc, KeyboardInterrupt):
+                self.fail("interrupted")
+            elif isinstance(exc, GelsurfError):
+                self.fail(str(exc))
+            else:
+                self.fail(f"{type(exc).__name__}: {exc}")
+        return False

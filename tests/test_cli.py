@@ -1,0 +1,226 @@
+"""The command line: algebraic answers, the run contract, and one-line errors with exit 2."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import pytest
+
+from gelsurf.cli import main
+from gelsurf.config import Field, Schema
+from gelsurf.errors import ConvergenceError
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+
+
+def gelsurf(*args):
+    """Run ``python -m gelsurf.cli ARGS`` in a fresh interpreter."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")]))
+    return subprocess.run([sys.executable, "-m", "gelsurf.cli", *args], capture_output=True, text=True, env=env)
+
+
+def run_json(capsys, *args):
+    assert main([*args, "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def assert_one_line_error(capsys, argv, pattern):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    lines = captured.err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("gelsurf: error: "), captured.err
+    assert re.search(pattern, lines[0]), lines[0]
+
+
+# --- equilibrium / bilayer ----------------------------------------------------------------------
+
+
+def test_equilibrium_round_trip(capsys):
+    pytest.importorskip("gelsurf.equilibrium")
+    forward = run_json(capsys, "equilibrium", "--lambda-o", "1.5")
+    assert forward["mu_e"] < 0 and forward["G"] == 1e4 and forward["omega"] == 6e-5
+    back = run_json(capsys, "equilibrium", "--mu-e", repr(forward["mu_e"]))
+    assert back["lambda_o"] == pytest.approx(1.5, rel=1e-10)
+    both = run_json(capsys, "equilibrium", "--mu-e", repr(forward["mu_e"]), "--lambda-o", "1.5")
+    assert both["lambda"] == pytest.approx(1.0, rel=1e-10)
+
+
+def test_equilibrium_plain_table_has_units(capsys):
+    pytest.importorskip("gelsurf.equilibrium")
+    assert main(["equilibrium", "--lambda-o", "1.5", "--G", "2e4"]) == 0
+    out = capsys.readouterr().out
+    assert "J/mol" in out and "Pa" in out and "20000" in out
+    assert next(line for line in out.splitlines() if line.startswith("mu_e")).endswith("<- computed")
+
+
+def test_bilayer_rows_per_chi_s(capsys):
+    pytest.importorskip("gelsurf.bilayer")
+    result = run_json(capsys, "bilayer", "--chi-s", "0.2,0.4")
+    assert [r["chi_s"] for r in result["rows"]] == [0.2, 0.4]
+    same, hot = result["rows"]
+    assert same["Lambda_o"] == pytest.approx(1.0) and same["kappa"] == pytest.approx(0.0, abs=1e-9)
+    assert hot["lambda_fs"] < 1 and hot["kappa"] != 0
+    assert result["lambda_o"] == pytest.approx(result["lambda_so"])  # same material at chi_s_ref
+    given = run_json(capsys, "bilayer", "--chi-s", "0.3", "--lambda-o", "1.5", "--lambda-so", "1.6")
+    assert (given["lambda_o"], given["lambda_so"]) == (1.5, 1.6)
+    assert main(["bilayer", "--chi-s", "0.3"]) == 0
+    assert "kappa [1/m]" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, pattern",
+    [
+        (["equilibrium", "--G", "-1", "--mu-e", "0"], r"--G = -1\.0 is out of range: must be > 0 Pa"),
+        (["equilibrium", "--lambda-o", "1"], r"--lambda-o = 1\.0 is out of range: must be > 1"),
+        (["equilibrium", "--lambda-o", "0.9"], r"--lambda-o = 0\.9 is out of range"),
+        (["equilibrium", "--T", "nan", "--mu-e", "0"], r"--T = nan is not a finite number"),
+        (["equilibrium", "--lambda-o", "big"], r"argument --lambda-o: 'big' is not a number"),
+        (["equilibrium"], r"give --lambda-o .* --mu-e"),
+        (["bilayer", "--chi-s", "0.2,x"], r"argument --chi-s: '0\.2,x' is not a number"),
+        (["bilayer", "--beta", "1"], r"--beta = 1\.0 is out of range: must be in \(0, 1\)"),
+        (["frobnicate"], r"invalid choice: 'frobnicate'"),
+        (["run", "x", "--mesh", "huge"], r"argument --mesh: invalid choice: 'huge'"),
+    ],
+)
+def test_bad_flags_one_line_exit_2(capsys, argv, pattern):
+    assert_one_line_error(capsys, argv, pattern)
+
+
+def test_subprocess_error_has_no_traceback():
+    for args, pattern in ((["equilibrium", "--G", "-1", "--mu-e", "0"], "--G = -1.0"),
+                          (["run", "no-such-scenario"], "scenario")):
+        proc = gelsurf(*args)
+        assert proc.returncode == 2
+        assert proc.stderr.startswith("gelsurf: error: ") and pattern in proc.stderr
+        assert len(proc.stderr.splitlines()) == 1 and "Traceback" not in proc.stderr
+
+
+def test_python_dash_m_gelsurf():
+    env = dict(os.environ, PYTHONPATH=SRC)
+    proc = subprocess.run([sys.executable, "-m", "gelsurf", "--help"], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0 and "equilibrium" in proc.stdout and "run" in proc.stdout
+
+
+# --- run: against a fake scenario registry --------------------------------------------------
+
+
+class FakeScenario:
+    name = "fake"
+    schema = Schema([
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus"),
+        Field("time.steps", int, default=3, low=1, doc="steps"),
+    ])
+
+    def __init__(self, error=None):
+        self.error = error
+        self.calls = []
+
+    def run(self, config, out, mesh):
+        self.calls.append((config, mesh))
+        out.write_csv("timeseries.csv", {"step": list(range(config["time"]["steps"]))})
+        if self.error is not None:
+            raise self.error
+        return {"dofs": 42, "headline": 2 * config["body"]["G"]}
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    scenario = FakeScenario()
+    module = types.ModuleType("gelsurf.scenarios")
+    module.SCENARIOS = {"fake": scenario}
+    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+    return scenario
+
+
+def test_run_writes_complete_summary(fake, tmp_path, capsys):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[body]\nG = 2e4\n[time]\nsteps = 5\n")
+    out = tmp_path / "res"
+    assert main(["run", "fake", "--config", str(cfg), "--set", "body.G=3e4", "--out", str(out), "--mesh", "coarse"]) == 0
+    assert fake.calls == [({"body": {"G": 3e4}, "time": {"steps": 5}}, "coarse")]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "complete" and s["headline"] == 6e4 and s["dofs"] == 42
+    assert s["scenario"] == "fake" and s["mesh_level"] == "coarse"
+    assert s["parameters"] == {"body": {"G": 3e4}, "time": {"steps": 5}}
+    assert (out / "timeseries.csv").read_text().splitlines() == ["step", "0", "1", "2", "3", "4"]
+    assert str(out) in capsys.readouterr().out
+
+
+def test_run_default_out_folder(fake, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "fake"]) == 0
+    assert json.loads((tmp_path / "fake-output" / "summary.json").read_text())["status"] == "complete"
+
+
+def test_run_existing_result_needs_force(fake, tmp_path, capsys):
+    out = str(tmp_path / "res")
+    assert main(["run", "fake", "--out", out]) == 0
+    capsys.readouterr()
+    assert_one_line_error(capsys, ["run", "fake", "--out", out], r"already holds a result .*--force")
+    assert main(["run", "fake", "--out", out, "--force", "--set", "time.steps=2"]) == 0
+    assert len(fake.calls) == 2
+
+
+def test_run_help_config(fake, capsys):
+    assert main(["run", "fake", "--help-config"]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("body.G"))
+    assert row.split() == ["body.G", "10000", "Pa", ">", "0", "shear", "modulus"]
+    assert "time.steps" in out
+    assert fake.calls == []
+
+
+@pytest.mark.parametrize(
+    "argv, pattern",
+    [
+        (["run", "fak"], r"unknown scenario 'fak'; did you mean 'fake'\? available: fake"),
+        (["run", "fake", "--set", "body.g=1"], r"unknown key 'body\.g'; did you mean 'body\.G'\?"),
+        (["run", "fake", "--set", "body.G=-2"], r"body\.G = -2\.0 is out of range: must be > 0 Pa"),
+        (["run", "fake", "--set", "time.steps=1.5"], r"time\.steps = 1\.5 has the wrong type"),
+        (["run", "fake", "--config", "missing.toml"], r"cannot read config file 'missing\.toml'"),
+    ],
+)
+def test_run_bad_input_one_line_exit_2_nothing_written(fake, tmp_path, monkeypatch, capsys, argv, pattern):
+    monkeypatch.chdir(tmp_path)
+    assert_one_line_error(capsys, argv, pattern)
+    assert list(tmp_path.iterdir()) == [] and fake.calls == []
+
+
+def test_run_bad_toml_names_file(fake, tmp_path, capsys):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text("[body\nG = 1\n")
+    assert_one_line_error(capsys, ["run", "fake", "--config", str(cfg)], r"'.*bad\.toml' is not valid TOML: .*line 1")
+
+
+def test_run_user_error_marks_failed(fake, tmp_path, capsys):
+    fake.error = ConvergenceError("time step 7 did not converge after 5 cuts")
+    out = tmp_path / "res"
+    assert_one_line_error(capsys, ["run", "fake", "--out", str(out)], r"time step 7 did not converge")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and "time step 7" in s["reason"] and s["scenario"] == "fake"
+
+
+def test_run_bug_propagates_and_marks_failed(fake, tmp_path):
+    fake.error = RuntimeError("internal")
+    out = tmp_path / "res"
+    with pytest.raises(RuntimeError, match="internal"):
+        main(["run", "fake", "--out", str(out)])
+    assert json.loads((out / "summary.json").read_text())["reason"] == "RuntimeError: internal"
+
+
+def test_run_interrupt_exit_130(fake, tmp_path, capsys):
+    fake.error = KeyboardInterrupt()
+    out = tmp_path / "res"
+    assert main(["run", "fake", "--out", str(out)]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert json.loads((out / "summary.json").read_text())["reason"] == "interrupted"
+
+
+def test_run_without_scenarios_module(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", None)
+    assert_one_line_error(capsys, ["run", "fake"], r"no scenarios are installed")
