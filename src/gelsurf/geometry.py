@@ -1,0 +1,276 @@
+"""Meshes with named boundaries for the gel solver (SI units: metres).
+
+Every builder returns an ``ngsolve.Mesh``; its boundary names are listed in the
+builder's docstring.  Curved geometry is curved with ``mesh.Curve(order)`` so
+that quadratic elements see the true boundary.  Meshes read from files carry
+the names stored in the file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import tempfile
+from pathlib import Path
+
+import ngsolve
+from netgen.occ import X, Y, Z, Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane
+from netgen.read_gmsh import ReadGmsh
+from ngsolve.meshes import MakeStructured3DMesh
+
+from .errors import MeshError
+
+BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+BEAM_FACES = ("posterior", "anterior", "side_front", "side_back", "bottom", "top")
+MESH_SUFFIXES = (".msh", ".vol", ".vol.gz")
+
+# NGSolve's structured-mesh boundary names, verified by face centroids in the tests.
+_STRUCTURED_NAMES = {"back": "xmin", "front": "xmax", "left": "ymin", "right": "ymax",
+                     "bottom": "zmin", "top": "zmax"}
+# Gmsh 2 element type -> topological dimension (the types netgen.read_gmsh knows).
+_GMSH_DIM = {15: 0, 1: 1, 8: 1, 2: 2, 3: 2, 9: 2, 16: 2, 4: 3, 5: 3, 6: 3, 7: 3, 11: 3, 17: 3, 18: 3, 19: 3}
+
+
+def _require_positive(**values):
+    for name, value in values.items():
+        if not value > 0:
+            raise MeshError(f"{name} must be positive, got {value!r}")
+
+
+def _require_count(**values):
+    for name, value in values.items():
+        if not (isinstance(value, int) and value >= 1):
+            raise MeshError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+def _name_faces(shape, names):
+    """Name the faces at min x, max x, min y, max y, min z, max z of ``shape``."""
+    faces = shape.faces
+    for face, name in zip((faces.Min(X), faces.Max(X), faces.Min(Y), faces.Max(Y),
+                           faces.Min(Z), faces.Max(Z)), names):
+        face.name = name
+
+
+def _occ_mesh(shape, *, maxh, dim=3, **options):
+    return ngsolve.Mesh(OCCGeometry(shape, dim=dim).GenerateMesh(maxh=maxh, **options))
+
+
+def box(lx, ly, lz, *, maxh, origin=(0.0, 0.0, 0.0)):
+    """Box ``origin + [0,lx]x[0,ly]x[0,lz]``; faces xmin, xmax, ymin, ymax, zmin, zmax."""
+    _require_positive(lx=lx, ly=ly, lz=lz, maxh=maxh)
+    x0, y0, z0 = origin
+    shape = Box(Pnt(x0, y0, z0), Pnt(x0 + lx, y0 + ly, z0 + lz))
+    _name_faces(shape, BOX_FACES)
+    return _occ_mesh(shape, maxh=maxh)
+
+
+def structured_box(lx, ly, lz, nx, ny, nz):
+    """Structured mesh of ``[0,lx]x[0,ly]x[0,lz]``: nx*ny*nz hexahedral cells, each split into
+    6 tetrahedra (6000 tets, 1331 vertices for 10x10x10); faces xmin, xmax, ymin, ymax, zmin, zmax."""
+    _require_positive(lx=lx, ly=ly, lz=lz)
+    _require_count(nx=nx, ny=ny, nz=nz)
+    mesh = MakeStructured3DMesh(hexes=False, nx=nx, ny=ny, nz=nz,
+                                mapping=lambda x, y, z: (lx * x, ly * y, lz * z))
+    ngmesh = mesh.ngmesh
+    for i in range(len(_STRUCTURED_NAMES)):
+        ngmesh.SetBCName(i, _STRUCTURED_NAMES[ngmesh.GetBCName(i)])
+    return ngsolve.Mesh(ngmesh)
+
+
+def disk_eighth(radius, thickness, *, maxh, curve_order=2):
+    """One eighth (by symmetry) of a disk of full ``thickness``: ``x, y >= 0``, ``0 <= z <= thickness/2``,
+    ``x^2 + y^2 <= radius^2``; boundaries xsym (x=0), ysym (y=0), zsym (z=0), top (z=thickness/2),
+    rim (curved, curved to ``curve_order``)."""
+    _require_positive(radius=radius, thickness=thickness, maxh=maxh)
+    _require_count(curve_order=curve_order)
+    half = thickness / 2
+    shape = Cylinder(Pnt(0, 0, 0), Z, r=radius, h=half) * Box(Pnt(0, 0, 0), Pnt(radius, radius, half))
+    shape.faces.name = "rim"  # the one face not renamed below
+    shape.faces.Min(X).name = "xsym"
+    shape.faces.Min(Y).name = "ysym"
+    shape.faces.Min(Z).name = "zsym"
+    shape.faces.Max(Z).name = "top"
+    mesh = _occ_mesh(shape, maxh=maxh)
+    mesh.Curve(curve_order)
+    return mesh
+
+
+def disk_section(radius, thickness, *, maxh, curve_order=2):
+    """2-D axisymmetric half-section ``[0,radius] x [0,thickness/2]`` of a disk (mesh x = r, y = z);
+    boundaries axis (r=0), rim (r=radius), zsym (z=0), top (z=thickness/2).  The edges are straight;
+    ``curve_order`` sets the geometry order as in :func:`disk_eighth`."""
+    _require_positive(radius=radius, thickness=thickness, maxh=maxh)
+    _require_count(curve_order=curve_order)
+    face = WorkPlane().Rectangle(radius, thickness / 2).Face()
+    face.edges.Min(X).name = "axis"
+    face.edges.Max(X).name = "rim"
+    face.edges.Min(Y).name = "zsym"
+    face.edges.Max(Y).name = "top"
+    mesh = _occ_mesh(face, maxh=maxh, dim=2)
+    mesh.Curve(curve_order)
+    return mesh
+
+
+def beam(length, width, height, *, maxh):
+    """Box ``[0,length]x[0,width]x[0,height]``; faces posterior (x=0), anterior (x=length),
+    side_front (y=0), side_back (y=width), bottom (z=0), top (z=height)."""
+    _require_positive(length=length, width=width, height=height, maxh=maxh)
+    shape = Box(Pnt(0, 0, 0), Pnt(length, width, height))
+    _name_faces(shape, BEAM_FACES)
+    return _occ_mesh(shape, maxh=maxh)
+
+
+def beam_bilayer(length, width, height, coating, *, maxh):
+    """:func:`beam` split at ``z = coating`` into the regions 'coating' (below) and 'body', meshed
+    conformingly; the outer faces are named as in :func:`beam` and the layer interface 'interface'."""
+    _require_positive(length=length, width=width, height=height, coating=coating, maxh=maxh)
+    if not coating < height:
+        raise MeshError(f"coating ({coating!r}) must be thinner than the beam height ({height!r})")
+    lower = Box(Pnt(0, 0, 0), Pnt(length, width, coating))
+    upper = Box(Pnt(0, 0, coating), Pnt(length, width, height))
+    _name_faces(lower, BEAM_FACES[:5] + ("interface",))
+    _name_faces(upper, BEAM_FACES[:4] + ("interface", "top"))
+    lower.mat("coating")
+    upper.mat("body")
+    return _occ_mesh(Glue([lower, upper]), maxh=maxh)
+
+
+def bar(length, side, *, maxh, refine_end=None, grading=0.3):
+    """Box ``[0,length]x[0,side]x[0,side]``; faces xmin, xmax, ymin, ymax, zmin, zmax.
+    ``refine_end=h`` meshes the xmax face with size ``h``; the size grows away from it at the rate
+    set by Netgen's ``grading`` (0 < grading <= 1, smaller means a gentler growth)."""
+    _require_positive(length=length, side=side, maxh=maxh, grading=grading)
+    shape = Box(Pnt(0, 0, 0), Pnt(length, side, side))
+    _name_faces(shape, BOX_FACES)
+    if refine_end is not None:
+        _require_positive(refine_end=refine_end)
+        shape.faces.Max(X).maxh = refine_end
+    return _occ_mesh(shape, maxh=maxh, grading=grading)
+
+
+# --- meshes from files --------------------------------------------------------------
+
+
+def _section(lines, name, path):
+    """Content lines of the ``$name`` ... ``$Endname`` section, or None if absent."""
+    if f"${name}" not in lines:
+        return None
+    start = lines.index(f"${name}") + 1
+    try:
+        return lines[start:lines.index(f"$End{name}", start)]
+    except ValueError:
+        raise MeshError(f"Gmsh mesh {path}: section ${name} has no $End{name}") from None
+
+
+def _named_gmsh_lines(lines, path):
+    """The lines of a Gmsh 2 ASCII file with a $PhysicalNames section naming every physical group
+    that elements use (an unnamed group N is named 'physN').  Blank lines are dropped."""
+    header = _section(lines, "MeshFormat", path)
+    if not header:
+        raise MeshError(f"{path} is not a Gmsh mesh (no $MeshFormat section)")
+    version, file_type = (header[0].split() + ["?", "?"])[:2]
+    if not version.startswith("2") or file_type != "0":
+        kind = "ASCII" if file_type == "0" else "binary"
+        raise MeshError(f"Gmsh mesh {path} is in {kind} format {version}; gelsurf reads ASCII format 2 "
+                        "(in Gmsh: File > Export, 'Version 2 ASCII', or gmsh -format msh22)")
+    names = {}
+    try:
+        for line in (_section(lines, "PhysicalNames", path) or ["0"])[1:]:
+            dim, tag, name = line.split(maxsplit=2)
+            name = name.strip().strip('"')
+            if not name or any(c.isspace() for c in name):
+                raise MeshError(f"Gmsh mesh {path}: physical name {name!r} must be non-empty without spaces")
+            names[int(dim), int(tag)] = name
+        dims = set()
+        for line in (_section(lines, "Elements", path) or ["0"])[1:]:
+            fields = [int(f) for f in line.split()]
+            dim, tag = _GMSH_DIM.get(fields[1]), fields[3] if fields[2] else 0
+            dims.add(dim)
+            if dim is not None and tag and (dim, tag) not in names:
+                names[dim, tag] = f"phys{tag}"
+        if 3 not in dims:  # ReadGmsh then builds a 2-D mesh and drops z
+            for line in (_section(lines, "Nodes", path) or ["0"])[1:]:
+                if float(line.split()[3]) != 0:
+                    raise MeshError(f"Gmsh mesh {path} has no volume elements but nodes off the plane "
+                                    "z = 0 (a surface mesh only?); mesh it in 3-D")
+    except (ValueError, IndexError) as err:
+        raise MeshError(f"Gmsh mesh {path} is malformed: {line!r}") from err
+    block = ["$PhysicalNames", str(len(names)), *(f'{d} {t} "{n}"' for (d, t), n in names.items()),
+             "$EndPhysicalNames"]
+    body = lines[lines.index("$EndMeshFormat") + 1:]
+    if "$PhysicalNames" in body:
+        start = body.index("$PhysicalNames")
+        del body[start:body.index("$EndPhysicalNames", start) + 1]
+    return ["$MeshFormat", *header, "$EndMeshFormat", *block, *body]
+
+
+def _nonempty(mesh, path):
+    if mesh.ne == 0:
+        raise MeshError(f"mesh file {path} contains no elements")
+    return mesh
+
+
+def read_gmsh(path):
+    """Read an ASCII Gmsh 2 mesh.  Physical names become region and boundary names; an unnamed
+    physical group with tag N (as in Netgen's own Gmsh export) is named 'physN'."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"mesh file {path} does not exist")
+    try:
+        lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
+    except (OSError, UnicodeDecodeError) as err:
+        raise MeshError(f"cannot read Gmsh mesh {path}: {err}") from err
+    lines = _named_gmsh_lines(lines, path)
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / "mesh.msh"
+        copy.write_text("\n".join(lines) + "\n")
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # ReadGmsh prints a warning per file
+                mesh = ngsolve.Mesh(ReadGmsh(str(copy)))
+        except Exception as err:  # the reader raises bare Exception/KeyError/IndexError on bad input
+            raise MeshError(f"cannot read Gmsh mesh {path}: {err!r}") from err
+    return _nonempty(mesh, path)
+
+
+def load_mesh(path):
+    """Read a mesh file by its suffix: .msh (Gmsh 2 ASCII, :func:`read_gmsh`), .vol or .vol.gz (Netgen)."""
+    path = Path(path)
+    if path.suffix == ".msh":
+        return read_gmsh(path)
+    if not (path.suffix == ".vol" or path.name.endswith(".vol.gz")):
+        raise MeshError(f"mesh file {path} has unknown suffix {path.suffix!r}; "
+                        f"accepted: {', '.join(MESH_SUFFIXES)}")
+    if not path.is_file():
+        raise MeshError(f"mesh file {path} does not exist")
+    try:
+        mesh = ngsolve.Mesh(str(path))
+    except Exception as err:  # netgen raises NgException for unreadable files
+        raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
+    return _nonempty(mesh, path)
+
+
+# --- checks ------------------------------------------------------------------------------
+
+
+def _split_names(names):
+    if isinstance(names, str):
+        names = [names]
+    return [part.strip() for name in names for part in name.split("|")]
+
+
+def require_boundaries(mesh, names):
+    """MeshError unless every boundary in ``names`` (a name, a union "xmax|ymax", or a list of them)
+    exists in the mesh."""
+    existing = set(mesh.GetBoundaries())
+    missing = [name for name in _split_names(names) if name not in existing]
+    if missing:
+        raise MeshError(f"the mesh has no boundary named {', '.join(map(repr, missing))} "
+                        f"(its boundaries: {', '.join(sorted(existing))})")
+
+
+def require_nonempty(mesh, region_name):
+    """MeshError unless the boundary ``region_name`` (or union "a|b") exists and has an element."""
+    require_boundaries(mesh, region_name)
+    union = "|".join(_split_names(region_name))
+    if next(iter(mesh.Boundaries(union).Elements()), None) is None:
+        raise MeshError(f"boundary {region_name!r} of the mesh has no surface elements")
