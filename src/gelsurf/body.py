@@ -1,0 +1,62 @@
+"""The gel body: its material and its kinematics (3-D or axisymmetric)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import ngsolve as ng
+
+from .chi import ConstantChi
+from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class BodyMaterial:
+    """Flory–Rehner gel (`eq:flory3d`) with solvent mobility ``c D / RT`` (`eq:flux3d`).
+
+    ``chi`` is a chi(T) law (a number is taken as constant).  ``lambda_o`` is the
+    swelling stretch of the reference state from the dry state."""
+
+    G: float
+    lambda_o: float
+    D: float
+    omega: float = 6e-5
+    chi: Callable = field(default=ConstantChi(0.2))
+
+    def __post_init__(self):
+        if not callable(self.chi):
+            object.__setattr__(self, "chi", ConstantChi(float(self.chi)))
+        for name, low in (("G", 0.0), ("D", 0.0), ("omega", 0.0), ("lambda_o", 1.0)):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > low):
+                raise ConfigError(f"body.{name} = {value!r} must be a finite number > {low:g}")
+
+
+class Kinematics:
+    """Deformation gradient of a displacement field, always as a 3x3 tensor.
+
+    In the axisymmetric mode the mesh lives in the r–z plane (mesh x = r, y = z),
+    ``u = (u_r, u_z)`` and the hoop stretch ``1 + u_r/r`` completes F; volumes carry
+    the weight ``2 pi r``."""
+
+    def __init__(self, mesh, axisymmetric: bool):
+        if axisymmetric and mesh.dim != 2:
+            raise ConfigError("the axisymmetric mode needs a 2-D mesh of the r–z section")
+        if not axisymmetric and mesh.dim != 3:
+            raise ConfigError("the 3-D mode needs a 3-D mesh")
+        self.axisymmetric = axisymmetric
+        self.weight = 2 * math.pi * ng.x if axisymmetric else ng.CF(1.0)
+
+    def F(self, u):
+        if not self.axisymmetric:
+            return ng.Id(3) + ng.Grad(u)
+        g = ng.Grad(u)
+        hoop = 1 + u[0] / ng.x
+        return ng.CF((1 + g[0, 0], g[0, 1], 0, g[1, 0], 1 + g[1, 1], 0, 0, 0, hoop), dims=(3, 3))
+
+    def grad(self, scalar):
+        """Reference gradient of a scalar field, with a zero hoop component in 2-D."""
+        g = ng.grad(scalar)
+        return ng.CF((g[0], g[1], 0)) if self.axisymmetric else g

@@ -1,0 +1,58 @@
+"""Boundary conditions of the body (paper §`sec:weakform`): each names a boundary region
+of the mesh ("xmax" or a union "xmax|ymax").  Unmentioned boundaries are traction free
+and impermeable."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .history import Constant
+
+AXES = {"x": 0, "y": 1, "z": 2, "r": 0}
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """Zero normal displacement on a plane ``axis = const`` (also the axis r = 0)."""
+
+    boundary: str
+    axis: str
+
+    def __post_init__(self):
+        if self.axis not in AXES:
+            from .errors import ConfigError
+
+            raise ConfigError(f"symmetry axis {self.axis!r} on {self.boundary!r} must be one of x, y, z, r")
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """Prescribed displacement ``value`` (a tuple, or an NGSolve coefficient function of x, y, z)."""
+
+    boundary: str
+    value: object = None
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Dead load ``t(t) = vector * scale(t)`` per unit reference area (`eq:balforcesweak`)."""
+
+    boundary: str
+    vector: tuple
+    scale: object = field(default=Constant(1.0))
+
+
+@dataclass(frozen=True)
+class Bath:
+    """Instantaneous chemical equilibrium with a bath: ``mu = mu_e(t)`` on the boundary."""
+
+    boundary: str
+    mu_e: object
+
+
+@dataclass(frozen=True)
+class Flux:
+    """Prescribed solvent inflow ``q(t) = -h.m`` (mol per unit reference area and time)."""
+
+    boundary: str
+    q: object

@@ -1,0 +1,252 @@
+"""The transient gel problem: large-deformation elasticity coupled with solvent transport.
+
+A u–mu mixed form, exactly equivalent to the paper's (`eq:balforcesweak` –
+`eq:balsolbodyweak`): the concentration follows from the swelling constraint
+`eq:swellingconstr`, ``c = c_o + (J - 1)/Omega``, the pressure from `eq:constbody`_2,
+``p = (mu - dpsi/dc)/Omega``, and backward Euler in time gives, per step,
+
+    d/du  int W(F, mu) + c_prev mu        = external work      (balance of forces)
+    d/dmu ...  - dt int (c D/RT) grad mu . grad mu~ + dt int q mu~ = 0   (solvent balance)
+
+with ``W = psi(F, c(J)) - mu c(J)`` (see :func:`flory_rehner.body_grand_energy`).
+Displacement is P2 and chemical potential P1 (Taylor–Hood, inf-sup stable).  The
+unknown is ``mu / mu_scale`` so that both blocks of the tangent are of order one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ngsolve as ng
+
+from . import flory_rehner as fr
+from .body import BodyMaterial, Kinematics
+from .boundary import AXES, Bath, Clamp, Flux, Symmetry, Traction
+from .errors import ConfigError, MeshError
+from .history import Constant
+from .newton import NewtonFailure, newton
+
+
+def _union(names):
+    return "|".join(sorted(set(names)))
+
+
+class GelProblem:
+    """A gel body on ``mesh`` with boundary conditions ``bcs`` (see :mod:`gelsurf.boundary`).
+
+    ``temperature`` is a history T(t) (K); the body's chi follows it through its law.
+    ``mu_initial`` is the uniform initial chemical potential; by default the bath
+    potential of the reference state (`eq:chemeq2` with lambda = 1)."""
+
+    def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
+                 mu_initial=None, order=2, tolerance=1e-9):
+        from .equilibrium import bath_potential
+
+        self.mesh, self.body, self.bcs = mesh, body, list(bcs)
+        self.temperature = temperature
+        self.kin = Kinematics(mesh, axisymmetric)
+        self._check_boundaries()
+        T0 = float(temperature(0.0))
+        self.mu_scale = fr.R_GAS * T0
+        if mu_initial is None:
+            mu_initial = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
+        self.mu_initial = float(mu_initial)
+
+        fixed = {0: [], 1: [], 2: []}
+        for bc in self.bcs:
+            if isinstance(bc, Symmetry):
+                fixed[AXES[bc.axis]].append(bc.boundary)
+            elif isinstance(bc, Clamp):
+                for k in range(mesh.dim):
+                    fixed[k].append(bc.boundary)
+        bath = [bc.boundary for bc in self.bcs if isinstance(bc, Bath)]
+        names = "xyz"[: mesh.dim]
+        V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)})
+        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(bath))
+        self.space = V * Q
+        self.state = ng.GridFunction(self.space)
+        self.previous = ng.GridFunction(self.space)
+        self.time = 0.0
+        self._T = ng.Parameter(T0)
+        self._chi = ng.Parameter(float(body.chi(T0)))
+        self._dt = ng.Parameter(1.0)
+        self._bath_dofs = self._dofs_on(Q, bath) if bath else None
+        self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs if isinstance(bc, (Bath, Flux, Traction))}
+        self._build_forms()
+        self.energy_scale = body.G / body.lambda_o * self.integrate(1.0)
+        self.tolerance = tolerance**2 * self.energy_scale
+        self._set_initial_state()
+        self.last_inflow = 0.0
+
+    # --- set-up ---------------------------------------------------------------------
+
+    def _check_boundaries(self):
+        known = set(self.mesh.GetBoundaries())
+        for bc in self.bcs:
+            missing = [n for n in bc.boundary.split("|") if n not in known]
+            if missing:
+                raise MeshError(f"{type(bc).__name__} names boundary {missing[0]!r}, which the mesh does not have "
+                                f"(it has: {', '.join(sorted(known))})")
+
+    def _dofs_on(self, Q, boundaries):
+        """Mask of the mu-DOFs (in the product space) that lie on ``boundaries``."""
+        on = Q.GetDofs(self.mesh.Boundaries(_union(boundaries)))
+        mask = np.zeros(self.space.ndof, dtype=bool)
+        mask[self.space.components[0].ndof:] = np.array(on, dtype=bool)
+        return mask
+
+    def _build_forms(self):
+        b, kin, mus = self.body, self.kin, self.mu_scale
+        (u, mu_hat), (v, nu) = self.space.TnT()
+        w = kin.weight
+        F = kin.F(u)
+        J = ng.Det(F)
+        W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
+                                 lambda_o=b.lambda_o, omega=b.omega, T=self._T)
+        c_prev = self.concentration(self.previous)
+        mobility = fr.concentration(J, b.lambda_o, b.omega) * b.D / (fr.R_GAS * self._T)
+        a = ng.BilinearForm(self.space, symmetric=False)
+        a += ng.Variation((W + c_prev * mus * mu_hat) * w * ng.dx)
+        a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.grad(mu_hat), kin.grad(nu)) * w * ng.dx
+        for bc in self.bcs:
+            ds = ng.ds(definedon=self.mesh.Boundaries(bc.boundary))
+            if isinstance(bc, Traction):
+                t = ng.CF(tuple(bc.vector[: self.mesh.dim]))
+                a += ng.Variation(-self._params[id(bc)] * ng.InnerProduct(t, u) * w * ds)
+            elif isinstance(bc, Flux):
+                a += self._dt * mus * self._params[id(bc)] * nu * w * ds
+        self.form = a
+
+    def _set_initial_state(self):
+        self.state.vec[:] = 0
+        self.state.components[1].Set(self.mu_initial / self.mu_scale)
+        for bc in self.bcs:
+            if isinstance(bc, Clamp) and bc.value is not None:
+                self.state.components[0].Set(ng.CF(bc.value), ng.BND, definedon=self.mesh.Boundaries(bc.boundary))
+        self.previous.vec.data = self.state.vec
+
+    def set_time(self, t):
+        """Load the prescribed data at time ``t``: T, chi(T), bath potentials, fluxes, tractions."""
+        T = float(self.temperature(t))
+        self._T.Set(T)
+        self._chi.Set(float(self.body.chi(T)))
+        for bc in self.bcs:
+            if isinstance(bc, Bath):
+                value = float(bc.mu_e(t))
+                self._params[id(bc)].Set(value)
+                self.state.components[1].Set(value / self.mu_scale, ng.BND, definedon=self.mesh.Boundaries(bc.boundary))
+            elif isinstance(bc, Flux):
+                self._params[id(bc)].Set(float(bc.q(t)))
+            elif isinstance(bc, Traction):
+                self._params[id(bc)].Set(float(bc.scale(t)))
+
+    # --- one time step -------------------------------------------------------------
+
+    def advance(self, dt):
+        """Backward-Euler step to ``time + dt``; returns Newton iterations.  On failure the
+        state is left as it was and :class:`NewtonFailure` propagates."""
+        self.previous.vec.data = self.state.vec
+        self._dt.Set(dt)
+        self.set_time(self.time + dt)
+        try:
+            iterations = newton(self.form, self.state, self.space.FreeDofs(), admissible=self.admissible,
+                                tolerance=self.tolerance)
+        except NewtonFailure:
+            self.state.vec.data = self.previous.vec
+            self.set_time(self.time)
+            raise
+        self.last_inflow = self._bath_inflow() + dt * self._flux_rate()
+        self.time += dt
+        return iterations
+
+    def _bath_inflow(self):
+        """Solvent that entered through the bath boundaries during the last step (mol),
+        from the residual of the solvent balance at the prescribed-mu DOFs."""
+        if self._bath_dofs is None:
+            return 0.0
+        r = self.state.vec.CreateVector()
+        self.form.Apply(self.state.vec, r)
+        one = ng.GridFunction(self.space)
+        one.components[1].Set(1.0)
+        mask = self._bath_dofs
+        return -float(np.dot(r.FV().NumPy()[mask], one.vec.FV().NumPy()[mask])) / self.mu_scale
+
+    def _flux_rate(self):
+        rate = 0.0
+        for bc in self.bcs:
+            if isinstance(bc, Flux):
+                q = float(self._params[id(bc)].Get())
+                rate += q * self.integrate(1.0, boundary=bc.boundary)
+        return rate
+
+    # --- fields and integrals ------------------------------------------------------
+
+    def displacement(self, gf=None):
+        return (gf or self.state).components[0]
+
+    def chemical_potential(self, gf=None):
+        return self.mu_scale * (gf or self.state).components[1]
+
+    def deformation_gradient(self, gf=None):
+        return self.kin.F(self.displacement(gf))
+
+    def volume_ratio(self, gf=None):
+        return ng.Det(self.deformation_gradient(gf))
+
+    def concentration(self, gf=None):
+        return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
+
+    def pressure(self, gf=None):
+        b = self.body
+        return fr.body_pressure(self.chemical_potential(gf), self.volume_ratio(gf), chi=self._chi,
+                                lambda_o=b.lambda_o, omega=b.omega, T=self._T)
+
+    def free_energy_density(self, gf=None):
+        F = self.deformation_gradient(gf)
+        b = self.body
+        return fr.body_energy(ng.InnerProduct(F, F), ng.Det(F), G=b.G, chi=self._chi, lambda_o=b.lambda_o,
+                              omega=b.omega, T=self._T)
+
+    def cauchy_stress(self, gf=None):
+        F = self.deformation_gradient(gf)
+        J = ng.Det(F)
+        S = self.body.G / self.body.lambda_o * F - self.pressure(gf) * J * ng.Inv(F).trans
+        return S * F.trans / J
+
+    def integrate(self, cf, boundary=None):
+        """Integral over the body (or a named boundary) with the axisymmetric weight."""
+        cf = ng.CF(cf) * self.kin.weight
+        if boundary is None:
+            return float(ng.Integrate(cf, self.mesh))
+        return float(ng.Integrate(cf, self.mesh, ng.BND, definedon=self.mesh.Boundaries(boundary)))
+
+    def total_solvent(self):
+        return self.integrate(self.concentration())
+
+    def volume(self):
+        return self.integrate(self.volume_ratio())
+
+    def grand_potential(self, mu_e):
+        """``int psi - mu_e c``: the free energy of gel + bath, non-increasing while the gel
+        relaxes in a bath of fixed ``mu_e`` with no external work."""
+        return self.integrate(self.free_energy_density() - mu_e * self.concentration())
+
+    def admissible(self):
+        """(ok, why): every quadrature point has J > 0 and c > 0 (xi = Jo J - 1 > 0)."""
+        J = self._at_quadrature_points(self.volume_ratio())
+        xi = self.body.lambda_o**3 * J - 1
+        k = int(np.argmin(xi))
+        if xi[k] > 0 and np.all(np.isfinite(J)):
+            return True, ""
+        return False, f"inadmissible state: J = {J[k]:.4g} (c <= 0) at t = {self.time:.6g} s"
+
+    def _at_quadrature_points(self, cf):
+        if not hasattr(self, "_qpoints"):
+            et = ng.ET.TET if self.mesh.dim == 3 else ng.ET.TRIG
+            self._qpoints = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.VOL)
+        return np.asarray(cf(self._qpoints)).ravel()
+
+    def fields(self):
+        """Named fields for VTK output (SI units)."""
+        return {"displacement": self.displacement(), "mu": self.chemical_potential(),
+                "J": self.volume_ratio(), "c": self.concentration(), "p": self.pressure(),
+                "cauchy_stress": self.cauchy_stress()}
