@@ -105,7 +105,7 @@ class GelProblem:
         c_prev = self.concentration(self.previous)
         mobility = fr.concentration(J, b.lambda_o, b.omega) * b.D / (fr.R_GAS * self._T)
         a = ng.BilinearForm(self.space, symmetric=False)
-        a += ng.Variation((W + c_prev * mus * mu_hat) * w * ng.dx)
+        a += ng.Variation(((W + c_prev * mus * mu_hat) * w).Compile() * ng.dx)
         a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.grad(mu_hat), kin.grad(nu)) * w * ng.dx
         for bc in self.bcs:
             ds = ng.ds(definedon=self.mesh.Boundaries(bc.boundary))
