@@ -76,6 +76,7 @@ class GelProblem:
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
         self.last_inflow = 0.0
+        self._increment, self._last_dt = None, None
 
     # --- set-up ---------------------------------------------------------------------
 
@@ -142,10 +143,15 @@ class GelProblem:
     # --- one time step -------------------------------------------------------------
 
     def advance(self, dt):
-        """Backward-Euler step to ``time + dt``; returns Newton iterations.  On failure the
-        state is left as it was and :class:`NewtonFailure` propagates."""
+        """Backward-Euler step to ``time + dt``; returns Newton iterations.  The initial
+        guess extrapolates the last step linearly.  On failure the state is left as it
+        was and :class:`NewtonFailure` propagates."""
         self.previous.vec.data = self.state.vec
         self._dt.Set(dt)
+        if self._increment is not None:
+            self.state.vec.data += (dt / self._last_dt) * self._increment
+            if not self.admissible()[0]:
+                self.state.vec.data = self.previous.vec
         self.set_time(self.time + dt)
         try:
             iterations = newton(self.form, self.state, self.space.FreeDofs(), admissible=self.admissible,
@@ -155,6 +161,10 @@ class GelProblem:
             self.set_time(self.time)
             raise
         self.last_inflow = self._bath_inflow() + dt * self._flux_rate()
+        if self._increment is None:
+            self._increment = self.state.vec.CreateVector()
+        self._increment.data = self.state.vec - self.previous.vec
+        self._last_dt = dt
         self.time += dt
         return iterations
 

@@ -7,6 +7,8 @@ import sys
 import time as _time
 from dataclasses import dataclass
 
+import ngsolve as ng
+
 from .errors import ConvergenceError
 from .newton import NewtonFailure
 
@@ -46,7 +48,8 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), on_step=None, p
             if target - problem.time - step < 1e-3 * step:
                 step = target - problem.time
             try:
-                iterations = problem.advance(step)
+                with ng.TaskManager():
+                    iterations = problem.advance(step)
             except NewtonFailure as why:
                 stats.rejected += 1
                 cuts += 1

@@ -1,0 +1,150 @@
+"""``gelsurf run free-swelling``: a gel cube (1/8 by symmetry) or disk (1/8 or its
+axisymmetric section), prepared in equilibrium with one bath, relaxes in another.
+
+The end state is the free-swelling equilibrium `eq:chemeq2`; the run reports how
+close the finite-element state came to it.  The new bath is reached through an
+exponential ramp of time constant ``bath.ramp_time`` (default a tenth of the
+consolidation time L^2/c_v), as when a bath is exchanged: a sudden jump cannot be
+resolved by any mesh at t = 0+.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import geometry
+from ..body import BodyMaterial
+from ..boundary import Bath, Symmetry
+from ..chi import chi_law_from_config
+from ..config import Field, Schema
+from ..equilibrium import bath_potential, swelling_stretch
+from ..history import Constant, Exponential
+from ..linear_poroelasticity import consolidation_coefficient
+from ..problem import GelProblem
+from ..stepping import StepControl, integrate
+from . import plots
+from .fields import FieldWriter
+
+MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
+
+SCHEMA = Schema(
+    [
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
+        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi (or a chi(T) law)"),
+        Field("body.lambda_o", default=1.5, low=1, low_open=True, doc="swelling stretch of the reference state"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        Field("bath.mu_e", default=-50.0, unit="J/mol", doc="chemical potential of the new bath"),
+        Field("bath.ramp_time", default=None, unit="s", low=0, low_open=True,
+              doc="time constant of the bath exchange (default 0.1 L^2/c_v)"),
+        Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
+        Field("geometry.shape", str, default="cube", choices=("cube", "disk"), doc="body shape"),
+        Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
+        Field("geometry.thickness", default=5e-4, unit="m", low=0, low_open=True, doc="disk thickness"),
+        Field("model.axisymmetric", bool, default=False, doc="disk only: solve the r-z section"),
+        Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 3 L^2/c_v)"),
+        Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
+    ],
+    sections={"body": "the gel", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
+)
+
+
+def _mesh_and_bcs(cfg, level):
+    shape, size, thick = cfg["geometry"]["shape"], cfg["geometry"]["size"], cfg["geometry"]["thickness"]
+    n = MESH_DIVISIONS[level]
+    axisymmetric = cfg["model"]["axisymmetric"]
+    if shape == "cube":
+        if axisymmetric:
+            from ..errors import ConfigError
+
+            raise ConfigError("model.axisymmetric = true needs geometry.shape = 'disk'")
+        mesh = geometry.box(size, size, size, maxh=size / n)
+        sym = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
+        return mesh, sym, "xmax|ymax|zmax", size, size**3
+    half = thick / 2
+    if axisymmetric:
+        mesh = geometry.disk_section(size, thick, maxh=min(size / (2 * n), half / 2))
+        sym = [Symmetry("axis", "r"), Symmetry("zsym", "y")]
+    else:
+        mesh = geometry.disk_eighth(size, thick, maxh=min(size / n, half))
+        sym = [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
+    volume = np.pi * size**2 * half if axisymmetric else np.pi * size**2 * half / 4
+    return mesh, sym, "top|rim", half, volume
+
+
+@dataclass(frozen=True)
+class FreeSwelling:
+    name: str = "free-swelling"
+    schema: Schema = SCHEMA
+
+    def run(self, cfg, out, mesh_level):
+        started = time.perf_counter()
+        b, T = cfg["body"], cfg["temperature"]["T"]
+        chi0 = float(b["chi"](T))
+        body = BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"])
+        mesh, sym, bath_faces, length, volume0 = _mesh_and_bcs(cfg, mesh_level)
+        props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
+        mu0 = bath_potential(body.lambda_o, **props)
+        mu1 = cfg["bath"]["mu_e"]
+        target = swelling_stretch(mu1, lambda_o=body.lambda_o, **props)
+        c_v = consolidation_coefficient(lambda_o=body.lambda_o, D=body.D, **props)
+        tau = length**2 / c_v
+        ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
+        t_end = cfg["time"]["t_end"] or 3 * tau
+        bath = Exponential(mu0, mu1, ramp)
+        problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
+                             temperature=Constant(T), mu_initial=mu0)
+
+        stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
+        fields = FieldWriter(problem, out.file("fields"))
+        series = {k: [] for k in ("t", "mu_bath", "volume_ratio", "stretch", "solvent", "inflow", "grand_potential")}
+        solvent0 = problem.total_solvent()
+        inflow = [0.0]
+
+        def record(p):
+            inflow[0] += p.last_inflow
+            if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
+                return
+            ratio = p.volume() / volume0
+            series["t"].append(p.time)
+            series["mu_bath"].append(bath(p.time))
+            series["volume_ratio"].append(ratio)
+            series["stretch"].append(ratio ** (1 / 3))
+            series["solvent"].append(p.total_solvent() - solvent0)
+            series["inflow"].append(inflow[0])
+            series["grand_potential"].append(p.grand_potential(bath(p.time)))
+
+        fields.write(0.0)
+        stats = integrate(problem, t_end, StepControl(dt_initial=1e-3 * tau), stops=stops, on_step=record,
+                          progress=sys.stderr)
+        fields.write(problem.time)
+        out.write_csv("timeseries.csv", series)
+        plots.free_swelling(series, tau, target, out, "free_swelling.png")
+
+        stretch = series["stretch"][-1]
+        return {
+            "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D",
+            "shape": cfg["geometry"]["shape"],
+            "mu_e_reference": mu0,
+            "mu_e": mu1,
+            "stretch_fe": stretch,
+            "stretch_equilibrium": target,
+            "stretch_relative_error": abs(stretch / target - 1),
+            "consolidation_time_s": tau,
+            "ramp_time_s": ramp,
+            "t_end_s": t_end,
+            "solvent_balance_error": abs(series["solvent"][-1] - inflow[0]) / max(abs(inflow[0]), 1e-300),
+            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv},
+            "dofs": problem.space.ndof,
+            "steps": stats.steps,
+            "rejected_steps": stats.rejected,
+            "newton_iterations": stats.newton_iterations,
+            "solve_wall_time_s": time.perf_counter() - started,
+        }
+
+
+SCENARIO = FreeSwelling()
