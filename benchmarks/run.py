@@ -1,0 +1,69 @@
+"""Benchmarks (not tests): run each case, write one JSON per case into benchmarks/results/.
+
+    python benchmarks/run.py [--mesh coarse|default|fine] [--case free_swelling_cube]
+
+Each JSON records the case, model, mesh, DOFs, steps, Newton iterations, wall time,
+peak memory (max RSS) and threads.  BENCHMARKS.md quotes these files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from gelsurf.config import load_config
+from gelsurf.output import ResultDir, write_json
+from gelsurf.scenarios import SCENARIOS
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+CASES = {
+    "free_swelling_cube": ("free-swelling", []),
+    "free_swelling_disk_axisymmetric": ("free-swelling", ["geometry.shape='disk'", "model.axisymmetric=true"]),
+    "free_swelling_disk_3d": ("free-swelling", ["geometry.shape='disk'"]),
+}
+
+
+def run_case(name, mesh):
+    scenario_name, overrides = CASES[name]
+    scenario = SCENARIOS[scenario_name]
+    config = load_config(scenario.schema, None, overrides)
+    with tempfile.TemporaryDirectory() as tmp:
+        started = time.perf_counter()
+        with ResultDir(Path(tmp) / "out") as out:
+            summary = scenario.run(config, out, mesh)
+            out.complete(summary)
+        wall = time.perf_counter() - started
+    return {
+        "case": name, "scenario": scenario_name, "overrides": overrides, "model": summary["model"],
+        "mesh": summary["mesh"], "dofs": summary["dofs"], "steps": summary["steps"],
+        "rejected_steps": summary["rejected_steps"], "newton_iterations": summary["newton_iterations"],
+        "wall_time_s": wall, "wall_time_per_newton_s": wall / summary["newton_iterations"],
+        "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "threads": os.cpu_count(), "ranks": 1,
+        "stretch_relative_error": summary["stretch_relative_error"],
+        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, Python {platform.python_version()}",
+    }
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--mesh", default="default", choices=("coarse", "default", "fine"))
+    parser.add_argument("--case", action="append", choices=sorted(CASES))
+    args = parser.parse_args(argv)
+    RESULTS.mkdir(exist_ok=True)
+    for name in args.case or sorted(CASES):
+        result = run_case(name, args.mesh)
+        write_json(RESULTS / f"{name}-{args.mesh}.json", result)
+        print(json.dumps(result), flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
