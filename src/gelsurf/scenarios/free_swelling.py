@@ -46,7 +46,7 @@ SCHEMA = Schema(
         Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
         Field("geometry.thickness", default=5e-4, unit="m", low=0, low_open=True, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=False, doc="disk only: solve the r-z section"),
-        Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 3 L^2/c_v)"),
+        Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
     ],
     sections={"body": "the gel", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
@@ -73,7 +73,7 @@ def _mesh_and_bcs(cfg, level):
         mesh = geometry.disk_eighth(size, thick, maxh=min(size / n, half))
         sym = [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
     volume = np.pi * size**2 * half if axisymmetric else np.pi * size**2 * half / 4
-    return mesh, sym, "top|rim", half, volume
+    return mesh, sym, "top|rim", size, volume
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ class FreeSwelling:
         c_v = consolidation_coefficient(lambda_o=body.lambda_o, D=body.D, **props)
         tau = length**2 / c_v
         ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
-        t_end = cfg["time"]["t_end"] or 3 * tau
+        t_end = cfg["time"]["t_end"] or 4 * tau
         bath = Exponential(mu0, mu1, ramp)
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0)
