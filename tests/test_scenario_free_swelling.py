@@ -1,0 +1,56 @@
+"""End-to-end: `gelsurf run free-swelling` reaches `eq:chemeq2` and writes complete results."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from gelsurf.cli import main
+
+
+@pytest.fixture(scope="module")
+def coarse_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fs") / "out"
+    code = main(["run", "free-swelling", "--mesh", "coarse", "--out", str(out), "--set", "time.outputs=12"])
+    return code, out
+
+
+def test_run_reaches_the_free_swelling_equilibrium(coarse_run):
+    code, out = coarse_run
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "complete"
+    # after 4 relaxation times the slowest mode has decayed to ~exp(-4 pi^2/4) ~ 1e-17;
+    # what is left is the Newton tolerance (1e-9) and round-off
+    assert summary["stretch_relative_error"] < 1e-5
+    # backward Euler conserves solvent exactly: change of content = reaction inflow
+    assert summary["solvent_balance_error"] < 1e-9
+    assert summary["dofs"] > 0 and summary["newton_iterations"] >= summary["steps"] > 0
+
+
+def test_run_writes_series_fields_and_plot(coarse_run):
+    _, out = coarse_run
+    with open(out / "timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 12
+    stretch = np.array([float(r["stretch"]) for r in rows])
+    # swelling towards a bath of higher potential is monotone
+    assert np.all(np.diff(stretch) > 0)
+    assert (out / "free_swelling.png").stat().st_size > 10_000
+    assert list(out.glob("fields*.vtu"))
+
+
+def test_bad_value_is_one_clear_error_and_no_complete_summary(tmp_path, capsys):
+    out = tmp_path / "bad"
+    code = main(["run", "free-swelling", "--out", str(out), "--set", "body.G=-1"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "body.G" in err and "Traceback" not in err
+    assert not (out / "summary.json").exists() or json.loads((out / "summary.json").read_text())["status"] != "complete"
+
+
+def test_axisymmetric_cube_is_refused(tmp_path, capsys):
+    code = main(["run", "free-swelling", "--out", str(tmp_path / "o"), "--set", "model.axisymmetric=true"])
+    assert code == 2
+    assert "axisymmetric" in capsys.readouterr().err
