@@ -55,8 +55,8 @@ class Constant:
 
 
 @dataclass(frozen=True)
-class PiecewiseLinear:
-    """Linear interpolation of ``(times, values)``, constant outside ``[times[0], times[-1]]``."""
+class _Table:
+    """A validated table ``(times, values)``."""
 
     times: tuple
     values: tuple
@@ -65,6 +65,11 @@ class PiecewiseLinear:
         t, v = _table(self.times, self.values, "times", "values")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "values", v)
+
+
+@dataclass(frozen=True)
+class PiecewiseLinear(_Table):
+    """Linear interpolation of ``(times, values)``, constant outside ``[times[0], times[-1]]``."""
 
     def __call__(self, t):
         return _out(np.interp(t, self.times, self.values))
@@ -74,17 +79,9 @@ class PiecewiseLinear:
 
 
 @dataclass(frozen=True)
-class Steps:
+class Steps(_Table):
     """Piecewise constant: ``values[i]`` on ``[times[i], times[i+1])``, ``values[0]`` before
     ``times[0]``, ``values[-1]`` after ``times[-1]``."""
-
-    times: tuple
-    values: tuple
-
-    def __post_init__(self):
-        t, v = _table(self.times, self.values, "times", "values")
-        object.__setattr__(self, "times", t)
-        object.__setattr__(self, "values", v)
 
     def __call__(self, t):
         i = np.searchsorted(self.times, t, side="right") - 1
