@@ -93,16 +93,18 @@ def check_free_swelling_end_state(problem, mu_end, *, lambda_o, chi, G_body=G):
     lam_fe = (problem.volume() / L_CUBE**3) ** (1 / 3)
     # The end state is a homogeneous stretch, which P2 displacements represent exactly, so
     # the only errors are Newton's (~1e-9) and the remaining relaxation exp(-t/tau_slowest),
-    # negligible after >= 40 tau.  Measured: |lam_fe/lam_exact - 1| ~ 1e-14.
+    # negligible after >= 40 tau.  Measured: |lam_fe/lam_exact - 1| = 2e-14 (test 1), 7e-15 (test 2).
     assert lam_fe == pytest.approx(lam_exact, rel=1e-6)
     assert abs(lam_exact - 1) > 0.05  # the test really swells/shrinks the gel
     J = at_qp(problem, problem.volume_ratio())
     mu = at_qp(problem, problem.chemical_potential())
-    # Homogeneous: J spread measured ~1e-13; 1e-8 leaves room for Newton's tolerance.
+    # Homogeneous: J spread measured 4e-13 / 1e-14, mu off mu_end by 6e-13 relative;
+    # the bounds leave room for Newton's tolerance (~1e-9).
     assert J.max() - J.min() < 1e-8
     assert np.abs(J - lam_exact**3).max() < 1e-6
     assert np.abs(mu - mu_end).max() < 1e-6 * abs(mu_end)
-    # Free swelling is stress free: |sigma| / G measured ~1e-10 (sigma = G/lambda_o lam^-1 - p).
+    # Free swelling is stress free (sigma = G/(lambda_o lam) - p = 0): mean |sigma| measured
+    # 3e-13 G / 4e-13 G.
     sigma = problem.cauchy_stress()
     mean_abs_sigma = problem.integrate(ng.sqrt(ng.InnerProduct(sigma, sigma))) / problem.volume()
     assert mean_abs_sigma < 1e-6 * G_body
@@ -147,14 +149,15 @@ def test_patch_homogeneous_stretch():
     mu_bath = MU0 + 2.0
     problem, mesh, exact = clamped_box(F, mu_bath)
     # Exact to round-off: P2 holds (F - I) X, and mu = mu_bath is a solution.  Measured
-    # L2 error 4e-15, J spread 4e-15; 1e-9 is the solver's tolerance.
+    # L2 error 5e-15, J spread 5e-15, mu error 0; 1e-9 is the solver's tolerance.
     assert relative_l2(mesh, problem.displacement(), exact) < 1e-9
     J = at_qp(problem, problem.volume_ratio())
     assert J.max() - J.min() < 1e-9
     assert J.mean() == pytest.approx(np.linalg.det(F), rel=1e-9)
     mu = at_qp(problem, problem.chemical_potential())
     assert np.abs(mu - mu_bath).max() < 1e-9 * abs(mu_bath)
-    # Uniform stress: the Cauchy stress equals the constitutive value at F everywhere.
+    # Uniform stress: the Cauchy stress equals the constitutive value at F everywhere
+    # (|sigma| ~ 13.5 G here; measured rms deviation 5e-13 G).
     sigma = problem.cauchy_stress()
     J0 = np.linalg.det(F)
     p = fr.body_pressure(mu_bath, J0, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T)
@@ -169,15 +172,15 @@ def test_patch_rigid_rotation_is_stress_free():
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     R = np.eye(3) + math.sin(theta) * K + (1 - math.cos(theta)) * K @ K
     problem, mesh, exact = clamped_box(R, MU0)
-    assert relative_l2(mesh, problem.displacement(), exact) < 1e-9  # measured 1e-15
+    assert relative_l2(mesh, problem.displacement(), exact) < 1e-9  # measured 1.1e-15
     sigma = problem.cauchy_stress()
     mean_abs_sigma = problem.integrate(ng.sqrt(ng.InnerProduct(sigma, sigma))) / problem.volume()
-    # sigma = G/lambda_o (R R^T - I) + (G/lambda_o - p) I = 0 exactly; measured |sigma| ~ 8e-13 G
+    # sigma = G/lambda_o (R R^T - I) + (G/lambda_o - p) I = 0 exactly; measured |sigma| = 7.6e-13 G
     # (round-off of p = (mu - dpsi/dc)/Omega, a difference of numbers of order RT/Omega = 4e7 Pa).
     assert mean_abs_sigma < 1e-9 * G
     c = at_qp(problem, problem.concentration())
     c_o = fr.reference_concentration(LAMBDA_O, OMEGA)
-    # The solvent content of the reference state: measured |c/c_o - 1| ~ 1e-14.
+    # The solvent content of the reference state: measured |c/c_o - 1| = 1.1e-14, total 2e-14.
     assert np.abs(c / c_o - 1).max() < 1e-12
     assert problem.total_solvent() == pytest.approx(c_o * L_CUBE**3, rel=1e-12)
 
@@ -248,6 +251,7 @@ def test_grand_potential_never_increases_in_constant_bath():
     assert increments.max() <= 1e-12 * scale
     drop = values[0] - values[-1]
     assert drop > 1e-7 * scale  # a real relaxation (measured 7.5e-11 J = 1.3e-6 |Gamma|)
+    # after 10 tau the cube has reached eq:chemeq2 (measured 3.5e-13; bound: Newton's tolerance)
     lam = (problem.volume() / L_CUBE**3) ** (1 / 3)
     assert lam == pytest.approx(swelling_stretch(mu1, lambda_o=LAMBDA_O, **MAT), rel=1e-9)
 
@@ -256,12 +260,17 @@ def test_grand_potential_never_increases_in_constant_bath():
 
 DISK_R, DISK_H = 0.5e-3, 0.5e-3  # radius, full thickness (m)
 DISK_TAU = tau_of(DISK_H / 2)  # 989 s on the half thickness
+# Bath mu0 -> mu0/2 with tau_ramp = 1 tau: slower than the 0.1-0.3 tau that Newton needs, so
+# that the fields are smooth enough for a 15-tet eighth disk to mean something.
+DISK_RAMP_TAU = 1.0
+# (dt, until) in tau: one time grid for both models, so that they differ in space only.
+DISK_GRID_TAU = ((0.01, 0.1), (0.05, 1.0), (0.1, 2.0), (0.5, 4.0), (4.0, 40.0))
 DISK_OUT_TAU = (0.5, 1.0, 2.0, 4.0)
 
 
 def disk_history(axisymmetric, maxh):
-    mu1 = MU0 / 2
-    bath = Bath("top|rim", Exponential(MU0, mu1, DISK_RAMP_TAU * DISK_TAU))
+    """V(t)/V0 at DISK_OUT_TAU and the final lambda = (V/V0)^(1/3) of the swelling disk."""
+    bath = Bath("top|rim", Exponential(MU0, MU0 / 2, DISK_RAMP_TAU * DISK_TAU))
     if axisymmetric:
         mesh = disk_section(DISK_R, DISK_H, maxh=maxh)
         problem = GelProblem(mesh, BODY, [Symmetry("axis", "x"), Symmetry("zsym", "y"), bath], axisymmetric=True)
@@ -271,9 +280,7 @@ def disk_history(axisymmetric, maxh):
         problem = GelProblem(mesh, BODY, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z"), bath])
         exact_volume = math.pi * DISK_R**2 * DISK_H / 8
     V0 = problem.volume()
-    assert V0 == pytest.approx(exact_volume, rel=1e-3)  # curved rim, order 2
-    # The same time grid for both models (integrate lands on every grid time; a failed step
-    # is cut and re-grown), so that the comparison measures the space discretisation.
+    assert V0 == pytest.approx(exact_volume, rel=1e-3)  # rim curved to order 2
     grid, t = [], 0.0
     for dt, until in DISK_GRID_TAU:
         while t < until - 1e-9:
@@ -286,32 +293,38 @@ def disk_history(axisymmetric, maxh):
             if abs(pr.time - t_out * DISK_TAU) < 1e-6 * DISK_TAU:
                 out[t_out] = pr.volume() / V0
 
+    # integrate lands on every grid time; a failed step is cut and then re-grown (easy = 100).
     integrate(problem, grid[-1], StepControl(dt_initial=DISK_GRID_TAU[0][0] * DISK_TAU, growth=2.0, easy=100),
               stops=grid, on_step=record)
-    lam = (problem.volume() / V0) ** (1 / 3)
-    return out, lam
-
-
-DISK_RAMP_TAU = 1.0
-DISK_GRID_TAU = ((0.01, 0.1), (0.05, 1.0), (0.1, 2.0), (0.5, 4.0), (4.0, 40.0))
+    assert sorted(out) == list(DISK_OUT_TAU)
+    return out, (problem.volume() / V0) ** (1 / 3)
 
 
 def test_eighth_disk_agrees_with_axisymmetric_section():
-    mu1 = MU0 / 2
-    lam_exact = swelling_stretch(mu1, lambda_o=LAMBDA_O, **MAT)
+    """Disk R = 0.5 mm, thickness 0.5 mm, bath on top and rim: the 1/8 3-D model (maxh =
+    0.25 mm, 15 curved tets) and the axisymmetric section (maxh = 0.0625 mm, 70 triangles).
+
+    Measured (V/V0 - 1 at 0.5, 1, 2, 4 tau):
+      3-D  maxh 0.25 mm: 0.07238 0.14900 0.25486 0.32940
+      axi  maxh 0.0625 : 0.06905 0.14466 0.25114 0.32806
+      axi  maxh 0.03   : 0.06842 0.14393 0.25057 0.32787   (converged to ~0.1 %)
+    so V/V0 agree within 0.31 %, 0.38 %, 0.30 %, 0.10 % (bound: 1 %), and the uptakes V/V0 - 1
+    within 4.8 %, 3.0 %, 1.5 %, 0.41 %: the 3-D coarse-mesh error (one tet through the half
+    thickness), which shrinks only slowly with maxh on Netgen's unstructured tets (3 % left at
+    maxh 0.09 mm, 290 tets, too slow for this suite).  The uptake bound of 10 % still
+    catches any O(10 %) inconsistency in the transport of either model (a mobility, a
+    weight, a hoop term)."""
+    lam_exact = swelling_stretch(MU0 / 2, lambda_o=LAMBDA_O, **MAT)
     full, lam_3d = disk_history(False, 0.25e-3)
-    axi, lam_ax = disk_history(True, 0.125e-3)
-    # both end in eq:chemeq2 (homogeneous end state: exact up to Newton's tolerance;
-    # measured 1e-14 after 40 tau)
+    axi, lam_ax = disk_history(True, 0.0625e-3)
+    # Both end in eq:chemeq2 (homogeneous end state, exact up to Newton's tolerance and the
+    # rest of the ramp, exp(-40) ~ 4e-18; measured 2e-13 (3-D), 9e-13 (axisymmetric)).
     assert lam_3d == pytest.approx(lam_exact, rel=1e-6)
     assert lam_ax == pytest.approx(lam_exact, rel=1e-6)
     for t_out in DISK_OUT_TAU:
-        ratio_3d, ratio_ax = full[t_out], axi[t_out]
-        assert ratio_3d == pytest.approx(ratio_ax, rel=0.01), t_out
-        assert (ratio_3d - 1) == pytest.approx(ratio_ax - 1, rel=DISK_UPTAKE_REL), t_out
-
-
-DISK_UPTAKE_REL = 0.05
+        assert full[t_out] == pytest.approx(axi[t_out], rel=0.01), t_out
+        assert full[t_out] - 1 == pytest.approx(axi[t_out] - 1, rel=0.10), t_out
+    assert full[4.0] - 1 == pytest.approx(axi[4.0] - 1, rel=0.02)  # measured 0.41 %
 
 
 # --- 7: early-time sqrt(t) law -------------------------------------------------------------
@@ -402,8 +415,6 @@ def test_unconvergeable_step_raises_convergence_error_at_last_converged_time():
     np.testing.assert_array_equal(problem.state.vec.FV().NumPy()[:n_u], saved["state"][:n_u])
 
 
-@pytest.mark.xfail(strict=True, reason="problem.advance restores the state and then calls set_time, whose "
-                   "GridFunction.Set(..., BND) zeroes every mu DOF off the bath (problem.py set_time)")
 def test_unconvergeable_step_leaves_the_last_converged_state():
     problem, tau, _ = absurd_jump_problem()
     saved = run_to_failure(problem, tau)
@@ -413,8 +424,6 @@ def test_unconvergeable_step_leaves_the_last_converged_state():
 # --- boundary data must touch only their own DOFs -----------------------------------------
 
 
-@pytest.mark.xfail(strict=True, reason="set_time: components[1].Set(v, ng.BND, definedon=...) zeroes all "
-                   "other mu DOFs, so with two Bath BCs only the last keeps its value")
 def test_two_baths_each_prescribe_their_own_value():
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
     baths = [Bath("xmax", Constant(MU0 + 0.5)), Bath("ymax", Constant(MU0 - 0.5))]
@@ -428,8 +437,6 @@ def test_two_baths_each_prescribe_their_own_value():
     assert mu(mesh(L_CUBE / 4, L_CUBE / 4, L_CUBE / 4)) == pytest.approx(before, rel=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="_set_initial_state: components[0].Set(value, ng.BND, definedon=...) "
-                   "per Clamp zeroes the other clamps' values; only the last Clamp survives")
 def test_two_clamps_each_prescribe_their_own_value():
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 1, 1, 1)
     problem = GelProblem(mesh, BODY, [Clamp("xmin", (1e-6, 0.0, 0.0)), Clamp("xmax", (2e-6, 0.0, 0.0))])

@@ -26,6 +26,15 @@ from .history import Constant
 from .newton import NewtonFailure, newton
 
 
+def _set_on_boundary(gf, value, region):
+    """Interpolate ``value`` into the DOFs of ``gf`` on the boundary ``region`` only
+    (``GridFunction.Set(..., BND)`` alone would zero every other DOF)."""
+    tmp = ng.GridFunction(gf.space)
+    tmp.Set(value, ng.BND, definedon=region)
+    mask = np.array(gf.space.GetDofs(region), dtype=bool)
+    gf.vec.FV().NumPy()[mask] = tmp.vec.FV().NumPy()[mask]
+
+
 def _union(names):
     return "|".join(sorted(set(names)))
 
@@ -122,7 +131,7 @@ class GelProblem:
         self.state.components[1].Set(self.mu_initial / self.mu_scale)
         for bc in self.bcs:
             if isinstance(bc, Clamp) and bc.value is not None:
-                self.state.components[0].Set(ng.CF(bc.value), ng.BND, definedon=self.mesh.Boundaries(bc.boundary))
+                _set_on_boundary(self.state.components[0], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
         self.previous.vec.data = self.state.vec
 
     def set_time(self, t):
@@ -134,7 +143,7 @@ class GelProblem:
             if isinstance(bc, Bath):
                 value = float(bc.mu_e(t))
                 self._params[id(bc)].Set(value)
-                self.state.components[1].Set(value / self.mu_scale, ng.BND, definedon=self.mesh.Boundaries(bc.boundary))
+                _set_on_boundary(self.state.components[1], value / self.mu_scale, self.mesh.Boundaries(bc.boundary))
             elif isinstance(bc, Flux):
                 self._params[id(bc)].Set(float(bc.q(t)))
             elif isinstance(bc, Traction):

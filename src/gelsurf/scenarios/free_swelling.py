@@ -64,7 +64,7 @@ def _mesh_and_bcs(cfg, level):
             raise ConfigError("model.axisymmetric = true needs geometry.shape = 'disk'")
         mesh = geometry.box(size, size, size, maxh=size / n)
         sym = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
-        return mesh, sym, "xmax|ymax|zmax", size, size**3
+        return mesh, sym, "xmax|ymax|zmax", size
     half = thick / 2
     if axisymmetric:
         mesh = geometry.disk_section(size, thick, maxh=min(size / (2 * n), half / 2))
@@ -72,8 +72,7 @@ def _mesh_and_bcs(cfg, level):
     else:
         mesh = geometry.disk_eighth(size, thick, maxh=min(size / n, half))
         sym = [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
-    volume = np.pi * size**2 * half if axisymmetric else np.pi * size**2 * half / 4
-    return mesh, sym, "top|rim", size, volume
+    return mesh, sym, "top|rim", size
 
 
 @dataclass(frozen=True)
@@ -86,7 +85,7 @@ class FreeSwelling:
         b, T = cfg["body"], cfg["temperature"]["T"]
         chi0 = float(b["chi"](T))
         body = BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"])
-        mesh, sym, bath_faces, length, volume0 = _mesh_and_bcs(cfg, mesh_level)
+        mesh, sym, bath_faces, length = _mesh_and_bcs(cfg, mesh_level)
         props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
         mu0 = bath_potential(body.lambda_o, **props)
         mu1 = cfg["bath"]["mu_e"]
@@ -99,6 +98,7 @@ class FreeSwelling:
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0)
 
+        volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
         fields = FieldWriter(problem, out.file("fields"))
         series = {k: [] for k in ("t", "mu_bath", "volume_ratio", "stretch", "solvent", "inflow", "grand_potential")}
