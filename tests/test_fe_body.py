@@ -88,8 +88,8 @@ def relax_cube(body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
     return problem
 
 
-def check_free_swelling_end_state(problem, mu_end, *, lambda_o, chi, G_body=G):
-    lam_exact = swelling_stretch(mu_end, G=G_body, chi=chi, lambda_o=lambda_o, omega=OMEGA, T=T)
+def check_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
+    lam_exact = swelling_stretch(mu_end, G=G, chi=chi, lambda_o=lambda_o, omega=OMEGA, T=T)
     lam_fe = (problem.volume() / L_CUBE**3) ** (1 / 3)
     # The end state is a homogeneous stretch, which P2 displacements represent exactly, so
     # the only errors are Newton's (~1e-9) and the remaining relaxation exp(-t/tau_slowest),
@@ -104,10 +104,11 @@ def check_free_swelling_end_state(problem, mu_end, *, lambda_o, chi, G_body=G):
     assert np.abs(J - lam_exact**3).max() < 1e-6
     assert np.abs(mu - mu_end).max() < 1e-6 * abs(mu_end)
     # Free swelling is stress free (sigma = G/(lambda_o lam) - p = 0): mean |sigma| measured
-    # 3e-13 G / 4e-13 G.
+    # 3e-13 G / 4e-13 G.  Bound: p = (mu - dpsi/dc)/Omega, so a mu error at Newton's 1e-9 RT
+    # would give 1e-9 RT/Omega = 4e-6 G.
     sigma = problem.cauchy_stress()
     mean_abs_sigma = problem.integrate(ng.sqrt(ng.InnerProduct(sigma, sigma))) / problem.volume()
-    assert mean_abs_sigma < 1e-6 * G_body
+    assert mean_abs_sigma < 1e-5 * G
 
 
 def test_free_swelling_end_state_matches_chemeq2():
@@ -130,26 +131,49 @@ def test_free_swelling_other_material_deswelling():
 # --- 3: patch tests -----------------------------------------------------------------------
 
 
-def clamped_box(F, mu_bath):
-    """A box clamped on all faces to u = (F - I) X, in a bath of mu_bath on all faces; the
-    initial state is the solver's own (u = 0 in the interior, so far from homogeneous)."""
-    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
+def clamped_box(F, mu_bath, cells, perturbed):
+    """A box clamped on all faces to u = (F - I) X, in a bath of mu_bath on all faces, after
+    one step of 1e8 tau.  The start is either the solver's own (u = 0 inside: far from
+    homogeneous; admissible for a 30 degree rotation only on the 2x2x2 mesh, on finer meshes
+    the clamped boundary layer starts inverted) or the exact state with random interior
+    perturbations of u (0.1 % of |F - I| L) and of mu (+-0.1 J/mol at the 8 interior vertices
+    of the 3x3x3 mesh; from 1 % the rotation leaves Newton's basin).
+
+    Why so long a step: the start is also the previous state, whose non-uniform c drives a
+    transient that decays like tau_h/dt (measured on 3x3x3 from the solver's start: u error
+    2e-3 after dt = 1 tau, 2e-5 after 100 tau); after 1e8 tau it is below round-off."""
+    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, cells, cells, cells)
     X = ng.CF((ng.x, ng.y, ng.z))
     Fcf = ng.CF(tuple(np.asarray(F, dtype=float).ravel()), dims=(3, 3))
     exact = (Fcf - ng.Id(3)) * X
     problem = GelProblem(mesh, BODY, [Clamp(ALL_FACES, exact), Bath(ALL_FACES, Constant(mu_bath))])
+    if perturbed:
+        problem.state.components[0].Set(exact)  # P2 holds the linear field exactly
+        free = np.array(problem.space.FreeDofs(), dtype=bool)  # all interior: every face is clamped
+        n_u = problem.space.components[0].ndof
+        rng = np.random.default_rng(7)
+        values = problem.state.vec.FV().NumPy()
+        scale_u = np.linalg.norm(np.asarray(F) - np.eye(3)) * L_CUBE
+        values[:n_u][free[:n_u]] += 1e-3 * scale_u * rng.uniform(-1, 1, free[:n_u].sum())
+        values[n_u:][free[n_u:]] += 0.1 * rng.uniform(-1, 1, free[n_u:].sum()) / problem.mu_scale
+        problem.previous.vec.data = problem.state.vec
     start_error = relative_l2(mesh, problem.displacement(), exact)
-    assert start_error > 0.1  # the interior really starts away from the homogeneous state
-    problem.advance(100 * tau_of(L_CUBE))
+    assert start_error > (1e-4 if perturbed else 0.1)  # the interior really starts off the solution
+    problem.advance(1e8 * tau_of(L_CUBE))
     return problem, mesh, exact
 
 
-def test_patch_homogeneous_stretch():
+PATCH_STARTS = pytest.mark.parametrize("cells, perturbed", [(2, False), (3, True)], ids=["solver-start", "perturbed"])
+
+
+@PATCH_STARTS
+def test_patch_homogeneous_stretch(cells, perturbed):
     F = np.diag([1.05, 0.98, 1.02])
     mu_bath = MU0 + 2.0
-    problem, mesh, exact = clamped_box(F, mu_bath)
+    problem, mesh, exact = clamped_box(F, mu_bath, cells, perturbed)
     # Exact to round-off: P2 holds (F - I) X, and mu = mu_bath is a solution.  Measured
-    # L2 error 5e-15, J spread 5e-15, mu error 0; 1e-9 is the solver's tolerance.
+    # (solver start / perturbed): L2 error 5e-15 / 5e-14, J spread 5e-15 / 4e-14, mu error
+    # 0 / 4e-14 relative; 1e-9 is the solver's tolerance.
     assert relative_l2(mesh, problem.displacement(), exact) < 1e-9
     J = at_qp(problem, problem.volume_ratio())
     assert J.max() - J.min() < 1e-9
@@ -157,7 +181,7 @@ def test_patch_homogeneous_stretch():
     mu = at_qp(problem, problem.chemical_potential())
     assert np.abs(mu - mu_bath).max() < 1e-9 * abs(mu_bath)
     # Uniform stress: the Cauchy stress equals the constitutive value at F everywhere
-    # (|sigma| ~ 13.5 G here; measured rms deviation 5e-13 G).
+    # (|sigma| ~ 13.5 G here; measured rms deviation 5e-13 G / 6e-13 G).
     sigma = problem.cauchy_stress()
     J0 = np.linalg.det(F)
     p = fr.body_pressure(mu_bath, J0, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T)
@@ -166,22 +190,25 @@ def test_patch_homogeneous_stretch():
     assert math.sqrt(problem.integrate(ng.InnerProduct(diff, diff)) / problem.volume()) < 1e-9 * G
 
 
-def test_patch_rigid_rotation_is_stress_free():
+@PATCH_STARTS
+def test_patch_rigid_rotation_is_stress_free(cells, perturbed):
     theta = math.radians(30)
     axis = np.array([1.0, 2.0, 3.0]) / math.sqrt(14)
     K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     R = np.eye(3) + math.sin(theta) * K + (1 - math.cos(theta)) * K @ K
-    problem, mesh, exact = clamped_box(R, MU0)
-    assert relative_l2(mesh, problem.displacement(), exact) < 1e-9  # measured 1.1e-15
+    problem, mesh, exact = clamped_box(R, MU0, cells, perturbed)
+    assert relative_l2(mesh, problem.displacement(), exact) < 1e-9  # measured 1.3e-15 / 3.3e-14
     sigma = problem.cauchy_stress()
     mean_abs_sigma = problem.integrate(ng.sqrt(ng.InnerProduct(sigma, sigma))) / problem.volume()
-    # sigma = G/lambda_o (R R^T - I) + (G/lambda_o - p) I = 0 exactly; measured |sigma| = 7.6e-13 G
-    # (round-off of p = (mu - dpsi/dc)/Omega, a difference of numbers of order RT/Omega = 4e7 Pa).
+    # sigma = G/lambda_o (R R^T - I) + (G/lambda_o - p) I = 0 exactly; measured |sigma| = 7e-13 G /
+    # 2e-11 G (round-off of p = (mu - dpsi/dc)/Omega, a difference of numbers of order
+    # RT/Omega = 4e7 Pa = 4e3 G, and of Newton's last, quadratically small, correction).
     assert mean_abs_sigma < 1e-9 * G
     c = at_qp(problem, problem.concentration())
     c_o = fr.reference_concentration(LAMBDA_O, OMEGA)
-    # The solvent content of the reference state: measured |c/c_o - 1| = 1.1e-14, total 2e-14.
-    assert np.abs(c / c_o - 1).max() < 1e-12
+    # The solvent content of the reference state: measured |c/c_o - 1| = 1e-14 / 3e-13 at the
+    # quadrature points, 2e-14 in total; 1e-10 ~ Newton's tolerance on J (c/c_o - 1 = 1.4 (J - 1)).
+    assert np.abs(c / c_o - 1).max() < 1e-10
     assert problem.total_solvent() == pytest.approx(c_o * L_CUBE**3, rel=1e-12)
 
 
@@ -227,7 +254,7 @@ def test_mass_balance_bath_reaction_flux():
         problem.advance(step * tau)
         inflows.append(problem.last_inflow)
     assert min(inflows) > 0  # solvent enters at every step
-    # Measured relative mismatch 8e-15.
+    # Measured relative mismatch 2e-16 (8e-15 before the set_time fix).
     assert problem.total_solvent() - N0 == pytest.approx(sum(inflows), rel=1e-10)
 
 
@@ -353,7 +380,7 @@ def test_early_uptake_follows_slab_solution():
     assert times[-1] == pytest.approx(0.1 * tau, rel=1e-12)
     window = times >= 0.03 * tau * (1 - 1e-9)
     exact = slab_uptake_fraction(times[window], L, C_V)
-    # Measured: max deviation 1.1 % (at 0.03 tau: 5 elements in the diffusion length and
+    # Measured: max deviation 1.1 % (at 0.03 tau: 3.5 elements in the diffusion length and
     # backward Euler's lag); 3 % is the brief's bound for this coarse run.
     assert np.abs(uptake[window] / exact - 1).max() < 0.03
     ratio = uptake[window] / np.sqrt(times[window] / tau)
@@ -405,19 +432,13 @@ def run_to_failure(problem, tau):
     return saved
 
 
-def test_unconvergeable_step_raises_convergence_error_at_last_converged_time():
+def test_unconvergeable_step_leaves_the_last_converged_time_and_state():
     problem, tau, t_jump = absurd_jump_problem()
     saved = run_to_failure(problem, tau)
     assert 0 < saved["time"] < t_jump
     assert problem.time == saved["time"]
-    # the displacement is the last converged one
-    n_u = problem.space.components[0].ndof
-    np.testing.assert_array_equal(problem.state.vec.FV().NumPy()[:n_u], saved["state"][:n_u])
-
-
-def test_unconvergeable_step_leaves_the_last_converged_state():
-    problem, tau, _ = absurd_jump_problem()
-    saved = run_to_failure(problem, tau)
+    # bit for bit: u and mu (before the set_time fix in 524b8a5 the mu DOFs off the bath came
+    # back zeroed)
     np.testing.assert_array_equal(problem.state.vec.FV().NumPy(), saved["state"])
 
 
