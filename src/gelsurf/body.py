@@ -56,7 +56,32 @@ class Kinematics:
         hoop = 1 + u[0] / ng.x
         return ng.CF((1 + g[0, 0], g[0, 1], 0, g[1, 0], 1 + g[1, 1], 0, 0, 0, hoop), dims=(3, 3))
 
+    def surface_F(self, u):
+        """``F^ = P^T + grad_s u`` on a boundary, as a 3x3 tensor (rank 2 on the tangent
+        plane); in the axisymmetric mode the hoop stretch completes it."""
+        d = 2 if self.axisymmetric else 3
+        n = ng.specialcf.normal(d)
+        Fs = ng.Id(d) - ng.OuterProduct(n, n) + ng.Grad(u).Trace()
+        if not self.axisymmetric:
+            return Fs
+        hoop = 1 + u[0] / ng.x
+        return ng.CF((Fs[0, 0], Fs[0, 1], 0, Fs[1, 0], Fs[1, 1], 0, 0, 0, hoop), dims=(3, 3))
+
+    def surface_grad(self, scalar):
+        """Surface gradient of a scalar field on a boundary (zero hoop component in 2-D)."""
+        g = ng.grad(scalar).Trace()
+        return ng.CF((g[0], g[1], 0)) if self.axisymmetric else g
+
     def grad(self, scalar):
         """Reference gradient of a scalar field, with a zero hoop component in 2-D."""
         g = ng.grad(scalar)
         return ng.CF((g[0], g[1], 0)) if self.axisymmetric else g
+
+
+def area_stretch(Fs):
+    """``J_s = sqrt(det C_s)`` from the 3x3 ``F^``: the second invariant of ``C_s = F^T F^``,
+    whose third eigenvalue (along the reference normal) is zero."""
+    C = Fs.trans * Fs
+    I1 = ng.Trace(C)
+    return ng.sqrt(0.5 * (I1**2 - ng.Trace(C * C)))
+

@@ -19,7 +19,7 @@ import numpy as np
 import ngsolve as ng
 
 from . import flory_rehner as fr
-from .body import BodyMaterial, Kinematics
+from .body import BodyMaterial, Kinematics, area_stretch
 from .boundary import AXES, Bath, Clamp, Flux, Symmetry, Traction
 from .errors import ConfigError, MeshError
 from .history import Constant
@@ -44,13 +44,16 @@ class GelProblem:
 
     ``temperature`` is a history T(t) (K); the body's chi follows it through its law.
     ``mu_initial`` is the uniform initial chemical potential; by default the bath
-    potential of the reference state (`eq:chemeq2` with lambda = 1)."""
+    potential of the reference state (`eq:chemeq2` with lambda = 1).  ``membrane`` (a
+    :class:`gelsurf.membrane.Membrane`) adds a swelling material surface on its region S:
+    its thickness stretch delta is a third field on S, its chemical potential is the
+    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
-                 mu_initial=None, order=2, tolerance=1e-9):
+                 mu_initial=None, membrane=None, order=2, tolerance=1e-9):
         from .equilibrium import bath_potential
 
-        self.mesh, self.body, self.bcs = mesh, body, list(bcs)
+        self.mesh, self.body, self.bcs, self.membrane = mesh, body, list(bcs), membrane
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
@@ -71,17 +74,24 @@ class GelProblem:
         names = "xyz"[: mesh.dim]
         V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)})
         Q = ng.H1(mesh, order=order - 1, dirichlet=_union(bath))
-        self.space = V * Q
+        spaces = [V, Q]
+        if membrane is not None:
+            spaces.append(ng.H1(mesh, order=order, definedon=mesh.Boundaries(membrane.region)))
+        self.space = ng.FESpace(spaces)
         self.state = ng.GridFunction(self.space)
         self.previous = ng.GridFunction(self.space)
         self.time = 0.0
         self._T = ng.Parameter(T0)
         self._chi = ng.Parameter(float(body.chi(T0)))
+        self._chi_s = ng.Parameter(float(membrane.chi_s(T0)) if membrane else 0.0)
         self._dt = ng.Parameter(1.0)
         self._bath_dofs = self._dofs_on(Q, bath) if bath else None
         self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs if isinstance(bc, (Bath, Flux, Traction))}
         self._build_forms()
         self.energy_scale = body.G / body.lambda_o * self.integrate(1.0)
+        if membrane is not None:
+            m = membrane
+            self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
         self.last_inflow = 0.0
@@ -91,8 +101,10 @@ class GelProblem:
 
     def _check_boundaries(self):
         known = set(self.mesh.GetBoundaries())
-        for bc in self.bcs:
-            missing = [n for n in bc.boundary.split("|") if n not in known]
+        regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
+        for bc in regions:
+            where = bc.region if bc is self.membrane else bc.boundary
+            missing = [n for n in where.split("|") if n not in known]
             if missing:
                 raise MeshError(f"{type(bc).__name__} names boundary {missing[0]!r}, which the mesh does not have "
                                 f"(it has: {', '.join(sorted(known))})")
@@ -101,12 +113,14 @@ class GelProblem:
         """Mask of the mu-DOFs (in the product space) that lie on ``boundaries``."""
         on = Q.GetDofs(self.mesh.Boundaries(_union(boundaries)))
         mask = np.zeros(self.space.ndof, dtype=bool)
-        mask[self.space.components[0].ndof:] = np.array(on, dtype=bool)
+        offset = self.space.components[0].ndof
+        mask[offset:offset + Q.ndof] = np.array(on, dtype=bool)
         return mask
 
     def _build_forms(self):
         b, kin, mus = self.body, self.kin, self.mu_scale
-        (u, mu_hat), (v, nu) = self.space.TnT()
+        trial, test = self.space.TnT()
+        u, mu_hat, v, nu = trial[0], trial[1], test[0], test[1]
         w = kin.weight
         F = kin.F(u)
         J = ng.Det(F)
@@ -117,6 +131,8 @@ class GelProblem:
         a = ng.BilinearForm(self.space, symmetric=False)
         a += ng.Variation(((W + c_prev * mus * mu_hat) * w).Compile() * ng.dx)
         a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.grad(mu_hat), kin.grad(nu)) * w * ng.dx
+        if self.membrane is not None:
+            self._add_membrane_terms(a, u, mu_hat, trial[2], nu)
         for bc in self.bcs:
             ds = ng.ds(definedon=self.mesh.Boundaries(bc.boundary))
             if isinstance(bc, Traction):
@@ -126,9 +142,26 @@ class GelProblem:
                 a += self._dt * mus * self._params[id(bc)] * nu * w * ds
         self.form = a
 
+    def _add_membrane_terms(self, a, u, mu_hat, delta, nu):
+        """Membrane energy (`eq:constsurfstress`-`eq:constmusurf` follow from it by
+        differentiation) and surface transport `eq:fluxsurf`, `eq:localmassbalsurf`."""
+        m, kin, mus = self.membrane, self.kin, self.mu_scale
+        w = kin.weight
+        ds = ng.ds(definedon=self.mesh.Boundaries(m.region))
+        Fs = kin.surface_F(u)
+        Js = area_stretch(Fs)
+        Ws = fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mus * mu_hat, Gs=m.Gs, chi_s=self._chi_s,
+                                      lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T, c_n=m.c_n)
+        cs_prev = self.surface_concentration(self.previous)
+        mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
+        a += ng.Variation(((Ws + cs_prev * mus * mu_hat) * w).Compile() * ds)
+        a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w * ds
+
     def _set_initial_state(self):
         self.state.vec[:] = 0
         self.state.components[1].Set(self.mu_initial / self.mu_scale)
+        if self.membrane is not None:
+            self.state.components[2].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
         for bc in self.bcs:
             if isinstance(bc, Clamp) and bc.value is not None:
                 _set_on_boundary(self.state.components[0], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
@@ -139,6 +172,8 @@ class GelProblem:
         T = float(self.temperature(t))
         self._T.Set(T)
         self._chi.Set(float(self.body.chi(T)))
+        if self.membrane is not None:
+            self._chi_s.Set(float(self.membrane.chi_s(T)))
         for bc in self.bcs:
             if isinstance(bc, Bath):
                 value = float(bc.mu_e(t))
@@ -214,6 +249,22 @@ class GelProblem:
     def concentration(self, gf=None):
         return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
 
+    def thickness_stretch(self, gf=None):
+        return (gf or self.state).components[2]
+
+    def area_stretch(self, gf=None):
+        return area_stretch(self.kin.surface_F(self.displacement(gf)))
+
+    def surface_concentration(self, gf=None):
+        """c_s from `eq:areaconstraint` (mol per reference area of S)."""
+        m = self.membrane
+        return fr.concentration(self.thickness_stretch(gf) * self.area_stretch(gf), m.lambda_so, m.omega_s)
+
+    def surface_pressure(self, gf=None):
+        m = self.membrane
+        return fr.membrane_pressure(self.thickness_stretch(gf), self.area_stretch(gf), Gs=m.Gs,
+                                    lambda_so=m.lambda_so, h=m.h, c_n=m.c_n)
+
     def pressure(self, gf=None):
         b = self.body
         return fr.body_pressure(self.chemical_potential(gf), self.volume_ratio(gf), chi=self._chi,
@@ -239,7 +290,11 @@ class GelProblem:
         return float(ng.Integrate(cf, self.mesh, ng.BND, definedon=self.mesh.Boundaries(boundary)))
 
     def total_solvent(self):
-        return self.integrate(self.concentration())
+        """Solvent in the body plus, if any, in the membrane (mol)."""
+        total = self.integrate(self.concentration())
+        if self.membrane is not None:
+            total += self.integrate(self.surface_concentration(), boundary=self.membrane.region)
+        return total
 
     def volume(self):
         return self.integrate(self.volume_ratio())
@@ -247,22 +302,50 @@ class GelProblem:
     def grand_potential(self, mu_e):
         """``int psi - mu_e c``: the free energy of gel + bath, non-increasing while the gel
         relaxes in a bath of fixed ``mu_e`` with no external work."""
-        return self.integrate(self.free_energy_density() - mu_e * self.concentration())
+        total = self.integrate(self.free_energy_density() - mu_e * self.concentration())
+        m = self.membrane
+        if m is not None:
+            Fs = self.kin.surface_F(self.displacement())
+            psi_s = fr.membrane_energy(ng.InnerProduct(Fs, Fs), self.thickness_stretch(), self.area_stretch(),
+                                       Gs=m.Gs, chi_s=self._chi_s, lambda_so=m.lambda_so, h=m.h, omega=m.omega,
+                                       T=self._T)
+            total += self.integrate(psi_s - mu_e * self.surface_concentration(), boundary=m.region)
+        return total
 
     def admissible(self):
-        """(ok, why): every quadrature point has J > 0 and c > 0 (xi = Jo J - 1 > 0)."""
+        """(ok, why): every quadrature point has J > 0 and c > 0 (xi = Jo J - 1 > 0) and,
+        on the membrane, delta > 0, J_s > 0 and c_s > 0."""
         J = self._at_quadrature_points(self.volume_ratio())
         xi = self.body.lambda_o**3 * J - 1
         k = int(np.argmin(xi))
-        if xi[k] > 0 and np.all(np.isfinite(J)):
+        if not (xi[k] > 0 and np.all(np.isfinite(J))):
+            return False, f"inadmissible state: J = {J[k]:.4g} (c <= 0) at t = {self.time:.6g} s"
+        if self.membrane is None:
             return True, ""
-        return False, f"inadmissible state: J = {J[k]:.4g} (c <= 0) at t = {self.time:.6g} s"
+        delta = self._at_surface_points(self.thickness_stretch())
+        Js = self._at_surface_points(self.area_stretch())
+        xi_s = self.membrane.lambda_so**3 * delta * Js - 1
+        k = int(np.argmin(np.minimum(np.minimum(delta, Js), xi_s)))
+        if delta[k] > 0 and Js[k] > 0 and xi_s[k] > 0 and np.all(np.isfinite(xi_s)):
+            return True, ""
+        return False, (f"inadmissible membrane state: delta = {delta[k]:.4g}, J_s = {Js[k]:.4g} "
+                       f"(c_s <= 0 if delta J_s <= 1/lambda_so^3) at t = {self.time:.6g} s")
 
     def _at_quadrature_points(self, cf):
         if not hasattr(self, "_qpoints"):
             et = ng.ET.TET if self.mesh.dim == 3 else ng.ET.TRIG
             self._qpoints = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.VOL)
         return np.asarray(cf(self._qpoints)).ravel()
+
+    def _at_surface_points(self, cf):
+        """Values of ``cf`` at the quadrature points of the membrane's boundary elements."""
+        if not hasattr(self, "_spoints"):
+            et = ng.ET.TRIG if self.mesh.dim == 3 else ng.ET.SEGM
+            pts = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.BND)
+            on_s = self.mesh.BoundaryCF({self.membrane.region: 1.0}, default=0.0)
+            self._spoints = (pts, np.asarray(on_s(pts)).ravel() > 0.5)
+        pts, mask = self._spoints
+        return np.asarray(cf(pts)).ravel()[mask]
 
     def fields(self):
         """Named fields for VTK output (SI units)."""
