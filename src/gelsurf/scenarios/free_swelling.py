@@ -21,7 +21,10 @@ from ..body import BodyMaterial
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
-from ..equilibrium import bath_potential, swelling_stretch
+from ..equilibrium import bath_potential, reference_stretch, swelling_stretch
+from ..errors import ConfigError
+from ..flory_rehner import R_GAS
+from ..membrane import Membrane
 from ..history import Constant, Exponential
 from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
@@ -41,6 +44,13 @@ SCHEMA = Schema(
         Field("bath.mu_e", default=-50.0, unit="J/mol", doc="chemical potential of the new bath"),
         Field("bath.ramp_time", default=None, unit="s", low=0, low_open=True,
               doc="time constant of the bath exchange (default 0.1 L^2/c_v)"),
+        Field("membrane.coated", bool, default=False, doc="coat the bath faces with a swelling material surface"),
+        Field("membrane.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
+        Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
+        Field("membrane.lambda_so", default=None, low=1, low_open=True,
+              doc="membrane reference stretch (default: in equilibrium with the reference bath)"),
+        Field("membrane.h", default=1e-5, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
+        Field("membrane.Ds", default=1e-9, unit="m^2/s", low=0, doc="membrane solvent diffusivity"),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("geometry.shape", str, default="cube", choices=("cube", "disk"), doc="body shape"),
         Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
@@ -49,7 +59,7 @@ SCHEMA = Schema(
         Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
     ],
-    sections={"body": "the gel", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
+    sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
 )
 
 
@@ -59,8 +69,6 @@ def _mesh_and_bcs(cfg, level):
     axisymmetric = cfg["model"]["axisymmetric"]
     if shape == "cube":
         if axisymmetric:
-            from ..errors import ConfigError
-
             raise ConfigError("model.axisymmetric = true needs geometry.shape = 'disk'")
         mesh = geometry.box(size, size, size, maxh=size / n)
         sym = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
@@ -95,8 +103,9 @@ class FreeSwelling:
         ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
         t_end = cfg["time"]["t_end"] or 4 * tau
         bath = Exponential(mu0, mu1, ramp)
+        membrane = _membrane(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
-                             temperature=Constant(T), mu_initial=mu0)
+                             temperature=Constant(T), mu_initial=mu0, membrane=membrane)
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
@@ -126,7 +135,7 @@ class FreeSwelling:
         plots.free_swelling(series, tau, target, out, "free_swelling.png")
 
         stretch = series["stretch"][-1]
-        return {
+        summary = {
             "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D",
             "shape": cfg["geometry"]["shape"],
             "mu_e_reference": mu0,
@@ -145,6 +154,35 @@ class FreeSwelling:
             "newton_iterations": stats.newton_iterations,
             "solve_wall_time_s": time.perf_counter() - started,
         }
+        if membrane is not None:
+            summary["membrane"] = _membrane_summary(problem, membrane, mu1, T)
+        return summary
+
+
+def _membrane(cfg, region, mu0, T):
+    """The coating; its reference state is in equilibrium with the same bath as the body's
+    (SPEC §2.2): a given lambda_so that disagrees is refused."""
+    m = cfg["membrane"]
+    props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=cfg["body"]["omega"], T=T)
+    lambda_so = m["lambda_so"]
+    if lambda_so is None:
+        lambda_so = reference_stretch(mu0, **props)
+    elif abs(bath_potential(lambda_so, **props) - mu0) > 1e-6 * R_GAS * T:
+        raise ConfigError(f"membrane.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
+                          f"(mu_e = {mu0:.6g} J/mol needs lambda_so = {reference_stretch(mu0, **props):.6g})")
+    return Membrane(region, Gs=m["Gs"], lambda_so=lambda_so, h=m["h"], Ds=m["Ds"], omega=cfg["body"]["omega"],
+                    chi_s=m["chi_s"])
+
+
+def _membrane_summary(problem, membrane, mu1, T):
+    area = problem.integrate(1.0, boundary=membrane.region)
+    mean = lambda cf: problem.integrate(cf, boundary=membrane.region) / area  # noqa: E731
+    delta, Js = problem.thickness_stretch(), problem.area_stretch()
+    free = swelling_stretch(mu1, G=membrane.Gs, chi=float(membrane.chi_s(T)), lambda_o=membrane.lambda_so,
+                            omega=membrane.omega, T=T)
+    return {"lambda_so": membrane.lambda_so, "thickness_stretch_mean": mean(delta), "area_stretch_mean": mean(Js),
+            "Js_delta_mean": mean(Js * delta), "free_stretch_equilibrium": free,
+            "dofs": problem.space.components[2].ndof}
 
 
 SCENARIO = FreeSwelling()
