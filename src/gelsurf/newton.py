@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import ngsolve as ng
+from threadpoolctl import threadpool_limits
 
 
 class NewtonFailure(Exception):
@@ -12,7 +13,16 @@ class NewtonFailure(Exception):
 
 
 def newton(form, state, freedofs, *, admissible, tolerance, max_iterations=25, inverse="umfpack"):
-    """Solve ``form(state) = 0`` on ``freedofs``; return the number of iterations.
+    """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
+    a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
+    2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured)."""
+    with threadpool_limits(1, user_api="blas"):
+        return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
+                       max_iterations=max_iterations, inverse=inverse)
+
+
+def _newton(form, state, freedofs, *, admissible, tolerance, max_iterations, inverse):
+    """Newton on ``form(state) = 0`` over ``freedofs``; returns the number of iterations.
 
     Convergence is measured in the energy norm ``|du . r|`` (joules: the u- and
     mu-residuals are work-conjugate to their unknowns), accepted below ``tolerance``
