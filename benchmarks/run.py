@@ -13,6 +13,7 @@ import json
 import os
 import platform
 import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -26,6 +27,7 @@ RESULTS = Path(__file__).resolve().parent / "results"
 
 CASES = {
     "free_swelling_cube": ("free-swelling", []),
+    "free_swelling_coated_cube": ("free-swelling", ["membrane.coated=true"]),
     "free_swelling_disk_axisymmetric": ("free-swelling", ["geometry.shape='disk'", "model.axisymmetric=true"]),
     "free_swelling_disk_3d": ("free-swelling", ["geometry.shape='disk'"]),
 }
@@ -49,6 +51,7 @@ def run_case(name, mesh):
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "threads": os.cpu_count(), "ranks": 1,
         "stretch_relative_error": summary["stretch_relative_error"],
+        "membrane_dofs": summary.get("membrane", {}).get("dofs", 0),
         "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, Python {platform.python_version()}",
     }
 
@@ -59,7 +62,12 @@ def main(argv=None):
     parser.add_argument("--case", action="append", choices=sorted(CASES))
     args = parser.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
-    for name in args.case or sorted(CASES):
+    # one case per process, so that peak memory is the case's own
+    if args.case is None or len(args.case) > 1:
+        for name in args.case or sorted(CASES):
+            subprocess.run([sys.executable, __file__, "--mesh", args.mesh, "--case", name], check=True)
+        return 0
+    for name in args.case:
         result = run_case(name, args.mesh)
         write_json(RESULTS / f"{name}-{args.mesh}.json", result)
         print(json.dumps(result), flush=True)

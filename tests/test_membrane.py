@@ -1,5 +1,6 @@
 """The swelling material surface in the FE solver (SPEC §1, §4; issue 3)."""
 
+import ngsolve as ng
 import numpy as np
 import pytest
 from scipy.optimize import brentq
@@ -44,6 +45,10 @@ def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(
     Js = problem._at_surface_points(problem.area_stretch())
     np.testing.assert_allclose(delta, lam, rtol=1e-6)
     np.testing.assert_allclose(Js, lam**2, rtol=1e-6)
+    # and the membrane is stress free (eq:freeswell): |S_s| << Gs h (its elastic scale)
+    S_s = problem.surface_fields()["S_s"]
+    S_norm = problem._at_surface_points(ng.sqrt(ng.InnerProduct(S_s, S_s)))
+    assert S_norm.max() < 1e-6 * G * 1e-5
 
 
 def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathick():

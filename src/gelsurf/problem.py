@@ -347,6 +347,22 @@ class GelProblem:
         pts, mask = self._spoints
         return np.asarray(cf(pts)).ravel()[mask]
 
+    def surface_fields(self):
+        """Membrane fields on S for VTK output (SI units): `eq:areaconstraint`,
+        `eq:constsurfpress`, `eq:constmusurf`, `eq:constsurfstress`, `eq:fluxsurf`."""
+        m = self.membrane
+        delta, Js = self.thickness_stretch(), self.area_stretch()
+        Fs = self.kin.surface_F(self.displacement())
+        C = Fs.trans * Fs
+        p_s = self.surface_pressure()
+        # dJ_s/dF^ = F^ (I1 I - C_s)/J_s, the 3x3 form of F^ C_s^*/J_s (F^ m = 0)
+        S_s = m.Gs * m.h / m.lambda_so * Fs - p_s * delta * Fs * (ng.Trace(C) * ng.Id(3) - C) / Js
+        c_s = self.surface_concentration()
+        h_s = -c_s * m.Ds / (fr.R_GAS * self._T) * self.mu_scale * self.kin.surface_grad(self.state.components[1])
+        return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": c_s, "mu_s": self.chemical_potential(),
+                "p_s": p_s, "S_s": S_s, "h_s": h_s,
+                "on_membrane": self.mesh.BoundaryCF({m.region: 1.0}, default=0.0)}
+
     def fields(self):
         """Named fields for VTK output (SI units)."""
         return {"displacement": self.displacement(), "mu": self.chemical_potential(),

@@ -1,4 +1,5 @@
-"""VTK output of a problem's fields (ParaView), one file per written time."""
+"""VTK output of a problem's fields (ParaView), one file per written time: the body's
+fields on the volume mesh and, with a membrane, its fields on the boundary mesh."""
 
 from __future__ import annotations
 
@@ -6,12 +7,19 @@ import ngsolve as ng
 
 
 class FieldWriter:
-    """Writes ``problem.fields()`` to ``<base>_<k>.vtu`` (+ a .pvd series written by NGSolve)."""
+    """Writes ``problem.fields()`` to ``<base>_<k>.vtu`` and ``problem.surface_fields()`` to
+    ``<base>_surface_<k>.vtu`` (with .pvd series written by NGSolve)."""
 
     def __init__(self, problem, base):
-        fields = problem.fields()
-        self._vtk = ng.VTKOutput(problem.mesh, coefs=list(fields.values()), names=list(fields),
-                                 filename=str(base), subdivision=1)
+        self._outputs = [(self._vtk(problem, problem.fields(), base), ng.VOL)]
+        if problem.membrane is not None:
+            self._outputs.append((self._vtk(problem, problem.surface_fields(), f"{base}_surface"), ng.BND))
+
+    @staticmethod
+    def _vtk(problem, fields, filename):
+        return ng.VTKOutput(problem.mesh, coefs=list(fields.values()), names=list(fields),
+                            filename=str(filename), subdivision=1)
 
     def write(self, t):
-        self._vtk.Do(time=t)
+        for vtk, vb in self._outputs:
+            vtk.Do(time=t, vb=vb)
