@@ -117,3 +117,46 @@ def test_bad_membrane_input_is_named():
         Membrane("top", Gs=G, lambda_so=LO, h=-1.0, Ds=D)
     with pytest.raises(MeshError, match="coat"):
         GelProblem(structured_box(L, L, L, 1, 1, 1), BODY, [], membrane=Membrane("coat", Gs=G, lambda_so=LO, h=1e-6, Ds=D))
+
+
+def _uptake_with_resistance(k, t_end, dt, dmu=0.5):
+    membrane = Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-6, Ds=D, chi_s=CHI, k=k)
+    problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY,
+                         CORNER + [Bath("xmax|ymax|zmax", Constant(MU0 + dmu))], membrane=membrane)
+    body_solvent = lambda: problem.integrate(problem.concentration())  # noqa: E731
+    n0, times, uptake = body_solvent(), [], []
+
+    def record(p):
+        times.append(p.time)
+        uptake.append(body_solvent() - n0)
+
+    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt, growth=1.0), on_step=record)
+    return np.array(times), np.array(uptake), problem
+
+
+def test_interface_resistance_limits_the_exchange_to_the_robin_law():
+    """With k > 0 and tau_k = k V (dc/dmu) / A >> L^2/c_v, the body stays nearly uniform and
+    takes up solvent as 1 - exp(-t/tau_k) (lumped Robin exchange, linear regime).  The
+    membrane itself equilibrates with the bath at once, so only the body's content is
+    compared."""
+    from gelsurf.equilibrium import chemical_potential
+
+    eps = 1e-6
+    dmu_dJ = (chemical_potential(1 + eps, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)
+              - chemical_potential(1 - eps, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)) / (2 * eps) / 3
+    capacity = L**3 / (OMEGA * dmu_dJ)  # mol per J/mol of the freely swelling body
+    tau_k = 30 * TAU
+    k = tau_k * 3 * L**2 / capacity
+    times, uptake, problem = _uptake_with_resistance(k, tau_k, tau_k / 20)
+    final = 0.5 * capacity
+    lumped = final * (1 - np.exp(-times / tau_k))
+    # deviations: diffusion inside (TAU/tau_k ~ 3 %) and backward Euler (dt/2tau_k ~ 2.5 %)
+    np.testing.assert_allclose(uptake, lumped, rtol=0.06)
+    assert uptake[-1] / final == pytest.approx(1 - np.exp(-1), rel=0.05)
+
+
+def test_small_interface_resistance_recovers_continuity():
+    """k -> 0 gives the continuity solution `eq:contcond` (body uptake; difference ~ k)."""
+    _, resistive, _ = _uptake_with_resistance(1e-3, 2 * TAU, 0.2 * TAU)
+    _, continuous, _ = _uptake_with_resistance(0.0, 2 * TAU, 0.2 * TAU)
+    np.testing.assert_allclose(resistive, continuous, rtol=1e-3)

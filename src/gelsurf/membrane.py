@@ -24,7 +24,9 @@ class Membrane:
     ``Gs``, ``chi_s`` (a chi(T) law or number), ``lambda_so`` (reference swelling stretch
     from dry), ``h`` (reference thickness, m), ``Ds`` (surface diffusivity of the solvent,
     `eq:fluxsurf`), ``omega`` (solvent molar volume; Omega_s = Omega/h), ``c_n`` (normal
-    thickness load of `eq:balathick`, N/m^2)."""
+    thickness load of `eq:balathick`, N/m^2), ``k`` (interface resistance of the paper's
+    Remark after `eq:fluxsurf`, (mu|S - mu_s) = k h.m, in J s m^2/mol^2; 0 = continuity
+    `eq:contcond`)."""
 
     region: str
     Gs: float
@@ -34,6 +36,7 @@ class Membrane:
     omega: float = 6e-5
     chi_s: Callable = field(default=ConstantChi(0.2))
     c_n: float = 0.0
+    k: float = 0.0
 
     def __post_init__(self):
         if not callable(self.chi_s):
@@ -44,6 +47,8 @@ class Membrane:
                 raise ConfigError(f"membrane.{name} = {value!r} must be a finite number > {low:g}")
         if not (math.isfinite(self.Ds) and self.Ds >= 0):
             raise ConfigError(f"membrane.Ds = {self.Ds!r} must be a finite number >= 0")
+        if not (math.isfinite(self.k) and self.k >= 0):
+            raise ConfigError(f"membrane.k = {self.k!r} must be a finite number >= 0")
         if not math.isfinite(self.c_n):
             raise ConfigError(f"membrane.c_n = {self.c_n!r} must be finite")
 

@@ -47,7 +47,10 @@ class GelProblem:
     potential of the reference state (`eq:chemeq2` with lambda = 1).  ``membrane`` (a
     :class:`gelsurf.membrane.Membrane`) adds a swelling material surface on its region S:
     its thickness stretch delta is a third field on S, its chemical potential is the
-    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e."""
+    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e.  With an
+    interface resistance k > 0 (the paper's Remark after `eq:fluxsurf`) mu_s is a fourth
+    field on S, exchanging q = (mu_s - mu|S)/k with the body; baths and fluxes on S then
+    act on mu_s."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, order=2, tolerance=1e-9):
@@ -70,13 +73,19 @@ class GelProblem:
             elif isinstance(bc, Clamp):
                 for k in range(mesh.dim):
                     fixed[k].append(bc.boundary)
-        bath = [bc.boundary for bc in self.bcs if isinstance(bc, Bath)]
+        self.resistive = membrane is not None and membrane.k > 0
+        self._potential = {id(bc): self._potential_field(bc) for bc in self.bcs if isinstance(bc, (Bath, Flux))}
+        baths = {i: [bc.boundary for bc in self.bcs if isinstance(bc, Bath) and self._potential[id(bc)] == i]
+                 for i in (1, 3)}
         names = "xyz"[: mesh.dim]
         V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)})
-        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(bath))
+        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[1]))
         spaces = [V, Q]
         if membrane is not None:
-            spaces.append(ng.H1(mesh, order=order, definedon=mesh.Boundaries(membrane.region)))
+            region = mesh.Boundaries(membrane.region)
+            spaces.append(ng.H1(mesh, order=order, definedon=region))
+            if self.resistive:
+                spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[3])))
         self.space = ng.FESpace(spaces)
         self.state = ng.GridFunction(self.space)
         self.previous = ng.GridFunction(self.space)
@@ -85,7 +94,7 @@ class GelProblem:
         self._chi = ng.Parameter(float(body.chi(T0)))
         self._chi_s = ng.Parameter(float(membrane.chi_s(T0)) if membrane else 0.0)
         self._dt = ng.Parameter(1.0)
-        self._bath_dofs = self._dofs_on(Q, bath) if bath else None
+        self._bath_dofs = self._dofs_on(1, baths[1]) | self._dofs_on(3, baths[3])
         self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs if isinstance(bc, (Bath, Flux, Traction))}
         self._build_forms()
         self.energy_scale = body.G / body.lambda_o * self.integrate(1.0)
@@ -109,12 +118,24 @@ class GelProblem:
                 raise MeshError(f"{type(bc).__name__} names boundary {missing[0]!r}, which the mesh does not have "
                                 f"(it has: {', '.join(sorted(known))})")
 
-    def _dofs_on(self, Q, boundaries):
-        """Mask of the mu-DOFs (in the product space) that lie on ``boundaries``."""
-        on = Q.GetDofs(self.mesh.Boundaries(_union(boundaries)))
+    def _potential_field(self, bc):
+        """Index of the field a Bath or Flux acts on: mu (1), or mu_s (3) on a resistive S."""
+        if not self.resistive:
+            return 1
+        on_s = [n in self.membrane.region.split("|") for n in bc.boundary.split("|")]
+        if any(on_s) and not all(on_s):
+            raise ConfigError(f"{type(bc).__name__} on {bc.boundary!r} must lie either within the membrane region "
+                              f"{self.membrane.region!r} or outside it when the interface resistance k > 0")
+        return 3 if all(on_s) else 1
+
+    def _dofs_on(self, index, boundaries):
+        """Mask (over the product space) of the DOFs of field ``index`` on ``boundaries``."""
         mask = np.zeros(self.space.ndof, dtype=bool)
-        offset = self.space.components[0].ndof
-        mask[offset:offset + Q.ndof] = np.array(on, dtype=bool)
+        if not boundaries:
+            return mask
+        component = self.space.components[index]
+        offset = sum(c.ndof for c in self.space.components[:index])
+        mask[offset:offset + component.ndof] = np.array(component.GetDofs(self.mesh.Boundaries(_union(boundaries))))
         return mask
 
     def _build_forms(self):
@@ -132,14 +153,18 @@ class GelProblem:
         a += ng.Variation(((W + c_prev * mus * mu_hat) * w).Compile() * ng.dx)
         a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.grad(mu_hat), kin.grad(nu)) * w * ng.dx
         if self.membrane is not None:
-            self._add_membrane_terms(a, u, mu_hat, trial[2], nu)
+            potential, test_s = (trial[3], test[3]) if self.resistive else (mu_hat, nu)
+            self._add_membrane_terms(a, u, potential, trial[2], test_s)
+            if self.resistive:
+                ds = ng.ds(definedon=self.mesh.Boundaries(self.membrane.region))
+                a += -self._dt * mus**2 / self.membrane.k * (mu_hat - potential) * (nu - test_s) * w * ds
         for bc in self.bcs:
             ds = ng.ds(definedon=self.mesh.Boundaries(bc.boundary))
             if isinstance(bc, Traction):
                 t = ng.CF(tuple(bc.vector[: self.mesh.dim]))
                 a += ng.Variation(-self._params[id(bc)] * ng.InnerProduct(t, u) * w * ds)
             elif isinstance(bc, Flux):
-                a += self._dt * mus * self._params[id(bc)] * nu * w * ds
+                a += self._dt * mus * self._params[id(bc)] * test[self._potential[id(bc)]] * w * ds
         self.form = a
 
     def _add_membrane_terms(self, a, u, mu_hat, delta, nu):
@@ -161,7 +186,10 @@ class GelProblem:
         self.state.vec[:] = 0
         self.state.components[1].Set(self.mu_initial / self.mu_scale)
         if self.membrane is not None:
-            self.state.components[2].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
+            region = self.mesh.Boundaries(self.membrane.region)
+            self.state.components[2].Set(1.0, ng.BND, definedon=region)
+            if self.resistive:
+                self.state.components[3].Set(self.mu_initial / self.mu_scale, ng.BND, definedon=region)
         for bc in self.bcs:
             if isinstance(bc, Clamp) and bc.value is not None:
                 _set_on_boundary(self.state.components[0], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
@@ -178,7 +206,8 @@ class GelProblem:
             if isinstance(bc, Bath):
                 value = float(bc.mu_e(t))
                 self._params[id(bc)].Set(value)
-                _set_on_boundary(self.state.components[1], value / self.mu_scale, self.mesh.Boundaries(bc.boundary))
+                _set_on_boundary(self.state.components[self._potential[id(bc)]], value / self.mu_scale,
+                                 self.mesh.Boundaries(bc.boundary))
             elif isinstance(bc, Flux):
                 self._params[id(bc)].Set(float(bc.q(t)))
             elif isinstance(bc, Traction):
@@ -215,12 +244,14 @@ class GelProblem:
     def _bath_inflow(self):
         """Solvent that entered through the bath boundaries during the last step (mol),
         from the residual of the solvent balance at the prescribed-mu DOFs."""
-        if self._bath_dofs is None:
+        if not self._bath_dofs.any():
             return 0.0
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
         one = ng.GridFunction(self.space)
         one.components[1].Set(1.0)
+        if self.resistive:
+            one.components[3].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
         mask = self._bath_dofs
         return -float(np.dot(r.FV().NumPy()[mask], one.vec.FV().NumPy()[mask])) / self.mu_scale
 
@@ -248,6 +279,10 @@ class GelProblem:
 
     def concentration(self, gf=None):
         return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
+
+    def surface_chemical_potential(self, gf=None):
+        """mu_s: the trace of mu (`eq:contcond`), or its own field on a resistive interface."""
+        return self.mu_scale * (gf or self.state).components[3] if self.resistive else self.chemical_potential(gf)
 
     def thickness_stretch(self, gf=None):
         return (gf or self.state).components[2]
@@ -358,8 +393,10 @@ class GelProblem:
         # dJ_s/dF^ = F^ (I1 I - C_s)/J_s, the 3x3 form of F^ C_s^*/J_s (F^ m = 0)
         S_s = m.Gs * m.h / m.lambda_so * Fs - p_s * delta * Fs * (ng.Trace(C) * ng.Id(3) - C) / Js
         c_s = self.surface_concentration()
-        h_s = -c_s * m.Ds / (fr.R_GAS * self._T) * self.mu_scale * self.kin.surface_grad(self.state.components[1])
-        return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": c_s, "mu_s": self.chemical_potential(),
+        mu_s = self.surface_chemical_potential()
+        h_s = -c_s * m.Ds / (fr.R_GAS * self._T) * self.mu_scale * self.kin.surface_grad(
+            self.state.components[3 if self.resistive else 1])
+        return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": c_s, "mu_s": mu_s,
                 "p_s": p_s, "S_s": S_s, "h_s": h_s,
                 "on_membrane": self.mesh.BoundaryCF({m.region: 1.0}, default=0.0)}
 
