@@ -14,24 +14,26 @@ from .newton import NewtonFailure
 
 # Steps of problems with at least this many unknowns run inside ng.TaskManager() (2 threads
 # on this 2-core machine); smaller ones run sequentially.  Measured with GelProblem on
-# structured boxes, one backward-Euler step (3-4 Newton iterations) entered the way
-# integrate() does, min of 5-9 interleaved repeats (shared machine, load average 1.5-2.5):
-#     tets   ndof   advance: sequential -> TaskManager
-#       48    402       75 ->   644 ms   x8.6
-#      108    783      181 ->   729 ms   x4.0
-#      384   2312      548 ->   811 ms   x1.5
-#      750   4209     1159 ->  1173 ms   x1.01   (second run 1166 -> 1089, x0.93)
-#     1080   5871     1579 ->  1458 ms   x0.92
-#     2058  10637     3466 ->  2886 ms   x0.83
-#     3072  15468     6618 ->  5040 ms   x0.76
-#     4800  23580    11901 ->  9587 ms   x0.81
-# So the break-even is ~4000 DOFs.  AssembleLinearization alone is 1.6-1.9x *faster*
-# threaded at every size (108 tets 22.8 -> 14.5 ms, 1080: 299 -> 165 ms, 4800: 1287 ->
-# 674 ms); the fixed ~0.5 s per small step is lost to OpenBLAS's own threads (UMFPACK's BLAS)
-# spinning after each factorisation and starving the TaskManager's workers: the next
-# threaded Apply takes ~70 ms instead of 1 ms.  With OPENBLAS_NUM_THREADS=1 the threaded
-# step wins at every size (402 ndof 69 -> 62 ms, 2312 ndof 504 -> 320 ms).
-TASK_MANAGER_MIN_DOFS = 4000
+# structured boxes: one backward-Euler step (3-4 Newton iterations, one BLAS thread inside
+# Newton), the TaskManager entered around it as integrate() does; min of 5-7 interleaved
+# repeats, on the shared machine as found ("idle": load ~1.5 including the benchmark) and
+# with one core kept busy by a spinning process ("busy"):
+#     tets   ndof   idle: seq -> threaded      busy: seq -> threaded
+#       48    402     88 ->    78 ms  x0.89     103 ->   337 ms  x3.3
+#      108    783    208 ->   150 ms  x0.72     198 ->   824 ms  x4.2
+#      384   2312    436 ->   352 ms  x0.81     566 ->   992 ms  x1.75
+#      750   4209   1222 ->   911 ms  x0.75    1286 ->  1722 ms  x1.34
+#     1080   5871   1901 ->  1307 ms  x0.69    1682 ->  2103 ms  x1.25
+#     2058  10637   4405 ->  3107 ms  x0.71    4248 ->  4276 ms  x1.01
+#     3072  15468   8316 ->  7121 ms  x0.86   10029 ->  8771 ms  x0.87
+#     4800  23580  15851 -> 12671 ms  x0.80   14620 -> 13344 ms  x0.91
+# AssembleLinearization alone (min of 9): idle 108 tets 24.5 -> 18.0 ms, 1080: 267 -> 170 ms,
+# 4800: 1293 -> 686 ms; busy 32.4 -> 99.2 ms, 341 -> 345 ms, 1341 -> 1035 ms.  So from
+# ~10 000 DOFs threading never loses; below, it gains 10-30 % on an idle machine but loses
+# 1.2-4x as soon as another process holds a core.  (Keeping one TaskManager open across
+# steps does not help: busy, 402 DOFs 64 -> 552 ms.  Before Newton limited BLAS to one
+# thread, OpenBLAS's spinning threads made small threaded steps ~0.5 s slower even idle.)
+TASK_MANAGER_MIN_DOFS = 10_000
 
 
 def _threads(problem):
