@@ -213,6 +213,8 @@ def test_random_data_loads_or_raises_config_error(flat, nest):
 @given(st.lists(st.text(max_size=20) | st.builds("{}={}".format, _keys, st.text(max_size=12)), max_size=4))
 def test_random_overrides_load_or_raise_config_error(overrides):
     try:
-        load_config(SCHEMA, overrides=overrides)
-    except ConfigError:
-        pass
+        config = load_config(SCHEMA, overrides=overrides)
+    except ConfigError as err:
+        assert str(err) and "\n" not in str(err)
+    else:
+        assert set(config) == {"body", "membrane", "bath", "time", "mesh", "output"}

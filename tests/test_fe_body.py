@@ -88,7 +88,7 @@ def relax_cube(body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
     return problem
 
 
-def check_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
+def assert_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
     lam_exact = swelling_stretch(mu_end, G=G, chi=chi, lambda_o=lambda_o, omega=OMEGA, T=T)
     lam_fe = (problem.volume() / L_CUBE**3) ** (1 / 3)
     # The end state is a homogeneous stretch, which P2 displacements represent exactly, so
@@ -115,7 +115,7 @@ def test_free_swelling_end_state_matches_chemeq2():
     """SPEC §4: mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2."""
     mu1 = MU0 / 2
     problem = relax_cube(BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI)
-    check_free_swelling_end_state(problem, mu1, lambda_o=LAMBDA_O, chi=CHI)
+    assert_free_swelling_end_state(problem, mu1, lambda_o=LAMBDA_O, chi=CHI)
 
 
 def test_free_swelling_other_material_deswelling():
@@ -125,7 +125,7 @@ def test_free_swelling_other_material_deswelling():
     mu_ref = bath_potential(2.0, G=G, chi=0.3, omega=OMEGA, T=T)
     mu1 = 2 * mu_ref
     problem = relax_cube(body, mu_ref, mu1, t_end_tau=60, lambda_o=2.0, chi=0.3)
-    check_free_swelling_end_state(problem, mu1, lambda_o=2.0, chi=0.3)
+    assert_free_swelling_end_state(problem, mu1, lambda_o=2.0, chi=0.3)
 
 
 # --- 3: patch tests -----------------------------------------------------------------------

@@ -9,7 +9,7 @@ from typing import Callable
 import ngsolve as ng
 
 from .chi import ConstantChi
-from .errors import ConfigError
+from .errors import ConfigError, require_bounds
 
 
 @dataclass(frozen=True)
@@ -28,10 +28,8 @@ class BodyMaterial:
     def __post_init__(self):
         if not callable(self.chi):
             object.__setattr__(self, "chi", ConstantChi(float(self.chi)))
-        for name, low in (("G", 0.0), ("D", 0.0), ("omega", 0.0), ("lambda_o", 1.0)):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > low):
-                raise ConfigError(f"body.{name} = {value!r} must be a finite number > {low:g}")
+        require_bounds(self, "body", {"G": (0.0, True), "D": (0.0, True), "omega": (0.0, True),
+                                      "lambda_o": (1.0, True)})
 
 
 class Kinematics:

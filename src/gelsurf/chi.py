@@ -6,13 +6,11 @@ temperatures in K.
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, finite_number
 
 
 def _out(x):
@@ -65,18 +63,13 @@ class LinearChi:
 _LAWS = {"tanh": TanhChi, "linear": LinearChi}
 
 
-def _number(value, where):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ConfigError(f"{where} = {value!r} must be a finite number")
-    return float(value)
-
 
 def chi_law_from_config(value, name="chi"):
     """A chi law from configuration data: a number (constant) or a table
     ``{law = "tanh", chi_L, chi_H, T_t, delta_T}`` / ``{law = "linear", chi_0, T_0, slope}``.
     Errors name ``name`` and the offending key."""
     if not isinstance(value, dict):
-        return ConstantChi(_number(value, name))
+        return ConstantChi(finite_number(value, name))
     law = value.get("law")
     if law not in _LAWS:
         raise ConfigError(f"{name}.law = {law!r}: expected one of {sorted(_LAWS)}")
@@ -88,7 +81,7 @@ def chi_law_from_config(value, name="chi"):
     missing = [k for k in keys if k not in value]
     if missing:
         raise ConfigError(f"{name}.{missing[0]}: missing for law {law!r}")
-    params = {k: _number(value[k], f"{name}.{k}") for k in keys}
+    params = {k: finite_number(value[k], f"{name}.{k}") for k in keys}
     try:
         return cls(**params)
     except ConfigError as err:

@@ -1,5 +1,8 @@
 """User-facing errors: each carries one clear message and ends the CLI with a non-zero exit."""
 
+import math
+import numbers
+
 
 class GelsurfError(Exception):
     """Base class of every error that is the user's to fix (bad input, unreadable mesh,
@@ -16,3 +19,27 @@ class MeshError(GelsurfError):
 
 class ConvergenceError(GelsurfError):
     """A time step could not be made to converge within the allowed step cuts."""
+
+
+def require_bounds(obj, section, bounds):
+    """ConfigError unless every ``getattr(obj, name)`` is finite and above its bound:
+    ``bounds`` maps name -> (low, strict); ``low = None`` only asks for finiteness."""
+    for name, (low, strict) in bounds.items():
+        value = getattr(obj, name)
+        ok = math.isfinite(value) and (low is None or (value > low if strict else value >= low))
+        if not ok:
+            rule = "" if low is None else f" {'>' if strict else '>='} {low:g}"
+            raise ConfigError(f"{section}.{name} = {value!r} must be a finite number{rule}")
+
+
+def finite_number(value, where):
+    """``float(value)``, or ConfigError naming ``where`` unless value is a finite real
+    (bools are not numbers; ints too large for a float are refused)."""
+    try:
+        ok = not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value)
+    except OverflowError:
+        ok = False
+    if not ok:
+        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+        raise ConfigError(f"{where} = {shown} must be a finite number")
+    return float(value)

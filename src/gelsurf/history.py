@@ -7,24 +7,17 @@ stepping to land on them.
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError
+from .errors import ConfigError, finite_number
 
 
 def _out(x):
     x = np.asarray(x, dtype=float)
     return float(x) if x.ndim == 0 else x
 
-
-def _finite(value, where):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ConfigError(f"{where} = {value!r} must be a finite number")
-    return float(value)
 
 
 def _table(times, values, where_t, where_v):
@@ -34,8 +27,8 @@ def _table(times, values, where_t, where_v):
             raise ConfigError(f"{where} = {seq!r} must be a list of numbers")
     if len(times) == 0 or len(times) != len(values):
         raise ConfigError(f"{where_t} and {where_v} must be non-empty and of equal length ({len(times)} vs {len(values)})")
-    t = tuple(_finite(x, f"{where_t}[{i}]") for i, x in enumerate(times))
-    v = tuple(_finite(x, f"{where_v}[{i}]") for i, x in enumerate(values))
+    t = tuple(finite_number(x, f"{where_t}[{i}]") for i, x in enumerate(times))
+    v = tuple(finite_number(x, f"{where_v}[{i}]") for i, x in enumerate(values))
     if any(b <= a for a, b in zip(t, t[1:])):
         raise ConfigError(f"{where_t} = {list(t)} must be strictly increasing")
     return t, v
@@ -127,7 +120,7 @@ def history_from_config(value, name):
     t = [...], value = [...]}`` or ``{kind = "exponential", start, end, tau}``.
     Errors name ``name`` and the offending key."""
     if not isinstance(value, dict):
-        return Constant(_finite(value, name))
+        return Constant(finite_number(value, name))
     kind = value.get("kind")
     if kind in _TABLE_KINDS:
         _check_keys(value, ("t", "value"), name, kind)
@@ -135,7 +128,7 @@ def history_from_config(value, name):
         return _TABLE_KINDS[kind](t, v)
     if kind == "exponential":
         _check_keys(value, ("start", "end", "tau"), name, kind)
-        params = {k: _finite(value[k], f"{name}.{k}") for k in ("start", "end", "tau")}
+        params = {k: finite_number(value[k], f"{name}.{k}") for k in ("start", "end", "tau")}
         try:
             return Exponential(**params)
         except ConfigError as err:

@@ -9,12 +9,11 @@ paper's psi_s (`eq:flory3d` integrated through the thickness) with c_s eliminate
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Callable
 
 from .chi import ConstantChi
-from .errors import ConfigError
+from .errors import require_bounds
 
 
 @dataclass(frozen=True)
@@ -41,16 +40,9 @@ class Membrane:
     def __post_init__(self):
         if not callable(self.chi_s):
             object.__setattr__(self, "chi_s", ConstantChi(float(self.chi_s)))
-        for name, low in (("Gs", 0.0), ("h", 0.0), ("omega", 0.0), ("lambda_so", 1.0)):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > low):
-                raise ConfigError(f"membrane.{name} = {value!r} must be a finite number > {low:g}")
-        if not (math.isfinite(self.Ds) and self.Ds >= 0):
-            raise ConfigError(f"membrane.Ds = {self.Ds!r} must be a finite number >= 0")
-        if not (math.isfinite(self.k) and self.k >= 0):
-            raise ConfigError(f"membrane.k = {self.k!r} must be a finite number >= 0")
-        if not math.isfinite(self.c_n):
-            raise ConfigError(f"membrane.c_n = {self.c_n!r} must be finite")
+        require_bounds(self, "membrane", {"Gs": (0.0, True), "h": (0.0, True), "omega": (0.0, True),
+                                          "lambda_so": (1.0, True), "Ds": (0.0, False), "k": (0.0, False),
+                                          "c_n": (None, False)})
 
     @property
     def omega_s(self):
