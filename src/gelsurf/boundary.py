@@ -1,6 +1,8 @@
-"""Boundary conditions of the body (paper §`sec:weakform`): each names a boundary region
-of the mesh ("xmax" or a union "xmax|ymax").  Unmentioned boundaries are traction free
-and impermeable."""
+"""Boundary conditions (paper §`sec:weakform`).  Those of the body name a boundary region
+of the mesh ("xmax" or a union "xmax|ymax"); unmentioned boundaries are traction free
+and impermeable.  Those on the membrane's edge ∂S (:class:`EdgeBath`, :class:`EdgeFlux`)
+name an edge region of the mesh (in the axisymmetric section: a named point); an
+unmentioned part of ∂S has no surface flux across it (which is also the symmetry condition)."""
 
 from __future__ import annotations
 
@@ -55,4 +57,21 @@ class Flux:
     """Prescribed solvent inflow ``q(t) = -h.m`` (mol per unit reference area and time)."""
 
     boundary: str
+    q: object
+
+
+@dataclass(frozen=True)
+class EdgeBath:
+    """Prescribed membrane chemical potential ``mu_s = mu_e(t)`` on the edge ``edge`` of ∂S."""
+
+    edge: str
+    mu_e: object
+
+
+@dataclass(frozen=True)
+class EdgeFlux:
+    """Prescribed surface inflow ``q(t) = -h_s.nu`` across the edge ``edge`` of ∂S into S
+    (mol per unit reference length of ∂S and time; `eq:fluxsurf`, `eq:localmassbalsurf`)."""
+
+    edge: str
     q: object

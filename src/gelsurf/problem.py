@@ -20,23 +20,37 @@ import ngsolve as ng
 
 from . import flory_rehner as fr
 from .body import BodyMaterial, Kinematics, area_stretch
-from .boundary import AXES, Bath, Clamp, Flux, Symmetry, Traction
+from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, Flux, Symmetry, Traction
 from .errors import ConfigError, MeshError
 from .history import Constant
 from .newton import NewtonFailure, newton
 
 
+_BATHS, _FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
+
+
 def _set_on_boundary(gf, value, region):
-    """Interpolate ``value`` into the DOFs of ``gf`` on the boundary ``region`` only
-    (``GridFunction.Set(..., BND)`` alone would zero every other DOF)."""
+    """Interpolate ``value`` into the DOFs of ``gf`` on the boundary (or edge) ``region``
+    only (``GridFunction.Set(..., BND)`` alone would zero every other DOF)."""
     tmp = ng.GridFunction(gf.space)
-    tmp.Set(value, ng.BND, definedon=region)
+    tmp.Set(value, region.VB(), definedon=region)
     mask = np.array(gf.space.GetDofs(region), dtype=bool)
     gf.vec.FV().NumPy()[mask] = tmp.vec.FV().NumPy()[mask]
 
 
 def _union(names):
     return "|".join(sorted(set(names)))
+
+
+def _measure(region):
+    """The integration symbol over a boundary region (ds) or an edge region of the mesh."""
+    if region.VB() == ng.BBND:
+        return ng.comp.DifferentialSymbol(ng.BBND)(definedon=region)
+    return ng.ds(definedon=region)
+
+
+def _is_edge(bc):
+    return isinstance(bc, (EdgeBath, EdgeFlux))
 
 
 class GelProblem:
@@ -47,10 +61,10 @@ class GelProblem:
     potential of the reference state (`eq:chemeq2` with lambda = 1).  ``membrane`` (a
     :class:`gelsurf.membrane.Membrane`) adds a swelling material surface on its region S:
     its thickness stretch delta is a third field on S, its chemical potential is the
-    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e.  With an
-    interface resistance k > 0 (the paper's Remark after `eq:fluxsurf`) mu_s is a fourth
-    field on S, exchanging q = (mu_s - mu|S)/k with the body; baths and fluxes on S then
-    act on mu_s."""
+    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e; EdgeBath and
+    EdgeFlux act on the edge ∂S.  With an interface resistance k > 0 (the paper's Remark
+    after `eq:fluxsurf`) mu_s is a fourth field on S, exchanging q = (mu_s - mu|S)/k with
+    the body; baths and fluxes on S or ∂S then act on mu_s."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, order=2, tolerance=1e-9):
@@ -74,18 +88,20 @@ class GelProblem:
                 for k in range(mesh.dim):
                     fixed[k].append(bc.boundary)
         self.resistive = membrane is not None and membrane.k > 0
-        self._potential = {id(bc): self._potential_field(bc) for bc in self.bcs if isinstance(bc, (Bath, Flux))}
-        baths = {i: [bc.boundary for bc in self.bcs if isinstance(bc, Bath) and self._potential[id(bc)] == i]
-                 for i in (1, 3)}
+        self._potential = {id(bc): self._potential_field(bc) for bc in self.bcs if isinstance(bc, _BATHS + _FLUXES)}
+        baths = {(i, edge): [self._where(bc) for bc in self.bcs if isinstance(bc, _BATHS)
+                             and self._potential[id(bc)] == i and _is_edge(bc) == edge]
+                 for i in (1, 3) for edge in (False, True)}
         names = "xyz"[: mesh.dim]
         V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)})
-        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[1]))
+        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[1, False]), dirichlet_bbnd=_union(baths[1, True]))
         spaces = [V, Q]
         if membrane is not None:
             region = mesh.Boundaries(membrane.region)
             spaces.append(ng.H1(mesh, order=order, definedon=region))
             if self.resistive:
-                spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[3])))
+                spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[3, False]),
+                                    dirichlet_bbnd=_union(baths[3, True])))
         self.space = ng.FESpace(spaces)
         self.state = ng.GridFunction(self.space)
         self.previous = ng.GridFunction(self.space)
@@ -94,8 +110,12 @@ class GelProblem:
         self._chi = ng.Parameter(float(body.chi(T0)))
         self._chi_s = ng.Parameter(float(membrane.chi_s(T0)) if membrane else 0.0)
         self._dt = ng.Parameter(1.0)
-        self._bath_dofs = self._dofs_on(1, baths[1]) | self._dofs_on(3, baths[3])
-        self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs if isinstance(bc, (Bath, Flux, Traction))}
+        self._bath_dofs = np.zeros(self.space.ndof, dtype=bool)
+        for bc in self.bcs:
+            if isinstance(bc, _BATHS):
+                self._bath_dofs |= self._dofs_on(self._potential[id(bc)], self._region(bc))
+        self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs
+                        if isinstance(bc, _BATHS + _FLUXES + (Traction,))}
         self._build_forms()
         self.energy_scale = body.G / body.lambda_o * self.integrate(1.0)
         if membrane is not None:
@@ -108,34 +128,47 @@ class GelProblem:
 
     # --- set-up ---------------------------------------------------------------------
 
+    def _where(self, bc):
+        """The region name(s) a condition (or the membrane) acts on."""
+        if bc is self.membrane:
+            return bc.region
+        return bc.edge if _is_edge(bc) else bc.boundary
+
+    def _region(self, bc):
+        return self.mesh.BBoundaries(bc.edge) if _is_edge(bc) else self.mesh.Boundaries(self._where(bc))
+
     def _check_boundaries(self):
-        known = set(self.mesh.GetBoundaries())
         regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
         for bc in regions:
-            where = bc.region if bc is self.membrane else bc.boundary
-            missing = [n for n in where.split("|") if n not in known]
+            if _is_edge(bc) and self.membrane is None:
+                raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} acts on the membrane's edge ∂S, "
+                                  f"but the problem has no membrane")
+            kind, known = (("edge", self.mesh.GetBBoundaries()) if _is_edge(bc)
+                           else ("boundary", self.mesh.GetBoundaries()))
+            known = {n for n in known if n}
+            missing = [n for n in self._where(bc).split("|") if n not in known]
             if missing:
-                raise MeshError(f"{type(bc).__name__} names boundary {missing[0]!r}, which the mesh does not have "
-                                f"(it has: {', '.join(sorted(known))})")
+                raise MeshError(f"{type(bc).__name__} names {kind} {missing[0]!r}, which the mesh does not have "
+                                f"(it has: {', '.join(sorted(known)) or 'none named'})")
 
     def _potential_field(self, bc):
-        """Index of the field a Bath or Flux acts on: mu (1), or mu_s (3) on a resistive S."""
+        """Index of the field a bath or flux acts on: mu (1), or mu_s (3) on a resistive S."""
         if not self.resistive:
             return 1
+        if _is_edge(bc):
+            return 3
         on_s = [n in self.membrane.region.split("|") for n in bc.boundary.split("|")]
         if any(on_s) and not all(on_s):
             raise ConfigError(f"{type(bc).__name__} on {bc.boundary!r} must lie either within the membrane region "
                               f"{self.membrane.region!r} or outside it when the interface resistance k > 0")
         return 3 if all(on_s) else 1
 
-    def _dofs_on(self, index, boundaries):
-        """Mask (over the product space) of the DOFs of field ``index`` on ``boundaries``."""
+    def _dofs_on(self, index, region):
+        """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""
         mask = np.zeros(self.space.ndof, dtype=bool)
-        if not boundaries:
-            return mask
         component = self.space.components[index]
         offset = sum(c.ndof for c in self.space.components[:index])
-        mask[offset:offset + component.ndof] = np.array(component.GetDofs(self.mesh.Boundaries(_union(boundaries))))
+        mask[offset:offset + component.ndof] = np.array(component.GetDofs(region))
         return mask
 
     def _build_forms(self):
@@ -159,11 +192,13 @@ class GelProblem:
                 ds = ng.ds(definedon=self.mesh.Boundaries(self.membrane.region))
                 a += -self._dt * mus**2 / self.membrane.k * (mu_hat - potential) * (nu - test_s) * w * ds
         for bc in self.bcs:
-            ds = ng.ds(definedon=self.mesh.Boundaries(bc.boundary))
+            if not isinstance(bc, (Traction,) + _FLUXES):
+                continue
+            ds = _measure(self._region(bc))
             if isinstance(bc, Traction):
                 t = ng.CF(tuple(bc.vector[: self.mesh.dim]))
                 a += ng.Variation(-self._params[id(bc)] * ng.InnerProduct(t, u) * w * ds)
-            elif isinstance(bc, Flux):
+            else:
                 a += self._dt * mus * self._params[id(bc)] * test[self._potential[id(bc)]] * w * ds
         self.form = a
 
@@ -203,12 +238,12 @@ class GelProblem:
         if self.membrane is not None:
             self._chi_s.Set(float(self.membrane.chi_s(T)))
         for bc in self.bcs:
-            if isinstance(bc, Bath):
+            if isinstance(bc, _BATHS):
                 value = float(bc.mu_e(t))
                 self._params[id(bc)].Set(value)
                 _set_on_boundary(self.state.components[self._potential[id(bc)]], value / self.mu_scale,
-                                 self.mesh.Boundaries(bc.boundary))
-            elif isinstance(bc, Flux):
+                                 self._region(bc))
+            elif isinstance(bc, _FLUXES):
                 self._params[id(bc)].Set(float(bc.q(t)))
             elif isinstance(bc, Traction):
                 self._params[id(bc)].Set(float(bc.scale(t)))
@@ -258,9 +293,10 @@ class GelProblem:
     def _flux_rate(self):
         rate = 0.0
         for bc in self.bcs:
-            if isinstance(bc, Flux):
+            if isinstance(bc, _FLUXES):
                 q = float(self._params[id(bc)].Get())
-                rate += q * self.integrate(1.0, boundary=bc.boundary)
+                where = {"edge": bc.edge} if _is_edge(bc) else {"boundary": bc.boundary}
+                rate += q * self.integrate(1.0, **where)
         return rate
 
     # --- fields and integrals ------------------------------------------------------
@@ -317,9 +353,11 @@ class GelProblem:
         S = self.body.G / self.body.lambda_o * F - self.pressure(gf) * J * ng.Inv(F).trans
         return S * F.trans / J
 
-    def integrate(self, cf, boundary=None):
-        """Integral over the body (or a named boundary) with the axisymmetric weight."""
+    def integrate(self, cf, boundary=None, edge=None):
+        """Integral over the body, a named boundary or a named edge, with the axisymmetric weight."""
         cf = ng.CF(cf) * self.kin.weight
+        if edge is not None:
+            return float(ng.Integrate(cf, self.mesh, ng.BBND, definedon=self.mesh.BBoundaries(edge)))
         if boundary is None:
             return float(ng.Integrate(cf, self.mesh))
         return float(ng.Integrate(cf, self.mesh, ng.BND, definedon=self.mesh.Boundaries(boundary)))
