@@ -60,7 +60,8 @@ def test_homogeneous_stretch_is_reproduced_exactly():
     F = np.diag([1.03, 0.99, 1.02])
     value = ng.CF(tuple((F[i, i] - 1) * c for i, c in enumerate((ng.x, ng.y, ng.z))))
     faces = "xmin|xmax|ymin|ymax|zmin|zmax"
-    problem = GelProblem(mesh, BODY, [Clamp(faces, value), Bath(faces, Constant(MU0 + 0.5))])
+    # (a solver tolerance near round-off, so that "exact" is tested beyond the default 1e-9)
+    problem = GelProblem(mesh, BODY, [Clamp(faces, value), Bath(faces, Constant(MU0 + 0.5))], tolerance=1e-13)
     integrate(problem, 1e5, StepControl(dt_initial=1e3))
     u = problem.displacement()
     err = ng.sqrt(ng.Integrate(ng.InnerProduct(u - value, u - value), mesh)) / (0.03 * L * L**1.5)

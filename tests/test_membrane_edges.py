@@ -67,7 +67,8 @@ def test_surface_diffusion_from_an_edge_flux_converges_at_second_order():
     error of the profile on S, for 8 to 64 equal segments, falls at order 2 (P1); the
     solvent in S equals the inflow to solver tolerance."""
     length, radius = 1e-3, 0.25e-3
-    q = 1e-14  # mol/(m s): c_s grows by 3e-6 relative, so D_eff stays constant (1e-12: a 4e-4 floor)
+    q = 1e-14  # mol/(m s): c_s grows by 3e-6 relative, so D_eff stays constant (1e-12: a 4e-4 floor);
+    # the profile is then 1e-6 of c_s, hence a solver tolerance beyond the default 1e-9
     t_end = 2 * length**2 / D_EFF
     profile = q / (D_EFF * length) * (ng.y**2 / 2 - length**2 / 6)
     errors = []
@@ -75,7 +76,7 @@ def test_surface_diffusion_from_an_edge_flux_converges_at_second_order():
         mesh = rim_section(length, n)
         problem = GelProblem(mesh, BODY, [Clamp("axis|rim|zsym|top"), Bath("zsym", Constant(MU0)),
                                           EdgeFlux("corner", Constant(q))],
-                             axisymmetric=True, membrane=membrane_on("rim"))
+                             axisymmetric=True, membrane=membrane_on("rim"), tolerance=1e-13)
         integrate(problem, t_end, StepControl(dt_initial=1e-3 * t_end, growth=1.3))
         area = 2 * math.pi * radius * length
         uptake = problem.integrate(problem.surface_concentration() - C_S0, boundary="rim")

@@ -12,40 +12,62 @@ class NewtonFailure(Exception):
     """A Newton solve that did not converge; the state is restored to the initial guess."""
 
 
-def newton(form, state, freedofs, *, admissible, tolerance, max_iterations=25, inverse="umfpack"):
+class Tangent:
+    """The factorised tangent of the last Newton iteration, kept between solves so that a
+    step whose state hardly changes (a gel at rest, a slow transient) costs a residual and
+    a back-substitution instead of an assembly and a factorisation."""
+
+    def __init__(self):
+        self.solver = None
+
+
+# A reused tangent is kept while each iteration shrinks |du.r| at least this much.
+REUSE_CONTRACTION = 1e-2
+
+
+def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25, inverse="umfpack"):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
     2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured)."""
     with threadpool_limits(1, user_api="blas"):
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
-                       max_iterations=max_iterations, inverse=inverse)
+                       tangent=tangent or Tangent(), max_iterations=max_iterations, inverse=inverse)
 
 
-def _newton(form, state, freedofs, *, admissible, tolerance, max_iterations, inverse):
+def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, inverse):
     """Newton on ``form(state) = 0`` over ``freedofs``; returns the number of iterations.
 
     Convergence is measured in the energy norm ``|du . r|`` (joules: the u- and
     mu-residuals are work-conjugate to their unknowns), accepted below ``tolerance``
     after a full step.  A step whose state fails ``admissible() -> (ok, why)`` is
-    halved (a few times) before giving up."""
+    halved (a few times) before giving up.  The factorised ``tangent`` (from an earlier
+    iteration or solve) is reused until an iteration with it fails to shrink ``|du . r|``
+    by ``REUSE_CONTRACTION`` or to stay admissible; from then on the solve is Newton's
+    method proper, with a fresh tangent every iteration."""
     r = state.vec.CreateVector()
     du = state.vec.CreateVector()
     start = state.vec.CreateVector()
     start.data = state.vec
     x0 = state.vec.CreateVector()
+    previous, reuse = None, True
     for iteration in range(1, max_iterations + 1):
         form.Apply(state.vec, r)
-        form.AssembleLinearization(state.vec)
-        try:
-            solver = form.mat.Inverse(freedofs, inverse=inverse)
-        except Exception as err:  # the factorisation reports a singular tangent
-            state.vec.data = start
-            raise NewtonFailure(f"singular tangent ({err})") from None
-        du.data = solver * r
+        fresh = tangent.solver is None or not reuse
+        if fresh:
+            form.AssembleLinearization(state.vec)
+            try:
+                tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
+            except Exception as err:  # the factorisation reports a singular tangent
+                state.vec.data = start
+                raise NewtonFailure(f"singular tangent ({err})") from None
+        du.data = tangent.solver * r
         energy = abs(ng.InnerProduct(du, r))
         if not math.isfinite(energy):
-            state.vec.data = start
-            raise NewtonFailure("non-finite residual")
+            tangent.solver, reuse = None, False
+            if fresh:
+                state.vec.data = start
+                raise NewtonFailure("non-finite residual")
+            continue
         x0.data = state.vec
         alpha = 1.0
         while True:
@@ -54,10 +76,19 @@ def _newton(form, state, freedofs, *, admissible, tolerance, max_iterations, inv
             if ok:
                 break
             alpha /= 2
-            if alpha < 1 / 32:
+            if alpha < 1 / 32 or not fresh:
+                break
+        if not ok:
+            state.vec.data = x0
+            if fresh:
                 state.vec.data = start
                 raise NewtonFailure(why)
+            tangent.solver, reuse = None, False
+            continue
         if alpha == 1.0 and energy <= tolerance:
             return iteration
+        if not fresh and previous is not None and energy > REUSE_CONTRACTION * previous:
+            reuse = False  # Newton proper for the rest of this solve
+        previous = energy
     state.vec.data = start
     raise NewtonFailure(f"no convergence in {max_iterations} iterations (last |du.r| = {energy:.3g} J)")

@@ -23,7 +23,7 @@ from .body import BodyMaterial, Kinematics, area_stretch
 from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, Flux, Symmetry, Traction
 from .errors import ConfigError, MeshError
 from .history import Constant
-from .newton import NewtonFailure, newton
+from .newton import NewtonFailure, Tangent, newton
 
 
 _BATHS, _FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
@@ -125,6 +125,7 @@ class GelProblem:
         self._set_initial_state()
         self.last_inflow = 0.0
         self._increment, self._last_dt = None, None
+        self._tangent = Tangent()
 
     # --- set-up ---------------------------------------------------------------------
 
@@ -230,8 +231,11 @@ class GelProblem:
                 _set_on_boundary(self.state.components[0], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
         self.previous.vec.data = self.state.vec
 
-    def set_time(self, t):
-        """Load the prescribed data at time ``t``: T, chi(T), bath potentials, fluxes, tractions."""
+    def set_time(self, t, step=0.0):
+        """Load the prescribed data at time ``t``: T, chi(T), bath potentials, fluxes, tractions.
+        For a backward-Euler ``step`` ending at ``t`` they are read just inside the step
+        (at ``t - 1e-9 step``): a history that jumps at ``t`` acts from the next step on."""
+        t = t - 1e-9 * step
         T = float(self.temperature(t))
         self._T.Set(T)
         self._chi.Set(float(self.body.chi(T)))
@@ -260,11 +264,12 @@ class GelProblem:
             self.state.vec.data += (dt / self._last_dt) * self._increment
             if not self.admissible()[0]:
                 self.state.vec.data = self.previous.vec
-        self.set_time(self.time + dt)
+        self.set_time(self.time + dt, dt)
         try:
             iterations = newton(self.form, self.state, self.space.FreeDofs(), admissible=self.admissible,
-                                tolerance=self.tolerance)
+                                tolerance=self.tolerance, tangent=self._tangent)
         except NewtonFailure:
+            self._tangent = Tangent()
             self.state.vec.data = self.previous.vec
             self.set_time(self.time)
             raise

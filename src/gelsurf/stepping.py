@@ -63,12 +63,16 @@ class RunStats:
     newton_iterations: int = 0
 
 
-def integrate(problem, t_end, control: StepControl, *, stops=(), on_step=None, progress=None, stats=None):
+def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
+              stats=None):
     """Advance ``problem`` from its current time to ``t_end`` landing exactly on every time
-    in ``stops`` (output times, history breakpoints).  ``on_step(problem)`` is called after
-    every accepted step.  ``progress`` is a stream for one-line progress reports (or None)."""
+    in ``stops`` (output times, history breakpoints) and on every time in ``restarts``,
+    after which dt starts again from ``control.dt_initial`` (a jump in the data).
+    ``on_step(problem)`` is called after every accepted step.  ``progress`` is a stream
+    for one-line progress reports (or None)."""
     stats = stats or RunStats()
-    targets = sorted({float(t) for t in stops if problem.time < t < t_end} | {float(t_end)})
+    restarts = {float(t) for t in restarts if problem.time < t < t_end}
+    targets = sorted({float(t) for t in stops if problem.time < t < t_end} | restarts | {float(t_end)})
     dt = control.dt_initial
     cuts = 0
     last_report = _time.monotonic()
@@ -100,4 +104,6 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), on_step=None, p
                 last_report = _time.monotonic()
                 print(f"  t = {problem.time:.4g} s / {t_end:.4g} s   steps {stats.steps}   "
                       f"Newton {stats.newton_iterations}   dt = {step:.3g} s", file=progress, flush=True)
+        if target in restarts:
+            dt = control.dt_initial
     return stats
