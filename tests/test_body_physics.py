@@ -32,10 +32,10 @@ def test_prescribed_flux_is_conserved_exactly_and_energy_decays_after():
     n0 = problem.total_solvent()
     integrate(problem, 200.0, StepControl(dt_initial=20.0, dt_max=20.0))
     supplied = q * 200.0 * (L / 4) ** 2
-    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9)
+    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     energies = []
     integrate(problem, 2e4, StepControl(dt_initial=100.0), on_step=lambda p: energies.append(p.grand_potential(0.0)))
-    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9)
+    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     assert np.all(np.diff(energies) <= 1e-12 * abs(energies[0]))
     assert energies[-1] < energies[0]
 

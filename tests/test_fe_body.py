@@ -209,7 +209,7 @@ def test_patch_rigid_rotation_is_stress_free(cells, perturbed):
     # The solvent content of the reference state: measured |c/c_o - 1| = 1e-14 / 3e-13 at the
     # quadrature points, 2e-14 in total; 1e-10 ~ Newton's tolerance on J (c/c_o - 1 = 1.4 (J - 1)).
     assert np.abs(c / c_o - 1).max() < 1e-10
-    assert problem.total_solvent() == pytest.approx(c_o * L_CUBE**3, rel=1e-12)
+    assert problem.total_solvent() == pytest.approx(c_o * L_CUBE**3, rel=1e-12, abs=0)
 
 
 # --- 4: solvent mass balance --------------------------------------------------------------
@@ -235,10 +235,10 @@ def test_mass_balance_prescribed_flux():
     assert (problem.volume() - V0) / V0 > 0.005  # a real uptake (measured 0.87 %)
     # The summed solvent residual vanishes to Newton's tolerance; measured relative
     # mismatch 1e-15.  1e-10 is the brief's bound (solver tolerance with a margin).
-    assert uptake == pytest.approx(supplied, rel=1e-10)
-    assert inflow == pytest.approx(supplied, rel=1e-10)
+    assert uptake == pytest.approx(supplied, rel=1e-10, abs=0)
+    assert inflow == pytest.approx(supplied, rel=1e-10, abs=0)
     # and the constraint J = 1 + Omega (c - c_o) ties the volume to it.
-    assert problem.volume() - V0 == pytest.approx(OMEGA * supplied, rel=1e-10)
+    assert problem.volume() - V0 == pytest.approx(OMEGA * supplied, rel=1e-10, abs=0)
 
 
 def test_mass_balance_bath_reaction_flux():
@@ -255,7 +255,7 @@ def test_mass_balance_bath_reaction_flux():
         inflows.append(problem.last_inflow)
     assert min(inflows) > 0  # solvent enters at every step
     # Measured relative mismatch 2e-16 (8e-15 before the set_time fix).
-    assert problem.total_solvent() - N0 == pytest.approx(sum(inflows), rel=1e-10)
+    assert problem.total_solvent() - N0 == pytest.approx(sum(inflows), rel=1e-10, abs=0)
 
 
 # --- 5: dissipation ------------------------------------------------------------------------
@@ -464,3 +464,15 @@ def test_two_clamps_each_prescribe_their_own_value():
     u = problem.displacement()
     assert u(mesh(0.0, L_CUBE / 2, L_CUBE / 2))[0] == pytest.approx(1e-6, rel=1e-12)
     assert u(mesh(L_CUBE, L_CUBE / 2, L_CUBE / 2))[0] == pytest.approx(2e-6, rel=1e-12)
+
+
+def test_a_step_history_jumps_after_the_step_that_lands_on_it():
+    """Backward Euler reads the data at the end of a step; a temperature that jumps at
+    t = 10 s is 298 K for the step (0, 10] and 303 K for the next (SPEC §3, on-off mode)."""
+    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 1, 1, 1)
+    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax", Constant(MU0))],
+                         temperature=Steps((0.0, 10.0), (298.0, 303.0)))
+    problem.advance(10.0)
+    assert problem._T.Get() == 298.0
+    problem.advance(1.0)
+    assert problem._T.Get() == 303.0

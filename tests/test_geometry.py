@@ -281,3 +281,26 @@ def test_require_nonempty():
     geometry.require_nonempty(emptied, "ymin|xmin")
     with pytest.raises(MeshError, match="'xmin' of the mesh has no surface elements"):
         geometry.require_nonempty(emptied, "xmin")
+
+
+def test_disk_meshes_refine_towards_the_coated_faces():
+    """surface_maxh sets the edge length on top and rim (the membrane, where the drug
+    leaves) while the interior stays coarse; a surface size above maxh is refused."""
+    import numpy as np
+
+    def edge_lengths(mesh, names):
+        lengths = []
+        for el in mesh.Elements(ng.BND):
+            if el.mat in names:
+                pts = [np.array(mesh[v].point) for v in el.vertices]
+                lengths += [np.linalg.norm(a - b) for i, a in enumerate(pts) for b in pts[i + 1:]]
+        return np.array(lengths)
+
+    section = geometry.disk_section(5e-3, 1e-3, maxh=2.5e-4, surface_maxh=5e-5)
+    assert edge_lengths(section, ("top", "rim")).mean() <= 5e-5 * 1.2  # Netgen's maxh is a target size
+    assert edge_lengths(section, ("zsym",)).mean() > 2 * 5e-5
+    eighth = geometry.disk_eighth(2e-3, 1e-3, maxh=5e-4, surface_maxh=2e-4)
+    assert edge_lengths(eighth, ("top",)).mean() <= 2e-4 * 1.2  # Netgen's maxh is a target size
+    assert edge_lengths(eighth, ("zsym",)).mean() > 1.5 * 2e-4
+    with pytest.raises(MeshError, match="surface_maxh"):
+        geometry.disk_section(5e-3, 1e-3, maxh=1e-4, surface_maxh=2e-4)

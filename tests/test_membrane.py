@@ -87,10 +87,10 @@ def test_supply_on_part_of_the_membrane_is_conserved_and_energy_then_decays():
     integrate(problem, 0.1 * TAU, StepControl(dt_initial=0.01 * TAU, dt_max=0.01 * TAU, growth=1.0))
     # backward Euler supplies dt * q(t_{n+1}) per step
     supplied = sum(0.01 * TAU * supply(0.01 * TAU * k) for k in range(1, 11)) * L**2
-    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9)
+    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     energy = []
     integrate(problem, 3 * TAU, StepControl(dt_initial=0.05 * TAU), on_step=lambda p: energy.append(p.grand_potential(0.0)))
-    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9)
+    assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     assert np.all(np.diff(energy) <= 1e-12 * abs(energy[0]))
     assert energy[-1] < energy[0]
 

@@ -80,7 +80,7 @@ def test_surface_diffusion_from_an_edge_flux_converges_at_second_order():
         integrate(problem, t_end, StepControl(dt_initial=1e-3 * t_end, growth=1.3))
         area = 2 * math.pi * radius * length
         uptake = problem.integrate(problem.surface_concentration() - C_S0, boundary="rim")
-        assert uptake == pytest.approx(q * 2 * math.pi * radius * t_end, rel=1e-9)
+        assert uptake == pytest.approx(q * 2 * math.pi * radius * t_end, rel=1e-9, abs=0)
         excess = problem.surface_concentration() - C_S0 - uptake / area
         error2 = problem.integrate((excess - profile) ** 2, boundary="rim")
         norm2 = problem.integrate(profile**2, boundary="rim")
@@ -124,7 +124,7 @@ def test_edge_flux_into_edge_bath_reaches_the_exact_steady_profile_and_conserves
 
     integrate(problem, 0.5 * length**2 / D_EFF, StepControl(dt_initial=1e-4 * length**2 / D_EFF), on_step=on_step)
     change = problem.total_solvent() - total
-    assert change == pytest.approx(inflow, rel=1e-8)
+    assert change == pytest.approx(inflow, rel=1e-8, abs=0)
     integrate(problem, 10 * length**2 / D_EFF, StepControl(dt_initial=0.5 * length**2 / D_EFF), on_step=on_step)
 
     def kirchhoff(mu):
@@ -155,7 +155,7 @@ def test_edge_bath_on_a_continuous_interface_feeds_membrane_and_body():
     integrate(problem, 200.0, StepControl(dt_initial=0.1), on_step=on_step)
     change = problem.total_solvent() - total
     assert change > 0
-    assert change == pytest.approx(inflow, rel=1e-8)
+    assert change == pytest.approx(inflow, rel=1e-8, abs=0)
 
 
 def test_edge_conditions_need_a_membrane_and_a_named_edge():
@@ -203,7 +203,7 @@ def test_without_surface_diffusion_the_supply_stays_where_it_falls(Ds):
     half_time = problem._at_surface_points(excess)
     integrate(problem, t, control)
     supplied = q * t * width * length / 2
-    assert problem.integrate(excess, boundary=region) == pytest.approx(supplied, rel=1e-9)
+    assert problem.integrate(excess, boundary=region) == pytest.approx(supplied, rel=1e-9, abs=0)
     far = problem.integrate(excess, boundary="far_b") / supplied
     shape_change = np.max(np.abs(problem._at_surface_points(excess) - 2 * half_time)) / (q * t)
     if Ds == 0:

@@ -77,12 +77,24 @@ def structured_box(lx, ly, lz, nx, ny, nz):
     return ngsolve.Mesh(ngmesh)
 
 
-def disk_eighth(radius, thickness, *, maxh, curve_order=2):
+def _surface_size(surface_maxh, maxh, grading):
+    """Netgen options for a finer size ``surface_maxh`` on the outer faces (None: uniform)."""
+    if surface_maxh is None:
+        return {}
+    _require_positive(surface_maxh=surface_maxh, grading=grading)
+    if surface_maxh > maxh:
+        raise MeshError(f"surface_maxh ({surface_maxh!r}) must not exceed maxh ({maxh!r})")
+    return {"grading": grading}
+
+
+def disk_eighth(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, grading=0.3):
     """One eighth (by symmetry) of a disk of full ``thickness``: ``x, y >= 0``, ``0 <= z <= thickness/2``,
     ``x^2 + y^2 <= radius^2``; boundaries xsym (x=0), ysym (y=0), zsym (z=0), top (z=thickness/2),
-    rim (curved, curved to ``curve_order``)."""
+    rim (curved, curved to ``curve_order``).  ``surface_maxh`` meshes top and rim finer, the size
+    growing inwards at Netgen's ``grading`` rate."""
     _require_positive(radius=radius, thickness=thickness, maxh=maxh)
     _require_count(curve_order=curve_order)
+    options = _surface_size(surface_maxh, maxh, grading)
     half = thickness / 2
     shape = Cylinder(Pnt(0, 0, 0), Z, r=radius, h=half) * Box(Pnt(0, 0, 0), Pnt(radius, radius, half))
     shape.faces.name = "rim"  # the one face not renamed below
@@ -90,23 +102,30 @@ def disk_eighth(radius, thickness, *, maxh, curve_order=2):
     shape.faces.Min(Y).name = "ysym"
     shape.faces.Min(Z).name = "zsym"
     shape.faces.Max(Z).name = "top"
-    mesh = _occ_mesh(shape, maxh=maxh)
+    if surface_maxh is not None:
+        for face in shape.faces:
+            if face.name in ("top", "rim"):
+                face.maxh = surface_maxh
+    mesh = _occ_mesh(shape, maxh=maxh, **options)
     mesh.Curve(curve_order)
     return mesh
 
 
-def disk_section(radius, thickness, *, maxh, curve_order=2):
+def disk_section(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, grading=0.3):
     """2-D axisymmetric half-section ``[0,radius] x [0,thickness/2]`` of a disk (mesh x = r, y = z);
     boundaries axis (r=0), rim (r=radius), zsym (z=0), top (z=thickness/2).  The edges are straight;
-    ``curve_order`` sets the geometry order as in :func:`disk_eighth`."""
+    ``curve_order``, ``surface_maxh`` (for top and rim) and ``grading`` as in :func:`disk_eighth`."""
     _require_positive(radius=radius, thickness=thickness, maxh=maxh)
     _require_count(curve_order=curve_order)
+    options = _surface_size(surface_maxh, maxh, grading)
     face = WorkPlane().Rectangle(radius, thickness / 2).Face()
     face.edges.Min(X).name = "axis"
     face.edges.Max(X).name = "rim"
     face.edges.Min(Y).name = "zsym"
     face.edges.Max(Y).name = "top"
-    mesh = _occ_mesh(face, maxh=maxh, dim=2)
+    if surface_maxh is not None:
+        face.edges.Max(X).maxh = face.edges.Max(Y).maxh = surface_maxh
+    mesh = _occ_mesh(face, maxh=maxh, dim=2, **options)
     mesh.Curve(curve_order)
     return mesh
 

@@ -83,6 +83,10 @@ class Steps(_Table):
     def breakpoints(self):
         return self.times[1:]
 
+    def jumps(self):
+        """The times where the value is discontinuous."""
+        return self.times[1:]
+
 
 @dataclass(frozen=True)
 class Exponential:

@@ -24,6 +24,7 @@ from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, Flux, Symmetry, Tra
 from .errors import ConfigError, MeshError
 from .history import Constant
 from .newton import NewtonFailure, Tangent, newton
+from .solute import SoluteField
 
 
 _BATHS, _FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
@@ -64,10 +65,12 @@ class GelProblem:
     trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e; EdgeBath and
     EdgeFlux act on the edge ∂S.  With an interface resistance k > 0 (the paper's Remark
     after `eq:fluxsurf`) mu_s is a fourth field on S, exchanging q = (mu_s - mu|S)/k with
-    the body; baths and fluxes on S or ∂S then act on mu_s."""
+    the body; baths and fluxes on S or ∂S then act on mu_s.  ``solutes`` (each a
+    :class:`gelsurf.solute.Solute`) are carried along and released through S, in
+    sub-steps of at most ``solute_step`` seconds; their fields are ``problem.solutes[i].c``."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
-                 mu_initial=None, membrane=None, order=2, tolerance=1e-9):
+                 mu_initial=None, membrane=None, solutes=(), solute_step=None, order=2, tolerance=1e-9):
         from .equilibrium import bath_potential
 
         self.mesh, self.body, self.bcs, self.membrane = mesh, body, list(bcs), membrane
@@ -126,6 +129,7 @@ class GelProblem:
         self.last_inflow = 0.0
         self._increment, self._last_dt = None, None
         self._tangent = Tangent()
+        self.solutes = [SoluteField(self, s, order=order, max_step=solute_step) for s in solutes]
 
     # --- set-up ---------------------------------------------------------------------
 
@@ -233,24 +237,29 @@ class GelProblem:
 
     def set_time(self, t, step=0.0):
         """Load the prescribed data at time ``t``: T, chi(T), bath potentials, fluxes, tractions.
-        For a backward-Euler ``step`` ending at ``t`` they are read just inside the step
-        (at ``t - 1e-9 step``): a history that jumps at ``t`` acts from the next step on."""
-        t = t - 1e-9 * step
-        T = float(self.temperature(t))
+        For a backward-Euler ``step`` ending at ``t`` a history that jumps at ``t`` is read
+        just inside the step (at ``t - 1e-9 step``): the jump acts from the next step on."""
+
+        def at(history):
+            jumps = getattr(history, "jumps", tuple)()
+            inside = step > 0 and any(abs(t - b) <= 1e-9 * step for b in jumps)
+            return float(history(t - 1e-9 * step if inside else t))
+
+        T = at(self.temperature)
         self._T.Set(T)
         self._chi.Set(float(self.body.chi(T)))
         if self.membrane is not None:
             self._chi_s.Set(float(self.membrane.chi_s(T)))
         for bc in self.bcs:
             if isinstance(bc, _BATHS):
-                value = float(bc.mu_e(t))
+                value = at(bc.mu_e)
                 self._params[id(bc)].Set(value)
                 _set_on_boundary(self.state.components[self._potential[id(bc)]], value / self.mu_scale,
                                  self._region(bc))
             elif isinstance(bc, _FLUXES):
-                self._params[id(bc)].Set(float(bc.q(t)))
+                self._params[id(bc)].Set(at(bc.q))
             elif isinstance(bc, Traction):
-                self._params[id(bc)].Set(float(bc.scale(t)))
+                self._params[id(bc)].Set(at(bc.scale))
 
     # --- one time step -------------------------------------------------------------
 
@@ -278,6 +287,8 @@ class GelProblem:
             self._increment = self.state.vec.CreateVector()
         self._increment.data = self.state.vec - self.previous.vec
         self._last_dt = dt
+        for solute in self.solutes:
+            solute.advance(dt)
         self.time += dt
         return iterations
 

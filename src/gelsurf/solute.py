@@ -1,0 +1,102 @@
+"""A transported solute (a drug) carried by the gel without affecting its swelling (SPEC §2.3).
+
+Its normalised concentration ``c`` diffuses in the reference configuration,
+``c_t = D Lap c``, and leaves through the membrane S by the swelling-dependent release
+law `eq:drugflux`: ``-D grad c . m = k (J_s delta)^n (c|S - c_ext)`` (the permeability
+``k`` is that of the membrane at ``J_s delta = 1``, e.g. ``D/h``).  Elsewhere the body is
+closed to it.  Backward Euler, like the gel; the coupling is one-way (the solute reads
+the membrane's swelling), so solving it after each converged gel step is the monolithic
+backward-Euler solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import ngsolve as ng
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from .errors import ConfigError, require_bounds
+
+
+@dataclass(frozen=True)
+class Solute:
+    """Diffusivity ``D`` (m^2/s), uniform ``initial`` value, release law `eq:drugflux` through
+    the membrane: permeability ``k`` (m/s) at ``J_s delta = 1``, exponent ``n``, external
+    concentration ``c_ext``."""
+
+    D: float
+    k: float
+    n: float = 10.0
+    initial: float = 1.0
+    c_ext: float = 0.0
+
+    def __post_init__(self):
+        require_bounds(self, "solute", {"D": (0.0, True), "k": (0.0, False), "n": (None, False),
+                                        "initial": (None, False), "c_ext": (None, False)})
+
+
+class SoluteField:
+    """The solute of a :class:`gelsurf.problem.GelProblem` that has a membrane: a P``order``
+    field on the body, stepped by :meth:`advance` after each converged gel step, in
+    sub-steps no longer than ``max_step`` (s) if given: the gel at rest takes long steps,
+    the solute's backward Euler keeps its own accuracy."""
+
+    def __init__(self, problem, solute: Solute, order=2, max_step=None):
+        if problem.membrane is None:
+            raise ConfigError("a solute is released through the membrane (eq:drugflux): the problem has none")
+        self.problem, self.solute, self.max_step = problem, solute, max_step
+        mesh, w = problem.mesh, problem.kin.weight
+        self.space = ng.H1(mesh, order=order)
+        self.c = ng.GridFunction(self.space)
+        self.c.Set(solute.initial)
+        self.previous = ng.GridFunction(self.space)
+        c, v = self.space.TnT()
+        ds = ng.ds(definedon=mesh.Boundaries(problem.membrane.region))
+        self._inverse_dt = ng.Parameter(1.0)
+        self._mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()
+        self._matrix = ng.BilinearForm(self._inverse_dt * c * v * w * ng.dx
+                                       + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
+                                       + self.permeability() * c * v * w * ds)
+        self._sink = ng.LinearForm(self.permeability() * solute.c_ext * v * w * ds) if solute.c_ext else None
+        self._key = None
+
+    def permeability(self):
+        """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state."""
+        p = self.problem
+        return self.solute.k * (p.area_stretch() * p.thickness_stretch()) ** self.solute.n
+
+    def advance(self, dt):
+        """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal backward-Euler
+        steps (one if ``max_step`` is None), with the release law at the end of the gel step.
+        The factorisation is reused while the step and the membrane's swelling are unchanged."""
+        substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
+        dt = dt / substeps
+        permeability = self.problem._at_surface_points(self.permeability())
+        with threadpool_limits(1, user_api="blas"):
+            if self._key is None or dt != self._key[0] or not np.array_equal(permeability, self._key[1]):
+                self._inverse_dt.Set(1 / dt)
+                self._matrix.Assemble()
+                self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
+                self._key = (dt, permeability)
+            sink = self._sink.Assemble().vec if self._sink is not None else None
+            rhs = self.c.vec.CreateVector()
+            for _ in range(substeps):
+                self.previous.vec.data = self.c.vec
+                rhs.data = (1 / dt) * (self._mass.mat * self.previous.vec)
+                if sink is not None:
+                    rhs.data += sink
+                self.c.vec.data = self._inverse * rhs
+
+    def amount(self, gf=None):
+        """``int c`` over the body's reference volume (with the axisymmetric weight)."""
+        return self.problem.integrate(gf or self.c)
+
+    def release_rate(self):
+        """Outflow through S, ``int_S k (J_s delta)^n (c - c_ext)`` (per second, in units of c times volume)."""
+        p = self.problem
+        flux = self.permeability() * (self.c - self.solute.c_ext) * p.kin.weight
+        return float(ng.Integrate(flux, p.mesh, ng.BND, definedon=p.mesh.Boundaries(p.membrane.region),
+                                  order=2 * self.space.globalorder))  # the order the step assembles with
