@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/gelsurf run free-swelling --mesh coarse --out demo-output --force
-	@echo "demo written to demo-output/ (summary.json, timeseries.csv, free_swelling.png, VTK fields)"
+	$(BIN)/gelsurf run drug-release --mesh coarse --out demo-output --force
+	@echo "demo written to demo-output/ (summary.json, release_*.csv, drug_release.png, VTK fields)"
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

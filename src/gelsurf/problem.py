@@ -456,6 +456,8 @@ class GelProblem:
 
     def fields(self):
         """Named fields for VTK output (SI units)."""
-        return {"displacement": self.displacement(), "mu": self.chemical_potential(),
-                "J": self.volume_ratio(), "c": self.concentration(), "p": self.pressure(),
-                "cauchy_stress": self.cauchy_stress()}
+        fields = {"displacement": self.displacement(), "mu": self.chemical_potential(),
+                  "J": self.volume_ratio(), "c": self.concentration(), "p": self.pressure(),
+                  "cauchy_stress": self.cauchy_stress()}
+        fields.update({f"solute_{i}": s.c for i, s in enumerate(self.solutes)})
+        return fields

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -24,4 +25,56 @@ def free_swelling(series, tau, target, out, name):
     bx.set_title("bath exchange")
     fig.tight_layout()
     out.save_figure(fig, name, dpi=120)
+    plt.close(fig)
+
+
+def section_values(problem, cf):
+    """(r, z, triangles, values) of ``cf`` on the r–z section: the mesh itself in the
+    axisymmetric mode, the symmetry face y = 0 of the 1/8 disk in 3-D."""
+    import ngsolve as ng
+
+    mesh = problem.mesh
+    vertex_field = ng.GridFunction(ng.H1(mesh, order=1))
+    vertex_field.Set(cf)
+    points = np.array([v.point for v in mesh.vertices])
+    if problem.kin.axisymmetric:
+        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.VOL)]
+        r, z = points[:, 0], points[:, 1]
+    else:
+        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.BND) if el.mat == "ysym"]
+        r, z = points[:, 0], points[:, 2]
+    return r, z, np.array(triangles), vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
+
+
+def drug_release(series, snapshots, out, name):
+    """The paper's Figure fig:drug: released percent of both modes on one axis, and the
+    drug concentration c_dr on the r–z section at several times for each mode."""
+    import matplotlib.tri as mtri
+
+    modes = list(series)
+    hours = sorted(next(iter(snapshots.values())))
+    fig = plt.figure(figsize=(14, 3 + 1.6 * len(modes)))
+    grid = fig.add_gridspec(len(modes), len(hours) + 2)
+    ax = fig.add_subplot(grid[:, :2])
+    for mode, style in zip(modes, ("-", "--")):
+        ax.plot(series[mode]["t_h"], series[mode]["released_percent"], style, label=mode)
+    ax.set_xlabel("time [h]")
+    ax.set_ylabel("drug released [%]")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    for row, mode in enumerate(modes):
+        for col, hour in enumerate(hours):
+            r, z, triangles, values = snapshots[mode][hour]
+            bx = fig.add_subplot(grid[row, col + 2])
+            tc = bx.tricontourf(mtri.Triangulation(r * 1e3, z * 1e3, triangles), values,
+                                levels=np.linspace(0, 1, 11), extend="both", cmap="viridis")
+            bx.set_title(f"{mode}, {hour:g} h", fontsize=9)
+            bx.set_aspect("auto")
+            bx.tick_params(labelsize=7)
+            if col == 0:
+                bx.set_ylabel("z [mm]", fontsize=8)
+            if row == len(modes) - 1:
+                bx.set_xlabel("r [mm]", fontsize=8)
+    fig.colorbar(tc, ax=fig.axes[1:], label="$c_{dr}$", shrink=0.8)
+    out.save_figure(fig, name, dpi=110)
     plt.close(fig)

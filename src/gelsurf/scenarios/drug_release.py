@@ -1,0 +1,205 @@
+"""``gelsurf run drug-release``: drug release from a hydrogel disk with a thermo-responsive
+coating (the paper's subsection "Drug release from a hydrogel disk", SPEC §2.2, §2.3, §3).
+
+A disk (10 mm x 1 mm, fully coated: S = top and rim) prepared at lambda_o = lambda_so =
+1.5 sits in the bath it was prepared in; the drug (c = 1 at t = 0) leaves through S by
+`eq:drugflux`, with a permeability that follows the coating's swelling J_s delta.  The
+coating's chi_s(T) is the tanh law `eq:chib`: at 298 K it is open, at 303 K it shrinks
+and nearly closes.  Two modes are run: continuous (298 K) and on-off (303 K from 12 h to
+24 h).  The switches take ``onoff.switch_time`` (1 min by default) instead of being
+instantaneous: from the closed to the open coating in one step Newton's method does not
+converge on the finer meshes, at any dt (measured), and a minute is 1e-3 of the period.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import geometry
+from ..body import BodyMaterial
+from ..boundary import Bath, Symmetry
+from ..chi import chi_law_from_config
+from ..config import Field, Schema
+from ..equilibrium import bath_potential
+from ..errors import ConfigError
+from ..flory_rehner import R_GAS
+from ..history import Constant, PiecewiseLinear
+from ..membrane import Membrane
+from ..problem import GelProblem
+from ..solute import Solute
+from ..stepping import StepControl, integrate
+from . import plots
+from .fields import FieldWriter
+
+HOUR = 3600.0
+REPORT_HOURS = (6, 12, 18, 24, 30, 36)
+RATE_WINDOW_H = 0.5
+# (maxh, maxh on top and rim) per level; the axisymmetric section, then the 1/8 disk.
+MESHES = {True: {"coarse": (5e-4, 2e-4), "default": (2.5e-4, 1e-4), "fine": (2.5e-4, 5e-5)},
+          False: {"coarse": (1e-3, 4e-4), "default": (1e-3, 2e-4), "fine": (5e-4, 1e-4)}}
+
+SCHEMA = Schema(
+    [
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
+        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi"),
+        Field("body.lambda_o", default=1.5, low=1, low_open=True, doc="swelling stretch of the reference state"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        Field("membrane.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="coating shear modulus (dry)"),
+        Field("membrane.chi_s", "chi_law", default={"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0,
+                                                    "delta_T": 0.5},
+              parse=chi_law_from_config, doc="coating mixing parameter chi_s(T), eq:chib"),
+        Field("membrane.lambda_so", default=1.5, low=1, low_open=True, doc="coating reference stretch"),
+        Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="coating thickness"),
+        Field("membrane.Ds", default=1e-9, unit="m^2/s", low=0, doc="coating solvent diffusivity"),
+        Field("drug.D", default=2e-12, unit="m^2/s", low=0, low_open=True, doc="drug diffusivity in the gel"),
+        Field("drug.k", default=None, unit="m/s", low=0, doc="coating permeability at J_s delta = 1 (default D/h)"),
+        Field("drug.n", default=10.0, doc="exponent of J_s delta in eq:drugflux"),
+        Field("drug.c_ext", default=0.0, doc="external drug concentration (0: perfect sink)"),
+        Field("geometry.radius", default=5e-3, unit="m", low=0, low_open=True, doc="disk radius"),
+        Field("geometry.thickness", default=1e-3, unit="m", low=0, low_open=True, doc="disk thickness"),
+        Field("model.axisymmetric", bool, default=True, doc="solve the r-z section (false: the 1/8 disk in 3-D)"),
+        Field("onoff.T_on", default=298.0, unit="K", low=0, low_open=True, doc="temperature while releasing"),
+        Field("onoff.T_off", default=303.0, unit="K", low=0, low_open=True, doc="temperature while off"),
+        Field("onoff.off_at", default=12 * HOUR, unit="s", low=0, low_open=True, doc="switch-off time"),
+        Field("onoff.on_at", default=24 * HOUR, unit="s", low=0, low_open=True, doc="switch-on time"),
+        Field("onoff.switch_time", default=60.0, unit="s", low=0, low_open=True, doc="duration of a switch"),
+        Field("time.t_end", default=36 * HOUR, unit="s", low=0, low_open=True, doc="end time (>= 36 h)"),
+        Field("time.dt_max", default=900.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
+        Field("time.solute_step", default=30.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
+        Field("time.dt_initial", default=10.0, unit="s", low=0, low_open=True,
+              doc="first step, and first step after each switch"),
+    ],
+    sections={"body": "the gel disk", "membrane": "the thermo-responsive coating", "drug": "the drug",
+              "onoff": "the on-off temperature history", "geometry": "the disk", "time": "time span and steps"},
+)
+
+
+def _histories(cfg):
+    o = cfg["onoff"]
+    if not o["off_at"] + o["switch_time"] < o["on_at"]:
+        raise ConfigError(f"onoff.on_at = {o['on_at']!r} must come after onoff.off_at + onoff.switch_time")
+    if not cfg["time"]["t_end"] >= 36 * HOUR:
+        raise ConfigError(f"time.t_end = {cfg['time']['t_end']!r} s: the release is reported to 36 h (129600 s)")
+    times = (0.0, o["off_at"], o["off_at"] + o["switch_time"], o["on_at"], o["on_at"] + o["switch_time"])
+    temps = (o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"])
+    return {"continuous": Constant(o["T_on"]), "onoff": PiecewiseLinear(times, temps)}
+
+
+def _mesh_and_symmetry(cfg, level):
+    g, axisymmetric = cfg["geometry"], cfg["model"]["axisymmetric"]
+    maxh, surface = MESHES[axisymmetric][level]
+    maxh, surface = min(maxh, g["thickness"] / 2), min(surface, g["thickness"] / 4)
+    if axisymmetric:
+        mesh = geometry.disk_section(g["radius"], g["thickness"], maxh=maxh, surface_maxh=min(surface, maxh))
+        return mesh, [Symmetry("axis", "r"), Symmetry("zsym", "y")]
+    mesh = geometry.disk_eighth(g["radius"], g["thickness"], maxh=maxh, surface_maxh=min(surface, maxh))
+    return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
+
+
+def _problem(cfg, mesh, symmetry, temperature):
+    b, m, d = cfg["body"], cfg["membrane"], cfg["drug"]
+    T0 = float(temperature(0.0))
+    body = BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"])
+    mu_e = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
+    mu_s = bath_potential(m["lambda_so"], G=m["Gs"], chi=float(m["chi_s"](T0)), omega=body.omega, T=T0)
+    if abs(mu_s - mu_e) > 1e-6 * R_GAS * T0:
+        raise ConfigError(f"membrane.lambda_so = {m['lambda_so']!r} is not in equilibrium with the bath of the body "
+                          f"(mu_e = {mu_e:.6g} J/mol from body.lambda_o; the coating's is {mu_s:.6g} J/mol)")
+    membrane = Membrane("top|rim", Gs=m["Gs"], lambda_so=m["lambda_so"], h=m["h"], Ds=m["Ds"], omega=body.omega,
+                        chi_s=m["chi_s"])
+    drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"])
+    problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
+                         axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
+                         membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"])
+    return problem, mu_e
+
+
+def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
+    problem, mu_e = _problem(cfg, mesh, symmetry, temperature)
+    drug, volume = problem.solutes[0], problem.integrate(1.0)
+    o = cfg["onoff"]
+    t_end = cfg["time"]["t_end"]
+    outputs = np.arange(RATE_WINDOW_H, t_end / HOUR + 1e-9, RATE_WINDOW_H) * HOUR
+    jumps = list(temperature.breakpoints()) if hasattr(temperature, "breakpoints") else []
+    window = RATE_WINDOW_H * HOUR
+    stops = sorted(set(outputs) | set(jumps) | {o["off_at"] - window, o["on_at"] + window})
+    area = problem.integrate(1.0, boundary="top|rim")
+    series = {k: [] for k in ("t_h", "T", "released_percent", "Js_delta_mean")}
+    snapshots = {}
+    fields = FieldWriter(problem, out.file(f"fields_{name}"))
+
+    def record(p):
+        if not np.any(np.isclose(p.time, stops, rtol=1e-12, atol=0)):
+            return
+        series["t_h"].append(p.time / HOUR)
+        series["T"].append(float(p._T.Get()))
+        series["released_percent"].append(100 * (1 - drug.amount() / volume))
+        series["Js_delta_mean"].append(p.integrate(p.area_stretch() * p.thickness_stretch(), boundary="top|rim") / area)
+        hour = round(p.time / HOUR, 9)
+        if hour in snapshot_hours:
+            snapshots[hour] = plots.section_values(p, drug.c)
+            fields.write(p.time)
+
+    record_start = {"t_h": 0.0, "T": float(temperature(0.0)), "released_percent": 0.0, "Js_delta_mean": 1.0}
+    for key, value in record_start.items():
+        series[key].append(value)
+    fields.write(0.0)
+    control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
+    stats = integrate(problem, t_end, control, stops=stops, restarts=jumps, on_step=record, progress=sys.stderr)
+    return problem, series, snapshots, stats
+
+
+def _at(series, hours):
+    return float(np.interp(hours, series["t_h"], series["released_percent"]))
+
+
+@dataclass(frozen=True)
+class DrugRelease:
+    name: str = "drug-release"
+    schema: Schema = SCHEMA
+
+    def run(self, cfg, out, mesh_level):
+        started = time.perf_counter()
+        histories = _histories(cfg)
+        mesh, symmetry = _mesh_and_symmetry(cfg, mesh_level)
+        snapshot_hours = (6.0, 12.0, 24.0, 36.0)
+        results = {name: _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours)
+                   for name, history in histories.items()}
+        o, w = cfg["onoff"], RATE_WINDOW_H
+        onoff = results["onoff"][1]
+        off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR
+        rates = {"before_off": (_at(onoff, off_h) - _at(onoff, off_h - w)) / w,
+                 "during_off": (_at(onoff, on_h) - _at(onoff, off_h)) / (on_h - off_h),
+                 "after_on": (_at(onoff, on_h + w) - _at(onoff, on_h)) / w,
+                 "window_h": w}
+        js_delta = lambda s, h: float(np.interp(h, s["t_h"], s["Js_delta_mean"]))  # noqa: E731
+        for name, (_, series, _, _) in results.items():
+            out.write_csv(f"release_{name}.csv", series)
+        plots.drug_release({n: r[1] for n, r in results.items()}, {n: r[2] for n, r in results.items()}, out,
+                           "drug_release.png")
+        problem = results["continuous"][0]
+        return {
+            "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D (1/8 disk)",
+            "released_percent": {name: {str(h): _at(r[1], h) for h in REPORT_HOURS} for name, r in results.items()},
+            "release_rate_percent_per_h": {"onoff": rates},
+            "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"][1], on_h),
+                                  f"{o['T_off']:g}": js_delta(onoff, on_h)},
+            "bath_mu_e": bath_potential(cfg["body"]["lambda_o"], G=cfg["body"]["G"],
+                                        chi=float(cfg["body"]["chi"](o["T_on"])), omega=cfg["body"]["omega"],
+                                        T=o["T_on"]),
+            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv},
+            "dofs": problem.space.ndof,
+            "drug_dofs": problem.solutes[0].space.ndof,
+            "steps": {name: r[3].steps for name, r in results.items()},
+            "rejected_steps": {name: r[3].rejected for name, r in results.items()},
+            "newton_iterations": {name: r[3].newton_iterations for name, r in results.items()},
+            "solve_wall_time_s": time.perf_counter() - started,
+        }
+
+
+SCENARIO = DrugRelease()

@@ -1,0 +1,74 @@
+"""``gelsurf run drug-release`` (issue 4): the paper's qualitative findings on the quick
+axisymmetric model (coarse mesh), and bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from scipy.optimize import brentq
+
+from gelsurf import flory_rehner as fr
+from gelsurf.chi import TanhChi
+from gelsurf.config import load_config
+from gelsurf.equilibrium import bath_potential
+from gelsurf.output import ResultDir
+from gelsurf.scenarios import SCENARIOS
+
+HOURS = ("6", "12", "18", "24", "30", "36")
+
+
+@pytest.fixture(scope="module")
+def summary(tmp_path_factory):
+    scenario = SCENARIOS["drug-release"]
+    with ResultDir(tmp_path_factory.mktemp("drug") / "out") as out:
+        result = scenario.run(load_config(scenario.schema), out, "coarse")
+        out.complete(result)
+    return result
+
+
+def test_release_curves_have_the_specified_keys_and_rise(summary):
+    for mode in ("continuous", "onoff"):
+        values = [summary["released_percent"][mode][h] for h in HOURS]
+        assert all(0 < a < b < 100 for a, b in zip(values, values[1:]))
+    assert set(summary["release_rate_percent_per_h"]["onoff"]) >= {"before_off", "during_off", "after_on"}
+
+
+def test_both_modes_agree_until_the_switch_off(summary):
+    """Until 12 h both runs are the same problem (same steps): identical to round-off."""
+    for h in ("6", "12"):
+        assert summary["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["continuous"][h],
+                                                                          rel=1e-12, abs=0)
+    assert summary["released_percent"]["onoff"]["24"] < summary["released_percent"]["continuous"]["24"] - 3
+
+
+def test_off_period_lowers_the_rate_and_release_resumes_faster(summary):
+    """The paper's findings: the shrunk coating (303 K) slows the release; at switch-on the
+    drug that equalised during the off period leaves faster than before the switch-off
+    (coarse axisymmetric run: 2.38, 1.04, 2.93 %/h)."""
+    r = summary["release_rate_percent_per_h"]["onoff"]
+    assert r["during_off"] < 0.6 * r["before_off"]
+    assert r["after_on"] > 1.1 * r["before_off"]
+
+
+def test_coating_swelling_matches_its_constrained_equilibrium(summary):
+    """J_s delta of the coating on the body (J_s ~ 1, set by the disk): at 298 K the
+    reference state; at 303 K delta solves mu_s(delta, J_s = 1) = mu_e (`eq:constmusurf`)."""
+    mu_e = bath_potential(1.5, G=1e4, chi=0.2, omega=6e-5, T=298.0)
+    chi_303 = TanhChi(0.2, 0.6, 301.0, 0.5)(303.0)
+    delta = brentq(lambda d: fr.membrane_chemical_potential(d, 1.0, Gs=1e4, chi_s=chi_303, lambda_so=1.5, h=1e-6,
+                                                             omega=6e-5, T=303.0) - mu_e, 0.35, 2.0)
+    assert summary["membrane_Js_delta"]["298"] == pytest.approx(1.0, abs=1e-5)
+    assert summary["membrane_Js_delta"]["303"] == pytest.approx(delta, rel=1e-3)
+
+
+@pytest.mark.parametrize("override, key", [("onoff.on_at=1000.0", "onoff.on_at"), ("time.t_end=3600.0", "time.t_end"),
+                                           ("membrane.lambda_so=1.7", "membrane.lambda_so"),
+                                           ("drug.D=-1.0", "drug.D")])
+def test_bad_input_is_one_clear_error(tmp_path, override, key):
+    done = subprocess.run([sys.executable, "-m", "gelsurf", "run", "drug-release", "--mesh", "coarse",
+                           "--out", str(tmp_path / "out"), "--set", override], capture_output=True, text=True)
+    assert done.returncode == 2
+    assert key in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "out" / "summary.json").exists() or \
+        json.loads((tmp_path / "out" / "summary.json").read_text())["status"] != "complete"
