@@ -30,7 +30,12 @@ CASES = {
     "free_swelling_coated_cube": ("free-swelling", ["membrane.coated=true"]),
     "free_swelling_disk_axisymmetric": ("free-swelling", ["geometry.shape='disk'", "model.axisymmetric=true"]),
     "free_swelling_disk_3d": ("free-swelling", ["geometry.shape='disk'"]),
+    "drug_release_axisymmetric": ("drug-release", []),
+    "drug_release_3d": ("drug-release", ["model.axisymmetric=false"]),
 }
+# headline numbers copied from each scenario's summary
+HEADLINES = {"free-swelling": ("stretch_relative_error",),
+             "drug-release": ("released_percent", "release_rate_percent_per_h", "drug_dofs")}
 
 
 def run_case(name, mesh):
@@ -47,10 +52,10 @@ def run_case(name, mesh):
         "case": name, "scenario": scenario_name, "overrides": overrides, "model": summary["model"],
         "mesh": summary["mesh"], "dofs": summary["dofs"], "steps": summary["steps"],
         "rejected_steps": summary["rejected_steps"], "newton_iterations": summary["newton_iterations"],
-        "wall_time_s": wall, "wall_time_per_newton_s": wall / summary["newton_iterations"],
+        "wall_time_s": wall,
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "threads": os.cpu_count(), "ranks": 1,
-        "stretch_relative_error": summary["stretch_relative_error"],
+        **{key: summary[key] for key in HEADLINES[scenario_name]},
         "membrane_dofs": summary.get("membrane", {}).get("dofs", 0),
         "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, Python {platform.python_version()}",
     }

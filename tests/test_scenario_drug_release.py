@@ -5,6 +5,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from scipy.optimize import brentq
 
@@ -72,3 +73,27 @@ def test_bad_input_is_one_clear_error(tmp_path, override, key):
     assert key in done.stderr and "Traceback" not in done.stderr
     assert not (tmp_path / "out" / "summary.json").exists() or \
         json.loads((tmp_path / "out" / "summary.json").read_text())["status"] != "complete"
+
+
+def test_eighth_disk_in_3d_and_axisymmetric_section_release_alike():
+    """A smaller, faster coated disk (R = 1 mm, 0.5 mm thick, D_d = 1e-11) as a 1/8 disk in
+    3-D and as its r–z section, on the scenario's coarse meshes with a P3 drug: released
+    percent agrees within 0.02 % absolute at 0.25, 0.5 and 1 h (measured 0.003 %; with
+    the P2 drug of the axisymmetric default it is 0.2 % off at this coarse surface size)."""
+    from gelsurf.history import Constant
+    from gelsurf.scenarios import drug_release as dr
+    from gelsurf.stepping import StepControl, integrate
+
+    released = {}
+    for axisymmetric in (True, False):
+        cfg = load_config(dr.SCHEMA, None, [f"model.axisymmetric={str(axisymmetric).lower()}",
+                                            "geometry.radius=1e-3", "geometry.thickness=5e-4", "drug.D=1e-11", "drug.order=3"])
+        mesh, symmetry = dr._mesh_and_symmetry(cfg, "coarse")
+        problem, _ = dr._problem(cfg, mesh, symmetry, Constant(298.0))
+        volume, drug = problem.integrate(1.0), problem.solutes[0]
+        released[axisymmetric] = []
+        for hours in (0.25, 0.5, 1.0):
+            integrate(problem, hours * 3600, StepControl(dt_initial=1.0, dt_max=60.0))
+            released[axisymmetric].append(100 * (1 - drug.amount() / volume))
+    assert released[True][-1] > 20  # a real release
+    np.testing.assert_allclose(released[False], released[True], rtol=0, atol=0.02)

@@ -19,6 +19,7 @@ class Tangent:
 
     def __init__(self):
         self.solver = None
+        self.assemblies = 0
 
 
 # A reused tangent is kept while each iteration shrinks |du.r| at least this much.
@@ -55,6 +56,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         fresh = tangent.solver is None or not reuse
         if fresh:
             form.AssembleLinearization(state.vec)
+            tangent.assemblies += 1
             try:
                 tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
             except Exception as err:  # the factorisation reports a singular tangent

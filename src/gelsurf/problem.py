@@ -67,10 +67,12 @@ class GelProblem:
     after `eq:fluxsurf`) mu_s is a fourth field on S, exchanging q = (mu_s - mu|S)/k with
     the body; baths and fluxes on S or ∂S then act on mu_s.  ``solutes`` (each a
     :class:`gelsurf.solute.Solute`) are carried along and released through S, in
-    sub-steps of at most ``solute_step`` seconds; their fields are ``problem.solutes[i].c``."""
+    sub-steps of at most ``solute_step`` seconds, as fields of order ``solute_order``
+    (default ``order``); their fields are ``problem.solutes[i].c``."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
-                 mu_initial=None, membrane=None, solutes=(), solute_step=None, order=2, tolerance=1e-9):
+                 mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None, order=2,
+                 tolerance=1e-9):
         from .equilibrium import bath_potential
 
         self.mesh, self.body, self.bcs, self.membrane = mesh, body, list(bcs), membrane
@@ -126,10 +128,11 @@ class GelProblem:
             self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
-        self.last_inflow = 0.0
+        self._inflow = 0.0
         self._increment, self._last_dt = None, None
+        self.last_assemblies = 0
         self._tangent = Tangent()
-        self.solutes = [SoluteField(self, s, order=order, max_step=solute_step) for s in solutes]
+        self.solutes = [SoluteField(self, s, order=solute_order or order, max_step=solute_step) for s in solutes]
 
     # --- set-up ---------------------------------------------------------------------
 
@@ -264,7 +267,8 @@ class GelProblem:
     # --- one time step -------------------------------------------------------------
 
     def advance(self, dt):
-        """Backward-Euler step to ``time + dt``; returns Newton iterations.  The initial
+        """Backward-Euler step to ``time + dt``; returns Newton iterations (of which
+        ``last_assemblies`` assembled and factorised a new tangent).  The initial
         guess extrapolates the last step linearly.  On failure the state is left as it
         was and :class:`NewtonFailure` propagates."""
         self.previous.vec.data = self.state.vec
@@ -274,15 +278,17 @@ class GelProblem:
             if not self.admissible()[0]:
                 self.state.vec.data = self.previous.vec
         self.set_time(self.time + dt, dt)
+        assemblies = self._tangent.assemblies
         try:
             iterations = newton(self.form, self.state, self.space.FreeDofs(), admissible=self.admissible,
                                 tolerance=self.tolerance, tangent=self._tangent)
+            self.last_assemblies = self._tangent.assemblies - assemblies
         except NewtonFailure:
             self._tangent = Tangent()
             self.state.vec.data = self.previous.vec
             self.set_time(self.time)
             raise
-        self.last_inflow = self._bath_inflow() + dt * self._flux_rate()
+        self._inflow = None  # computed on demand: see last_inflow
         if self._increment is None:
             self._increment = self.state.vec.CreateVector()
         self._increment.data = self.state.vec - self.previous.vec
@@ -291,6 +297,15 @@ class GelProblem:
             solute.advance(dt)
         self.time += dt
         return iterations
+
+    @property
+    def last_inflow(self):
+        """Solvent that entered during the last step (mol): through the baths (the reaction
+        of the solvent balance at their DOFs) and the prescribed fluxes.  Evaluated on
+        first use, valid until the next step."""
+        if self._inflow is None:
+            self._inflow = self._bath_inflow() + self._last_dt * self._flux_rate()
+        return self._inflow
 
     def _bath_inflow(self):
         """Solvent that entered through the bath boundaries during the last step (mol),

@@ -45,7 +45,8 @@ def _threads(problem):
 
 @dataclass
 class StepControl:
-    """Step-size rules (seconds).  ``easy`` Newton iterations or fewer let dt grow by ``growth``."""
+    """Step-size rules (seconds).  An easy step (``easy`` Newton iterations or fewer, see
+    :func:`_easy`) lets dt grow by ``growth``."""
 
     dt_initial: float
     dt_max: float = float("inf")
@@ -61,6 +62,13 @@ class RunStats:
     steps: int = 0
     rejected: int = 0
     newton_iterations: int = 0
+
+
+def _easy(problem, iterations, control):
+    """At most ``control.easy`` Newton iterations, or up to three times as many that reused
+    one tangent (one assembly at most: each costs a residual and a back-substitution)."""
+    assemblies = getattr(problem, "last_assemblies", iterations)
+    return iterations <= control.easy or (assemblies <= 1 and iterations <= 3 * control.easy)
 
 
 def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
@@ -98,7 +106,7 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             stats.newton_iterations += iterations
             if on_step is not None:
                 on_step(problem)
-            if iterations <= control.easy and step >= dt * (1 - 1e-9):
+            if _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):
                 dt = step * control.growth
             if progress is not None and _time.monotonic() - last_report > 2.0:
                 last_report = _time.monotonic()

@@ -60,6 +60,8 @@ SCHEMA = Schema(
         Field("drug.k", default=None, unit="m/s", low=0, doc="coating permeability at J_s delta = 1 (default D/h)"),
         Field("drug.n", default=10.0, doc="exponent of J_s delta in eq:drugflux"),
         Field("drug.c_ext", default=0.0, doc="external drug concentration (0: perfect sink)"),
+        Field("drug.order", int, default=None, low=1, high=4,
+              doc="polynomial order of the drug field (default 2 axisymmetric, 3 in 3-D)"),
         Field("geometry.radius", default=5e-3, unit="m", low=0, low_open=True, doc="disk radius"),
         Field("geometry.thickness", default=1e-3, unit="m", low=0, low_open=True, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=True, doc="solve the r-z section (false: the 1/8 disk in 3-D)"),
@@ -115,7 +117,8 @@ def _problem(cfg, mesh, symmetry, temperature):
     drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"])
     problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
-                         membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"])
+                         membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
+                         solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3))
     return problem, mu_e
 
 
