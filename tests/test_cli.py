@@ -224,3 +224,179 @@ def test_run_interrupt_exit_130(fake, tmp_path, capsys):
 def test_run_without_scenarios_module(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "gelsurf.scenarios", None)
     assert_one_line_error(capsys, ["run", "fake"], r"no scenarios are installed")
+
+
+# --- run --sweep: against the fake registry ---------------------------------------------------
+
+
+def summary(path):
+    return json.loads((path / "summary.json").read_text())
+
+
+class ShapeScenario(FakeScenario):
+    """FakeScenario with a string, a boolean and an array key, to sweep over."""
+
+    schema = Schema([
+        *FakeScenario.schema.fields.values(),
+        Field("geometry.shape", str, default="cube", doc="shape"),
+        Field("output.vtk", bool, default=True, doc="write VTK"),
+        Field("load.times", "times", default=[0], parse=lambda value, key: tuple(value), doc="times"),
+    ])
+
+
+def test_sweep_runs_each_value_into_its_own_result(fake, tmp_path, capsys):
+    out = tmp_path / "res"
+    argv = ["run", "fake", "--set", "time.steps=2", "--set", "body.G=7", "--sweep", "body.G=1,2.5",
+            "--out", str(out), "--mesh", "coarse"]
+    assert main(argv) == 0
+    # the swept value wins over an earlier --set of the same key; the other --set stays
+    assert fake.calls == [({"body": {"G": 1.0}, "time": {"steps": 2}}, "coarse"),
+                          ({"body": {"G": 2.5}, "time": {"steps": 2}}, "coarse")]
+    for name, G in (("body.G=1", 1.0), ("body.G=2.5", 2.5)):
+        run = summary(out / name)
+        assert run["status"] == "complete" and run["headline"] == 2 * G
+        assert run["parameters"] == {"body": {"G": G}, "time": {"steps": 2}}
+        assert (out / name / "timeseries.csv").read_text().splitlines() == ["step", "0", "1"]
+    sweep = summary(out)
+    assert sweep["status"] == "complete" and sweep["scenario"] == "fake" and sweep["mesh_level"] == "coarse"
+    assert sweep["sweep"] == {"key": "body.G", "values": [1.0, 2.5]}
+    assert [(r["value"], r["directory"], r["headline"], r["dofs"]) for r in sweep["runs"]] == [
+        (1.0, "body.G=1", 2.0, 42), (2.5, "body.G=2.5", 5.0, 42)]
+    assert all("parameters" not in r and "status" not in r and r["files"] == ["timeseries.csv"]
+               for r in sweep["runs"])
+    stdout = capsys.readouterr().out
+    assert str(out / "body.G=2.5") in stdout and "sweep over body.G complete (2 runs)" in stdout
+
+
+def test_sweep_splits_strings_booleans_and_arrays(monkeypatch, tmp_path):
+    scenario = ShapeScenario()
+    module = types.ModuleType("gelsurf.scenarios")
+    module.SCENARIOS = {"fake": scenario}
+    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+    cases = [
+        ("geometry.shape='a,b',\"c/d\",disk", ["a,b", "c/d", "disk"],
+         ["geometry.shape=a,b", "geometry.shape=c_d", "geometry.shape=disk"]),
+        ("output.vtk=true,false", [True, False], ["output.vtk=true", "output.vtk=false"]),
+        ("load.times=[1, 2],[3]", [[1, 2], [3]], ["load.times=[1, 2]", "load.times=[3]"]),
+    ]
+    for i, (spec, values, folders) in enumerate(cases):
+        out = tmp_path / f"res{i}"
+        scenario.calls.clear()
+        assert main(["run", "fake", "--sweep", spec, "--out", str(out)]) == 0
+        sweep = summary(out)
+        assert sweep["sweep"]["values"] == values
+        assert [r["directory"] for r in sweep["runs"]] == folders
+        assert sorted(p.name for p in out.iterdir() if p.is_dir()) == sorted(folders)
+        key, section = spec.split("=")[0], spec.split(".")[0]
+        assert [config[section][key.split(".")[1]] for config, _ in scenario.calls] == (
+            [tuple(v) for v in values] if key == "load.times" else values)  # parsed by the field
+
+
+def test_default_sweep_used_without_sweep_flag(fake, tmp_path, capsys):
+    fake.default_sweep = ("body.G", [1, 10])
+    assert main(["run", "fake", "--out", str(tmp_path / "default")]) == 0
+    assert [config["body"]["G"] for config, _ in fake.calls] == [1.0, 10.0]
+    assert summary(tmp_path / "default")["sweep"] == {"key": "body.G", "values": [1.0, 10.0]}
+    assert summary(tmp_path / "default" / "body.G=10")["headline"] == 20.0
+    fake.calls.clear()
+    assert main(["run", "fake", "--sweep", "time.steps=4", "--out", str(tmp_path / "given")]) == 0
+    assert fake.calls == [({"body": {"G": 1e4}, "time": {"steps": 4}}, "default")]  # --sweep replaces it
+    fake.calls.clear()
+    assert main(["run", "fake", "--set", "body.G=3", "--out", str(tmp_path / "fixed")]) == 0
+    assert [config["body"]["G"] for config, _ in fake.calls] == [3.0]  # --set of its key: one plain run
+    assert "sweep" not in summary(tmp_path / "fixed") and summary(tmp_path / "fixed")["headline"] == 6.0
+    capsys.readouterr()
+    assert main(["run", "fake", "--help-config"]) == 0
+    assert "default sweep (without --sweep): body.G = 1, 10" in capsys.readouterr().out
+
+
+def test_sweep_combine_gets_the_runs_and_the_sweep_folder(fake, tmp_path):
+    seen = []
+
+    def combine(runs, out):
+        seen.append(([r["headline"] for r in runs], out.path))
+        out.write_csv("sweep.csv", {"G": [r["value"] for r in runs], "headline": [r["headline"] for r in runs]})
+        return {"best": max(r["headline"] for r in runs)}
+
+    fake.combine = combine
+    out = tmp_path / "res"
+    assert main(["run", "fake", "--sweep", "body.G=3,1,2", "--out", str(out)]) == 0
+    assert seen == [([6.0, 2.0, 4.0], out)]
+    sweep = summary(out)
+    assert sweep["status"] == "complete" and sweep["best"] == 6.0 and sweep["files"] == ["sweep.csv"]
+    assert [r["headline"] for r in sweep["runs"]] == [6.0, 2.0, 4.0]
+    assert (out / "sweep.csv").read_text().splitlines() == ["G,headline", "3.0,6.0", "1.0,2.0", "2.0,4.0"]
+
+
+@pytest.mark.parametrize(
+    "argv, pattern",
+    [
+        (["--sweep", "body.g=1,2"], r"unknown key 'body\.g'; did you mean 'body\.G'\?"),
+        (["--sweep", "body.G=1,-2"], r"body\.G = -2\.0 is out of range: must be > 0 Pa"),
+        (["--sweep", "time.steps=2,1.5"], r"time\.steps = 1\.5 has the wrong type"),
+        (["--sweep", "body.G="], r"--sweep body\.G: give at least one value"),
+        (["--sweep", "body.G=1,,2"], r"--sweep body\.G=1,,2: empty value"),
+        (["--sweep", "body.G=1,2,1.0"], r"--sweep body\.G: value 1\.0 is given twice"),
+        (["--sweep", "body.G"], r"--sweep 'body\.G': expected KEY=V1,V2"),
+        (["--sweep", "body.G=1", "--sweep", "time.steps=2"], r"give --sweep once"),
+        (["--set", "body.G=-1", "--sweep", "time.steps=2,3"], r"body\.G = -1\.0 is out of range"),
+    ],
+)
+def test_sweep_bad_input_one_line_exit_2_nothing_run(fake, tmp_path, monkeypatch, capsys, argv, pattern):
+    monkeypatch.chdir(tmp_path)
+    assert_one_line_error(capsys, ["run", "fake", *argv], pattern)
+    assert list(tmp_path.iterdir()) == [] and fake.calls == []
+
+
+def test_bad_default_sweep_value_exit_2_nothing_run(fake, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    fake.default_sweep = ("body.G", [1, 0])
+    assert_one_line_error(capsys, ["run", "fake"], r"body\.G = 0\.0 is out of range")
+    assert list(tmp_path.iterdir()) == [] and fake.calls == []
+
+
+@pytest.mark.parametrize("error, reason", [
+    (ConvergenceError("time step 3 did not converge"), "time step 3 did not converge"),
+    (RuntimeError("internal"), "RuntimeError: internal"),
+])
+def test_sweep_stops_at_failing_run_and_is_marked_failed(fake, tmp_path, capsys, error, reason):
+    plain_run = fake.run
+
+    def run(config, out, mesh):
+        if config["body"]["G"] == 2:
+            raise error
+        return plain_run(config, out, mesh)
+
+    fake.run = run
+    out = tmp_path / "res"
+    argv = ["run", "fake", "--sweep", "body.G=1,2,3", "--out", str(out)]
+    if isinstance(error, ConvergenceError):
+        assert main(argv) == 2
+        captured = capsys.readouterr()
+        assert captured.err == "gelsurf: error: time step 3 did not converge\n"
+        assert "body.G=1" in captured.out and "body.G=2" not in captured.out  # progress of the done run
+    else:
+        with pytest.raises(RuntimeError, match="internal"):
+            main(argv)
+    sweep = summary(out)
+    assert sweep["status"] == "failed" and sweep["reason"] == f"run body.G=2 failed: {reason}"
+    assert [r["value"] for r in sweep["runs"]] == [1.0]
+    assert summary(out / "body.G=1")["status"] == "complete"
+    assert summary(out / "body.G=2")["status"] == "failed" and summary(out / "body.G=2")["reason"] == reason
+    assert not (out / "body.G=3").exists() and [c["body"]["G"] for c, _ in fake.calls] == [1.0]
+
+
+def test_sweep_existing_result_needs_force(fake, tmp_path, capsys):
+    out = str(tmp_path / "res")
+    assert main(["run", "fake", "--sweep", "body.G=1,2", "--out", out]) == 0
+    capsys.readouterr()
+    assert_one_line_error(capsys, ["run", "fake", "--sweep", "body.G=1,2", "--out", out],
+                          r"already holds a result .*--force")
+    assert len(fake.calls) == 2
+    assert main(["run", "fake", "--sweep", "body.G=1,2", "--out", out, "--force"]) == 0
+    assert len(fake.calls) == 4 and summary(Path(out))["status"] == "complete"
+
+
+def test_run_help_mentions_sweep(capsys):
+    assert main(["run", "--help"]) == 0
+    assert "--sweep KEY=V1,V2,..." in capsys.readouterr().out

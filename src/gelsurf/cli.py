@@ -1,4 +1,5 @@
-"""Command line: ``gelsurf equilibrium``, ``gelsurf bilayer``, ``gelsurf run SCENARIO``.
+"""Command line: ``gelsurf equilibrium``, ``gelsurf bilayer``, ``gelsurf run SCENARIO``
+(one run, or with ``--sweep KEY=V1,V2,...`` one run per value).
 
 Every user error (a :class:`GelsurfError`, or bad usage) ends with one line
 ``gelsurf: error: <message>`` on stderr and exit status 2; Ctrl-C exits 130;
@@ -12,10 +13,11 @@ import difflib
 import importlib
 import json
 import sys
+from pathlib import Path
 
-from .config import Field, Schema, load_raw
+from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
-from .output import ResultDir, to_jsonable
+from .output import SUMMARY, ResultDir, to_jsonable
 
 MESH_LEVELS = ("coarse", "default", "fine")
 
@@ -156,21 +158,108 @@ def _scenario(name: str):
     return registry[name]
 
 
+def _run_one(scenario, raw: dict, config: dict, path, args) -> dict:
+    """Run ``scenario`` once into the ResultDir ``path``; returns its summary.json contents."""
+    info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
+    with ResultDir(path, force=args.force, info=info) as out:
+        out.complete(scenario.run(config, out, args.mesh))
+    print(f"gelsurf: {scenario.name} complete, results in {out.path}")
+    return json.loads((out.path / SUMMARY).read_text())
+
+
+def _sweep_values(text: str) -> tuple[str, list]:
+    """``"KEY=V1,V2,..."`` -> (KEY, values).  Each Vi is read like a ``--set`` value (a TOML
+    literal, else a plain string); the list is split on the commas outside quotes and brackets,
+    so ``s='a,b',"c"`` and ``t=[1,2],[3]`` give two values each."""
+    key, sep, rest = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"--sweep {text!r}: expected KEY=V1,V2,..., e.g. --sweep body.G=1e4,2e4")
+    parts, start, depth, quote, escaped = [], 0, 0, None, False
+    for i, ch in enumerate(rest):
+        if quote:  # inside '...' or "..." (where a backslash escapes the next character)
+            if escaped:
+                escaped = False
+            elif ch == "\\" and quote == '"':
+                escaped = True
+            elif ch == quote:
+                quote = None
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        elif ch == "," and depth == 0:
+            parts.append(rest[start:i].strip())
+            start = i + 1
+    parts.append(rest[start:].strip())
+    if parts == [""]:
+        raise ConfigError(f"--sweep {key}: give at least one value, e.g. --sweep {key}=V1,V2")
+    if "" in parts:
+        raise ConfigError(f"--sweep {key}={rest}: empty value in the list")
+    return key, [parse_override(f"{key}={part}")[1] for part in parts]
+
+
+def _sweep(scenario, args, key: str, values: list) -> int:
+    """Run ``scenario`` once per value of ``key`` (applied after the ``--set`` overrides), each
+    into its own ResultDir ``DIR/KEY=VALUE/``.  ``DIR`` is a ResultDir too: its summary.json holds
+    ``"sweep"`` and ``"runs"`` (each run's summary without "parameters" and "status") and whatever
+    ``scenario.combine(runs, out)`` returns.  Every value is checked before anything runs; the
+    first failing run stops the sweep, marks it failed naming the value, and propagates."""
+    schema: Schema = scenario.schema
+    plans = []  # (checked value, folder name, raw, config)
+    for value in values:
+        raw = load_raw(schema, args.config, [*args.set, (key, value)])
+        config = schema.parse(raw)
+        checked = schema.fields[key].check(value)
+        label = ("true" if value else "false") if isinstance(value, bool) else str(value)
+        name = f"{key}={label}".translate(str.maketrans({"/": "_", "\\": "_", "\0": "_", "'": "", '"': ""}))
+        if any(checked == p[0] or name == p[1] for p in plans):
+            raise ConfigError(f"--sweep {key}: value {label} is given twice")
+        plans.append((checked, name, raw, config))
+    if not plans:
+        raise ConfigError(f"--sweep {key}: give at least one value")
+    out_dir = Path(args.out or f"{scenario.name}-output")
+    runs: list[dict] = []  # shared with the summary, so a failed sweep still lists the runs done
+    info = {"scenario": scenario.name, "mesh_level": args.mesh,
+            "sweep": {"key": key, "values": [p[0] for p in plans]}, "runs": runs}
+    with ResultDir(out_dir, force=args.force, info=info) as out:
+        for value, name, raw, config in plans:
+            try:
+                summary = _run_one(scenario, raw, config, out_dir / name, args)
+            except BaseException as err:
+                reason = (str(err) if isinstance(err, GelsurfError) else "interrupted"
+                          if isinstance(err, KeyboardInterrupt) else f"{type(err).__name__}: {err}")
+                out.fail(f"run {name} failed: {reason}")
+                raise
+            runs.append({"value": value, "directory": name, **{
+                k: v for k, v in summary.items() if k not in ("parameters", "status", "value", "directory")}})
+        combine = getattr(scenario, "combine", None)
+        out.complete(dict((combine(runs, out) if combine else None) or {}))
+    print(f"gelsurf: {scenario.name} sweep over {key} complete ({len(runs)} runs), results in {out.path}")
+    return 0
+
+
 def _cmd_run(args) -> int:
     scenario = _scenario(args.scenario)
     schema: Schema = scenario.schema
+    default = getattr(scenario, "default_sweep", None)
     if args.help_config:
         print(f"configuration keys of scenario '{scenario.name}' (TOML tables [section], or --set KEY=VALUE):")
         print(schema.describe())
+        if default:
+            print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
+    if len(args.sweep) > 1:
+        raise ConfigError("give --sweep once: a sweep varies one key")
+    if args.sweep:
+        return _sweep(scenario, args, *_sweep_values(args.sweep[0]))
+    # The default sweep, unless the user fixed its key with --set: then one run, as asked.
+    if default and default[0] not in (parse_override(text)[0] for text in args.set):
+        return _sweep(scenario, args, default[0], list(default[1]))
     raw = load_raw(schema, args.config, args.set)
-    config = schema.parse(raw)
-    out_dir = args.out or f"{scenario.name}-output"
-    info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
-    with ResultDir(out_dir, force=args.force, info=info) as out:
-        summary = scenario.run(config, out, args.mesh)
-        out.complete(summary)
-    print(f"gelsurf: {scenario.name} complete, results in {out.path}")
+    _run_one(scenario, raw, schema.parse(raw), args.out or f"{scenario.name}-output", args)
     return 0
 
 
@@ -193,13 +282,20 @@ def build_parser() -> argparse.ArgumentParser:
     bl.add_argument("--json", action="store_true", help="print one JSON object")
     bl.set_defaults(func=_cmd_bilayer)
 
-    run = sub.add_parser("run", help="run a scenario into a result folder")
+    run = sub.add_parser("run", help="run a scenario (or a sweep over one key) into a result folder",
+                         description="Run SCENARIO into the result folder DIR; with --sweep (or the "
+                                     "scenario's default sweep) once per value into DIR/KEY=VALUE/, "
+                                     "DIR/summary.json listing the runs.")
     run.add_argument("scenario", metavar="SCENARIO")
     run.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
     run.add_argument("--out", metavar="DIR", help="result folder (default: SCENARIO-output)")
     run.add_argument("--mesh", choices=MESH_LEVELS, default="default", help="mesh refinement level")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override one configuration key (TOML literal), e.g. --set body.G=2e4")
+    run.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                     help="run once per value (TOML literals, applied after --set) into DIR/KEY=VALUE/, "
+                          "e.g. --sweep membrane.Ds_over_D=1,10,100 or --sweep geometry.shape='cube','disk'; "
+                          "replaces the scenario's default sweep")
     run.add_argument("--force", action="store_true", help="overwrite an existing result")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)

@@ -280,11 +280,12 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def load_raw(schema: Schema, path=None, overrides=()) -> dict:
-    """File (optional) + ``--set`` overrides (which win) checked against ``schema``, defaults
-    filled, parse-fields still raw: plain data, fit to record in summary.json."""
+    """File (optional) + ``--set`` overrides (which win, in order) checked against ``schema``,
+    defaults filled, parse-fields still raw: plain data, fit to record in summary.json.
+    An override is a ``"KEY=VALUE"`` text or an already parsed ``(key, value)`` pair."""
     flat = schema._flatten(read_toml(path)) if path is not None else {}
-    for text in overrides:
-        key, value = parse_override(text)
+    for item in overrides:
+        key, value = parse_override(item) if isinstance(item, str) else item
         if key not in schema.fields:
             raise schema._unknown(key)
         flat[key] = value
