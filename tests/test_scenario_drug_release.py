@@ -97,3 +97,17 @@ def test_eighth_disk_in_3d_and_axisymmetric_section_release_alike():
             released[axisymmetric].append(100 * (1 - drug.amount() / volume))
     assert released[True][-1] > 20  # a real release
     np.testing.assert_allclose(released[False], released[True], rtol=0, atol=0.02)
+
+
+def test_instantaneous_switches_as_a_steps_table_give_the_same_release(summary, tmp_path):
+    """The paper's instantaneous switches, as TOML data (a steps table), on the coarse mesh
+    where Newton converges through them: the release curve equals the default one-minute
+    switches' to 0.02 % absolute (measured 0.005 %)."""
+    scenario = SCENARIOS["drug-release"]
+    table = "{kind = 'steps', t = [0.0, 43200.0, 86400.0], value = [298.0, 303.0, 298.0]}"
+    with ResultDir(tmp_path / "out") as out:
+        steps = scenario.run(load_config(scenario.schema, None, [f"onoff.history={table}"]), out, "coarse")
+        out.complete(steps)
+    for h in HOURS:
+        assert steps["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["onoff"][h],
+                                                                        abs=0.02)

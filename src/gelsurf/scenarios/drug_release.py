@@ -8,7 +8,9 @@ coating's chi_s(T) is the tanh law `eq:chib`: at 298 K it is open, at 303 K it s
 and nearly closes.  Two modes are run: continuous (298 K) and on-off (303 K from 12 h to
 24 h).  The switches take ``onoff.switch_time`` (1 min by default) instead of being
 instantaneous: from the closed to the open coating in one step Newton's method does not
-converge on the finer meshes, at any dt (measured), and a minute is 1e-3 of the period.
+converge on the finer meshes, at any dt (measured), and a minute is 1e-3 of the period
+(an instantaneous ``onoff.history`` steps table gives the same release curves to 0.005 %
+on the coarse mesh, where it converges).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from ..config import Field, Schema
 from ..equilibrium import bath_potential
 from ..errors import ConfigError
 from ..flory_rehner import R_GAS
-from ..history import Constant, PiecewiseLinear
+from ..history import Constant, PiecewiseLinear, history_from_config
 from ..membrane import Membrane
 from ..problem import GelProblem
 from ..solute import Solute
@@ -70,9 +72,12 @@ SCHEMA = Schema(
         Field("onoff.off_at", default=12 * HOUR, unit="s", low=0, low_open=True, doc="switch-off time"),
         Field("onoff.on_at", default=24 * HOUR, unit="s", low=0, low_open=True, doc="switch-on time"),
         Field("onoff.switch_time", default=60.0, unit="s", low=0, low_open=True, doc="duration of a switch"),
+        Field("onoff.history", "history", default=None, parse=history_from_config,
+              doc="T(t) of the on-off mode as a table {kind = 'linear'|'steps', t = [...], value = [...]} "
+                  "(replaces the switches above; off_at and on_at still place the rate windows)"),
         Field("time.t_end", default=36 * HOUR, unit="s", low=0, low_open=True, doc="end time (>= 36 h)"),
-        Field("time.dt_max", default=900.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
-        Field("time.solute_step", default=30.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
+        Field("time.dt_max", default=1800.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
+        Field("time.solute_step", default=60.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
         Field("time.dt_initial", default=10.0, unit="s", low=0, low_open=True,
               doc="first step, and first step after each switch"),
     ],
@@ -89,7 +94,8 @@ def _histories(cfg):
         raise ConfigError(f"time.t_end = {cfg['time']['t_end']!r} s: the release is reported to 36 h (129600 s)")
     times = (0.0, o["off_at"], o["off_at"] + o["switch_time"], o["on_at"], o["on_at"] + o["switch_time"])
     temps = (o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"])
-    return {"continuous": Constant(o["T_on"]), "onoff": PiecewiseLinear(times, temps)}
+    onoff = o["history"] if o["history"] is not None else PiecewiseLinear(times, temps)
+    return {"continuous": Constant(o["T_on"]), "onoff": onoff}
 
 
 def _mesh_and_symmetry(cfg, level):
