@@ -304,3 +304,18 @@ def test_disk_meshes_refine_towards_the_coated_faces():
     assert edge_lengths(eighth, ("zsym",)).mean() > 1.5 * 2e-4
     with pytest.raises(MeshError, match="surface_maxh"):
         geometry.disk_section(5e-3, 1e-3, maxh=1e-4, surface_maxh=2e-4)
+
+
+def test_layer_quarter_has_the_supply_disc_and_named_faces():
+    """The spreading layer (SPEC §2.6): quarter of 100 um x 100 um x 12.5 um with a 10 um
+    supply disc at the corner; areas of the curved mesh match the geometry (disc 1e-3)."""
+    side, thick, r = 50e-6, 12.5e-6, 10e-6
+    mesh = geometry.layer_quarter(side, thick, r, maxh=6e-6, disc_maxh=2e-6)
+    area = lambda name: ng.Integrate(1, mesh, ng.BND, definedon=mesh.Boundaries(name))  # noqa: E731
+    assert {"xsym", "ysym", "xmax", "ymax", "bottom", "top", "supply"} <= set(mesh.GetBoundaries())
+    assert area("supply") == pytest.approx(math.pi * r**2 / 4, rel=1e-3)
+    assert area("supply") + area("top") == pytest.approx(side**2, rel=1e-9)
+    assert area("bottom") == pytest.approx(side**2, rel=1e-9)
+    assert ng.Integrate(1, mesh) == pytest.approx(side**2 * thick, rel=1e-9)
+    with pytest.raises(MeshError, match="disc_radius"):
+        geometry.layer_quarter(side, thick, 2 * side, maxh=6e-6)

@@ -9,6 +9,7 @@ the names stored in the file.
 from __future__ import annotations
 
 import contextlib
+import math
 import io
 import tempfile
 from pathlib import Path
@@ -126,6 +127,39 @@ def disk_section(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, g
     if surface_maxh is not None:
         face.edges.Max(X).maxh = face.edges.Max(Y).maxh = surface_maxh
     mesh = _occ_mesh(face, maxh=maxh, dim=2, **options)
+    mesh.Curve(curve_order)
+    return mesh
+
+
+def layer_quarter(side, thickness, disc_radius, *, maxh, disc_maxh=None, grading=0.3, curve_order=2):
+    """Quarter ``[0,side]^2 x [0,thickness]`` of a layer whose top carries a supply disc of
+    radius ``disc_radius`` centred on the corner x = y = 0; boundaries xsym (x=0), ysym (y=0),
+    xmax, ymax, bottom (z=0), top (z=thickness outside the disc) and supply (the quarter disc).
+    ``disc_maxh`` meshes the disc finer, the size growing away at Netgen's ``grading``."""
+    _require_positive(side=side, thickness=thickness, disc_radius=disc_radius, maxh=maxh)
+    _require_count(curve_order=curve_order)
+    if not disc_radius < side:
+        raise MeshError(f"disc_radius ({disc_radius!r}) must be smaller than the side ({side!r})")
+    options = _surface_size(disc_maxh, maxh, grading)
+    box = Box(Pnt(0, 0, 0), Pnt(side, side, thickness))
+    core = Cylinder(Pnt(0, 0, 0), Z, r=disc_radius, h=thickness) * box
+    parts = [box - core, core]
+    for part in parts:
+        part.mat("gel")
+    shape = Glue(parts)
+    for face in shape.faces:
+        c = face.center
+        on = lambda value, target: abs(value - target) <= 1e-9 * side  # noqa: E731
+        if on(c.z, thickness):
+            face.name = "supply" if math.hypot(c.x, c.y) < disc_radius else "top"
+            if face.name == "supply" and disc_maxh is not None:
+                face.maxh = disc_maxh
+        else:
+            face.name = next((name for name, value, target in (("xsym", c.x, 0.0), ("ysym", c.y, 0.0),
+                                                                ("bottom", c.z, 0.0), ("xmax", c.x, side),
+                                                                ("ymax", c.y, side)) if on(value, target)),
+                             "core")  # the cylinder between the two parts: interior
+    mesh = _occ_mesh(shape, maxh=maxh, **options)
     mesh.Curve(curve_order)
     return mesh
 
