@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import geometry
-from ..body import BodyMaterial
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
@@ -35,6 +34,7 @@ from ..problem import GelProblem
 from ..solute import Solute
 from ..stepping import StepControl, integrate
 from . import plots
+from .common import body_fields, body_material
 from .fields import FieldWriter
 
 HOUR = 3600.0
@@ -46,11 +46,7 @@ MESHES = {True: {"coarse": (5e-4, 2e-4), "default": (2.5e-4, 1e-4), "fine": (2.5
 
 SCHEMA = Schema(
     [
-        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
-        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi"),
-        Field("body.lambda_o", default=1.5, low=1, low_open=True, doc="swelling stretch of the reference state"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        *body_fields(),
         Field("membrane.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="coating shear modulus (dry)"),
         Field("membrane.chi_s", "chi_law", default={"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0,
                                                     "delta_T": 0.5},
@@ -110,9 +106,9 @@ def _mesh_and_symmetry(cfg, level):
 
 
 def _problem(cfg, mesh, symmetry, temperature):
-    b, m, d = cfg["body"], cfg["membrane"], cfg["drug"]
+    m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
-    body = BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"])
+    body = body_material(cfg)
     mu_e = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
     mu_s = bath_potential(m["lambda_so"], G=m["Gs"], chi=float(m["chi_s"](T0)), omega=body.omega, T=T0)
     if abs(mu_s - mu_e) > 1e-6 * R_GAS * T0:

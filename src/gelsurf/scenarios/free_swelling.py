@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import geometry
-from ..body import BodyMaterial
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
@@ -30,17 +29,14 @@ from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate
 from . import plots
+from .common import body_fields, body_material
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
 
 SCHEMA = Schema(
     [
-        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
-        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi (or a chi(T) law)"),
-        Field("body.lambda_o", default=1.5, low=1, low_open=True, doc="swelling stretch of the reference state"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        *body_fields(),
         Field("bath.mu_e", default=-50.0, unit="J/mol", doc="chemical potential of the new bath"),
         Field("bath.ramp_time", default=None, unit="s", low=0, low_open=True,
               doc="time constant of the bath exchange (default 0.1 L^2/c_v)"),
@@ -92,7 +88,7 @@ class FreeSwelling:
         started = time.perf_counter()
         b, T = cfg["body"], cfg["temperature"]["T"]
         chi0 = float(b["chi"](T))
-        body = BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"])
+        body = body_material(cfg)
         mesh, sym, bath_faces, length = _mesh_and_bcs(cfg, mesh_level)
         props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
         mu0 = bath_potential(body.lambda_o, **props)
