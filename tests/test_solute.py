@@ -250,3 +250,29 @@ def test_bad_solute_input_is_named():
     Solute(D=D_SOLUTE, k=0.0)  # a closed membrane is allowed
     with pytest.raises(ConfigError, match="membrane"):
         GelProblem(structured_box(L, L / 20, L / 20, 1, 1, 1), BODY, ROLLERS, solutes=[Solute(D=D_SOLUTE, k=K)])
+
+
+def test_bdf2_release_converges_at_second_order_to_crank():
+    """The same slab at rest with the "bdf2" scheme (BE first step): errors against Crank's
+    series at t/TAU = 0.25, 0.5, 1 fall at order 2 (measured orders 2.07, 2.00, 2.02 from
+    dt = TAU/20 to TAU/40, errors 3.5e-4 and below; mesh error ~1e-5, see above), and BDF2
+    with dt = TAU/20 beats backward Euler with TAU/80."""
+    samples = np.array([0.25, 0.5, 1.0])
+    exact = crank_release(samples * TAU, BI)
+    errors = {}
+    for steps in (10, 20, 40):
+        problem = GelProblem(structured_box(L, L / 20, L / 20, 4, 1, 1), BODY, ROLLERS + [Bath("xmax", Constant(MU0))],
+                             membrane=same_gel_membrane(), solutes=[Solute(D=D_SOLUTE, k=K, n=10.0)],
+                             solute_scheme="bdf2")
+        history = released_history(problem, steps)
+        errors[steps] = history[np.rint(samples * steps).astype(int) - 1] - exact
+    orders = [np.log2(np.abs(errors[n] / errors[2 * n])) for n in (10, 20)]
+    assert np.all(np.array(orders[-1]) > 1.7), (errors, orders)
+    euler_80 = at_samples(rest_run(4, 80)[0], 80)[1:] - exact
+    assert np.max(np.abs(errors[20])) < np.max(np.abs(euler_80)), (errors[20], euler_80)
+
+
+def test_unknown_solute_scheme_is_refused():
+    with pytest.raises(ConfigError, match="scheme 'rk4'"):
+        GelProblem(structured_box(L, L / 20, L / 20, 1, 1, 1), BODY, ROLLERS + [Bath("xmax", Constant(MU0))],
+                   membrane=same_gel_membrane(), solutes=[Solute(D=D_SOLUTE, k=K)], solute_scheme="rk4")

@@ -68,11 +68,12 @@ class GelProblem:
     the body; baths and fluxes on S or ∂S then act on mu_s.  ``solutes`` (each a
     :class:`gelsurf.solute.Solute`) are carried along and released through S, in
     sub-steps of at most ``solute_step`` seconds, as fields of order ``solute_order``
-    (default ``order``); their fields are ``problem.solutes[i].c``."""
+    (default ``order``), by ``solute_scheme`` (see :class:`gelsurf.solute.SoluteField`);
+    their fields are ``problem.solutes[i].c``."""
 
     def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
-                 mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None, order=2,
-                 tolerance=1e-9):
+                 mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
+                 solute_scheme="euler", order=2, tolerance=1e-9):
         from .equilibrium import bath_potential
 
         self.mesh, self.body, self.bcs, self.membrane = mesh, body, list(bcs), membrane
@@ -132,7 +133,8 @@ class GelProblem:
         self._increment, self._last_dt = None, None
         self.last_assemblies = 0
         self._tangent = Tangent()
-        self.solutes = [SoluteField(self, s, order=solute_order or order, max_step=solute_step) for s in solutes]
+        self.solutes = [SoluteField(self, s, order=solute_order or order, max_step=solute_step, scheme=solute_scheme)
+                        for s in solutes]
 
     # --- set-up ---------------------------------------------------------------------
 

@@ -42,9 +42,17 @@ class SoluteField:
     """The solute of a :class:`gelsurf.problem.GelProblem` that has a membrane: a P``order``
     field on the body, stepped by :meth:`advance` after each converged gel step, in
     sub-steps no longer than ``max_step`` (s) if given: the gel at rest takes long steps,
-    the solute's backward Euler keeps its own accuracy."""
+    the solute keeps its own accuracy.  ``scheme`` is "euler" (backward Euler, the gel's
+    scheme: ``amount`` then falls by exactly ``dt * release_rate()`` per sub-step) or
+    "bdf2" (variable-step BDF2, second order; backward Euler for the first step and
+    whenever a sub-step is more than twice the previous one)."""
 
-    def __init__(self, problem, solute: Solute, order=2, max_step=None):
+    SCHEMES = ("euler", "bdf2")
+
+    def __init__(self, problem, solute: Solute, order=2, max_step=None, scheme="euler"):
+        if scheme not in self.SCHEMES:
+            raise ConfigError(f"solute scheme {scheme!r}: expected one of {', '.join(self.SCHEMES)}")
+        self.scheme = scheme
         if problem.membrane is None:
             raise ConfigError("a solute is released through the membrane (eq:drugflux): the problem has none")
         self.problem, self.solute, self.max_step = problem, solute, max_step
@@ -53,11 +61,12 @@ class SoluteField:
         self.c = ng.GridFunction(self.space)
         self.c.Set(solute.initial)
         self.previous = ng.GridFunction(self.space)
+        self._older, self._last_step = self.c.vec.CreateVector(), None  # BDF2's c^{n-1} and k_{n-1}
         c, v = self.space.TnT()
         ds = ng.ds(definedon=mesh.Boundaries(problem.membrane.region))
-        self._inverse_dt = ng.Parameter(1.0)
+        self._mass_coefficient = ng.Parameter(1.0)  # 1/dt (Euler) or (1 + 2w)/((1 + w) dt) (BDF2)
         self._mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()
-        self._matrix = ng.BilinearForm(self._inverse_dt * c * v * w * ng.dx
+        self._matrix = ng.BilinearForm(self._mass_coefficient * c * v * w * ng.dx
                                        + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
                                        + self.permeability() * c * v * w * ds)
         self._sink = ng.LinearForm(self.permeability() * solute.c_ext * v * w * ds) if solute.c_ext else None
@@ -69,26 +78,43 @@ class SoluteField:
         return self.solute.k * (p.area_stretch() * p.thickness_stretch()) ** self.solute.n
 
     def advance(self, dt):
-        """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal backward-Euler
-        steps (one if ``max_step`` is None), with the release law at the end of the gel step.
-        The factorisation is reused while the step and the membrane's swelling are unchanged."""
+        """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal sub-steps (one if
+        ``max_step`` is None), with the release law at the end of the gel step.  The
+        factorisation is reused while the step's coefficients and the membrane's swelling
+        are unchanged."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
         permeability = self.problem._at_surface_points(self.permeability())
+        sink = self._sink.Assemble().vec if self._sink is not None else None
+        rhs = self.c.vec.CreateVector()
         with threadpool_limits(1, user_api="blas"):
-            if self._key is None or dt != self._key[0] or not np.array_equal(permeability, self._key[1]):
-                self._inverse_dt.Set(1 / dt)
-                self._matrix.Assemble()
-                self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
-                self._key = (dt, permeability)
-            sink = self._sink.Assemble().vec if self._sink is not None else None
-            rhs = self.c.vec.CreateVector()
             for _ in range(substeps):
-                self.previous.vec.data = self.c.vec
-                rhs.data = (1 / dt) * (self._mass.mat * self.previous.vec)
+                ratio = dt / self._last_step if self._last_step else None
+                bdf2 = self.scheme == "bdf2" and ratio is not None and ratio <= 2
+                a0 = (1 + 2 * ratio) / ((1 + ratio) * dt) if bdf2 else 1 / dt
+                self._factorise(a0, permeability)
+                if bdf2:  # (1+2w)/(1+w) c^{n+1} - (1+w) c^n + w^2/(1+w) c^{n-1} = dt * rate
+                    rhs.data = ((1 + ratio) / dt) * (self._mass.mat * self.c.vec)
+                    rhs.data -= (ratio**2 / ((1 + ratio) * dt)) * (self._mass.mat * self._older)
+                else:
+                    rhs.data = (1 / dt) * (self._mass.mat * self.c.vec)
                 if sink is not None:
                     rhs.data += sink
+                self._older.data = self.c.vec
+                self.previous.vec.data = self.c.vec
                 self.c.vec.data = self._inverse * rhs
+                self._last_step = dt
+
+    def _factorise(self, mass_coefficient, permeability):
+        """Factorise the step's matrix unless the last one serves: same mass coefficient and
+        a permeability unchanged to 1e-12 (a gel at rest moves by round-off every step)."""
+        key = self._key
+        if key is None or mass_coefficient != key[0] or \
+                np.max(np.abs(permeability - key[1])) > 1e-12 * np.max(np.abs(key[1])):
+            self._mass_coefficient.Set(mass_coefficient)
+            self._matrix.Assemble()
+            self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
+            self._key = (mass_coefficient, permeability)
 
     def amount(self, gf=None):
         """``int c`` over the body's reference volume (with the axisymmetric weight)."""

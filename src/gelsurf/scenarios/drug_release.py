@@ -72,8 +72,10 @@ SCHEMA = Schema(
               doc="T(t) of the on-off mode as a table {kind = 'linear'|'steps', t = [...], value = [...]} "
                   "(replaces the switches above; off_at and on_at still place the rate windows)"),
         Field("time.t_end", default=36 * HOUR, unit="s", low=0, low_open=True, doc="end time (>= 36 h)"),
-        Field("time.dt_max", default=1800.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
-        Field("time.solute_step", default=60.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
+        Field("time.dt_max", default=3600.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
+        Field("time.solute_step", default=300.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
+        Field("time.solute_scheme", str, default="bdf2", choices=("euler", "bdf2"),
+              doc="drug time stepping: backward Euler or BDF2"),
         Field("time.dt_initial", default=10.0, unit="s", low=0, low_open=True,
               doc="first step, and first step after each switch"),
     ],
@@ -120,7 +122,8 @@ def _problem(cfg, mesh, symmetry, temperature):
     problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
-                         solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3))
+                         solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
+                         solute_scheme=cfg["time"]["solute_scheme"])
     return problem, mu_e
 
 
@@ -129,18 +132,18 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
     t_end = cfg["time"]["t_end"]
-    outputs = np.arange(RATE_WINDOW_H, t_end / HOUR + 1e-9, RATE_WINDOW_H) * HOUR
+    # the steps land on the reported hours, the snapshots, the switches and the rate windows;
+    # the curves record every step
     jumps = list(temperature.breakpoints()) if hasattr(temperature, "breakpoints") else []
     window = RATE_WINDOW_H * HOUR
-    stops = sorted(set(outputs) | set(jumps) | {o["off_at"] - window, o["on_at"] + window})
+    stops = sorted({h * HOUR for h in REPORT_HOURS + snapshot_hours} | set(jumps)
+                   | {o["off_at"] - window, o["off_at"], o["on_at"], o["on_at"] + window})
     area = problem.integrate(1.0, boundary="top|rim")
     series = {k: [] for k in ("t_h", "T", "released_percent", "Js_delta_mean")}
     snapshots = {}
     fields = FieldWriter(problem, out.file(f"fields_{name}"))
 
     def record(p):
-        if not np.any(np.isclose(p.time, stops, rtol=1e-12, atol=0)):
-            return
         series["t_h"].append(p.time / HOUR)
         series["T"].append(float(p._T.Get()))
         series["released_percent"].append(100 * (1 - drug.amount() / volume))
