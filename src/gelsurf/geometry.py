@@ -9,8 +9,8 @@ the names stored in the file.
 from __future__ import annotations
 
 import contextlib
-import math
 import io
+import math
 import tempfile
 from pathlib import Path
 
@@ -147,9 +147,12 @@ def layer_quarter(side, thickness, disc_radius, *, maxh, disc_maxh=None, grading
     for part in parts:
         part.mat("gel")
     shape = Glue(parts)
+
+    def on(value, target):
+        return abs(value - target) <= 1e-9 * side
+
     for face in shape.faces:
         c = face.center
-        on = lambda value, target: abs(value - target) <= 1e-9 * side  # noqa: E731
         if on(c.z, thickness):
             face.name = "supply" if math.hypot(c.x, c.y) < disc_radius else "top"
             if face.name == "supply" and disc_maxh is not None:

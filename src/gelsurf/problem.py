@@ -145,7 +145,8 @@ class GelProblem:
         return bc.edge if _is_edge(bc) else bc.boundary
 
     def _region(self, bc):
-        return self.mesh.BBoundaries(bc.edge) if _is_edge(bc) else self.mesh.Boundaries(self._where(bc))
+        """The mesh region of a condition: edges (BBND) for ∂S, else boundaries."""
+        return (self.mesh.BBoundaries if _is_edge(bc) else self.mesh.Boundaries)(self._where(bc))
 
     def _check_boundaries(self):
         regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
@@ -184,7 +185,7 @@ class GelProblem:
     def _build_forms(self):
         b, kin, mus = self.body, self.kin, self.mu_scale
         trial, test = self.space.TnT()
-        u, mu_hat, v, nu = trial[0], trial[1], test[0], test[1]
+        u, mu_hat, nu = trial[0], trial[1], test[1]
         w = kin.weight
         F = kin.F(u)
         J = ng.Det(F)
@@ -314,22 +315,21 @@ class GelProblem:
         from the residual of the solvent balance at the prescribed-mu DOFs."""
         if not self._bath_dofs.any():
             return 0.0
+        if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
+            one = ng.GridFunction(self.space)
+            one.components[1].Set(1.0)
+            if self.resistive:
+                one.components[3].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
+            self._bath_ones = one.vec.FV().NumPy()[self._bath_dofs].copy()
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
-        one = ng.GridFunction(self.space)
-        one.components[1].Set(1.0)
-        if self.resistive:
-            one.components[3].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
-        mask = self._bath_dofs
-        return -float(np.dot(r.FV().NumPy()[mask], one.vec.FV().NumPy()[mask])) / self.mu_scale
+        return -float(np.dot(r.FV().NumPy()[self._bath_dofs], self._bath_ones)) / self.mu_scale
 
     def _flux_rate(self):
         rate = 0.0
         for bc in self.bcs:
             if isinstance(bc, _FLUXES):
-                q = float(self._params[id(bc)].Get())
-                where = {"edge": bc.edge} if _is_edge(bc) else {"boundary": bc.boundary}
-                rate += q * self.integrate(1.0, **where)
+                rate += float(self._params[id(bc)].Get()) * self._integral(1.0, self._region(bc))
         return rate
 
     # --- fields and integrals ------------------------------------------------------
@@ -388,12 +388,15 @@ class GelProblem:
 
     def integrate(self, cf, boundary=None, edge=None):
         """Integral over the body, a named boundary or a named edge, with the axisymmetric weight."""
-        cf = ng.CF(cf) * self.kin.weight
         if edge is not None:
-            return float(ng.Integrate(cf, self.mesh, ng.BBND, definedon=self.mesh.BBoundaries(edge)))
-        if boundary is None:
-            return float(ng.Integrate(cf, self.mesh))
-        return float(ng.Integrate(cf, self.mesh, ng.BND, definedon=self.mesh.Boundaries(boundary)))
+            return self._integral(cf, self.mesh.BBoundaries(edge))
+        if boundary is not None:
+            return self._integral(cf, self.mesh.Boundaries(boundary))
+        return float(ng.Integrate(ng.CF(cf) * self.kin.weight, self.mesh))
+
+    def _integral(self, cf, region):
+        """Integral over a boundary or edge ``region`` with the axisymmetric weight."""
+        return float(ng.Integrate(ng.CF(cf) * self.kin.weight, self.mesh, region.VB(), definedon=region))
 
     def total_solvent(self):
         """Solvent in the body plus, if any, in the membrane (mol)."""

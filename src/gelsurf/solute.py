@@ -4,9 +4,9 @@ Its normalised concentration ``c`` diffuses in the reference configuration,
 ``c_t = D Lap c``, and leaves through the membrane S by the swelling-dependent release
 law `eq:drugflux`: ``-D grad c . m = k (J_s delta)^n (c|S - c_ext)`` (the permeability
 ``k`` is that of the membrane at ``J_s delta = 1``, e.g. ``D/h``).  Elsewhere the body is
-closed to it.  Backward Euler, like the gel; the coupling is one-way (the solute reads
-the membrane's swelling), so solving it after each converged gel step is the monolithic
-backward-Euler solution.
+closed to it.  The coupling is one-way (the solute reads the membrane's swelling), so
+stepping it after each converged gel step by backward Euler, the gel's scheme, is the
+monolithic backward-Euler solution; BDF2 is the second-order option.
 """
 
 from __future__ import annotations
@@ -60,8 +60,7 @@ class SoluteField:
         self.space = ng.H1(mesh, order=order)
         self.c = ng.GridFunction(self.space)
         self.c.Set(solute.initial)
-        self.previous = ng.GridFunction(self.space)
-        self._older, self._last_step = self.c.vec.CreateVector(), None  # BDF2's c^{n-1} and k_{n-1}
+        self._older, self._last_step = self.c.vec.CreateVector(), None  # c^{n-1} and k_{n-1} (BDF2)
         c, v = self.space.TnT()
         ds = ng.ds(definedon=mesh.Boundaries(problem.membrane.region))
         self._mass_coefficient = ng.Parameter(1.0)  # 1/dt (Euler) or (1 + 2w)/((1 + w) dt) (BDF2)
@@ -101,7 +100,6 @@ class SoluteField:
                 if sink is not None:
                     rhs.data += sink
                 self._older.data = self.c.vec
-                self.previous.vec.data = self.c.vec
                 self.c.vec.data = self._inverse * rhs
                 self._last_step = dt
 
@@ -116,13 +114,13 @@ class SoluteField:
             self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
             self._key = (mass_coefficient, permeability)
 
-    def amount(self, gf=None):
+    def amount(self):
         """``int c`` over the body's reference volume (with the axisymmetric weight)."""
-        return self.problem.integrate(gf or self.c)
+        return self.problem.integrate(self.c)
 
     def release_rate(self):
         """Outflow through S, ``int_S k (J_s delta)^n (c - c_ext)`` (per second, in units of c times volume)."""
         p = self.problem
         flux = self.permeability() * (self.c - self.solute.c_ext) * p.kin.weight
         return float(ng.Integrate(flux, p.mesh, ng.BND, definedon=p.mesh.Boundaries(p.membrane.region),
-                                  order=2 * self.space.globalorder))  # the order the step assembles with
+                                  order=2 * self.space.globalorder))  # the rule the step's matrix uses

@@ -18,6 +18,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,14 +28,12 @@ from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential
 from ..errors import ConfigError
-from ..flory_rehner import R_GAS
 from ..history import Constant, PiecewiseLinear, history_from_config
-from ..membrane import Membrane
 from ..problem import GelProblem
 from ..solute import Solute
 from ..stepping import StepControl, integrate
 from . import plots
-from .common import body_fields, body_material
+from .common import body_fields, body_material, coating
 from .fields import FieldWriter
 
 HOUR = 3600.0
@@ -99,44 +98,51 @@ def _histories(cfg):
 def _mesh_and_symmetry(cfg, level):
     g, axisymmetric = cfg["geometry"], cfg["model"]["axisymmetric"]
     maxh, surface = MESHES[axisymmetric][level]
-    maxh, surface = min(maxh, g["thickness"] / 2), min(surface, g["thickness"] / 4)
+    maxh = min(maxh, g["thickness"] / 2)
+    surface = min(surface, g["thickness"] / 4, maxh)
     if axisymmetric:
-        mesh = geometry.disk_section(g["radius"], g["thickness"], maxh=maxh, surface_maxh=min(surface, maxh))
+        mesh = geometry.disk_section(g["radius"], g["thickness"], maxh=maxh, surface_maxh=surface)
         return mesh, [Symmetry("axis", "r"), Symmetry("zsym", "y")]
-    mesh = geometry.disk_eighth(g["radius"], g["thickness"], maxh=maxh, surface_maxh=min(surface, maxh))
+    mesh = geometry.disk_eighth(g["radius"], g["thickness"], maxh=maxh, surface_maxh=surface)
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
 
 
 def _problem(cfg, mesh, symmetry, temperature):
+    """The coated disk in its bath (mu_e from body.lambda_o, SPEC §2.2), carrying the drug."""
     m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
     body = body_material(cfg)
     mu_e = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
-    mu_s = bath_potential(m["lambda_so"], G=m["Gs"], chi=float(m["chi_s"](T0)), omega=body.omega, T=T0)
-    if abs(mu_s - mu_e) > 1e-6 * R_GAS * T0:
-        raise ConfigError(f"membrane.lambda_so = {m['lambda_so']!r} is not in equilibrium with the bath of the body "
-                          f"(mu_e = {mu_e:.6g} J/mol from body.lambda_o; the coating's is {mu_s:.6g} J/mol)")
-    membrane = Membrane("top|rim", Gs=m["Gs"], lambda_so=m["lambda_so"], h=m["h"], Ds=m["Ds"], omega=body.omega,
-                        chi_s=m["chi_s"])
+    membrane = coating(cfg, "top|rim", mu_e, T0)
     drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"])
     problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
                          solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
                          solute_scheme=cfg["time"]["solute_scheme"])
-    return problem, mu_e
+    return problem
+
+
+class Mode(NamedTuple):
+    """One run of the disk: the problem at its end, the recorded series, the c_dr snapshots
+    (by hour) and the stepping statistics."""
+
+    problem: GelProblem
+    series: dict
+    snapshots: dict
+    stats: object
 
 
 def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
-    problem, mu_e = _problem(cfg, mesh, symmetry, temperature)
+    problem = _problem(cfg, mesh, symmetry, temperature)
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
     t_end = cfg["time"]["t_end"]
     # the steps land on the reported hours, the snapshots, the switches and the rate windows;
     # the curves record every step
-    jumps = list(temperature.breakpoints()) if hasattr(temperature, "breakpoints") else []
+    switches = list(temperature.breakpoints()) if hasattr(temperature, "breakpoints") else []
     window = RATE_WINDOW_H * HOUR
-    stops = sorted({h * HOUR for h in REPORT_HOURS + snapshot_hours} | set(jumps)
+    stops = sorted({h * HOUR for h in REPORT_HOURS + snapshot_hours} | set(switches)
                    | {o["off_at"] - window, o["off_at"], o["on_at"], o["on_at"] + window})
     area = problem.integrate(1.0, boundary="top|rim")
     series = {k: [] for k in ("t_h", "T", "released_percent", "Js_delta_mean")}
@@ -158,8 +164,8 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
         series[key].append(value)
     fields.write(0.0)
     control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
-    stats = integrate(problem, t_end, control, stops=stops, restarts=jumps, on_step=record, progress=sys.stderr)
-    return problem, series, snapshots, stats
+    stats = integrate(problem, t_end, control, stops=stops, restarts=switches, on_step=record, progress=sys.stderr)
+    return Mode(problem, series, snapshots, stats)
 
 
 def _at(series, hours):
@@ -179,33 +185,31 @@ class DrugRelease:
         results = {name: _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours)
                    for name, history in histories.items()}
         o, w = cfg["onoff"], RATE_WINDOW_H
-        onoff = results["onoff"][1]
+        onoff = results["onoff"].series
         off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR
         rates = {"before_off": (_at(onoff, off_h) - _at(onoff, off_h - w)) / w,
                  "during_off": (_at(onoff, on_h) - _at(onoff, off_h)) / (on_h - off_h),
                  "after_on": (_at(onoff, on_h + w) - _at(onoff, on_h)) / w,
                  "window_h": w}
         js_delta = lambda s, h: float(np.interp(h, s["t_h"], s["Js_delta_mean"]))  # noqa: E731
-        for name, (_, series, _, _) in results.items():
-            out.write_csv(f"release_{name}.csv", series)
-        plots.drug_release({n: r[1] for n, r in results.items()}, {n: r[2] for n, r in results.items()}, out,
-                           "drug_release.png")
-        problem = results["continuous"][0]
+        for name, mode in results.items():
+            out.write_csv(f"release_{name}.csv", mode.series)
+        plots.drug_release({n: r.series for n, r in results.items()}, {n: r.snapshots for n, r in results.items()},
+                           out, "drug_release.png")
+        problem = results["continuous"].problem
         return {
             "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D (1/8 disk)",
-            "released_percent": {name: {str(h): _at(r[1], h) for h in REPORT_HOURS} for name, r in results.items()},
+            "released_percent": {name: {str(h): _at(r.series, h) for h in REPORT_HOURS} for name, r in results.items()},
             "release_rate_percent_per_h": {"onoff": rates},
-            "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"][1], on_h),
+            "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"].series, on_h),
                                   f"{o['T_off']:g}": js_delta(onoff, on_h)},
-            "bath_mu_e": bath_potential(cfg["body"]["lambda_o"], G=cfg["body"]["G"],
-                                        chi=float(cfg["body"]["chi"](o["T_on"])), omega=cfg["body"]["omega"],
-                                        T=o["T_on"]),
+            "bath_mu_e": problem.mu_initial,
             "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv},
             "dofs": problem.space.ndof,
             "drug_dofs": problem.solutes[0].space.ndof,
-            "steps": {name: r[3].steps for name, r in results.items()},
-            "rejected_steps": {name: r[3].rejected for name, r in results.items()},
-            "newton_iterations": {name: r[3].newton_iterations for name, r in results.items()},
+            "steps": {name: r.stats.steps for name, r in results.items()},
+            "rejected_steps": {name: r.stats.rejected for name, r in results.items()},
+            "newton_iterations": {name: r.stats.newton_iterations for name, r in results.items()},
             "solve_wall_time_s": time.perf_counter() - started,
         }
 

@@ -20,16 +20,14 @@ from .. import geometry
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
-from ..equilibrium import bath_potential, reference_stretch, swelling_stretch
+from ..equilibrium import bath_potential, swelling_stretch
 from ..errors import ConfigError
-from ..flory_rehner import R_GAS
-from ..membrane import Membrane
 from ..history import Constant, Exponential
 from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate
 from . import plots
-from .common import body_fields, body_material
+from .common import body_fields, body_material, coating
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
@@ -99,7 +97,7 @@ class FreeSwelling:
         ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
         t_end = cfg["time"]["t_end"] or 4 * tau
         bath = Exponential(mu0, mu1, ramp)
-        membrane = _membrane(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
+        membrane = coating(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0, membrane=membrane)
 
@@ -153,21 +151,6 @@ class FreeSwelling:
         if membrane is not None:
             summary["membrane"] = _membrane_summary(problem, membrane, mu1, T)
         return summary
-
-
-def _membrane(cfg, region, mu0, T):
-    """The coating; its reference state is in equilibrium with the same bath as the body's
-    (SPEC §2.2): a given lambda_so that disagrees is refused."""
-    m = cfg["membrane"]
-    props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=cfg["body"]["omega"], T=T)
-    lambda_so = m["lambda_so"]
-    if lambda_so is None:
-        lambda_so = reference_stretch(mu0, **props)
-    elif abs(bath_potential(lambda_so, **props) - mu0) > 1e-6 * R_GAS * T:
-        raise ConfigError(f"membrane.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
-                          f"(mu_e = {mu0:.6g} J/mol needs lambda_so = {reference_stretch(mu0, **props):.6g})")
-    return Membrane(region, Gs=m["Gs"], lambda_so=lambda_so, h=m["h"], Ds=m["Ds"], omega=cfg["body"]["omega"],
-                    chi_s=m["chi_s"])
 
 
 def _membrane_summary(problem, membrane, mu1, T):
