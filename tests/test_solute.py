@@ -30,6 +30,7 @@ from gelsurf.geometry import structured_box
 from gelsurf.history import Constant, Exponential
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
+from gelsurf import solute as solute_module
 from gelsurf.solute import Solute
 from gelsurf.stepping import StepControl, integrate
 
@@ -169,6 +170,31 @@ def test_released_amount_is_the_sum_of_the_release_rates_and_the_gel_is_unaffect
     bare, _, bare_record = _swelling_slab_run(False)
     np.testing.assert_array_equal(bare_record["dt"], record["dt"])
     np.testing.assert_array_equal(bare.state.vec.FV().NumPy(), problem.state.vec.FV().NumPy())
+
+
+def test_cg_preconditioned_by_an_old_factorisation_equals_refactorising(monkeypatch):
+    """The swelling slab (a new permeability every step, new dt's): solving each changed
+    matrix by CG preconditioned with the last factorisation gives the concentrations of
+    factorising every changed matrix (CG_MAX_ITERATIONS = 0) to 1e-12 of max |c|, with
+    far fewer factorisations (measured: 6 instead of 23; difference 8.8e-15)."""
+    counts = []
+    solve = solute_module.SoluteField._solve
+
+    def counting_solve(self, rhs, mass_coefficient, permeability):
+        before = self._factorised
+        solve(self, rhs, mass_coefficient, permeability)
+        counts[-1] += self._factorised is not before
+
+    monkeypatch.setattr(solute_module.SoluteField, "_solve", counting_solve)
+    fields = []
+    for max_iterations in (solute_module.CG_MAX_ITERATIONS, 0):
+        monkeypatch.setattr(solute_module, "CG_MAX_ITERATIONS", max_iterations)
+        counts.append(0)
+        problem = _swelling_slab_run(True)[0]
+        fields.append(problem.solutes[0].c.vec.FV().NumPy().copy())
+    with_cg, refactorising = counts
+    assert refactorising > 10 and with_cg <= refactorising / 3, counts
+    np.testing.assert_allclose(fields[0], fields[1], rtol=0, atol=1e-12 * np.max(np.abs(fields[1])))
 
 
 def test_release_rate_is_the_discrete_outflow_when_the_permeability_varies_on_s():

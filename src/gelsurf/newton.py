@@ -42,55 +42,56 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     mu-residuals are work-conjugate to their unknowns), accepted below ``tolerance``
     after a full step.  A step whose state fails ``admissible() -> (ok, why)`` is
     halved (a few times) before giving up.  The factorised ``tangent`` (from an earlier
-    iteration or solve) is reused until an iteration with it fails to shrink ``|du . r|``
-    by ``REUSE_CONTRACTION`` or to stay admissible; from then on the solve is Newton's
-    method proper, with a fresh tangent every iteration."""
+    iteration or solve) is reused while each iteration with it shrinks ``|du . r|`` by
+    ``REUSE_CONTRACTION`` and stays admissible (a chord method); an iteration whose
+    reused tangent does not is redone, from the same state, with a fresh tangent."""
     r = state.vec.CreateVector()
     du = state.vec.CreateVector()
     start = state.vec.CreateVector()
     start.data = state.vec
     x0 = state.vec.CreateVector()
-    previous, reuse = None, True
-    for iteration in range(1, max_iterations + 1):
-        form.Apply(state.vec, r)
-        fresh = tangent.solver is None or not reuse
+
+    def fail(why):
+        state.vec.data = start
+        raise NewtonFailure(why)
+
+    def correction(fresh):
+        """``du = K^-1 r`` and ``|du . r|``, with a fresh tangent K if asked."""
         if fresh:
             form.AssembleLinearization(state.vec)
             tangent.assemblies += 1
             try:
                 tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
             except Exception as err:  # the factorisation reports a singular tangent
-                state.vec.data = start
-                raise NewtonFailure(f"singular tangent ({err})") from None
+                fail(f"singular tangent ({err})")
         du.data = tangent.solver * r
-        energy = abs(ng.InnerProduct(du, r))
+        return abs(ng.InnerProduct(du, r))
+
+    previous = None
+    for iteration in range(1, max_iterations + 1):
+        form.Apply(state.vec, r)
+        fresh = tangent.solver is None
+        energy = correction(fresh)
+        if not fresh and not (math.isfinite(energy) and (previous is None or energy <= REUSE_CONTRACTION * previous)):
+            fresh = True
+            energy = correction(fresh)
         if not math.isfinite(energy):
-            tangent.solver, reuse = None, False
-            if fresh:
-                state.vec.data = start
-                raise NewtonFailure("non-finite residual")
-            continue
+            fail("non-finite residual")
         x0.data = state.vec
         alpha = 1.0
         while True:
             state.vec.data = x0 - alpha * du
             ok, why = admissible()
-            if ok:
+            if ok or alpha < 1 / 32 or not fresh:
                 break
             alpha /= 2
-            if alpha < 1 / 32 or not fresh:
-                break
         if not ok:
             state.vec.data = x0
             if fresh:
-                state.vec.data = start
-                raise NewtonFailure(why)
-            tangent.solver, reuse = None, False
+                fail(why)
+            tangent.solver = None  # redo this iteration with a fresh tangent
             continue
         if alpha == 1.0 and energy <= tolerance:
             return iteration
-        if not fresh and previous is not None and energy > REUSE_CONTRACTION * previous:
-            reuse = False  # Newton proper for the rest of this solve
         previous = energy
-    state.vec.data = start
-    raise NewtonFailure(f"no convergence in {max_iterations} iterations (last |du.r| = {energy:.3g} J)")
+    fail(f"no convergence in {max_iterations} iterations (last |du.r| = {energy:.3g} J)")

@@ -18,7 +18,15 @@ import ngsolve as ng
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ngsolve.krylovspace import CGSolver
+
 from .errors import ConfigError, require_bounds
+
+# CG on a changed matrix, preconditioned by the last factorisation (SoluteField._solve):
+# stop when the preconditioned residual is below CG_TOLERANCE |c|_A; refactorise
+# instead if that takes more than CG_MAX_ITERATIONS (0: always refactorise).
+CG_TOLERANCE = 1e-13
+CG_MAX_ITERATIONS = 8
 
 
 @dataclass(frozen=True)
@@ -36,6 +44,13 @@ class Solute:
     def __post_init__(self):
         require_bounds(self, "solute", {"D": (0.0, True), "k": (0.0, False), "n": (None, False),
                                         "initial": (None, False), "c_ext": (None, False)})
+
+
+def _same(a, b):
+    """Whether two (mass coefficient, permeability at the surface points) pairs give the same
+    matrix: equal coefficients, permeabilities equal to 1e-12 (a gel at rest moves by
+    round-off every step)."""
+    return a is not None and a[0] == b[0] and np.max(np.abs(a[1] - b[1])) <= 1e-12 * np.max(np.abs(a[1]))
 
 
 class SoluteField:
@@ -69,7 +84,7 @@ class SoluteField:
                                        + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
                                        + self.permeability() * c * v * w * ds)
         self._sink = ng.LinearForm(self.permeability() * solute.c_ext * v * w * ds) if solute.c_ext else None
-        self._key = None
+        self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
 
     def permeability(self):
         """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state."""
@@ -79,8 +94,7 @@ class SoluteField:
     def advance(self, dt):
         """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal sub-steps (one if
         ``max_step`` is None), with the release law at the end of the gel step.  The
-        factorisation is reused while the step's coefficients and the membrane's swelling
-        are unchanged."""
+        factorisation is reused (see :meth:`_solve`)."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
         permeability = self.problem._at_surface_points(self.permeability())
@@ -91,7 +105,6 @@ class SoluteField:
                 ratio = dt / self._last_step if self._last_step else None
                 bdf2 = self.scheme == "bdf2" and ratio is not None and ratio <= 2
                 a0 = (1 + 2 * ratio) / ((1 + ratio) * dt) if bdf2 else 1 / dt
-                self._factorise(a0, permeability)
                 if bdf2:  # (1+2w)/(1+w) c^{n+1} - (1+w) c^n + w^2/(1+w) c^{n-1} = dt * rate
                     rhs.data = ((1 + ratio) / dt) * (self._mass.mat * self.c.vec)
                     rhs.data -= (ratio**2 / ((1 + ratio) * dt)) * (self._mass.mat * self._older)
@@ -100,19 +113,35 @@ class SoluteField:
                 if sink is not None:
                     rhs.data += sink
                 self._older.data = self.c.vec
-                self.c.vec.data = self._inverse * rhs
+                self._solve(rhs, a0, permeability)
                 self._last_step = dt
 
-    def _factorise(self, mass_coefficient, permeability):
-        """Factorise the step's matrix unless the last one serves: same mass coefficient and
-        a permeability unchanged to 1e-12 (a gel at rest moves by round-off every step)."""
-        key = self._key
-        if key is None or mass_coefficient != key[0] or \
-                np.max(np.abs(permeability - key[1])) > 1e-12 * np.max(np.abs(key[1])):
+    def _solve(self, rhs, mass_coefficient, permeability):
+        """``c = A^-1 rhs`` for the step's matrix A.  The last factorisation serves as it is
+        while A is the factorised matrix (see :func:`_same`); for a changed A, as the
+        preconditioner of CG (A is symmetric positive definite), which converges in a few
+        iterations while A is close to the factorised matrix; only when it does not is A
+        factorised anew."""
+        step = (mass_coefficient, permeability)
+        if not _same(self._assembled, step):
             self._mass_coefficient.Set(mass_coefficient)
             self._matrix.Assemble()
-            self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
-            self._key = (mass_coefficient, permeability)
+            self._assembled = step
+        if _same(self._factorised, step):
+            self.c.vec.data = self._inverse * rhs
+            return
+        if self._factorised is not None and CG_MAX_ITERATIONS > 0:
+            scale = math.sqrt(abs(ng.InnerProduct(rhs, self.c.vec)))  # ~ |c|_A
+            cg = CGSolver(self._matrix.mat, self._inverse, atol=CG_TOLERANCE * scale, maxiter=CG_MAX_ITERATIONS)
+            solution = self.c.vec.CreateVector()
+            solution.data = self.c.vec
+            cg.Solve(rhs, solution, initialize=False)
+            if cg.residuals[-1] <= CG_TOLERANCE * scale:
+                self.c.vec.data = solution
+                return
+        self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
+        self._factorised = step
+        self.c.vec.data = self._inverse * rhs
 
     def amount(self):
         """``int c`` over the body's reference volume (with the axisymmetric weight)."""

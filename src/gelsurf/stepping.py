@@ -62,6 +62,7 @@ class RunStats:
     steps: int = 0
     rejected: int = 0
     newton_iterations: int = 0
+    tangent_assemblies: int = 0
 
 
 def _easy(problem, iterations, control):
@@ -104,6 +105,7 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             cuts = 0
             stats.steps += 1
             stats.newton_iterations += iterations
+            stats.tangent_assemblies += getattr(problem, "last_assemblies", iterations)
             if on_step is not None:
                 on_step(problem)
             if _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):

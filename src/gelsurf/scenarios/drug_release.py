@@ -210,6 +210,7 @@ class DrugRelease:
             "steps": {name: r.stats.steps for name, r in results.items()},
             "rejected_steps": {name: r.stats.rejected for name, r in results.items()},
             "newton_iterations": {name: r.stats.newton_iterations for name, r in results.items()},
+            "tangent_assemblies": {name: r.stats.tangent_assemblies for name, r in results.items()},
             "solve_wall_time_s": time.perf_counter() - started,
         }
 
