@@ -85,6 +85,7 @@ def test_bilayer_rows_per_chi_s(capsys):
         (["bilayer", "--beta", "1"], r"--beta = 1\.0 is out of range: must be in \(0, 1\)"),
         (["frobnicate"], r"invalid choice: 'frobnicate'"),
         (["run", "x", "--mesh", "huge"], r"argument --mesh: invalid choice: 'huge'"),
+        (["run", "x", "--checkpoint-every", "-1"], r"argument --checkpoint-every: '-1' is not a whole number >= 0"),
     ],
 )
 def test_bad_flags_one_line_exit_2(capsys, argv, pattern):
@@ -219,6 +220,11 @@ def test_run_interrupt_exit_130(fake, tmp_path, capsys):
     assert main(["run", "fake", "--out", str(out)]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert json.loads((out / "summary.json").read_text())["reason"] == "interrupted"
+
+
+def test_resume_of_a_scenario_without_checkpoints_is_refused(fake, tmp_path, capsys):
+    assert_one_line_error(capsys, ["run", "fake", "--resume", str(tmp_path)], r"scenario 'fake' writes no checkpoints")
+    assert list(tmp_path.iterdir()) == [] and fake.calls == []
 
 
 def test_run_without_scenarios_module(monkeypatch, capsys):

@@ -113,6 +113,18 @@ def test_beam_bilayer_regions_and_interface():
     assert [name for name, on in zip(mesh.GetBoundaries(), neighbours.Mask()) if on] == ["interface"]
 
 
+@pytest.mark.parametrize("bilayer", [False, True])
+def test_beam_contact_edges_lie_across_the_bottom_ends(bilayer):
+    L, b, h = 1e-2, 2e-3, 1e-3
+    mesh = geometry.beam_bilayer(L, b, h, 2e-4, maxh=5e-4) if bilayer else geometry.beam(L, b, h, maxh=5e-4)
+    for name, x in (("contact_posterior", 0.0), ("contact_anterior", L)):
+        region = mesh.BBoundaries(name)
+        length = ng.Integrate(1.0, mesh, ng.BBND, definedon=region)
+        centre = [ng.Integrate(c, mesh, ng.BBND, definedon=region) / length for c in (ng.x, ng.y, ng.z)]
+        assert length == pytest.approx(b, rel=1e-12)
+        assert centre == pytest.approx([x, b / 2, 0.0], abs=1e-12)
+
+
 def test_beam_bilayer_rejects_a_coating_thicker_than_the_beam():
     with pytest.raises(MeshError, match="coating"):
         geometry.beam_bilayer(1e-2, 2e-3, 1e-3, 1e-3, maxh=5e-4)

@@ -131,3 +131,21 @@ def test_folder_that_is_a_file(tmp_path):
     (tmp_path / "f").write_text("")
     with pytest.raises(GelsurfError, match="cannot create result folder"):
         ResultDir(tmp_path / "f")
+
+
+def test_partial_status_records_the_last_converged_time_and_can_be_resumed(tmp_path):
+    with ResultDir(tmp_path, info={"scenario": "demo"}) as rd:
+        rd.write_csv("ts.csv", {"t": [0.0]})
+        rd.partial("interrupted by SIGTERM", 12.5, checkpoint="checkpoint.npz")
+    s = summary(tmp_path)
+    assert s["status"] == "partial" and s["reason"] == "interrupted by SIGTERM" and s["last_converged_time_s"] == 12.5
+    assert s["checkpoint"] == "checkpoint.npz" and s["files"] == ["ts.csv"] and s["scenario"] == "demo"
+    assert not (tmp_path / LOCK).exists()
+    with pytest.raises(GelsurfError, match=r"status partial\); use --force to overwrite it, or --resume to continue it"):
+        ResultDir(tmp_path)
+    with ResultDir(tmp_path, resume=True) as rd:  # reopened to continue
+        assert summary(tmp_path)["status"] == "running"
+        rd.complete({"value": 3})
+    assert summary(tmp_path)["value"] == 3
+    with pytest.raises(GelsurfError, match="holds a complete result: nothing to resume"):
+        ResultDir(tmp_path, resume=True)

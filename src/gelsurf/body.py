@@ -32,6 +32,24 @@ class BodyMaterial:
                                       "lambda_o": (1.0, True)})
 
 
+class BodyRegions:
+    """Different gels on the mesh's material regions (e.g. a body and its coating meshed as
+    a gel layer: the paper's full-3-D bilayer): ``materials`` maps every region name of
+    the mesh to a :class:`BodyMaterial`.  ``G``, ``lambda_o``, ``D`` and ``omega`` are
+    coefficient functions constant on each region."""
+
+    def __init__(self, mesh, materials: dict):
+        regions = set(mesh.GetMaterials())
+        unknown = sorted(set(materials) - regions)
+        missing = sorted(regions - set(materials))
+        if unknown or missing:
+            raise ConfigError(f"body materials: the mesh has regions {sorted(regions)}"
+                              + (f"; no region {unknown[0]!r}" if unknown else f"; no material for {missing[0]!r}"))
+        self.materials = dict(materials)
+        for name in ("G", "lambda_o", "D", "omega"):
+            setattr(self, name, mesh.MaterialCF({r: getattr(m, name) for r, m in self.materials.items()}))
+
+
 class Kinematics:
     """Deformation gradient of a displacement field, always as a 3x3 tensor.
 

@@ -28,6 +28,21 @@ class Symmetry:
 
 
 @dataclass(frozen=True)
+class EdgeSupport:
+    """Zero displacement component ``axis`` on an edge region of the mesh: a line support
+    (a beam resting on a frictionless substrate along that edge)."""
+
+    edge: str
+    axis: str
+
+    def __post_init__(self):
+        if self.axis not in AXES:
+            from .errors import ConfigError
+
+            raise ConfigError(f"support axis {self.axis!r} on edge {self.edge!r} must be one of x, y, z, r")
+
+
+@dataclass(frozen=True)
 class Clamp:
     """Prescribed displacement ``value`` (a tuple, or an NGSolve coefficient function of x, y, z)."""
 

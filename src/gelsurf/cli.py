@@ -1,20 +1,26 @@
 """Command line: ``gelsurf equilibrium``, ``gelsurf bilayer``, ``gelsurf run SCENARIO``
-(one run, or with ``--sweep KEY=V1,V2,...`` one run per value).
+(one run, or with ``--sweep KEY=V1,V2,...`` one run per value; ``--resume DIR``
+continues an interrupted run from its checkpoint).
 
 Every user error (a :class:`GelsurfError`, or bad usage) ends with one line
-``gelsurf: error: <message>`` on stderr and exit status 2; Ctrl-C exits 130;
-anything else is a bug and shows its traceback (exit 1).
+``gelsurf: error: <message>`` on stderr and exit status 2.  A run stopped by SIGINT
+or SIGTERM after a converged step (status "partial", see :mod:`gelsurf.checkpoint`)
+exits 130 or 143; a Ctrl-C elsewhere exits 130; anything else is a bug and shows its
+traceback (exit 1).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import difflib
 import importlib
 import json
 import sys
 from pathlib import Path
 
+from . import checkpoint
+from .checkpoint import Checkpoints, Interrupted
 from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
 from .output import SUMMARY, ResultDir, to_jsonable
@@ -63,6 +69,13 @@ def _number(flag: str):
 
     convert.__name__ = "number"
     return convert
+
+
+def _count(text: str) -> int:
+    """argparse type: a whole number >= 0."""
+    if not text.strip().isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 0")
+    return int(text)
 
 
 def _add(parser, *flags, **defaults):
@@ -158,13 +171,76 @@ def _scenario(name: str):
     return registry[name]
 
 
-def _run_one(scenario, raw: dict, config: dict, path, args) -> dict:
-    """Run ``scenario`` once into the ResultDir ``path``; returns its summary.json contents."""
+def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
+    """Run ``scenario`` once into the ResultDir ``path``, continuing from ``saved`` (a
+    :func:`checkpoint.latest` result) if given; returns its summary.json contents.  A
+    resumable scenario checkpoints every ``args.checkpoint_every`` steps and stops cleanly
+    on SIGINT/SIGTERM (status "partial")."""
     info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
-    with ResultDir(path, force=args.force, info=info) as out:
-        out.complete(scenario.run(config, out, args.mesh))
+    resumable = getattr(scenario, "resumable", False)
+    every = checkpoint.DEFAULT_EVERY if args.checkpoint_every is None else args.checkpoint_every
+    with ResultDir(path, force=args.force, resume=saved is not None,
+                   info=dict(info, resumed_from=saved[0]["where"]) if saved else info) as out:
+        if saved:
+            out.files = list(saved[0]["files"])
+        if resumable:
+            out.checkpoints = Checkpoints(out, dict(info, checkpoint_every=every), saved)
+        try:
+            with out.checkpoints.catch_signals() if resumable else contextlib.nullcontext():
+                summary = scenario.run(config, out, args.mesh)
+        except Interrupted as stop:
+            out.partial(**stop.summary)
+            raise
+        out.complete(summary)
+    if resumable:
+        out.checkpoints.remove()
     print(f"gelsurf: {scenario.name} complete, results in {out.path}")
     return json.loads((out.path / SUMMARY).read_text())
+
+
+def _flat(data: dict, prefix: str = "") -> dict:
+    """A nested configuration as {dotted key: value}."""
+    flat = {}
+    for key, value in data.items():
+        flat.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key: value})
+    return flat
+
+
+def _resume(scenario, args) -> int:
+    """``run SCENARIO --resume DIR``: continue the run in DIR from its newest usable
+    checkpoint, with the configuration recorded there (a --config, --set, --mesh or
+    --checkpoint-every given must agree with it)."""
+    folder = Path(args.resume)
+    if args.sweep:
+        raise ConfigError("--resume continues one run, not a --sweep: resume each of the sweep's runs "
+                          "(--resume DIR/KEY=VALUE)")
+    if args.out is not None and Path(args.out).resolve() != folder.resolve():
+        raise ConfigError(f"--resume {folder} continues the run in {folder}: leave out --out {args.out}")
+    if not getattr(scenario, "resumable", False):
+        raise ConfigError(f"scenario '{scenario.name}' writes no checkpoints, so it cannot be resumed")
+    if not folder.is_dir():
+        raise ConfigError(f"--resume {folder}: no such result folder")
+    meta, content, name, problems = checkpoint.latest(folder)
+    for problem in problems:
+        print(f"gelsurf: warning: {problem}; resuming from {folder / name}", file=sys.stderr)
+    run = meta["run"]
+    if run["scenario"] != scenario.name:
+        raise ConfigError(f"--resume {folder}: it holds a '{run['scenario']}' run, not '{scenario.name}'")
+    for flag, given, recorded in (("--mesh", args.mesh, run["mesh_level"]),
+                                  ("--checkpoint-every", args.checkpoint_every, run["checkpoint_every"])):
+        if given is not None and given != recorded:
+            raise ConfigError(f"--resume {folder}: the run was started with {flag} {recorded}, not {given}")
+    raw = run["parameters"]
+    if args.config is not None or args.set:
+        given, recorded = _flat(load_raw(scenario.schema, args.config, args.set)), _flat(raw)
+        for key in sorted(set(given) | set(recorded)):
+            if given.get(key) != recorded.get(key):
+                raise ConfigError(f"--resume {folder}: {key} = {given.get(key)!r} differs from the run's "
+                                  f"{key} = {recorded.get(key)!r}; resume without --config and --set to continue "
+                                  f"with the recorded configuration")
+    args.mesh, args.checkpoint_every = run["mesh_level"], run["checkpoint_every"]
+    _run_one(scenario, raw, scenario.schema.parse(raw), folder, args, (meta, content, name))
+    return 0
 
 
 def _sweep_values(text: str) -> tuple[str, list]:
@@ -229,7 +305,7 @@ def _sweep(scenario, args, key: str, values: list) -> int:
             try:
                 summary = _run_one(scenario, raw, config, out_dir / name, args)
             except BaseException as err:
-                reason = (str(err) if isinstance(err, GelsurfError) else "interrupted"
+                reason = (str(err) if isinstance(err, (GelsurfError, Interrupted)) else "interrupted"
                           if isinstance(err, KeyboardInterrupt) else f"{type(err).__name__}: {err}")
                 out.fail(f"run {name} failed: {reason}")
                 raise
@@ -251,6 +327,9 @@ def _cmd_run(args) -> int:
         if default:
             print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
+    if args.resume is not None:
+        return _resume(scenario, args)
+    args.mesh = args.mesh or "default"
     if len(args.sweep) > 1:
         raise ConfigError("give --sweep once: a sweep varies one key")
     if args.sweep:
@@ -289,7 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", metavar="SCENARIO")
     run.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
     run.add_argument("--out", metavar="DIR", help="result folder (default: SCENARIO-output)")
-    run.add_argument("--mesh", choices=MESH_LEVELS, default="default", help="mesh refinement level")
+    run.add_argument("--mesh", choices=MESH_LEVELS, help="mesh refinement level (default: default)")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override one configuration key (TOML literal), e.g. --set body.G=2e4")
     run.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -297,6 +376,12 @@ def build_parser() -> argparse.ArgumentParser:
                           "e.g. --sweep membrane.Ds_over_D=1,10,100 or --sweep geometry.shape='cube','disk'; "
                           "replaces the scenario's default sweep")
     run.add_argument("--force", action="store_true", help="overwrite an existing result")
+    run.add_argument("--checkpoint-every", type=_count, metavar="N",
+                     help=f"write a checkpoint (DIR/{checkpoint.LATEST}) every N accepted time steps "
+                          f"(default {checkpoint.DEFAULT_EVERY}; 0: only when stopped by SIGINT/SIGTERM)")
+    run.add_argument("--resume", metavar="DIR",
+                     help="continue the interrupted run in DIR from its last checkpoint, with the "
+                          "configuration recorded there")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
     return parser
@@ -311,6 +396,9 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(line.strip() for line in str(err).splitlines() if line.strip())
         print(f"gelsurf: error: {message or type(err).__name__}", file=sys.stderr)
         return 2
+    except Interrupted as stop:
+        print(f"gelsurf: {stop}", file=sys.stderr)
+        return 128 + stop.signum
     except KeyboardInterrupt:
         print("gelsurf: interrupted", file=sys.stderr)
         return 130

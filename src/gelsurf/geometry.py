@@ -167,18 +167,34 @@ def layer_quarter(side, thickness, disc_radius, *, maxh, disc_maxh=None, grading
     return mesh
 
 
+def _name_contact_edges(shape, length):
+    """Name the bottom edges across the beam: contact_posterior (x = 0, z = 0) and
+    contact_anterior (x = length, z = 0), where a beam touches a substrate."""
+    for edge in shape.edges:
+        c = edge.center
+        if abs(c.z) <= 1e-9 * length:
+            if abs(c.x) <= 1e-9 * length:
+                edge.name = "contact_posterior"
+            elif abs(c.x - length) <= 1e-9 * length:
+                edge.name = "contact_anterior"
+
+
 def beam(length, width, height, *, maxh):
-    """Box ``[0,length]x[0,width]x[0,height]``; faces posterior (x=0), anterior (x=length),
-    side_front (y=0), side_back (y=width), bottom (z=0), top (z=height)."""
+    """Box ``[0,length]x[0,width]x[0,height]`` (region 'body'); faces posterior (x=0),
+    anterior (x=length), side_front (y=0), side_back (y=width), bottom (z=0), top
+    (z=height); edges contact_posterior and contact_anterior (see :func:`_name_contact_edges`)."""
     _require_positive(length=length, width=width, height=height, maxh=maxh)
     shape = Box(Pnt(0, 0, 0), Pnt(length, width, height))
     _name_faces(shape, BEAM_FACES)
+    shape.mat("body")
+    _name_contact_edges(shape, length)
     return _occ_mesh(shape, maxh=maxh)
 
 
 def beam_bilayer(length, width, height, coating, *, maxh):
     """:func:`beam` split at ``z = coating`` into the regions 'coating' (below) and 'body', meshed
-    conformingly; the outer faces are named as in :func:`beam` and the layer interface 'interface'."""
+    conformingly; the outer faces and edges are named as in :func:`beam`, the layer interface
+    'interface'."""
     _require_positive(length=length, width=width, height=height, coating=coating, maxh=maxh)
     if not coating < height:
         raise MeshError(f"coating ({coating!r}) must be thinner than the beam height ({height!r})")
@@ -188,7 +204,9 @@ def beam_bilayer(length, width, height, coating, *, maxh):
     _name_faces(upper, BEAM_FACES[:4] + ("interface", "top"))
     lower.mat("coating")
     upper.mat("body")
-    return _occ_mesh(Glue([lower, upper]), maxh=maxh)
+    shape = Glue([lower, upper])
+    _name_contact_edges(shape, length)
+    return _occ_mesh(shape, maxh=maxh)
 
 
 def bar(length, side, *, maxh, refine_end=None, grading=0.3):

@@ -5,7 +5,8 @@ Every file is written atomically (temporary file in the same folder, fsync,
 one.  ``summary.json`` says ``"status": "running"`` from the moment a run
 starts, and only :meth:`ResultDir.complete` turns it into ``"complete"``; a
 run that raises (or ends without completing) leaves ``"failed"`` with a
-``"reason"``.  A lock file holding the pid keeps two runs out of one folder.
+``"reason"``, one stopped by a signal ``"partial"`` (:meth:`ResultDir.partial`).
+A lock file holding the pid keeps two runs out of one folder.
 """
 
 from __future__ import annotations
@@ -115,10 +116,11 @@ class ResultDir:
             rd.write_csv("timeseries.csv", {...})
             rd.complete({"released_percent": 42.0})
 
-    ``info`` is written into every state of summary.json (running, failed, complete).
+    ``info`` is written into every state of summary.json (running, failed, partial, complete).
+    ``resume=True`` reopens the folder of a run that did not complete, to continue it.
     """
 
-    def __init__(self, path, force: bool = False, info: dict | None = None):
+    def __init__(self, path, force: bool = False, info: dict | None = None, resume: bool = False):
         self.path = Path(path)
         self.info = dict(info or {})
         self.status = "running"
@@ -131,13 +133,17 @@ class ResultDir:
         self._take_lock()
         try:
             summary = self.path / SUMMARY
-            if summary.exists() and not force:
+            if summary.exists() and (resume or not force):
                 try:
                     old = json.loads(summary.read_text()).get("status", "unknown")
                 except (OSError, ValueError, AttributeError):
                     old = "unreadable"
-                raise GelsurfError(f"result folder '{self.path}' already holds a result "
-                                   f"(summary.json, status {old}); use --force to overwrite it")
+                if resume and old == "complete":
+                    raise GelsurfError(f"result folder '{self.path}' holds a complete result: nothing to resume")
+                if not resume:
+                    hint = ", or --resume to continue it" if old in ("partial", "running") else ""
+                    raise GelsurfError(f"result folder '{self.path}' already holds a result "
+                                       f"(summary.json, status {old}); use --force to overwrite it{hint}")
             self._t0 = time.perf_counter()
             self._started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
             self._write_summary({})
@@ -199,6 +205,11 @@ class ResultDir:
     def fail(self, reason: str) -> None:
         """Write status "failed" with ``reason`` and release the folder."""
         self._finish("failed", {"reason": reason})
+
+    def partial(self, reason: str, last_converged_time_s: float, **items) -> None:
+        """Write status "partial" (stopped early, its last converged state kept, e.g. in a
+        checkpoint) with ``reason`` and ``last_converged_time_s``, and release the folder."""
+        self._finish("partial", {"reason": reason, "last_converged_time_s": last_converged_time_s, **items})
 
     def _finish(self, status: str, items: dict) -> None:
         if self.status != "running":

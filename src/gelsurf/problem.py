@@ -19,8 +19,8 @@ import numpy as np
 import ngsolve as ng
 
 from . import flory_rehner as fr
-from .body import BodyMaterial, Kinematics, area_stretch
-from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, Flux, Symmetry, Traction
+from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
+from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
 from .errors import ConfigError, MeshError
 from .history import Constant
 from .newton import NewtonFailure, Tangent, newton
@@ -51,13 +51,21 @@ def _measure(region):
 
 
 def _is_edge(bc):
-    return isinstance(bc, (EdgeBath, EdgeFlux))
+    return isinstance(bc, (EdgeBath, EdgeFlux, EdgeSupport))
+
+
+def _worst(*arrays):
+    """(index, finite): the first index where an array is not finite, else where their
+    minimum is smallest."""
+    bad = np.flatnonzero(~np.all([np.isfinite(a) for a in arrays], axis=0))
+    return (int(bad[0]), False) if bad.size else (int(np.argmin(np.min(arrays, axis=0))), True)
 
 
 class GelProblem:
     """A gel body on ``mesh`` with boundary conditions ``bcs`` (see :mod:`gelsurf.boundary`).
 
-    ``temperature`` is a history T(t) (K); the body's chi follows it through its law.
+    ``body`` is a :class:`BodyMaterial`, or a dict of them by mesh region (a
+    :class:`gelsurf.body.BodyRegions`, e.g. a bilayer).  ``temperature`` is a history T(t) (K); the body's chi follows it through its law.
     ``mu_initial`` is the uniform initial chemical potential; by default the bath
     potential of the reference state (`eq:chemeq2` with lambda = 1).  ``membrane`` (a
     :class:`gelsurf.membrane.Membrane`) adds a swelling material surface on its region S:
@@ -71,24 +79,34 @@ class GelProblem:
     (default ``order``), by ``solute_scheme`` (see :class:`gelsurf.solute.SoluteField`);
     their fields are ``problem.solutes[i].c``."""
 
-    def __init__(self, mesh, body: BodyMaterial, bcs, *, axisymmetric=False, temperature=Constant(298.0),
+    def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=1e-9):
         from .equilibrium import bath_potential
 
-        self.mesh, self.body, self.bcs, self.membrane = mesh, body, list(bcs), membrane
+        materials = body if isinstance(body, dict) else {None: body}
+        self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
+        self.mesh, self.bcs, self.membrane = mesh, list(bcs), membrane
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
         T0 = float(temperature(0.0))
         self.mu_scale = fr.R_GAS * T0
         if mu_initial is None:
-            mu_initial = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
+            baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T0)), omega=m.omega, T=T0))
+                     for name, m in materials.items()}
+            mu_initial = next(iter(baths.values()))
+            if max(baths.values()) - min(baths.values()) > 1e-6 * self.mu_scale:
+                raise ConfigError(f"the body materials' reference states are not in equilibrium with one bath "
+                                  f"(eq:chemeq2 gives mu_e = {baths} J/mol): give mu_initial, or lambda_o that agree")
         self.mu_initial = float(mu_initial)
 
         fixed = {0: [], 1: [], 2: []}
+        fixed_edges = {0: [], 1: [], 2: []}
         for bc in self.bcs:
-            if isinstance(bc, Symmetry):
+            if isinstance(bc, EdgeSupport):
+                fixed_edges[AXES[bc.axis]].append(bc.edge)
+            elif isinstance(bc, Symmetry):
                 fixed[AXES[bc.axis]].append(bc.boundary)
             elif isinstance(bc, Clamp):
                 for k in range(mesh.dim):
@@ -99,7 +117,8 @@ class GelProblem:
                              and self._potential[id(bc)] == i and _is_edge(bc) == edge]
                  for i in (1, 3) for edge in (False, True)}
         names = "xyz"[: mesh.dim]
-        V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)})
+        V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)},
+                        **{f"dirichlet{n}_bbnd": _union(fixed_edges[k]) for k, n in enumerate(names)})
         Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[1, False]), dirichlet_bbnd=_union(baths[1, True]))
         spaces = [V, Q]
         if membrane is not None:
@@ -113,7 +132,9 @@ class GelProblem:
         self.previous = ng.GridFunction(self.space)
         self.time = 0.0
         self._T = ng.Parameter(T0)
-        self._chi = ng.Parameter(float(body.chi(T0)))
+        self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
+        self._chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
+                     mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
         self._chi_s = ng.Parameter(float(membrane.chi_s(T0)) if membrane else 0.0)
         self._dt = ng.Parameter(1.0)
         self._bath_dofs = np.zeros(self.space.ndof, dtype=bool)
@@ -123,7 +144,7 @@ class GelProblem:
         self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs
                         if isinstance(bc, _BATHS + _FLUXES + (Traction,))}
         self._build_forms()
-        self.energy_scale = body.G / body.lambda_o * self.integrate(1.0)
+        self.energy_scale = self.integrate(self.body.G / self.body.lambda_o)
         if membrane is not None:
             m = membrane
             self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
@@ -151,7 +172,7 @@ class GelProblem:
     def _check_boundaries(self):
         regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
         for bc in regions:
-            if _is_edge(bc) and self.membrane is None:
+            if _is_edge(bc) and self.membrane is None and not isinstance(bc, EdgeSupport):
                 raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} acts on the membrane's edge ∂S, "
                                   f"but the problem has no membrane")
             kind, known = (("edge", self.mesh.GetBBoundaries()) if _is_edge(bc)
@@ -253,7 +274,8 @@ class GelProblem:
 
         T = at(self.temperature)
         self._T.Set(T)
-        self._chi.Set(float(self.body.chi(T)))
+        for param, law in self._chi_laws:
+            param.Set(float(law(T)))
         if self.membrane is not None:
             self._chi_s.Set(float(self.membrane.chi_s(T)))
         for bc in self.bcs:
@@ -331,6 +353,47 @@ class GelProblem:
             if isinstance(bc, _FLUXES):
                 rate += float(self._params[id(bc)].Get()) * self._integral(1.0, self._region(bc))
         return rate
+
+    # --- checkpoints ----------------------------------------------------------------
+
+    def checkpoint_state(self):
+        """What the next step reads, as arrays and numbers (see :mod:`gelsurf.checkpoint`),
+        with the matrix of the reused tangent (``form.mat`` holds what Newton factorised)."""
+        vector = lambda v: None if v is None else v.FV().NumPy().copy()  # noqa: E731
+        tangent = None if self._tangent.solver is None else vector(self.form.mat.AsVector())
+        return {"time": self.time, "last_dt": self._last_dt, "state": vector(self.state.vec),
+                "previous": vector(self.previous.vec), "increment": vector(self._increment), "tangent": tangent,
+                "solutes": [s.checkpoint_state() for s in self.solutes]}
+
+    def restore_state(self, saved):
+        """Continue from ``saved`` (of :meth:`checkpoint_state`): the tangent is factorised
+        again from the saved matrix (bit for bit the one Newton was reusing), the solutes'
+        matrices afresh.  A run that checkpoints restores itself so too: it and a run
+        resumed from its checkpoint then take the next step identically."""
+        from threadpoolctl import threadpool_limits
+
+        from .checkpoint import CheckpointError, copy_into
+
+        if len(saved["solutes"]) != len(self.solutes):
+            raise CheckpointError(f"the checkpoint has {len(saved['solutes'])} solutes, this problem {len(self.solutes)}")
+        copy_into(self.state.vec, saved["state"], "state")
+        copy_into(self.previous.vec, saved["previous"], "previous state")
+        self._increment = None if saved["increment"] is None else self.state.vec.CreateVector()
+        if self._increment is not None:
+            copy_into(self._increment, saved["increment"], "predictor")
+        self.time, self._last_dt = float(saved["time"]), saved["last_dt"]
+        self._inflow = None
+        self._tangent = Tangent()
+        if saved["tangent"] is not None:
+            with threadpool_limits(1, user_api="blas"):  # as newton() factorises
+                self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
+                copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix")
+                self._tangent.solver = self.form.mat.Inverse(self.space.FreeDofs(), inverse="umfpack")
+        for solute, state in zip(self.solutes, saved["solutes"]):
+            solute.restore_state(state)
+        if self._last_dt is not None:  # the data of the last step (its bath values are in the state already)
+            self._dt.Set(self._last_dt)
+            self.set_time(self.time, self._last_dt)
 
     # --- fields and integrals ------------------------------------------------------
 
@@ -422,23 +485,42 @@ class GelProblem:
         return total
 
     def admissible(self):
-        """(ok, why): every quadrature point has J > 0 and c > 0 (xi = Jo J - 1 > 0) and,
-        on the membrane, delta > 0, J_s > 0 and c_s > 0."""
+        """(ok, why): every quadrature point has a finite J > 0 and c > 0 (xi = Jo J - 1 > 0)
+        and, on the membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
+        the time and the worst point."""
         J = self._at_quadrature_points(self.volume_ratio())
-        xi = self.body.lambda_o**3 * J - 1
-        k = int(np.argmin(xi))
-        if not (xi[k] > 0 and np.all(np.isfinite(J))):
-            return False, f"inadmissible state: J = {J[k]:.4g} (c <= 0) at t = {self.time:.6g} s"
+        xi = self._at_quadrature_points(self.body.lambda_o**3 * self.volume_ratio()) - 1
+        k, finite = _worst(J, xi)
+        if not (finite and xi[k] > 0):
+            what = (f"J = {J[k]:.4g} is not finite" if not finite else f"J = {J[k]:.4g} <= 0" if J[k] <= 0
+                    else f"c <= 0 (J = {J[k]:.4g} <= 1/lambda_o^3 = {J[k] / (xi[k] + 1):.4g})")
+            return False, f"inadmissible state in the step from t = {self.time:.6g} s: {what} {self._point(k)}"
         if self.membrane is None:
             return True, ""
         delta = self._at_surface_points(self.thickness_stretch())
         Js = self._at_surface_points(self.area_stretch())
         xi_s = self.membrane.lambda_so**3 * delta * Js - 1
-        k = int(np.argmin(np.minimum(np.minimum(delta, Js), xi_s)))
-        if delta[k] > 0 and Js[k] > 0 and xi_s[k] > 0 and np.all(np.isfinite(xi_s)):
+        k, finite = _worst(delta, Js, xi_s)
+        d, j = delta[k], Js[k]
+        if finite and d > 0 and j > 0 and xi_s[k] > 0:
             return True, ""
-        return False, (f"inadmissible membrane state: delta = {delta[k]:.4g}, J_s = {Js[k]:.4g} "
-                       f"(c_s <= 0 if delta J_s <= 1/lambda_so^3) at t = {self.time:.6g} s")
+        what = (f"delta = {d:.4g}, J_s = {j:.4g} not finite" if not finite else f"delta = {d:.4g} <= 0" if d <= 0
+                else f"J_s = {j:.4g} <= 0" if j <= 0 else
+                f"c_s <= 0 (delta J_s = {d * j:.4g} <= 1/lambda_so^3 = {self.membrane.lambda_so**-3:.4g})")
+        return False, (f"inadmissible membrane state in the step from t = {self.time:.6g} s: {what} "
+                       f"{self._point(k, surface=True)}")
+
+    def _point(self, k, surface=False):
+        """'at (x, y, z) = (...) m in region ...': where quadrature point ``k`` of
+        :meth:`_at_quadrature_points` (or of :meth:`_at_surface_points`) lies, for messages."""
+        pts = self._qpoints if not surface else self._spoints[0][np.flatnonzero(self._spoints[1])]
+        point = pts[k:k + 1]
+        xyz = np.asarray(ng.CF((ng.x, ng.y, ng.z))(point)).ravel()[: self.mesh.dim]
+        names = ("r", "z") if self.kin.axisymmetric else ("x", "y", "z")[: self.mesh.dim]
+        vb = ng.BND if surface else ng.VOL
+        region = self.mesh[ng.ElementId(vb, int(point["nr"][0]))].mat
+        return (f"at ({', '.join(names)}) = ({', '.join(f'{v:.4g}' for v in xyz)}) m (reference), "
+                f"{'boundary' if surface else 'region'} {region!r}")
 
     def _at_quadrature_points(self, cf):
         if not hasattr(self, "_qpoints"):

@@ -143,6 +143,20 @@ class SoluteField:
         self._factorised = step
         self.c.vec.data = self._inverse * rhs
 
+    def checkpoint_state(self):
+        """What the next step reads (see :mod:`gelsurf.checkpoint`)."""
+        return {"c": self.c.vec.FV().NumPy().copy(), "older": self._older.FV().NumPy().copy(),
+                "last_step": self._last_step}
+
+    def restore_state(self, saved):
+        """Continue from ``saved`` (of :meth:`checkpoint_state`), assembling and factorising anew."""
+        from .checkpoint import copy_into
+
+        copy_into(self.c.vec, saved["c"], "solute field")
+        copy_into(self._older, saved["older"], "solute's previous field")
+        self._last_step = saved["last_step"]
+        self._assembled = self._factorised = None
+
     def amount(self):
         """``int c`` over the body's reference volume (with the axisymmetric weight)."""
         return self.problem.integrate(self.c)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import time as _time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import ngsolve as ng
 
@@ -73,19 +73,31 @@ def _easy(problem, iterations, control):
 
 
 def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
-              stats=None):
+              stats=None, checkpoint=None):
     """Advance ``problem`` from its current time to ``t_end`` landing exactly on every time
     in ``stops`` (output times, history breakpoints) and on every time in ``restarts``,
     after which dt starts again from ``control.dt_initial`` (a jump in the data).
     ``on_step(problem)`` is called after every accepted step.  ``progress`` is a stream
-    for one-line progress reports (or None)."""
-    stats = stats or RunStats()
-    restarts = {float(t) for t in restarts if problem.time < t < t_end}
-    targets = sorted({float(t) for t in stops if problem.time < t < t_end} | restarts | {float(t_end)})
-    dt = control.dt_initial
+    for one-line progress reports (or None).  ``checkpoint`` (a
+    :class:`gelsurf.checkpoint.Hook`) is called with the stepping state at the start and
+    after every accepted step (after ``on_step``); its ``stepping``, if not None, is such
+    a state to continue from."""
+    saved = getattr(checkpoint, "stepping", None)
+    if saved is not None:  # a resumed run: the same targets, dt and counts as when it was saved
+        stats, dt, first = RunStats(**saved["stats"]), saved["dt"], saved["target"]
+        targets, restarts = saved["targets"], set(saved["restarts"])
+    else:
+        stats, dt, first = stats or RunStats(), control.dt_initial, 0
+        restarts = {float(t) for t in restarts if problem.time < t < t_end}
+        targets = sorted({float(t) for t in stops if problem.time < t < t_end} | restarts | {float(t_end)})
+    state = lambda i: {"dt": dt, "target": i, "targets": targets, "restarts": sorted(restarts),  # noqa: E731
+                       "stats": asdict(stats)}
+    if checkpoint is not None:
+        checkpoint(problem, state(first), stepped=False)
     cuts = 0
     last_report = _time.monotonic()
-    for target in targets:
+    for i in range(first, len(targets)):
+        target = targets[i]
         while problem.time < target * (1 - 1e-12):
             step = min(dt, control.dt_max, target - problem.time)
             if target - problem.time - step < 1e-3 * step:
@@ -110,6 +122,8 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
                 on_step(problem)
             if _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):
                 dt = step * control.growth
+            if checkpoint is not None:
+                checkpoint(problem, state(i))
             if progress is not None and _time.monotonic() - last_report > 2.0:
                 last_report = _time.monotonic()
                 print(f"  t = {problem.time:.4g} s / {t_end:.4g} s   steps {stats.steps}   "

@@ -17,13 +17,14 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from .. import geometry
 from ..boundary import Bath, Symmetry
+from ..checkpoint import continue_fields
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential
@@ -31,7 +32,7 @@ from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear, history_from_config
 from ..problem import GelProblem
 from ..solute import Solute
-from ..stepping import StepControl, integrate
+from ..stepping import RunStats, StepControl, integrate
 from . import plots
 from .common import body_fields, body_material, coating
 from .fields import FieldWriter
@@ -133,7 +134,9 @@ class Mode(NamedTuple):
     stats: object
 
 
-def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
+def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, ck=None, finished=None):
+    """Run one mode; ``ck``: the run's Checkpoints or None, ``finished``: the states of the
+    modes run before (see :func:`_mode_state`), kept in each checkpoint."""
     problem = _problem(cfg, mesh, symmetry, temperature)
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
@@ -147,7 +150,9 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
     area = problem.integrate(1.0, boundary="top|rim")
     series = {k: [] for k in ("t_h", "T", "released_percent", "Js_delta_mean")}
     snapshots = {}
-    fields = FieldWriter(problem, out.file(f"fields_{name}"))
+    fields_base = out.file(f"fields_{name}")
+    fields = FieldWriter(problem, fields_base)
+    written = []  # times of the VTK files
 
     def record(p):
         series["t_h"].append(p.time / HOUR)
@@ -158,14 +163,42 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours):
         if hour in snapshot_hours:
             snapshots[hour] = plots.section_values(p, drug.c)
             fields.write(p.time)
+            written.append(p.time)
 
-    record_start = {"t_h": 0.0, "T": float(temperature(0.0)), "released_percent": 0.0, "Js_delta_mean": 1.0}
-    for key, value in record_start.items():
-        series[key].append(value)
-    fields.write(0.0)
+    saved = ck.resumed["current"] if ck and ck.resumed and ck.resumed["mode"] == name else None
+    if saved:
+        problem.restore_state(saved["problem"])
+        series.update(saved["series"])
+        snapshots.update(saved["snapshots"])
+        written.extend(saved["fields"])
+        continue_fields(fields, fields_base, written)
+    else:
+        record_start = {"t_h": 0.0, "T": float(temperature(0.0)), "released_percent": 0.0, "Js_delta_mean": 1.0}
+        for key, value in record_start.items():
+            series[key].append(value)
+        fields.write(0.0)
+        written.append(0.0)
+    current = lambda: {"problem": problem.checkpoint_state(), "series": series, "snapshots": snapshots,  # noqa: E731
+                       "fields": written}
+    hook = ck.hook(lambda: {"mode": name, "finished": finished, "current": current()}, resume=saved is not None,
+                   mode=name) if ck else None
     control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
-    stats = integrate(problem, t_end, control, stops=stops, restarts=switches, on_step=record, progress=sys.stderr)
+    stats = integrate(problem, t_end, control, stops=stops, restarts=switches, on_step=record, progress=sys.stderr,
+                      checkpoint=hook)
     return Mode(problem, series, snapshots, stats)
+
+
+def _mode_state(mode):
+    """A mode as plain data for a checkpoint (see :mod:`gelsurf.checkpoint`)."""
+    return {"problem": mode.problem.checkpoint_state(), "series": mode.series, "snapshots": mode.snapshots,
+            "stats": asdict(mode.stats)}
+
+
+def _restore_mode(cfg, mesh, symmetry, temperature, saved):
+    """A finished mode from its :func:`_mode_state`."""
+    problem = _problem(cfg, mesh, symmetry, temperature)
+    problem.restore_state(saved["problem"])
+    return Mode(problem, saved["series"], saved["snapshots"], RunStats(**saved["stats"]))
 
 
 def _at(series, hours):
@@ -176,14 +209,20 @@ def _at(series, hours):
 class DrugRelease:
     name: str = "drug-release"
     schema: Schema = SCHEMA
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
         histories = _histories(cfg)
         mesh, symmetry = _mesh_and_symmetry(cfg, mesh_level)
         snapshot_hours = (6.0, 12.0, 24.0, 36.0)
-        results = {name: _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours)
-                   for name, history in histories.items()}
+        ck = getattr(out, "checkpoints", None)
+        saved = ck.resumed["finished"] if ck and ck.resumed else {}
+        results, finished = {}, {}  # finished: the states of the modes done, for the checkpoints
+        for name, history in histories.items():
+            results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name]) if name in saved else
+                             _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, ck, finished))
+            finished[name] = _mode_state(results[name])
         o, w = cfg["onoff"], RATE_WINDOW_H
         onoff = results["onoff"].series
         off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR

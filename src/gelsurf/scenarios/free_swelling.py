@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import geometry
 from ..boundary import Bath, Symmetry
+from ..checkpoint import continue_fields
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential, swelling_stretch
@@ -81,6 +82,7 @@ def _mesh_and_bcs(cfg, level):
 class FreeSwelling:
     name: str = "free-swelling"
     schema: Schema = SCHEMA
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -103,7 +105,8 @@ class FreeSwelling:
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
-        fields = FieldWriter(problem, out.file("fields"))
+        fields_base = out.file("fields")
+        fields = FieldWriter(problem, fields_base)
         series = {k: [] for k in ("t", "mu_bath", "volume_ratio", "stretch", "solvent", "inflow", "grand_potential")}
         solvent0 = problem.total_solvent()
         inflow = [0.0]
@@ -121,9 +124,19 @@ class FreeSwelling:
             series["inflow"].append(inflow[0])
             series["grand_potential"].append(p.grand_potential(bath(p.time)))
 
-        fields.write(0.0)
+        ck = getattr(out, "checkpoints", None)
+        saved = ck.resumed if ck else None
+        if saved:
+            problem.restore_state(saved["problem"])
+            series.update(saved["series"])
+            inflow[0] = saved["inflow"]
+            continue_fields(fields, fields_base, [0.0])
+        else:
+            fields.write(0.0)
+        hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
+                       resume=saved is not None) if ck else None
         stats = integrate(problem, t_end, StepControl(dt_initial=1e-3 * tau), stops=stops, on_step=record,
-                          progress=sys.stderr)
+                          progress=sys.stderr, checkpoint=hook)
         fields.write(problem.time)
         out.write_csv("timeseries.csv", series)
         plots.free_swelling(series, tau, target, out, "free_swelling.png")

@@ -78,3 +78,24 @@ def drug_release(series, snapshots, out, name):
     fig.colorbar(tc, ax=fig.axes[1:], label="$c_{dr}$", shrink=0.8)
     out.save_figure(fig, name, dpi=110)
     plt.close(fig)
+
+
+MODEL_STYLES = {"analytic": ("k", "-.", "analytic bilayer"), "full3d": ("C0", "-", "full 3-D bilayer"),
+                "membrane": ("C3", "--", "membrane (swelling surface)")}
+
+
+def bilayer_comparison(columns, models, out, name):
+    """The paper's Figure fig:compmemb3d: Lambda_o and kappa of the crawler's axis against chi_s."""
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
+    for m in models:
+        color, style, label = MODEL_STYLES[m]
+        ax.plot(columns["chi_s"], columns[f"Lambda_o_{m}"], style, color=color, marker="o", ms=3, label=label)
+        bx.plot(columns["chi_s"], columns[f"kappa_{m}_per_m"], style, color=color, marker="o", ms=3, label=label)
+    ax.set_xlabel("coating mixing parameter $\\chi_s$")
+    ax.set_ylabel("axis stretch $\\Lambda_o$")
+    bx.set_xlabel("coating mixing parameter $\\chi_s$")
+    bx.set_ylabel("axis curvature $\\kappa$ [1/m]")
+    ax.legend()
+    fig.tight_layout()
+    out.save_figure(fig, name, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,226 @@
+"""``gelsurf run bilayer-comparison``: stretch Lambda_o and curvature kappa of the crawler's
+axis against the coating's chi_s from three models (the paper's Figure `fig:compmemb3d`,
+SPEC §2.4, §3): (a) the analytic plane-bending bilayer (:mod:`gelsurf.bilayer`),
+(b) a full-3-D bilayer, the coating meshed as a gel layer of thickness beta h0,
+(c) the membrane model, body of height (1 - beta) h0 whose bottom face is a swelling
+material surface of thickness h = beta h0.
+
+Equilibrium states, free of friction: the beam (quarter: symmetry planes x = 0 mid-length
+and y = 0 mid-width) rests on a frictionless substrate along its bottom end edge, and
+every other face is in the bath mu_e.  chi_s follows the crawler's law, linear in T
+(SPEC §2.4: 0.1 per K from 0.2 at 298 K), so the path chi_s = 0.2 -> 0.5 is a slow
+temperature ramp; each chi_s is held for 1e4 diffusion times h0^2/D, so that the state
+is the equilibrium to ~1e-8 (backward Euler with dt >> h0^2/D is a quasi-static solve).
+
+The axis is the fibre y = 0, z = h0/2 of the whole height (in the membrane model 0.8 h0 -
+h0/2 above the body's bottom).  Lambda_o is its deformed length over the central half of
+the beam per reference length; kappa the curvature of a circle fitted to it there
+(positive when the beam arches with its ends down, the coated side concave, as in
+:mod:`gelsurf.bilayer`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import geometry
+from ..bilayer import bilayer_axis
+from ..body import BodyMaterial
+from ..boundary import Bath, EdgeSupport, Symmetry
+from ..chi import ConstantChi, LinearChi
+from ..config import Field, Schema
+from ..equilibrium import reference_stretch
+from ..errors import ConfigError
+from ..history import Constant, PiecewiseLinear
+from ..membrane import Membrane
+from ..problem import GelProblem
+from ..stepping import StepControl, integrate
+from . import plots
+
+MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
+BATH_FACES = "anterior|side_back|top|bottom"
+HOLD_DIFFUSION_TIMES = 1e4
+
+
+def _chi_values(value, key):
+    try:
+        values = [float(v) for v in value]
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key} = {value!r}: expected an array of numbers") from None
+    if not values or any(not 0 <= v < 1 for v in values) or values != sorted(set(values)):
+        raise ConfigError(f"{key} = {value!r}: expected increasing values in [0, 1)")
+    return values
+
+
+SCHEMA = Schema(
+    [
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
+        Field("body.chi", default=0.2, doc="body mixing parameter"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (sets the hold time)"),
+        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
+        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
+        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
+        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
+        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
+        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
+        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
+        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
+        Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
+        Field("comparison.chi_s", "chi_list", default=[0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5], parse=_chi_values,
+              doc="coating mixing parameters compared (increasing)"),
+        Field("model.full3d", bool, default=True, doc="also solve the full-3-D bilayer (the expensive model)"),
+    ],
+    sections={"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
+              "beam": "geometry", "comparison": "chi_s values", "model": "which models"},
+)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What the three models share: materials, reference stretches and the chi_s path."""
+
+    cfg: dict
+    lambda_o: float
+    lambda_so: float
+    chi_s_law: LinearChi
+
+    @property
+    def temperatures(self):
+        c = self.cfg["coating"]
+        return [c["T_0"] + (chi - c["chi_0"]) / c["slope"] for chi in self.cfg["comparison"]["chi_s"]]
+
+
+def _setup(cfg):
+    b, c, mu_e = cfg["body"], cfg["coating"], cfg["bath"]["mu_e"]
+    if cfg["comparison"]["chi_s"][0] < c["chi_0"]:
+        raise ConfigError(f"comparison.chi_s starts below coating.chi_0 = {c['chi_0']}: the path rises from the "
+                          f"reference state")
+    T0 = c["T_0"]
+    lambda_o = float(reference_stretch(mu_e, G=b["G"], chi=b["chi"], omega=b["omega"], T=T0))
+    lambda_so = float(reference_stretch(mu_e, G=c["Gs"], chi=c["chi_0"], omega=b["omega"], T=T0))
+    return Setup(cfg, lambda_o, lambda_so, LinearChi(chi_0=c["chi_0"], T_0=T0, slope=c["slope"]))
+
+
+def _path(setup):
+    """The temperature history through the chi_s values: a ramp to each, then a hold of
+    HOLD_DIFFUSION_TIMES h0^2/D; returns (history, hold ends)."""
+    cfg = setup.cfg
+    hold = HOLD_DIFFUSION_TIMES * cfg["beam"]["height"] ** 2 / cfg["body"]["D"]
+    times, values, ends = [0.0], [cfg["coating"]["T_0"]], []
+    for T in setup.temperatures:
+        if T != values[-1]:
+            times.append(times[-1] + hold)
+            values.append(T)
+        times.append(times[-1] + hold)
+        values.append(T)
+        ends.append(times[-1])
+    return PiecewiseLinear(tuple(times), tuple(values)), ends
+
+
+def _problem(setup, model, level):
+    cfg = setup.cfg
+    b, c, beam = cfg["body"], cfg["coating"], cfg["beam"]
+    L, width, h0, beta = beam["length"], beam["width"], beam["height"], beam["beta"]
+    maxh = MESH_MAXH[level] * h0 / 2e-3
+    body = BodyMaterial(G=b["G"], lambda_o=setup.lambda_o, D=b["D"], omega=b["omega"], chi=ConstantChi(b["chi"]))
+    bcs = [Symmetry("posterior", "x"), Symmetry("side_front", "y"), EdgeSupport("contact_anterior", "z"),
+           Bath(BATH_FACES, Constant(cfg["bath"]["mu_e"]))]
+    history, ends = _path(setup)
+    common = dict(temperature=history, mu_initial=cfg["bath"]["mu_e"])
+    if model == "full3d":
+        mesh = geometry.beam_bilayer(L / 2, width / 2, h0, beta * h0, maxh=maxh)
+        layer = BodyMaterial(G=c["Gs"], lambda_o=setup.lambda_so, D=b["D"], omega=b["omega"], chi=setup.chi_s_law)
+        return GelProblem(mesh, {"body": body, "coating": layer}, bcs, **common), h0 / 2, ends
+    mesh = geometry.beam(L / 2, width / 2, (1 - beta) * h0, maxh=maxh)
+    membrane = Membrane("bottom", Gs=c["Gs"], lambda_so=setup.lambda_so, h=beta * h0, Ds=b["D"], omega=b["omega"],
+                        chi_s=setup.chi_s_law)
+    return GelProblem(mesh, body, bcs, membrane=membrane, **common), h0 / 2 - beta * h0, ends
+
+
+def axis_stretch_and_curvature(problem, z_axis, length, samples=41):
+    """(Lambda_o, kappa) of the deformed fibre y = 0, z = z_axis over the central half of a
+    beam of ``length`` whose x = 0 face is its mid-length symmetry plane (see module doc)."""
+    X = np.linspace(0.0, length / 4, samples)
+    u = problem.displacement()
+    mesh = problem.mesh
+    points = np.array([u(mesh(x, 0.0, z_axis)) for x in X])
+    x, z = X + points[:, 0], z_axis + points[:, 2]
+    stretch = float(np.sum(np.hypot(np.diff(x), np.diff(z))) / X[-1])
+    # algebraic circle fit a (x^2 + z^2) + b x + c z + d = 0 of the mirrored fibre, scaled;
+    # stable for a straight fibre (a -> 0)
+    scale = length / 4
+    xs = np.concatenate([-x[:0:-1], x]) / scale
+    zs = (np.concatenate([z[:0:-1], z]) - z.mean()) / scale
+    a, b, c, d = np.linalg.svd(np.c_[xs**2 + zs**2, xs, zs, np.ones_like(xs)])[2][-1]
+    curvature = 2 * abs(a) / np.sqrt(b**2 + c**2 - 4 * a * d) / scale
+    return stretch, float(np.sign(z[0] - z[-1]) * curvature)
+
+
+def _solve(setup, model, level):
+    """The FE model's (Lambda_o, kappa) at every chi_s, with its size and cost."""
+    started = time.perf_counter()
+    problem, z_axis, ends = _problem(setup, model, level)
+    length = setup.cfg["beam"]["length"]
+    results = []
+
+    def record(p):
+        if any(abs(p.time - t) <= 1e-9 * t for t in ends):
+            results.append(axis_stretch_and_curvature(p, z_axis, length))
+
+    hold = ends[0] if len(ends) == 1 else ends[1] - ends[0]
+    stats = integrate(problem, ends[-1], StepControl(dt_initial=hold / 4, dt_max=hold / 2), stops=ends,
+                      on_step=record, progress=sys.stderr)
+    cost = {"elements": problem.mesh.ne, "dofs": problem.space.ndof, "steps": stats.steps,
+            "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
+            "tangent_assemblies": stats.tangent_assemblies, "wall_time_s": time.perf_counter() - started}
+    return results, cost
+
+
+@dataclass(frozen=True)
+class BilayerComparison:
+    name: str = "bilayer-comparison"
+    schema: Schema = SCHEMA
+
+    def run(self, cfg, out, mesh_level):
+        started = time.perf_counter()
+        setup = _setup(cfg)
+        b, c, beam = cfg["body"], cfg["coating"], cfg["beam"]
+        chis, temps = cfg["comparison"]["chi_s"], setup.temperatures
+        analytic = bilayer_axis(G=b["G"], Gs=c["Gs"], chi=b["chi"], chi_s=np.array(chis), lambda_o=setup.lambda_o,
+                                lambda_so=setup.lambda_so, mu_e=cfg["bath"]["mu_e"], omega=b["omega"],
+                                T=np.array(temps), h0=beam["height"], b=beam["width"], beta=beam["beta"])
+        models = ("membrane", "full3d") if cfg["model"]["full3d"] else ("membrane",)
+        solved = {m: _solve(setup, m, mesh_level) for m in models}
+        rows = []
+        for k, (chi, T) in enumerate(zip(chis, temps)):
+            row = {"chi_s": chi, "T": T,
+                   "analytic": {"Lambda_o": float(analytic.Lambda_o[k]), "kappa_per_m": float(analytic.kappa[k])}}
+            for m, (results, _) in solved.items():
+                row[m] = {"Lambda_o": results[k][0], "kappa_per_m": results[k][1]}
+            rows.append(row)
+        columns = {"chi_s": chis, "T": temps}
+        for m in ("analytic",) + models:
+            columns[f"Lambda_o_{m}"] = [r[m]["Lambda_o"] for r in rows]
+            columns[f"kappa_{m}_per_m"] = [r[m]["kappa_per_m"] for r in rows]
+        out.write_csv("comparison.csv", columns)
+        plots.bilayer_comparison(columns, ("analytic",) + models, out, "bilayer_comparison.png")
+        return {
+            "rows": rows,
+            "lambda_o": setup.lambda_o,
+            "lambda_so": setup.lambda_so,
+            "bath_mu_e": cfg["bath"]["mu_e"],
+            "mesh": {"level": mesh_level, **{m: {"elements": cost["elements"]} for m, (_, cost) in solved.items()}},
+            "models": {m: cost for m, (_, cost) in solved.items()},
+            "dofs": {m: cost["dofs"] for m, (_, cost) in solved.items()},
+            "steps": {m: cost["steps"] for m, (_, cost) in solved.items()},
+            "newton_iterations": {m: cost["newton_iterations"] for m, (_, cost) in solved.items()},
+            "solve_wall_time_s": time.perf_counter() - started,
+        }
+
+
+SCENARIO = BilayerComparison()

@@ -1,0 +1,241 @@
+"""Checkpoint and resume (issue 7): a run stopped by SIGTERM, SIGINT or SIGKILL and resumed
+reproduces the uninterrupted run bit for bit; a damaged checkpoint is refused, never loaded."""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gelsurf import checkpoint
+from gelsurf.checkpoint import LATEST, PREVIOUS, CheckpointError
+from gelsurf.cli import main
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+# a short coarse free-swelling run: ~25 accepted steps, a checkpoint every 3
+FREE = ["run", "free-swelling", "--mesh", "coarse", "--set", "time.t_end=2e4", "--set", "time.outputs=10",
+        "--checkpoint-every", "3"]
+TIMING = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from.time_s", "resumed_from.mode"}
+
+
+def start(argv):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")]))
+    return subprocess.Popen([sys.executable, "-m", "gelsurf", *argv], env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def wait_for_checkpoint(proc, folder, steps, mode=None):
+    """Poll until ``folder`` holds a readable checkpoint of at least ``steps`` steps (in ``mode``)."""
+    while proc.poll() is None:
+        try:
+            meta, content, _, _ = checkpoint.latest(folder)
+        except CheckpointError:
+            pass
+        else:
+            if content["stepping"]["stats"]["steps"] >= steps and meta["where"].get("mode") == mode:
+                return meta
+        time.sleep(0.05)
+    pytest.fail(f"the run ended (exit {proc.returncode}) before a checkpoint of {steps} steps: {proc.stderr.read()}")
+
+
+def summary(folder):
+    return json.loads((Path(folder) / "summary.json").read_text())
+
+
+def flat(data, prefix=""):
+    out = {}
+    for key, value in data.items():
+        out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key: value})
+    return out
+
+
+def assert_same_results(folder, reference, csvs, drug=None):
+    """Bit for bit: the CSV files are byte-identical and every summary number is equal; except
+    that the ``drug`` columns and summary keys (released percent) agree to 1e-10: NGSolve's
+    sparse Cholesky solve, which the drug uses, varies in the last bits from run to run
+    (two uninterrupted runs differ so too, see test_reliability_determinism.py)."""
+    for name in csvs:
+        got, want = (np.genfromtxt(Path(f) / name, delimiter=",", names=True) for f in (folder, reference))
+        assert got.dtype.names == want.dtype.names and got.shape == want.shape, name
+        for column in got.dtype.names:
+            if drug and column in drug:
+                np.testing.assert_allclose(got[column], want[column], rtol=1e-10, atol=0, err_msg=column)
+            else:
+                assert np.array_equal(got[column], want[column]), (name, column)
+        if not drug:
+            assert (Path(folder) / name).read_bytes() == (Path(reference) / name).read_bytes(), name
+    got, want = flat(summary(folder)), flat(summary(reference))
+    assert got["status"] == "complete" and set(got) - TIMING == set(want) - TIMING
+    for key in set(want) - TIMING:
+        if drug and key.split(".")[0] in drug:
+            assert got[key] == pytest.approx(want[key], rel=1e-10), key
+        else:
+            assert got[key] == want[key], key
+    assert sorted(p.name for p in Path(folder).iterdir()) == sorted(p.name for p in Path(reference).iterdir())
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The uninterrupted run (checkpointing like the interrupted ones)."""
+    out = tmp_path_factory.mktemp("ref") / "out"
+    assert main([*FREE, "--out", str(out)]) == 0
+    assert not (out / LATEST).exists() and not (out / PREVIOUS).exists()  # a complete run drops them
+    return out
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory):
+    """A run killed by SIGKILL after its second checkpoint (kept pristine: tests copy it)."""
+    out = tmp_path_factory.mktemp("killed") / "out"
+    proc = start([*FREE, "--out", str(out)])
+    wait_for_checkpoint(proc, out, steps=6)
+    proc.kill()
+    assert proc.wait() == -signal.SIGKILL
+    return out
+
+
+def copy(folder, tmp_path):
+    return Path(shutil.copytree(folder, tmp_path / "run"))
+
+
+def test_sigterm_writes_a_partial_result_and_the_resumed_run_is_bit_for_bit(reference, tmp_path, capsys):
+    out = tmp_path / "run"
+    proc = start([*FREE, "--out", str(out)])
+    wait_for_checkpoint(proc, out, steps=3)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate()
+    assert proc.returncode == 143
+    assert "interrupted by SIGTERM" in stderr and f"--resume {out}" in stderr and "Traceback" not in stderr
+    partial = summary(out)
+    assert partial["status"] == "partial" and partial["reason"] == "interrupted by SIGTERM"
+    meta, content = checkpoint.read(out / LATEST)
+    assert partial["last_converged_time_s"] == meta["where"]["time_s"] == content["scenario"]["problem"]["time"]
+    assert 0 < partial["last_converged_time_s"] < 2e4
+    assert partial["checkpoint"] == LATEST and partial["files"] == ["fields"]
+    assert main(["run", "free-swelling", "--resume", str(out)]) == 0
+    assert_same_results(out, reference, ["timeseries.csv"])
+    assert summary(out)["resumed_from"]["time_s"] == partial["last_converged_time_s"]
+    assert not (out / LATEST).exists()
+
+
+def test_sigint_exits_130_with_a_partial_result(tmp_path):
+    out = tmp_path / "run"
+    proc = start([*FREE, "--out", str(out)])
+    wait_for_checkpoint(proc, out, steps=3)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate()
+    assert proc.returncode == 130 and "interrupted by SIGINT" in stderr
+    assert summary(out)["status"] == "partial" and summary(out)["reason"] == "interrupted by SIGINT"
+    checkpoint.read(out / LATEST)  # readable
+
+
+def test_sigkill_leaves_readable_checkpoints_and_the_resumed_run_is_bit_for_bit(killed, reference, tmp_path):
+    out = copy(killed, tmp_path)
+    assert summary(out)["status"] == "running"  # nothing ran after the SIGKILL
+    newest, older = checkpoint.read(out / LATEST), checkpoint.read(out / PREVIOUS)
+    steps = [c["stepping"]["stats"]["steps"] for _, c in (newest, older)]
+    assert steps[0] >= 6 and steps[1] == steps[0] - 3
+    assert not list(out.glob(".*.tmp"))  # no half-written file
+    assert main(["run", "free-swelling", "--resume", str(out)]) == 0  # takes over the dead run's lock
+    assert_same_results(out, reference, ["timeseries.csv"])
+
+
+def test_damaged_newest_checkpoint_is_refused_and_the_previous_one_used(killed, reference, tmp_path, capsys):
+    out = copy(killed, tmp_path)
+    data = bytearray((out / LATEST).read_bytes())
+    data[len(data) // 2] ^= 0xFF  # one flipped byte inside the arrays
+    (out / LATEST).write_bytes(bytes(data))
+    assert main(["run", "free-swelling", "--resume", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"warning: {out / LATEST} is damaged" in err and f"resuming from {out / PREVIOUS}" in err
+    assert_same_results(out, reference, ["timeseries.csv"])  # the previous checkpoint is exact too
+
+
+def test_no_usable_checkpoint_is_one_clear_error_and_nothing_is_touched(killed, tmp_path, capsys):
+    out = copy(killed, tmp_path)
+    (out / LATEST).write_bytes((out / LATEST).read_bytes()[:1000])  # truncated
+    (out / PREVIOUS).write_text("not a checkpoint")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert main(["run", "free-swelling", "--resume", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(f"gelsurf: error: '{out}' has no usable checkpoint: ")
+    assert f"{out / LATEST} is damaged or not a checkpoint" in err[0] and f"{out / PREVIOUS} is damaged" in err[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_checksum_catches_a_changed_array(tmp_path):
+    """A file whose zip container is intact but whose content changed is refused too."""
+    path = tmp_path / "c.npz"
+    checkpoint.write(path, {"x": np.arange(4.0), "t": (1.5, {2.0: "a"})}, {"run": {}, "config_hash": checkpoint.config_hash({})})
+    meta, content = checkpoint.read(path)
+    assert content["t"] == (1.5, {2.0: "a"}) and content["x"].tolist() == [0, 1, 2, 3]  # round trip
+    with np.load(path) as data:
+        blob = {k: data[k] for k in data.files}
+    blob["a0"] = blob["a0"] + np.array([0, 0, 0, 1e-12])
+    np.savez(path, **blob)
+    with pytest.raises(CheckpointError, match="SHA-256 does not match"):
+        checkpoint.read(path)
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["--set", "body.G=2e4"], r"body\.G = 20000\.0 differs from the run's body\.G = 10000\.0; resume without"),
+    (["--mesh", "default"], r"started with --mesh coarse, not default"),
+    (["--checkpoint-every", "5"], r"started with --checkpoint-every 3, not 5"),
+    (["--out", "elsewhere"], r"leave out --out elsewhere"),
+    (["--sweep", "body.G=1,2"], r"not a --sweep"),
+])
+def test_resume_refuses_a_different_configuration(killed, tmp_path, capsys, argv, pattern):
+    out = copy(killed, tmp_path)
+    assert main(["run", "free-swelling", "--resume", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("gelsurf: error: ") and len(err.splitlines()) == 1
+    assert re.search(pattern, err), err
+    assert summary(out)["status"] == "running"  # untouched
+
+
+def test_resume_refuses_another_scenario_a_complete_run_and_a_missing_folder(killed, reference, tmp_path, capsys):
+    out = copy(killed, tmp_path)
+    for argv, message in ((["run", "drug-release", "--resume", str(out)], "holds a 'free-swelling' run"),
+                          (["run", "free-swelling", "--resume", str(reference)], "has no usable checkpoint"),
+                          (["run", "free-swelling", "--resume", str(tmp_path / "nope")], "no such result folder")):
+        assert main(argv) == 2
+        assert message in capsys.readouterr().err
+    # given the recorded configuration again, the resume is accepted
+    same = ["--set", "time.t_end=2e4", "--set", "time.outputs=10", "--mesh", "coarse", "--checkpoint-every", "3"]
+    assert main(["run", "free-swelling", "--resume", str(out), *same]) == 0
+
+
+def test_fresh_run_into_a_partial_folder_needs_force_and_drops_old_checkpoints(killed, tmp_path, capsys):
+    out = copy(killed, tmp_path)
+    argv = ["run", "free-swelling", "--mesh", "coarse", "--set", "time.t_end=200.0", "--out", str(out)]
+    assert main(argv) == 2
+    assert "use --force to overwrite it, or --resume to continue it" in capsys.readouterr().err
+    assert main([*argv, "--force", "--checkpoint-every", "0"]) == 0
+    assert not (out / LATEST).exists() and not (out / PREVIOUS).exists()
+
+
+def test_drug_release_resumed_in_the_second_mode_reproduces_the_run(tmp_path):
+    """Killed during the on-off mode: the checkpoint keeps the finished continuous mode; the gel
+    is bit for bit, the drug to round-off (as between two uninterrupted runs)."""
+    argv = ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.radius=2e-3", "--set", "time.dt_max=14400.0",
+            "--set", "time.solute_step=1800.0", "--set", "time.dt_initial=60.0"]  # ~80 steps, 10 between checkpoints
+    reference = tmp_path / "ref"
+    assert main([*argv, "--out", str(reference)]) == 0
+    out = tmp_path / "run"
+    proc = start([*argv, "--out", str(out)])
+    meta = wait_for_checkpoint(proc, out, steps=10, mode="onoff")
+    proc.kill()
+    proc.wait()
+    _, content = checkpoint.read(out / LATEST)
+    assert content["scenario"]["mode"] == "onoff" and list(content["scenario"]["finished"]) == ["continuous"]
+    assert meta["where"]["mode"] == "onoff"
+    assert main(["run", "drug-release", "--resume", str(out)]) == 0
+    assert_same_results(out, reference, ["release_continuous.csv", "release_onoff.csv"],
+                        drug={"released_percent", "release_rate_percent_per_h"})
