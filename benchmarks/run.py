@@ -33,6 +33,8 @@ CASES = {
     "drug_release_axisymmetric": ("drug-release", []),
     "drug_release_3d": ("drug-release", ["model.axisymmetric=false"]),
 }
+# Cases with a script of their own, run only when named (gel2_cube: the peer's cube, 20-40 min here).
+SCRIPTS = {"gel2_cube": "gel2_cube.py"}
 # headline numbers copied from each scenario's summary
 HEADLINES = {"free-swelling": ("stretch_relative_error",),
              "drug-release": ("released_percent", "release_rate_percent_per_h", "drug_dofs")}
@@ -64,7 +66,7 @@ def run_case(name, mesh):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--mesh", default="default", choices=("coarse", "default", "fine"))
-    parser.add_argument("--case", action="append", choices=sorted(CASES))
+    parser.add_argument("--case", action="append", choices=sorted(CASES) + sorted(SCRIPTS))
     args = parser.parse_args(argv)
     RESULTS.mkdir(exist_ok=True)
     # one case per process, so that peak memory is the case's own
@@ -73,6 +75,8 @@ def main(argv=None):
             subprocess.run([sys.executable, __file__, "--mesh", args.mesh, "--case", name], check=True)
         return 0
     for name in args.case:
+        if name in SCRIPTS:
+            return subprocess.run([sys.executable, str(Path(__file__).parent / SCRIPTS[name])]).returncode
         result = run_case(name, args.mesh)
         write_json(RESULTS / f"{name}-{args.mesh}.json", result)
         print(json.dumps(result), flush=True)
