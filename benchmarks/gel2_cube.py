@@ -1,0 +1,230 @@
+"""Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
+
+    python benchmarks/gel2_cube.py [--boxes 10] [--threads N] [--solvers] [--out FILE]
+    python benchmarks/run.py --case gel2_cube
+
+The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
+FEniCS, MUMPS; /work/shared/peers/gel2-cube.md), about 11 min on this 2-core machine.
+Its problem in gelsurf's variables (SI units):
+
+- 1/8 cube of side L = 2.5 mm, 10 x 10 x 10 boxes of 6 tetrahedra (6000 tets, 1331
+  vertices, the same diagonal split as the peer's BoxMesh); zero normal displacement on
+  xmin, ymin, zmin; xmax, ymax, zmax traction free and in the bath.  P2 displacement,
+  P1 chemical potential (GelProblem's Taylor-Hood pair).
+- G = 1 MPa of the dry network (`eq:flory3d`), chi = 0.1, Omega = 1e-4 m^3/mol,
+  D = 5e-9 m^2/s, T = 298 K, lambda_o = phi0^(-1/3), phi0 = 0.999.
+- Bath mu_e(t) = mu0 exp(-t/400 s) (:class:`gelsurf.history.Exponential`, exact), with
+  mu0 = bath_potential(lambda_o), the potential of `eq:chemeq2` that the stress-free
+  reference state is in equilibrium with.  The peer's mu0/RT = ln(1-phi0)+phi0+chi phi0^2
+  lacks the elastic term G Omega/(RT lambda_o) = 0.040 (its network is stress free at
+  F = I through a -G ln J term, so its initial pressure is zero).
+- 0 ... 3 h on the peer's grid of 200 s steps (54): every 200 s interval is tried as one
+  backward-Euler step first; where Newton fails (the first three intervals on 10^3 boxes,
+  from the nearly dry state) integrate() cuts it and regrows dt within the interval.
+
+Outputs: the volume ratio V/L^3 = int J dV / L^3 (J = det F from the initial, nearly dry
+state, as the peer's; relative to the dry network it is 1/phi0 = 1.001 times larger) and
+the corner stretch 1 + u_i(L, L, L)/L (mean over i = x, y, z) against time.
+
+Where the models differ (beyond gelsurf's incompressible constituents, the peer's bulk
+modulus being 1000 G): the peer's mobility is c D/(RT) C^-1 (gelsurf's `eq:flux3d`: c D/RT
+I, referential), and its network energy carries -G ln J, so that its free-swelling limit in
+pure solvent is V/L^3 = 5.50 against gelsurf's 4.47 (`eq:chemeq2`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import ngsolve as ng
+import numpy as np
+
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, Symmetry
+from gelsurf.equilibrium import bath_potential, swelling_stretch
+from gelsurf.geometry import structured_box
+from gelsurf.history import Exponential
+from gelsurf.output import write_json
+from gelsurf.problem import GelProblem
+from gelsurf.stepping import RunStats, StepControl, integrate
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SIDE = 2.5e-3  # m
+G, CHI, OMEGA, D, T = 1.0e6, 0.1, 1.0e-4, 5.0e-9, 298.0
+PHI0 = 0.999
+LAMBDA_O = PHI0 ** (-1 / 3)
+TAU_BATH, DT, T_END = 400.0, 200.0, 3 * 3600.0
+# Newton stops at |du.r| <= TOLERANCE^2 G V/lambda_o (GelProblem's rule, here 1.6e-20 J):
+# errors of ~1e-9 in strain and in mu/RT, as tight as the peer's residual reduction by 1e-8
+# of steps whose strain increments are <= 0.1.  1e-8 and 1e-10 change V/L^3 at 3 h by < 1e-5
+# (3^3 boxes, measured).
+TOLERANCE = 1e-9
+# NGSolve timers (wall seconds) for the time split
+TIMERS = {"assembly": ("Assemble Linearization",), "residual": ("Apply Matrix",),
+          "factorisation": ("Umfpack Inverse symbolic", "Umfpack Inverse numeric"),
+          "back_substitution": ("Umfpack Solve, mat = d, vec = d",)}
+
+
+def body():
+    return BodyMaterial(G=G, lambda_o=LAMBDA_O, D=D, omega=OMEGA, chi=CHI)
+
+
+def mu0():
+    """Bath potential in equilibrium with the reference state (`eq:chemeq2`, lambda = 1)."""
+    return bath_potential(LAMBDA_O, G=G, chi=CHI, omega=OMEGA, T=T)
+
+
+def equilibrium_volume_ratio(mu_e=0.0):
+    """Free-swelling V/L^3 in a bath ``mu_e`` (`eq:chemeq2`): the long-time limit."""
+    return swelling_stretch(mu_e, G=G, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T) ** 3
+
+
+def problem(boxes=10, side=SIDE, tolerance=TOLERANCE):
+    """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max faces."""
+    mesh = structured_box(side, side, side, boxes, boxes, boxes)
+    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
+           Bath("xmax|ymax|zmax", Exponential(mu0(), 0.0, TAU_BATH))]
+    return GelProblem(mesh, body(), bcs, tolerance=tolerance)
+
+
+def corner_stretch(p, side=SIDE):
+    """Mean of 1 + u_i(L, L, L)/L over the three axes."""
+    return 1 + float(np.mean(p.displacement()(p.mesh(side, side, side)))) / side
+
+
+def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
+    """Integrate on the peer's grid of ``dt`` steps, recording the histories (and at each
+    accepted step calling ``on_step(p)``); returns (RunStats, history dict)."""
+    history = {"t_s": [0.0], "volume_ratio": [p.volume() / side**3], "corner_stretch": [corner_stretch(p, side)],
+               "newton_iterations": [0], "assemblies": [0]}
+    stats = RunStats()
+
+    def record(q):
+        history["t_s"].append(q.time)
+        history["volume_ratio"].append(q.volume() / side**3)
+        history["corner_stretch"].append(corner_stretch(q, side))
+        history["newton_iterations"].append(stats.newton_iterations - sum(history["newton_iterations"]))
+        history["assemblies"].append(q.last_assemblies)
+        if on_step is not None:
+            on_step(q)
+
+    grid = dt * np.arange(1, round(t_end / dt))
+    integrate(p, t_end, StepControl(dt_initial=dt, dt_max=dt), restarts=grid, on_step=record, stats=stats)
+    return stats, history
+
+
+def _task_manager_threads():
+    with ng.TaskManager():
+        return ng.GetNumThreads()
+
+
+def _timer_totals():
+    times = {t["name"]: t["time"] for t in ng.Timers()}
+    return {key: sum(times.get(name, 0.0) for name in names) for key, names in TIMERS.items()}
+
+
+def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky")):
+    """Factorisation and back-substitution times (s) of the tangent at ``p``'s state for each
+    direct solver, with the relative residual of the solve: sparsecholesky factorises the
+    lower triangle only (LDL^T), while the tangent of the u-mu form is indefinite and,
+    through the mobility c(J), nonsymmetric.  pardiso needs MKL (``pip install mkl``)."""
+    from threadpoolctl import threadpool_limits
+
+    form, free = p.form, p.space.FreeDofs()
+    form.AssembleLinearization(p.state.vec)
+    r, du, check = (p.state.vec.CreateVector() for _ in range(3))
+    form.Apply(p.state.vec, r)
+    mask = np.array(free, dtype=bool)
+    out = {}
+    with threadpool_limits(1, user_api="blas"), ng.TaskManager():
+        for name in solvers:
+            try:
+                wall, cpu = time.perf_counter(), time.process_time()
+                inverse = form.mat.Inverse(free, inverse=name)
+                factor = (time.perf_counter() - wall, time.process_time() - cpu)
+                wall = time.perf_counter()
+                du.data = inverse * r
+                solve = time.perf_counter() - wall
+            except Exception as err:  # not built in, or not available on this machine
+                out[name] = {"error": str(err).strip().splitlines()[0]}
+                continue
+            check.data = form.mat * du - r
+            residual = np.linalg.norm(check.FV().NumPy()[mask]) / np.linalg.norm(r.FV().NumPy()[mask])
+            out[name] = {"factorisation_wall_s": factor[0], "factorisation_cpu_s": factor[1], "solve_wall_s": solve,
+                         "relative_residual": float(residual)}
+    return out
+
+
+def run(boxes=10, threads=None, solvers=False, progress=True):
+    """The benchmark: the record written to JSON."""
+    if threads is not None:
+        ng.SetNumThreads(threads)
+    started = time.perf_counter()
+    p = problem(boxes)
+    setup = time.perf_counter() - started
+    t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
+    timers0 = _timer_totals()
+
+    def report(q):
+        if progress:
+            print(f"  t = {q.time:7.1f} s  V/L^3 = {q.volume() / SIDE**3:.5f}  "
+                  f"wall {time.perf_counter() - t0:6.1f} s", file=sys.stderr, flush=True)
+
+    stats, history = swell(p, on_step=report)
+    wall, u1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
+    split = {k: v - timers0[k] for k, v in _timer_totals().items()}
+    on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / DT - round(t / DT)) < 1e-9]
+    result = {
+        "case": "gel2_cube",
+        "peer": "SolidMechanicsCoupledTheories/example_codes 03_gel_mechanics/GEL2_3d_swell.py "
+                "(FEniCS 2019, MUMPS): 31 776 DOFs, 145 Newton iterations, ~11 min here with field output off",
+        "model": "3-D, 1/8 cube, P2 displacement / P1 chemical potential, incompressible constituents",
+        "mesh": {"boxes": boxes, "elements": p.mesh.ne, "vertices": p.mesh.nv, "side_m": SIDE},
+        "dofs": p.space.ndof,
+        "material": {"G_Pa": G, "chi": CHI, "omega_m3_per_mol": OMEGA, "D_m2_per_s": D, "T_K": T,
+                     "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(), "bath_tau_s": TAU_BATH},
+        "dt_s": DT, "t_end_s": T_END, "tolerance": TOLERANCE, "newton_tolerance_J": p.tolerance,
+        "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
+        "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": "umfpack",
+        "setup_s": setup, "wall_time_s": wall,
+        "user_time_s": u1.ru_utime - u0.ru_utime, "system_time_s": u1.ru_stime - u0.ru_stime,
+        "time_split_s": split,
+        "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "threads": _task_manager_threads(), "cores": os.cpu_count(),
+        "final_volume_ratio": history["volume_ratio"][-1], "final_corner_stretch": history["corner_stretch"][-1],
+        "equilibrium_volume_ratio": equilibrium_volume_ratio(),
+        "peer_final_volume_ratio": "about 4.3-4.5",
+        "history": history,
+        "history_on_peer_grid": {k: [v[i] for i in on_grid] for k, v in history.items()},
+        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
+                   f"Python {platform.python_version()}, NGSolve {ng.__version__}",
+    }
+    if solvers:
+        result["solver_comparison"] = compare_solvers(p)
+    return result
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--boxes", type=int, default=10, help="boxes per edge (peer: 10)")
+    parser.add_argument("--threads", type=int, help="NGSolve TaskManager threads (default: all cores)")
+    parser.add_argument("--solvers", action="store_true", help="also time each direct solver on the final tangent")
+    parser.add_argument("--out", type=Path, help="JSON file (default benchmarks/results/gel2_cube.json)")
+    args = parser.parse_args(argv)
+    result = run(args.boxes, args.threads, args.solvers)
+    out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_json(out, result)
+    print(json.dumps({k: v for k, v in result.items() if not k.startswith("history")}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
