@@ -406,3 +406,14 @@ def test_sweep_existing_result_needs_force(fake, tmp_path, capsys):
 def test_run_help_mentions_sweep(capsys):
     assert main(["run", "--help"]) == 0
     assert "--sweep KEY=V1,V2,..." in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("scenario, setting, pattern", [
+    ("free-swelling", "body.omega=1e10", r"bath\.mu_e = .*body\.omega"),
+    ("free-swelling", "body.chi=1.33", r"body\.chi = 1\.33.*unstable"),
+    ("drug-release", "onoff.switch_time=2e-224", r"onoff\.switch_time = 2e-224 s is too short"),
+])
+def test_physics_without_a_solution_names_the_keys(capsys, tmp_path, scenario, setting, pattern):
+    """Inputs that pass the schema but admit no solution (found by tests/test_config_fuzz.py)
+    are refused before any solve, naming the keys."""
+    assert_one_line_error(capsys, ["run", scenario, "--set", setting, "--out", str(tmp_path / "out")], pattern)

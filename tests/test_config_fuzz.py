@@ -9,7 +9,6 @@ import io
 import json
 import math
 import os
-import re
 import tempfile
 from pathlib import Path
 
@@ -72,13 +71,6 @@ def run(argv):
     return code, err.getvalue().splitlines()
 
 
-# Messages from the scenarios' physics that name a quantity but no key: found by these tests,
-# reported in issue 7 (free_swelling.py would have to name bath.mu_e / body.chi / body.omega;
-# drug_release.py onoff.switch_time when off_at + switch_time rounds to off_at).
-KNOWN_GAPS = re.compile(r"gelsurf: error: (free swelling: no equilibrium for mu_e = |free swelling: mu_e = .* is "
-                        r"too negative|tau = .* must be > 0|times = \[.*\] must be strictly increasing)")
-
-
 def assert_accepted_or_one_clear_error(code, lines, names):
     """Accepted (0), or exit 2 with one ``gelsurf: error:`` line naming one of ``names``."""
     assert code in (0, 2), (code, lines)
@@ -87,7 +79,7 @@ def assert_accepted_or_one_clear_error(code, lines, names):
         return
     assert len(lines) == 1 and lines[0].startswith("gelsurf: error: "), lines
     assert "Traceback" not in lines[0]
-    assert any(name in lines[0] for name in names) or KNOWN_GAPS.match(lines[0]), (names, lines[0])
+    assert any(name in lines[0] for name in names), (names, lines[0])
 
 
 # --- TOML text of random values ----------------------------------------------------------------

@@ -91,6 +91,9 @@ def _histories(cfg):
     if not cfg["time"]["t_end"] >= 36 * HOUR:
         raise ConfigError(f"time.t_end = {cfg['time']['t_end']!r} s: the release is reported to 36 h (129600 s)")
     times = (0.0, o["off_at"], o["off_at"] + o["switch_time"], o["on_at"], o["on_at"] + o["switch_time"])
+    if o["history"] is None and not (times[1] < times[2] and times[3] < times[4]):
+        raise ConfigError(f"onoff.switch_time = {o['switch_time']!r} s is too short to be resolved at "
+                          f"onoff.off_at = {o['off_at']!r} s (give a steps table in onoff.history for a sudden switch)")
     temps = (o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"])
     onoff = o["history"] if o["history"] is not None else PiecewiseLinear(times, temps)
     return {"continuous": Constant(o["T_on"]), "onoff": onoff}

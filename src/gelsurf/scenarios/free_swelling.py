@@ -93,8 +93,15 @@ class FreeSwelling:
         props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
         mu0 = bath_potential(body.lambda_o, **props)
         mu1 = cfg["bath"]["mu_e"]
-        target = swelling_stretch(mu1, lambda_o=body.lambda_o, **props)
+        try:
+            target = swelling_stretch(mu1, lambda_o=body.lambda_o, **props)
+        except ConfigError as err:
+            raise ConfigError(f"bath.mu_e = {mu1!r} with body.G, body.chi, body.omega, body.lambda_o as given: "
+                              f"{err}") from None
         c_v = consolidation_coefficient(lambda_o=body.lambda_o, D=body.D, **props)
+        if not c_v > 0:
+            raise ConfigError(f"body.chi = {chi0!r} (with body.G, body.omega, body.lambda_o as given): the reference "
+                              f"state is unstable (consolidation coefficient c_v = {c_v:.3g} m^2/s <= 0)")
         tau = length**2 / c_v
         ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
         t_end = cfg["time"]["t_end"] or 4 * tau
