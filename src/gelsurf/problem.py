@@ -383,10 +383,12 @@ class GelProblem:
             copy_into(self._increment, saved["increment"], "predictor")
         self.time, self._last_dt = float(saved["time"]), saved["last_dt"]
         self._inflow = None
+        assembled = self._tangent.solver is not None  # form.mat exists, with the tangent's structure
         self._tangent = Tangent()
         if saved["tangent"] is not None:
             with threadpool_limits(1, user_api="blas"):  # as newton() factorises
-                self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
+                if not assembled:
+                    self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
                 copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix")
                 self._tangent.solver = self.form.mat.Inverse(self.space.FreeDofs(), inverse="umfpack")
         for solute, state in zip(self.solutes, saved["solutes"]):
@@ -489,7 +491,9 @@ class GelProblem:
         and, on the membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
         the time and the worst point."""
         J = self._at_quadrature_points(self.volume_ratio())
-        xi = self._at_quadrature_points(self.body.lambda_o**3 * self.volume_ratio()) - 1
+        if not hasattr(self, "_jo"):  # lambda_o^3 at the quadrature points (per region)
+            self._jo = self._at_quadrature_points(ng.CF(self.body.lambda_o**3))
+        xi = self._jo * J - 1
         k, finite = _worst(J, xi)
         if not (finite and xi[k] > 0):
             what = (f"J = {J[k]:.4g} is not finite" if not finite else f"J = {J[k]:.4g} <= 0" if J[k] <= 0

@@ -16,9 +16,8 @@ from dataclasses import dataclass
 
 import ngsolve as ng
 import numpy as np
-from threadpoolctl import threadpool_limits
-
 from ngsolve.krylovspace import CGSolver
+from threadpoolctl import threadpool_limits
 
 from .errors import ConfigError, require_bounds
 

@@ -172,8 +172,8 @@ def _solve(setup, model, level):
         if any(abs(p.time - t) <= 1e-9 * t for t in ends):
             results.append(axis_stretch_and_curvature(p, z_axis, length))
 
-    hold = ends[0] if len(ends) == 1 else ends[1] - ends[0]
-    stats = integrate(problem, ends[-1], StepControl(dt_initial=hold / 4, dt_max=hold / 2), stops=ends,
+    level = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
+    stats = integrate(problem, ends[-1], StepControl(dt_initial=level / 4, dt_max=level / 2), stops=ends,
                       on_step=record, progress=sys.stderr)
     cost = {"elements": problem.mesh.ne, "dofs": problem.space.ndof, "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,

@@ -225,7 +225,8 @@ class DrugRelease:
         for name, history in histories.items():
             results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name]) if name in saved else
                              _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, ck, finished))
-            finished[name] = _mode_state(results[name])
+            if ck:
+                finished[name] = _mode_state(results[name])
         o, w = cfg["onoff"], RATE_WINDOW_H
         onoff = results["onoff"].series
         off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR
