@@ -43,6 +43,34 @@ class EdgeSupport:
 
 
 @dataclass(frozen=True)
+class DirectionalFriction:
+    """Directional dry friction on an edge resting on a substrate (SPEC §2.5): sliding in
+    +``axis`` is resisted by ``forward``, sliding in -``axis`` by ``backward`` (N per
+    metre of reference edge length); ``backward = math.inf`` blocks it (with
+    ``forward = 0``: the ideal ratchet).  A sliding edge also feels a viscous force
+    ``viscosity * velocity`` (N s/m^2), a regularisation that makes the motion unique
+    when every edge slides at once (equal forward and backward friction).  The edge
+    sticks or slides as a whole; see :mod:`gelsurf.friction`."""
+
+    edge: str
+    forward: float
+    backward: float
+    axis: str = "x"
+    viscosity: float = 0.0
+
+    def __post_init__(self):
+        from .errors import ConfigError
+
+        if self.axis not in AXES:
+            raise ConfigError(f"friction axis {self.axis!r} on edge {self.edge!r} must be one of x, y, z")
+        for name in ("forward", "backward", "viscosity"):
+            value = getattr(self, name)
+            if not value >= 0 or (name != "backward" and value == float("inf")):
+                raise ConfigError(f"friction {name} = {value!r} on edge {self.edge!r} must be a number >= 0"
+                                  + (" (or inf)" if name == "backward" else ""))
+
+
+@dataclass(frozen=True)
 class Clamp:
     """Prescribed displacement ``value`` (a tuple, or an NGSolve coefficient function of x, y, z)."""
 

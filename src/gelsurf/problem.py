@@ -20,8 +20,10 @@ import ngsolve as ng
 
 from . import flory_rehner as fr
 from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
-from .boundary import AXES, Bath, Clamp, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
+from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
+                       Traction)
 from .errors import ConfigError, MeshError
+from .friction import FrictionContacts
 from .history import Constant
 from .newton import NewtonFailure, Tangent, newton
 from .solute import SoluteField
@@ -50,8 +52,11 @@ def _measure(region):
     return ng.ds(definedon=region)
 
 
+_SUPPORTS = (EdgeSupport, DirectionalFriction)  # edge conditions of the body, not of ∂S
+
+
 def _is_edge(bc):
-    return isinstance(bc, (EdgeBath, EdgeFlux, EdgeSupport))
+    return isinstance(bc, (EdgeBath, EdgeFlux) + _SUPPORTS)
 
 
 def _worst(*arrays):
@@ -143,11 +148,13 @@ class GelProblem:
                 self._bath_dofs |= self._dofs_on(self._potential[id(bc)], self._region(bc))
         self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs
                         if isinstance(bc, _BATHS + _FLUXES + (Traction,))}
-        self._build_forms()
         self.energy_scale = self.integrate(self.body.G / self.body.lambda_o)
         if membrane is not None:
             m = membrane
             self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
+        frictions = [bc for bc in self.bcs if isinstance(bc, DirectionalFriction)]
+        self.contacts = FrictionContacts(self, frictions) if frictions else None
+        self._build_forms()
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
         self._inflow = 0.0
@@ -172,7 +179,7 @@ class GelProblem:
     def _check_boundaries(self):
         regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
         for bc in regions:
-            if _is_edge(bc) and self.membrane is None and not isinstance(bc, EdgeSupport):
+            if _is_edge(bc) and self.membrane is None and not isinstance(bc, _SUPPORTS):
                 raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} acts on the membrane's edge ∂S, "
                                   f"but the problem has no membrane")
             kind, known = (("edge", self.mesh.GetBBoundaries()) if _is_edge(bc)
@@ -232,6 +239,8 @@ class GelProblem:
                 a += ng.Variation(-self._params[id(bc)] * ng.InnerProduct(t, u) * w * ds)
             else:
                 a += self._dt * mus * self._params[id(bc)] * test[self._potential[id(bc)]] * w * ds
+        if self.contacts is not None:
+            self.contacts.add_terms(a, u, self.displacement(self.previous), self._dt, w, _measure)
         self.form = a
 
     def _add_membrane_terms(self, a, u, mu_hat, delta, nu):
@@ -304,11 +313,18 @@ class GelProblem:
                 self.state.vec.data = self.previous.vec
         self.set_time(self.time + dt, dt)
         assemblies = self._tangent.assemblies
+        states = self.contacts.states if self.contacts else None
+
+        def solve(freedofs):
+            return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
+                          tangent=self._tangent)
+
         try:
-            iterations = newton(self.form, self.state, self.space.FreeDofs(), admissible=self.admissible,
-                                tolerance=self.tolerance, tangent=self._tangent)
+            iterations = self.contacts.solve(solve) if self.contacts else solve(self.space.FreeDofs())
             self.last_assemblies = self._tangent.assemblies - assemblies
         except NewtonFailure:
+            if self.contacts:
+                self.contacts.states = states
             self._tangent = Tangent()
             self.state.vec.data = self.previous.vec
             self.set_time(self.time)
@@ -322,6 +338,11 @@ class GelProblem:
             solute.advance(dt)
         self.time += dt
         return iterations
+
+    def _freedofs(self):
+        """The unknowns Newton solves for: the space's free DOFs less the sticking friction edges'."""
+        free = self.space.FreeDofs()
+        return self.contacts.freedofs(free) if self.contacts else free
 
     @property
     def last_inflow(self):
@@ -363,7 +384,8 @@ class GelProblem:
         tangent = None if self._tangent.solver is None else vector(self.form.mat.AsVector())
         return {"time": self.time, "last_dt": self._last_dt, "state": vector(self.state.vec),
                 "previous": vector(self.previous.vec), "increment": vector(self._increment), "tangent": tangent,
-                "solutes": [s.checkpoint_state() for s in self.solutes]}
+                "solutes": [s.checkpoint_state() for s in self.solutes],
+                "contacts": self.contacts.states if self.contacts else []}
 
     def restore_state(self, saved):
         """Continue from ``saved`` (of :meth:`checkpoint_state`): the tangent is factorised
@@ -382,6 +404,8 @@ class GelProblem:
         if self._increment is not None:
             copy_into(self._increment, saved["increment"], "predictor")
         self.time, self._last_dt = float(saved["time"]), saved["last_dt"]
+        if self.contacts:
+            self.contacts.states = [str(s) for s in saved.get("contacts", [])]
         self._inflow = None
         assembled = self._tangent.solver is not None  # form.mat exists, with the tangent's structure
         self._tangent = Tangent()
@@ -390,7 +414,7 @@ class GelProblem:
                 if not assembled:
                     self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
                 copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix")
-                self._tangent.solver = self.form.mat.Inverse(self.space.FreeDofs(), inverse="umfpack")
+                self._tangent.solver = self.form.mat.Inverse(self._freedofs(), inverse="umfpack")
         for solute, state in zip(self.solutes, saved["solutes"]):
             solute.restore_state(state)
         if self._last_dt is not None:  # the data of the last step (its bath values are in the state already)

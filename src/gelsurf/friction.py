@@ -1,0 +1,169 @@
+"""Directional dry friction (SPEC §2.5) solved by an active set, one state per edge.
+
+Each :class:`gelsurf.boundary.DirectionalFriction` edge either *sticks* (its
+displacement component along the axis keeps the value of the previous step: a
+Dirichlet condition on those DOFs) or *slides* forward or backward under the line load
+``-forward`` or ``+backward`` (N/m) plus the viscous force ``-viscosity * velocity``.
+Per backward-Euler step the states are iterated to consistency:
+
+- a sticking edge whose reaction R (the substrate's force on the body, N) leaves
+  ``[-forward l, backward l]`` (l the edge length) starts sliding, forward if R is
+  below the range, backward if above;
+- a sliding edge whose mean increment opposes its direction sticks.
+
+Each change re-solves the step (a fresh tangent: the free DOFs changed).  The states of
+the last step are the first guess of the next.  The friction forces are exact, not
+regularised: with ``viscosity = 0`` the solution is that of rate-independent dry
+friction; the viscous term matters only where that solution is not unique.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import ngsolve as ng
+
+from .boundary import AXES
+from .newton import NewtonFailure
+
+STICK, FORWARD, BACKWARD = "stick", "forward", "backward"
+# switches tried per step before the step is given up (and retried smaller)
+MAX_PASSES = 8
+# the reaction and increment tests' tolerances, relative to the force scale
+# (energy scale / size) and to the size of the body
+FORCE_TOLERANCE = 1e-6
+INCREMENT_TOLERANCE = 1e-9
+
+
+class _Edge:
+    """One friction edge: its DOFs, parameters and state."""
+
+    def __init__(self, problem, friction):
+        self.friction = friction
+        mesh, k = problem.mesh, AXES[friction.axis]
+        self.region = mesh.BBoundaries(friction.edge)
+        self.axis = k
+        names = "xyz"[: mesh.dim]
+        held = ng.VectorH1(mesh, order=problem.space.components[0].globalorder,
+                           **{f"dirichlet{names[k]}_bbnd": friction.edge})
+        self.dofs = np.zeros(problem.space.ndof, dtype=bool)  # the edge's axis DOFs in the product space
+        self.dofs[: held.ndof] = ~np.array(list(held.FreeDofs()), dtype=bool)
+        one = ng.GridFunction(problem.space)  # the unit translation along the axis
+        one.components[0].Set(ng.CF(tuple(float(i == k) for i in range(mesh.dim))))
+        self.unit = one.vec.FV().NumPy()[self.dofs].copy()
+        self.length = problem._integral(1.0, self.region)
+        self.reference = problem._integral(ng.CF((ng.x, ng.y, ng.z)[k]), self.region) / self.length
+        self.force = ng.Parameter(0.0)  # line load on the body while sliding (N/m)
+        self.viscosity = ng.Parameter(0.0)
+        self.state = STICK
+
+    def load(self):
+        """The line load and viscosity of the current state."""
+        f = self.friction
+        self.force.Set({STICK: 0.0, FORWARD: -f.forward, BACKWARD: f.backward}[self.state])
+        self.viscosity.Set(0.0 if self.state == STICK else f.viscosity)
+
+
+class FrictionContacts:
+    """The active set of a :class:`gelsurf.problem.GelProblem`'s friction edges."""
+
+    def __init__(self, problem, frictions):
+        self.problem = problem
+        self.edges = [_Edge(problem, f) for f in frictions]
+        size = problem.integrate(1.0) ** (1 / problem.mesh.dim)
+        self.force_tolerance = FORCE_TOLERANCE * problem.energy_scale / size
+        self.increment_tolerance = INCREMENT_TOLERANCE * size
+        self.switches = 0
+
+    def add_terms(self, form, u, u_previous, dt, weight, measure):
+        """The sliding edges' line loads and viscous forces as energies in ``form``."""
+        for e in self.edges:
+            slip = u[e.axis] - u_previous[e.axis]
+            form += ng.Variation((-e.force * u[e.axis] + e.viscosity / (2 * dt) * slip**2) * weight
+                                 * measure(e.region))
+
+    @property
+    def states(self):
+        return [e.state for e in self.edges]
+
+    @states.setter
+    def states(self, states):
+        for e, s in zip(self.edges, states):
+            e.state = s
+
+    def freedofs(self, free):
+        """``free`` without the axis DOFs of the sticking edges."""
+        free = ng.BitArray(free)
+        for e in self.edges:
+            if e.state == STICK:
+                for i in np.flatnonzero(e.dofs):
+                    free.Clear(int(i))
+        return free
+
+    def hold(self):
+        """Sticking edges keep their previous axis displacement; every edge gets its load."""
+        p = self.problem
+        state, previous = p.state.vec.FV().NumPy(), p.previous.vec.FV().NumPy()
+        for e in self.edges:
+            e.load()
+            if e.state == STICK:
+                state[e.dofs] = previous[e.dofs]
+
+    def solve(self, newton_solve):
+        """Iterate the step's states to consistency; ``newton_solve(freedofs)`` solves the
+        step with given states and returns its iterations.  Returns the iterations of all
+        passes; raises :class:`NewtonFailure` if the states do not settle."""
+        p = self.problem
+        iterations = 0
+        for _ in range(MAX_PASSES):
+            self.hold()
+            iterations += newton_solve(p._freedofs())
+            if not self._switch():
+                return iterations
+            self.switches += 1
+            p._tangent.solver = None  # the free DOFs (and the matrix) changed
+        raise NewtonFailure(f"the stick/slide states of the friction edges did not settle in {MAX_PASSES} "
+                            f"passes (last: {dict(zip((e.friction.edge for e in self.edges), self.states))})")
+
+    def _switch(self):
+        """Change every inconsistent edge's state; True if any changed."""
+        p = self.problem
+        residual = p.state.vec.CreateVector()
+        p.form.Apply(p.state.vec, residual)
+        r = residual.FV().NumPy()
+        changed = False
+        for e in self.edges:
+            f = e.friction
+            if e.state == STICK:
+                reaction = float(np.dot(r[e.dofs], e.unit))
+                if reaction < -f.forward * e.length - self.force_tolerance:
+                    e.state, changed = FORWARD, True
+                elif reaction > f.backward * e.length + self.force_tolerance:
+                    e.state, changed = BACKWARD, True
+            else:
+                slip = self.slip(e)
+                if (slip < -self.increment_tolerance) if e.state == FORWARD else (slip > self.increment_tolerance):
+                    e.state, changed = STICK, True
+        return changed
+
+    def slip(self, e):
+        """Mean increment of the edge's axis displacement over the step (m)."""
+        p = self.problem
+        u, u0 = p.displacement(), p.displacement(p.previous)
+        return p._integral(u[e.axis] - u0[e.axis], e.region) / e.length
+
+    def reaction(self, e):
+        """The substrate's force on the body along the axis at edge ``e`` (N): the
+        residual at its held DOFs if it sticks, the friction force if it slides."""
+        p = self.problem
+        if e.state != STICK:
+            velocity = self.slip(e) / p._last_dt if p._last_dt else 0.0
+            return (float(e.force.Get()) - e.friction.viscosity * velocity) * e.length
+        residual = p.state.vec.CreateVector()
+        p.form.Apply(p.state.vec, residual)
+        return float(np.dot(residual.FV().NumPy()[e.dofs], e.unit))
+
+    def position(self, name):
+        """Mean coordinate of edge ``name`` along its axis in the current configuration (m)."""
+        e = next(e for e in self.edges if e.friction.edge == name)
+        u = self.problem.displacement()
+        return e.reference + self.problem._integral(u[e.axis], e.region) / e.length
