@@ -2,8 +2,10 @@
 
     python benchmarks/run.py [--mesh coarse|default|fine] [--case free_swelling_cube]
 
-Each JSON records the case, model, mesh, DOFs, steps, Newton iterations, wall time,
-peak memory (max RSS) and threads.  BENCHMARKS.md quotes these files.
+Each JSON records the case, model, mesh, DOFs, steps, Newton iterations, wall time and
+its split (the scenario's timings.json: tangent assembly, factorisation, back-substitution
+"solve", residual, and "other", the rest of this JSON's wall time), peak memory (max RSS),
+threads and ranks.  BENCHMARKS.md quotes these files.
 """
 
 from __future__ import annotations
@@ -50,11 +52,16 @@ def run_case(name, mesh):
             summary = scenario.run(config, out, mesh)
             out.complete(summary)
         wall = time.perf_counter() - started
+        timings = json.loads((out.path / "timings.json").read_text())
+    split = timings["time_split_s"]
+    split["other"] = wall - sum(v for k, v in split.items() if k != "other")  # the rest of this wall time
     return {
         "case": name, "scenario": scenario_name, "overrides": overrides, "model": summary["model"],
         "mesh": summary["mesh"], "dofs": summary["dofs"], "steps": summary["steps"],
         "rejected_steps": summary["rejected_steps"], "newton_iterations": summary["newton_iterations"],
-        "wall_time_s": wall,
+        "wall_time_s": wall, "time_split_s": split,
+        **({"solute_time_s": timings["solute_s"]} if "solute_s" in timings else {}),
+        "tangent_assemblies": summary.get("tangent_assemblies", timings.get("tangent_assemblies")),
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "threads": os.cpu_count(), "ranks": 1,
         **{key: summary[key] for key in HEADLINES[scenario_name]},

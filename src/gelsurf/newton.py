@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import time
+from contextlib import contextmanager
 
 import ngsolve as ng
 from threadpoolctl import threadpool_limits
@@ -12,14 +14,27 @@ class NewtonFailure(Exception):
     """A Newton solve that did not converge; the state is restored to the initial guess."""
 
 
+@contextmanager
+def timed(seconds, key):
+    """Add the wall time (s) of the ``with`` block to ``seconds[key]``, also when it raises."""
+    start = time.perf_counter()
+    try:
+        yield
+    finally:
+        seconds[key] += time.perf_counter() - start
+
+
 class Tangent:
     """The factorised tangent of the last Newton iteration, kept between solves so that a
     step whose state hardly changes (a gel at rest, a slow transient) costs a residual and
-    a back-substitution instead of an assembly and a factorisation."""
+    a back-substitution instead of an assembly and a factorisation.  ``seconds`` sums the
+    wall time of the Newton solves that used it: tangent assembly, factorisation,
+    back-substitution ("solve") and residual evaluation."""
 
     def __init__(self):
         self.solver = None
         self.assemblies = 0
+        self.seconds = dict.fromkeys(("assembly", "factorisation", "solve", "residual"), 0.0)
 
 
 # A reused tangent is kept while each iteration shrinks |du.r| at least this much.
@@ -58,18 +73,22 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     def correction(fresh):
         """``du = K^-1 r`` and ``|du . r|``, with a fresh tangent K if asked."""
         if fresh:
-            form.AssembleLinearization(state.vec)
+            with timed(tangent.seconds, "assembly"):
+                form.AssembleLinearization(state.vec)
             tangent.assemblies += 1
             try:
-                tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
+                with timed(tangent.seconds, "factorisation"):
+                    tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
             except Exception as err:  # the factorisation reports a singular tangent
                 fail(f"singular tangent ({err})")
-        du.data = tangent.solver * r
+        with timed(tangent.seconds, "solve"):
+            du.data = tangent.solver * r
         return abs(ng.InnerProduct(du, r))
 
     previous = None
     for iteration in range(1, max_iterations + 1):
-        form.Apply(state.vec, r)
+        with timed(tangent.seconds, "residual"):
+            form.Apply(state.vec, r)
         fresh = tangent.solver is None
         energy = correction(fresh)
         if not fresh and not (math.isfinite(energy) and (previous is None or energy <= REUSE_CONTRACTION * previous)):

@@ -20,6 +20,7 @@ from ngsolve.krylovspace import CGSolver
 from threadpoolctl import threadpool_limits
 
 from .errors import ConfigError, require_bounds
+from .newton import timed
 
 # CG on a changed matrix, preconditioned by the last factorisation (SoluteField._solve):
 # stop when the preconditioned residual is below CG_TOLERANCE |c|_A; refactorise
@@ -59,7 +60,9 @@ class SoluteField:
     the solute keeps its own accuracy.  ``scheme`` is "euler" (backward Euler, the gel's
     scheme: ``amount`` then falls by exactly ``dt * release_rate()`` per sub-step) or
     "bdf2" (variable-step BDF2, second order; backward Euler for the first step and
-    whenever a sub-step is more than twice the previous one)."""
+    whenever a sub-step is more than twice the previous one).  ``seconds`` sums the wall
+    time of its matrix (and sink) assemblies, factorisations and solves (back-substitutions
+    and CG)."""
 
     SCHEMES = ("euler", "bdf2")
 
@@ -84,6 +87,7 @@ class SoluteField:
                                        + self.permeability() * c * v * w * ds)
         self._sink = ng.LinearForm(self.permeability() * solute.c_ext * v * w * ds) if solute.c_ext else None
         self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
+        self.seconds = dict.fromkeys(("assembly", "factorisation", "solve"), 0.0)
 
     def permeability(self):
         """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state."""
@@ -97,7 +101,8 @@ class SoluteField:
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
         permeability = self.problem._at_surface_points(self.permeability())
-        sink = self._sink.Assemble().vec if self._sink is not None else None
+        with timed(self.seconds, "assembly"):
+            sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()
         with threadpool_limits(1, user_api="blas"):
             for _ in range(substeps):
@@ -124,23 +129,28 @@ class SoluteField:
         step = (mass_coefficient, permeability)
         if not _same(self._assembled, step):
             self._mass_coefficient.Set(mass_coefficient)
-            self._matrix.Assemble()
+            with timed(self.seconds, "assembly"):
+                self._matrix.Assemble()
             self._assembled = step
         if _same(self._factorised, step):
-            self.c.vec.data = self._inverse * rhs
+            with timed(self.seconds, "solve"):
+                self.c.vec.data = self._inverse * rhs
             return
         if self._factorised is not None and CG_MAX_ITERATIONS > 0:
             scale = math.sqrt(abs(ng.InnerProduct(rhs, self.c.vec)))  # ~ |c|_A
             cg = CGSolver(self._matrix.mat, self._inverse, atol=CG_TOLERANCE * scale, maxiter=CG_MAX_ITERATIONS)
             solution = self.c.vec.CreateVector()
             solution.data = self.c.vec
-            cg.Solve(rhs, solution, initialize=False)
+            with timed(self.seconds, "solve"):
+                cg.Solve(rhs, solution, initialize=False)
             if cg.residuals[-1] <= CG_TOLERANCE * scale:
                 self.c.vec.data = solution
                 return
-        self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
+        with timed(self.seconds, "factorisation"):
+            self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
         self._factorised = step
-        self.c.vec.data = self._inverse * rhs
+        with timed(self.seconds, "solve"):
+            self.c.vec.data = self._inverse * rhs
 
     def checkpoint_state(self):
         """What the next step reads (see :mod:`gelsurf.checkpoint`)."""

@@ -59,10 +59,52 @@ class StepControl:
 
 @dataclass
 class RunStats:
+    """Counts of accepted steps (and rejected attempts), and the wall seconds that the steps,
+    rejected attempts included, spent in Newton's tangent assemblies, factorisations,
+    back-substitutions ("solve") and residuals, with the solutes' assemblies,
+    factorisations and solves added to the same three; ``solute_s`` is the solutes' part of
+    those (see :func:`time_split`)."""
+
     steps: int = 0
     rejected: int = 0
     newton_iterations: int = 0
     tangent_assemblies: int = 0
+    assembly_s: float = 0.0
+    factorisation_s: float = 0.0
+    solve_s: float = 0.0
+    residual_s: float = 0.0
+    solute_s: float = 0.0
+
+
+SPLIT = ("assembly", "factorisation", "solve", "residual")
+
+
+def time_split(wall, *stats):
+    """The seconds of ``stats`` (summed) by :data:`SPLIT` key, and "other": ``wall`` minus
+    those (None if ``wall`` is: a resumed run's stats include the time before it resumed)."""
+    split = {key: sum(getattr(s, f"{key}_s") for s in stats) for key in SPLIT}
+    split["other"] = None if wall is None else wall - sum(split.values())
+    return split
+
+
+def _clocks(problem):
+    """The ``seconds`` dicts that ``problem.advance`` adds to, each with a copy of its values
+    now: the Newton tangent's (taken before the step: the problem replaces its tangent after
+    a failed step) and the solutes'."""
+    tangent = getattr(problem, "_tangent", None)
+    clocks = [(getattr(tangent, "seconds", {}), False)]
+    clocks += [(solute.seconds, True) for solute in getattr(problem, "solutes", ())]
+    return [(seconds, dict(seconds), solute) for seconds, solute in clocks]
+
+
+def _add_seconds(stats, clocks):
+    """Add to ``stats`` what the dicts of :func:`_clocks` gained since it was called."""
+    for seconds, before, solute in clocks:
+        for key, value in seconds.items():
+            gained = value - before[key]
+            setattr(stats, f"{key}_s", getattr(stats, f"{key}_s") + gained)
+            if solute:
+                stats.solute_s += gained
 
 
 def _easy(problem, iterations, control):
@@ -102,10 +144,12 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             step = min(dt, control.dt_max, target - problem.time)
             if target - problem.time - step < 1e-3 * step:
                 step = target - problem.time
+            clocks = _clocks(problem)
             try:
                 with _threads(problem):
                     iterations = problem.advance(step)
             except NewtonFailure as why:
+                _add_seconds(stats, clocks)
                 stats.rejected += 1
                 cuts += 1
                 dt = step * control.cut
@@ -114,6 +158,7 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
                         f"time step from t = {problem.time:.6g} s could not be made to converge "
                         f"after {cuts - 1} step cuts (last dt = {step:.3g} s): {why}") from None
                 continue
+            _add_seconds(stats, clocks)
             cuts = 0
             stats.steps += 1
             stats.newton_iterations += iterations

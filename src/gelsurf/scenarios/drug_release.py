@@ -32,7 +32,7 @@ from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear, history_from_config
 from ..problem import GelProblem
 from ..solute import Solute
-from ..stepping import RunStats, StepControl, integrate
+from ..stepping import RunStats, StepControl, integrate, time_split
 from . import plots
 from .common import body_fields, body_material, coating
 from .fields import FieldWriter
@@ -240,6 +240,12 @@ class DrugRelease:
         plots.drug_release({n: r.series for n, r in results.items()}, {n: r.snapshots for n, r in results.items()},
                            out, "drug_release.png")
         problem = results["continuous"].problem
+        # the time split (both modes) goes to a file of its own: summary.json stays the same,
+        # bit for bit, for a resumed run (only its wall-clock keys differ)
+        wall = None if ck and ck.resumed else time.perf_counter() - started
+        stats = [r.stats for r in results.values()]
+        out.write_json("timings.json", {"time_split_s": time_split(wall, *stats),
+                                        "solute_s": sum(s.solute_s for s in stats)})
         return {
             "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D (1/8 disk)",
             "released_percent": {name: {str(h): _at(r.series, h) for h in REPORT_HOURS} for name, r in results.items()},

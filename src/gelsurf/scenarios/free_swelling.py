@@ -26,7 +26,7 @@ from ..errors import ConfigError
 from ..history import Constant, Exponential
 from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
-from ..stepping import StepControl, integrate
+from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .common import body_fields, body_material, coating
 from .fields import FieldWriter
@@ -170,6 +170,11 @@ class FreeSwelling:
         }
         if membrane is not None:
             summary["membrane"] = _membrane_summary(problem, membrane, mu1, T)
+        # the time split goes to a file of its own: summary.json stays the same, bit for bit,
+        # for a resumed run (only its wall-clock keys differ)
+        wall = None if saved else time.perf_counter() - started
+        out.write_json("timings.json", {"time_split_s": time_split(wall, stats),
+                                        "tangent_assemblies": stats.tangent_assemblies})
         return summary
 
 
