@@ -17,6 +17,14 @@ h0/2 above the body's bottom).  Lambda_o is its deformed length over the central
 the beam per reference length; kappa the curvature of a circle fitted to it there
 (positive when the beam arches with its ends down, the coated side concave, as in
 :mod:`gelsurf.bilayer`).
+
+Checkpoints (:mod:`gelsurf.checkpoint`): the FE models run one after the other ("membrane",
+then "full3d"); a checkpoint holds the running model, its problem state and the
+(Lambda_o, kappa) recorded so far, and the results and cost of the models already
+finished, so a resumed run continues the running model and never solves a finished one
+again.  When a model finishes (and checkpoints are written every N > 0 steps) a checkpoint
+is written at the start of the next, so a run stopped before the next model's first
+checkpoint does not repeat the end of the finished one either.
 """
 
 from __future__ import annotations
@@ -161,8 +169,10 @@ def axis_stretch_and_curvature(problem, z_axis, length, samples=41):
     return stretch, float(np.sign(z[0] - z[-1]) * curvature)
 
 
-def _solve(setup, model, level):
-    """The FE model's (Lambda_o, kappa) at every chi_s, with its size and cost."""
+def _solve(setup, model, level, ck=None, finished=None):
+    """The FE model's (Lambda_o, kappa) at every chi_s, with its size and cost.  ``ck``: the
+    run's Checkpoints or None; ``finished``: the results and costs of the models solved before
+    (see :func:`_model_state`), kept in each checkpoint."""
     started = time.perf_counter()
     problem, z_axis, ends = _problem(setup, model, level)
     length = setup.cfg["beam"]["length"]
@@ -172,19 +182,33 @@ def _solve(setup, model, level):
         if any(abs(p.time - t) <= 1e-9 * t for t in ends):
             results.append(axis_stretch_and_curvature(p, z_axis, length))
 
-    level = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
-    stats = integrate(problem, ends[-1], StepControl(dt_initial=level / 4, dt_max=level / 2), stops=ends,
-                      on_step=record, progress=sys.stderr)
+    saved = ck.resumed["current"] if ck and ck.resumed and ck.resumed["model"] == model else None
+    if saved:
+        problem.restore_state(saved["problem"])
+        results.extend(tuple(r) for r in saved["results"])
+    current = lambda: {"problem": problem.checkpoint_state(), "results": results}  # noqa: E731
+    hook = ck.hook(lambda: {"model": model, "finished": finished, "current": current()}, resume=saved is not None,
+                   model=model) if ck else None
+    span = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
+    stats = integrate(problem, ends[-1], StepControl(dt_initial=span / 4, dt_max=span / 2), stops=ends,
+                      on_step=record, progress=sys.stderr, checkpoint=hook)
     cost = {"elements": problem.mesh.ne, "dofs": problem.space.ndof, "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
             "tangent_assemblies": stats.tangent_assemblies, "wall_time_s": time.perf_counter() - started}
     return results, cost
 
 
+def _model_state(solved):
+    """A finished model's (results, cost) as plain data for a checkpoint."""
+    results, cost = solved
+    return {"results": [tuple(r) for r in results], "cost": dict(cost)}
+
+
 @dataclass(frozen=True)
 class BilayerComparison:
     name: str = "bilayer-comparison"
     schema: Schema = SCHEMA
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -195,7 +219,22 @@ class BilayerComparison:
                                 lambda_so=setup.lambda_so, mu_e=cfg["bath"]["mu_e"], omega=b["omega"],
                                 T=np.array(temps), h0=beam["height"], b=beam["width"], beta=beam["beta"])
         models = ("membrane", "full3d") if cfg["model"]["full3d"] else ("membrane",)
-        solved = {m: _solve(setup, m, mesh_level) for m in models}
+        ck = getattr(out, "checkpoints", None)
+        saved = ck.resumed["finished"] if ck and ck.resumed else {}
+        solved, finished = {}, {}  # finished: the models done, for the checkpoints
+        for k, m in enumerate(models):
+            restored = m in saved
+            if restored:
+                solved[m] = ([tuple(r) for r in saved[m]["results"]], dict(saved[m]["cost"]))
+            else:
+                solved[m] = _solve(setup, m, mesh_level, ck, finished)
+            if ck:
+                finished[m] = _model_state(solved[m])
+                following = models[k + 1] if k + 1 < len(models) else None
+                if following and not restored and ck.every > 0:
+                    # the next model starts from scratch: resuming from here skips this one entirely
+                    ck.save({"scenario": {"model": following, "finished": finished, "current": None},
+                             "stepping": None}, 0.0, {"model": following})
         rows = []
         for k, (chi, T) in enumerate(zip(chis, temps)):
             row = {"chi_s": chi, "T": T,
