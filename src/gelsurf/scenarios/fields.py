@@ -8,10 +8,11 @@ import ngsolve as ng
 
 class FieldWriter:
     """Writes ``problem.fields()`` to ``<base>_<k>.vtu`` and ``problem.surface_fields()`` to
-    ``<base>_surface_<k>.vtu`` (with .pvd series written by NGSolve)."""
+    ``<base>_surface_<k>.vtu`` (with .pvd series written by NGSolve); ``extra`` adds
+    named fields of the body."""
 
-    def __init__(self, problem, base):
-        self._outputs = [(self._vtk(problem, problem.fields(), base), ng.VOL)]
+    def __init__(self, problem, base, extra=None):
+        self._outputs = [(self._vtk(problem, {**problem.fields(), **(extra or {})}, base), ng.VOL)]
         if problem.membrane is not None:
             self._outputs.append((self._vtk(problem, problem.surface_fields(), f"{base}_surface"), ng.BND))
 

@@ -99,3 +99,38 @@ def bilayer_comparison(columns, models, out, name):
     fig.tight_layout()
     out.save_figure(fig, name, dpi=120)
     plt.close(fig)
+
+
+def crawler(series, snapshots, length, out, name):
+    """The paper's Figure fig:crawler: snapshots of the deformed beam (side view, coloured
+    by the longitudinal stretch) over the last cycle, and x_p/L, x_a/L - 1 and T
+    against t/tau."""
+    times = sorted(snapshots)
+    fig = plt.figure(figsize=(13, 4.5))
+    grid = fig.add_gridspec(len(times), 2, width_ratios=(1.2, 1))
+    values = np.concatenate([snapshots[s]["stretch"].ravel() for s in times])
+    low, high = float(values.min()), float(values.max())
+    for row, s in enumerate(times):
+        ax = fig.add_subplot(grid[row, 0])
+        snap = snapshots[s]
+        mesh = ax.pcolormesh(1e3 * snap["x_m"], 1e3 * snap["z_m"], snap["stretch"], shading="gouraud",
+                             vmin=low, vmax=high if high > low else low + 1e-9, cmap="coolwarm")
+        ax.set_aspect("equal")
+        ax.set_ylabel(f"t/τ = {s:g}", fontsize=8)
+        ax.tick_params(labelsize=7)
+        if row < len(times) - 1:
+            ax.set_xticklabels([])
+    ax.set_xlabel("x [mm]")
+    fig.colorbar(mesh, ax=fig.axes, location="left", label="longitudinal stretch $\\lambda$", shrink=0.8)
+    bx = fig.add_subplot(grid[:, 1])
+    t = np.asarray(series["t_over_tau"])
+    bx.plot(t, np.asarray(series["x_p_m"]) / length, "-", color="C0", label="$x_p/L$ (posterior)")
+    bx.plot(t, np.asarray(series["x_a_m"]) / length - 1, "-", color="C3", label="$x_a/L - 1$ (anterior)")
+    bx.set_xlabel("$t/\\tau$")
+    bx.set_ylabel("edge position / $L$")
+    bx.legend(loc="upper left")
+    tx = bx.twinx()
+    tx.plot(t, series["T_K"], "k--", lw=1)
+    tx.set_ylabel("T [K] (dashed)")
+    out.save_figure(fig, name, dpi=110)
+    plt.close(fig)

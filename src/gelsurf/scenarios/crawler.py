@@ -1,0 +1,238 @@
+"""``gelsurf run crawler``: the temperature-activated crawler (the paper's subsection
+"Temperature-activated crawler", Figure `fig:crawler`, SPEC §2.4, §2.5, §3).
+
+A gel beam (L x b x h0, the coating included: SPEC §2.4) whose bottom is coated with a
+thermo-responsive gel, modelled as a swelling material surface of thickness h = beta h0
+on the bottom face of a body of height (1 - beta) h0; half of the width is meshed (the
+symmetry plane y = 0).  It rests on a directional substrate along its two bottom end
+edges (posterior x = 0, anterior x = L): no vertical motion there, and directional dry
+friction along x (:class:`gelsurf.boundary.DirectionalFriction`, by default the ideal
+ratchet).  Every face but the symmetry plane is in the bath mu_e = 0.  T rises linearly
+from T_0 to T_max in half a period and falls back in the other half; chi_s follows it
+(0.1 per K, SPEC §2.4).  The coating shrinks, the beam arches with its ends down; the
+posterior edge slides forward, and on cooling the anterior does: the beam advances.
+
+Default period: quasi-static (see docs/crawler.md).  The body's poroelastic time over its
+height, ~h0^2 RT / (D G Omega) ~ 1e7 s here, is far longer than the membrane's (in the
+bath, it follows T at once), so a cycle of hours bends an undrained body; the default
+period makes every state the equilibrium at its temperature, the states that
+``bilayer-comparison`` and the analytic model describe.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import ngsolve as ng
+
+from .. import geometry
+from ..body import BodyMaterial
+from ..boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
+from ..chi import ConstantChi, LinearChi
+from ..config import Field, Schema
+from ..equilibrium import reference_stretch
+from ..errors import ConfigError
+from ..history import Constant, PiecewiseLinear
+from ..membrane import Membrane
+from ..problem import GelProblem
+from ..stepping import StepControl, integrate
+from . import beam_axis, plots
+from .fields import FieldWriter
+
+MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
+EDGES = {"posterior": "contact_posterior", "anterior": "contact_anterior"}
+BATH_FACES = "posterior|anterior|side_back|top|bottom"
+AXIS_SAMPLES = 81
+CURVATURE_WINDOW = 4  # samples either side: 2 mm of the default beam, two elements of the default mesh
+SNAPSHOTS = (0.0, 0.25, 0.5, 0.75, 1.0)  # of the last cycle, in t/tau
+
+
+def _friction_force(value, key):
+    """A friction force per length: a number >= 0, or inf (TOML ``inf`` or "inf")."""
+    if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
+        return math.inf
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ConfigError(f"{key} = {value!r}: expected a force per length >= 0 (N/m) or inf")
+    return float(value)
+
+
+SCHEMA = Schema(
+    [
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
+        Field("body.chi", default=0.2, doc="body mixing parameter"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (body and coating)"),
+        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
+        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
+        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
+        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
+        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
+        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
+        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
+        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
+        Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
+        Field("cycle.T_max", default=300.0, unit="K", low=0, low_open=True, doc="peak temperature"),
+        Field("cycle.period", default=4e9, unit="s", low=0, low_open=True,
+              doc="period tau of one temperature cycle (default: quasi-static, see docs/crawler.md)"),
+        Field("cycle.count", int, default=1, low=1, doc="number of cycles"),
+        Field("cycle.steps", int, default=24, low=4, doc="time steps per cycle"),
+        Field("friction.forward", "force", default=0.0, parse=_friction_force, unit="N/m",
+              doc="friction force per edge length against forward (+x) sliding"),
+        Field("friction.backward", "force", default=math.inf, parse=_friction_force, unit="N/m",
+              doc="friction force per edge length against backward sliding (inf: blocked, the ratchet)"),
+        Field("friction.viscosity_number", default=1e-4, low=0,
+              doc="viscous regularisation of sliding: viscosity = number G h0 tau / L (N s/m^2)"),
+    ],
+    sections={"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
+              "beam": "geometry", "cycle": "the temperature cycle", "friction": "the directional substrate"},
+)
+
+
+@dataclass(frozen=True)
+class Crawler:
+    name: str = "crawler"
+    schema: Schema = SCHEMA
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+
+    def run(self, cfg, out, mesh_level):
+        started = time.perf_counter()
+        problem, temperature = _problem(cfg, mesh_level)
+        beam, cyc = cfg["beam"], cfg["cycle"]
+        L, tau = beam["length"], cyc["period"]
+        z_axis = beam["height"] / 2 - beam["beta"] * beam["height"]  # the whole height's mid-plane
+        X = np.linspace(0.0, L, AXIS_SAMPLES)
+        central = slice(AXIS_SAMPLES // 4, AXIS_SAMPLES - AXIS_SAMPLES // 4)
+        series = {k: [] for k in ("t_s", "t_over_tau", "T_K", "chi_s", "x_p_m", "x_a_m", "Lambda_o", "kappa_per_m")}
+        snapshots, peaks = {}, []
+        last = cyc["count"] - 1
+        fields = FieldWriter(problem, out.file("fields"), extra={"longitudinal_stretch": _longitudinal_stretch(problem)})
+        written = []
+
+        def record(p):
+            x, z = beam_axis.axis_points(p, z_axis, X)
+            stretch, kappa = beam_axis.stretch_and_curvature(X[central], x[central], z[central])
+            phase = p.time / tau
+            for key, value in (("t_s", p.time), ("t_over_tau", phase), ("T_K", float(p._T.Get())),
+                               ("chi_s", float(p._chi_s.Get())), ("x_p_m", p.contacts.position(EDGES["posterior"])),
+                               ("x_a_m", p.contacts.position(EDGES["anterior"])), ("Lambda_o", stretch),
+                               ("kappa_per_m", kappa)):
+                series[key].append(value)
+            if abs(phase % 1.0 - 0.5) < 1e-9:  # a peak
+                peaks.append({"t_over_tau": phase, "Lambda_o": stretch, "kappa_per_m": kappa,
+                              "X_m": X.tolist(), "x_m": x.tolist(), "z_m": z.tolist()})
+            for s in SNAPSHOTS:
+                if abs(phase - (last + s)) < 1e-9:
+                    snapshots[s] = _side_view(p, X, beam)
+                    fields.write(p.time)
+                    written.append(p.time)
+
+        ck = getattr(out, "checkpoints", None)
+        saved = ck.resumed if ck else None
+        if saved:
+            from ..checkpoint import continue_fields
+
+            problem.restore_state(saved["problem"])
+            series.update(saved["series"])
+            snapshots.update({float(k): v for k, v in saved["snapshots"].items()})
+            peaks.extend(saved["peaks"])
+            written.extend(saved["fields"])
+            continue_fields(fields, out.file("fields"), written)
+        else:
+            record(problem)
+        hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "peaks": peaks,
+                                "snapshots": {str(k): v for k, v in snapshots.items()}, "fields": written},
+                       resume=saved is not None) if ck else None
+        stops = [tau * (k + s) for k in range(cyc["count"]) for s in (0.25, 0.5, 0.75, 1.0)]
+        dt = tau / cyc["steps"]
+        stats = integrate(problem, tau * cyc["count"], StepControl(dt_initial=dt, dt_max=dt), stops=stops,
+                          on_step=record, progress=sys.stderr, checkpoint=hook)
+
+        middle = (np.array(series["x_p_m"]) + np.array(series["x_a_m"])) / 2  # between the contact edges
+        ends = [int(np.argmin(abs(np.array(series["t_over_tau"]) - k))) for k in range(cyc["count"] + 1)]
+        advances = np.diff(middle[ends])
+        depth = z_axis  # the contact edges lie z_axis below the axis
+        peak_rows = []
+        for peak in peaks:
+            chord = beam_axis.predicted_chord(peak["Lambda_o"], peak["kappa_per_m"], L, depth)
+            k = int(np.argmin(abs(np.array(series["t_over_tau"]) - peak["t_over_tau"])))
+            peak_rows.append({"t_over_tau": peak["t_over_tau"], "Lambda_o": peak["Lambda_o"],
+                              "kappa_per_m": peak["kappa_per_m"], "predicted_chord_shortening_mm": 1e3 * (L - chord),
+                              "chord_shortening_mm": 1e3 * (L - (series["x_a_m"][k] - series["x_p_m"][k]))})
+        out.write_csv("crawler.csv", series)
+        last_peak = peaks[-1]
+        x, z = np.array(last_peak["x_m"]), np.array(last_peak["z_m"])
+        out.write_csv("axis_at_peak.csv", {"X_m": last_peak["X_m"], "x_m": x, "z_m": z,
+                                           "curvature_per_m": beam_axis.local_curvature(x, z, CURVATURE_WINDOW)})
+        plots.crawler(series, snapshots, L, out, "crawler.png")
+        wall = time.perf_counter() - started
+        return {
+            "advance_per_cycle_mm": 1e3 * float(advances[-1]),
+            "advance_over_L": float(advances[-1] / L),
+            "advances_mm": (1e3 * advances).tolist(),
+            "peaks": peak_rows,
+            "lambda_o": problem.body.lambda_o,
+            "lambda_so": problem.membrane.lambda_so,
+            "friction": {"forward_N_per_m": cfg["friction"]["forward"], "backward_N_per_m": cfg["friction"]["backward"],
+                         "viscosity_N_s_per_m2": problem.contacts.edges[0].friction.viscosity,
+                         "active_set_passes": problem.contacts.switches},
+            "period_s": tau,
+            "mesh": {"level": mesh_level, "elements": problem.mesh.ne, "vertices": problem.mesh.nv},
+            "dofs": problem.space.ndof,
+            "steps": stats.steps,
+            "rejected_steps": stats.rejected,
+            "newton_iterations": stats.newton_iterations,
+            "tangent_assemblies": stats.tangent_assemblies,
+            "solve_wall_time_s": None if saved else wall,
+        }
+
+
+def _problem(cfg, level):
+    """The membrane model of the crawler on the half-width beam, and its T history."""
+    b, c, beam, cyc, fr = cfg["body"], cfg["coating"], cfg["beam"], cfg["cycle"], cfg["friction"]
+    L, h0, beta, mu_e = beam["length"], beam["height"], beam["beta"], cfg["bath"]["mu_e"]
+    T0, tau = c["T_0"], cyc["period"]
+    if not cyc["T_max"] > T0:
+        raise ConfigError(f"cycle.T_max = {cyc['T_max']} must exceed coating.T_0 = {T0}: the coating shrinks on heating")
+    if not (fr["forward"] < fr["backward"] or fr["viscosity_number"] > 0):
+        raise ConfigError("friction.viscosity_number must be > 0 when friction.forward >= friction.backward: "
+                          "then both edges can slide at once")
+    chi_s = LinearChi(chi_0=c["chi_0"], T_0=T0, slope=c["slope"])
+    lambda_o = float(reference_stretch(mu_e, G=b["G"], chi=b["chi"], omega=b["omega"], T=T0))
+    lambda_so = float(reference_stretch(mu_e, G=c["Gs"], chi=c["chi_0"], omega=b["omega"], T=T0))
+    body = BodyMaterial(G=b["G"], lambda_o=lambda_o, D=b["D"], omega=b["omega"], chi=ConstantChi(b["chi"]))
+    membrane = Membrane("bottom", Gs=c["Gs"], lambda_so=lambda_so, h=beta * h0, Ds=b["D"], omega=b["omega"],
+                        chi_s=chi_s)
+    times = [tau * (k + s) for k in range(cyc["count"]) for s in (0.0, 0.5)] + [tau * cyc["count"]]
+    temperature = PiecewiseLinear(tuple(times), tuple(T0 if i % 2 == 0 else cyc["T_max"] for i in range(len(times))))
+    viscosity = fr["viscosity_number"] * b["G"] * h0 * tau / L
+    bcs = ([Symmetry("side_front", "y"), Bath(BATH_FACES, Constant(mu_e))]
+           + [EdgeSupport(edge, "z") for edge in EDGES.values()]
+           + [DirectionalFriction(edge, fr["forward"], fr["backward"], viscosity=viscosity) for edge in EDGES.values()])
+    mesh = geometry.beam(L, beam["width"] / 2, (1 - beta) * h0, maxh=MESH_MAXH[level] * h0 / 2e-3)
+    return GelProblem(mesh, body, bcs, membrane=membrane, temperature=temperature, mu_initial=mu_e), temperature
+
+
+def _longitudinal_stretch(problem):
+    """lambda = |F e_x|: the stretch of the beam's longitudinal fibres (the colour of `fig:crawler`)."""
+    F = problem.deformation_gradient()
+    return ng.sqrt(F[0, 0] ** 2 + F[1, 0] ** 2 + F[2, 0] ** 2)
+
+
+def _side_view(problem, X, beam):
+    """Deformed (x, z) and longitudinal stretch on a grid of the symmetry face y = 0."""
+    Z = np.linspace(0.0, (1 - beam["beta"]) * beam["height"], 7)
+    u, stretch, mesh = problem.displacement(), _longitudinal_stretch(problem), problem.mesh
+    x, z, lam = (np.empty((len(Z), len(X))) for _ in range(3))
+    for i, zi in enumerate(Z):
+        for j, xj in enumerate(X):
+            point = mesh(float(xj), 0.0, float(zi))
+            d = u(point)
+            x[i, j], z[i, j], lam[i, j] = xj + d[0], zi + d[2], stretch(point)
+    return {"x_m": x, "z_m": z, "stretch": lam}
+
+
+SCENARIO = Crawler()
