@@ -47,7 +47,7 @@ from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate
-from . import plots
+from . import beam_axis, plots
 
 MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
 BATH_FACES = "anterior|side_back|top|bottom"
@@ -154,19 +154,8 @@ def axis_stretch_and_curvature(problem, z_axis, length, samples=41):
     """(Lambda_o, kappa) of the deformed fibre y = 0, z = z_axis over the central half of a
     beam of ``length`` whose x = 0 face is its mid-length symmetry plane (see module doc)."""
     X = np.linspace(0.0, length / 4, samples)
-    u = problem.displacement()
-    mesh = problem.mesh
-    points = np.array([u(mesh(x, 0.0, z_axis)) for x in X])
-    x, z = X + points[:, 0], z_axis + points[:, 2]
-    stretch = float(np.sum(np.hypot(np.diff(x), np.diff(z))) / X[-1])
-    # algebraic circle fit a (x^2 + z^2) + b x + c z + d = 0 of the mirrored fibre, scaled;
-    # stable for a straight fibre (a -> 0)
-    scale = length / 4
-    xs = np.concatenate([-x[:0:-1], x]) / scale
-    zs = (np.concatenate([z[:0:-1], z]) - z.mean()) / scale
-    a, b, c, d = np.linalg.svd(np.c_[xs**2 + zs**2, xs, zs, np.ones_like(xs)])[2][-1]
-    curvature = 2 * abs(a) / np.sqrt(b**2 + c**2 - 4 * a * d) / scale
-    return stretch, float(np.sign(z[0] - z[-1]) * curvature)
+    x, z = beam_axis.axis_points(problem, z_axis, X)
+    return beam_axis.stretch_and_curvature(X, x, z, mirrored=True)
 
 
 def _solve(setup, model, level, ck=None, finished=None):
