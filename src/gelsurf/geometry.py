@@ -348,3 +348,24 @@ def require_nonempty(mesh, region_name):
     union = "|".join(_split_names(region_name))
     if next(iter(mesh.Boundaries(union).Elements()), None) is None:
         raise MeshError(f"boundary {region_name!r} of the mesh has no surface elements")
+
+
+def layer_section(radius, thickness, disc_radius, *, maxh, disc_maxh=None, grading=0.3):
+    """2-D axisymmetric section ``[0,radius] x [0,thickness]`` of a layer (mesh x = r, y = z)
+    whose top carries a supply disc of radius ``disc_radius`` on the axis; boundaries axis
+    (r=0), rim (r=radius), bottom (z=0), supply (z=thickness, r < disc_radius) and top
+    (z=thickness, r > disc_radius).  ``disc_maxh`` meshes the supply edge finer, the size
+    growing away at Netgen's ``grading``.  The axisymmetric counterpart of :func:`layer_quarter`."""
+    _require_positive(radius=radius, thickness=thickness, disc_radius=disc_radius, maxh=maxh)
+    if not disc_radius < radius:
+        raise MeshError(f"disc_radius ({disc_radius!r}) must be smaller than the radius ({radius!r})")
+    options = _surface_size(disc_maxh, maxh, grading)
+    wp = WorkPlane()
+    wp.MoveTo(0, 0).LineTo(radius, 0, "bottom").LineTo(radius, thickness, "rim")
+    wp.LineTo(disc_radius, thickness, "top").LineTo(0, thickness, "supply").LineTo(0, 0, "axis")
+    face = wp.Face()
+    if disc_maxh is not None:
+        for edge in face.edges:
+            if edge.name == "supply":
+                edge.maxh = disc_maxh
+    return _occ_mesh(face, maxh=maxh, dim=2, **options)

@@ -7,6 +7,7 @@ import time
 from contextlib import contextmanager
 
 import ngsolve as ng
+import numpy as np
 from threadpoolctl import threadpool_limits
 
 
@@ -41,16 +42,56 @@ class Tangent:
 REUSE_CONTRACTION = 1e-2
 
 
-def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25, inverse="umfpack"):
+def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25, inverse="umfpack",
+           update_tolerance=None, line_search=False, stall_factor=None):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
-    2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured)."""
+    2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured).
+
+    Opt-in robustness (both off by default; off, the iteration is the same as without them):
+    ``update_tolerance`` (e.g. 1e-10) also accepts a full fresh-tangent step whose correction
+    is below ``update_tolerance`` times the size of its unknowns in every field of the
+    product space (``max|du_k| <= update_tolerance max|x_k|`` over the free DOFs of each
+    component k): the stopping test for states whose ``|du.r|`` cannot reach ``tolerance``
+    because of the round-off in the residual (see :func:`_small_update`).  ``line_search``
+    halves a fresh-tangent step while it does not decrease the energy norm ``|du.r|`` of
+    the next Newton correction, measured with the same tangent (a residual-based
+    backtracking); at 1/64 of the step any admissible state is taken.  ``stall_factor`` (e.g.
+    1e4) accepts a full fresh-tangent step whose ``|du.r|`` is below ``stall_factor * tolerance``
+    when it no longer contracts (at least half the previous fresh-tangent value): Newton has
+    reached the floor set by round-off in the residual and the linear solve."""
     with threadpool_limits(1, user_api="blas"):
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
-                       tangent=tangent or Tangent(), max_iterations=max_iterations, inverse=inverse)
+                       tangent=tangent or Tangent(), max_iterations=max_iterations, inverse=inverse,
+                       update_tolerance=update_tolerance, line_search=line_search, stall_factor=stall_factor)
 
 
-def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, inverse):
+def _blocks(state, freedofs):
+    """(start, stop, free-mask) index ranges of the components of ``state``'s product space."""
+    sizes = [c.ndof for c in getattr(state.space, "components", ())] or [state.space.ndof]
+    free = np.array(freedofs, dtype=bool)
+    blocks, start = [], 0
+    for n in sizes:
+        blocks.append((start, start + n, free[start:start + n]))
+        start += n
+    return blocks
+
+
+def _small_update(du, x, blocks, rtol):
+    """True if ``max|du_k| <= rtol max|x_k|`` over the free DOFs of every block k."""
+    d, v = du.FV().NumPy(), x.FV().NumPy()
+    for start, stop, free in blocks:
+        if not any(free):
+            continue
+        dk, vk = d[start:stop][free], v[start:stop][free]
+        size = float(abs(vk).max()) if vk.size else 0.0
+        if float(abs(dk).max()) > rtol * size:
+            return False
+    return True
+
+
+def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, inverse,
+            update_tolerance=None, line_search=False, stall_factor=None):
     """Newton on ``form(state) = 0`` over ``freedofs``; returns the number of iterations.
 
     Convergence is measured in the energy norm ``|du . r|`` (joules: the u- and
@@ -85,7 +126,18 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             du.data = tangent.solver * r
         return abs(ng.InnerProduct(du, r))
 
-    previous = None
+    blocks = _blocks(state, freedofs) if update_tolerance is not None else None
+    trial = state.vec.CreateVector() if line_search else None
+    trial_r = state.vec.CreateVector() if line_search else None
+
+    def _decreases(energy):
+        """``|dv.r(x)| < |du.r(x0)|`` at the trial state x, dv = K^-1 r(x) with the same K."""
+        form.Apply(state.vec, trial_r)
+        trial.data = tangent.solver * trial_r
+        value = abs(ng.InnerProduct(trial, trial_r))
+        return math.isfinite(value) and (value < energy or value <= tolerance)
+
+    previous = last_fresh = None
     for iteration in range(1, max_iterations + 1):
         with timed(tangent.seconds, "residual"):
             form.Apply(state.vec, r)
@@ -101,6 +153,8 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         while True:
             state.vec.data = x0 - alpha * du
             ok, why = admissible()
+            if ok and line_search and fresh and alpha >= 1 / 32 and not _decreases(energy):
+                ok, why = False, "no decrease of |du.r| along the Newton direction"
             if ok or alpha < 1 / 32 or not fresh:
                 break
             alpha /= 2
@@ -112,5 +166,11 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             continue
         if alpha == 1.0 and energy <= tolerance:
             return iteration
+        if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance):
+            return iteration
+        if stall_factor is not None and alpha == 1.0 and fresh:
+            if energy <= stall_factor * tolerance and last_fresh is not None and energy >= 0.5 * last_fresh:
+                return iteration
+            last_fresh = energy
         previous = energy
     fail(f"no convergence in {max_iterations} iterations (last |du.r| = {energy:.3g} J)")

@@ -82,16 +82,18 @@ class GelProblem:
     :class:`gelsurf.solute.Solute`) are carried along and released through S, in
     sub-steps of at most ``solute_step`` seconds, as fields of order ``solute_order``
     (default ``order``), by ``solute_scheme`` (see :class:`gelsurf.solute.SoluteField`);
-    their fields are ``problem.solutes[i].c``."""
+    their fields are ``problem.solutes[i].c``.  ``newton_options`` (a dict, default none) are
+    passed on to :func:`gelsurf.newton.newton` (its opt-in ``update_tolerance``, ``line_search``)."""
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
-                 solute_scheme="euler", order=2, tolerance=1e-9):
+                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None):
         from .equilibrium import bath_potential
 
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
         self.mesh, self.bcs, self.membrane = mesh, list(bcs), membrane
+        self._newton_options = dict(newton_options or {})  # opt-in keywords of gelsurf.newton.newton
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
@@ -317,7 +319,7 @@ class GelProblem:
 
         def solve(freedofs):
             return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
-                          tangent=self._tangent)
+                          tangent=self._tangent, **self._newton_options)
 
         try:
             iterations = self.contacts.solve(solve) if self.contacts else solve(self.space.FreeDofs())

@@ -1,0 +1,267 @@
+"""``gelsurf run spreading``: spreading versus absorption of a liquid on a coated gel layer
+(SPEC §2.6, the paper's subsection "Spreading and absorption of a liquid on the surface of a
+gel layer").
+
+A layer L x L x L/8 (quarter by symmetry, or its axisymmetric equal-area section), bonded to
+a rigid impermeable substrate, lateral faces traction-free and impermeable, coated on top by
+a swelling material surface of thickness h.  A uniform solvent supply q_e on the disc
+r < a of the surface for t < tau, sized so that the layer takes up ``supply.uptake_fraction``
+of its reference volume V (the paper's V/8 by default).  Reference state: equilibrium with
+a pure-solvent bath (mu_e = 0), so lambda_o and lambda_so are computed (SPEC §2.2).
+
+Outputs per run: J on the top surface (radially, along y = 0) and through the thickness (on
+the axis) at t = tau; the split of the taken-up solvent between membrane and body over time;
+the radius the surface front reaches (where the membrane's excess solvent c_s - c_so falls
+to ``output.front_level`` of its value on the axis); J_max.
+
+**Attainability.**  With the paper's parameters the spec'd supply drives the gel far beyond
+what the solver follows: Newton stalls once the swelling under the disc reaches J of about
+2.4-4.5 (see docs/spreading.md for the numbers).  ``supply.uptake_fraction`` is therefore a
+key: the default is the spec's 1/8, smaller values run to t = tau.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import ngsolve as ng
+
+from .. import flory_rehner as fr
+from .. import geometry
+from ..body import BodyMaterial
+from ..boundary import Clamp, Flux, Symmetry
+from ..chi import chi_law_from_config
+from ..config import Field, Schema
+from ..equilibrium import reference_stretch
+from ..errors import ConfigError
+from ..history import Constant, Steps
+from ..membrane import Membrane
+from ..problem import GelProblem
+from ..stepping import StepControl, integrate, time_split
+from . import plots
+from .fields import FieldWriter
+
+# mesh level -> (maxh / thickness, disc_maxh / disc radius)
+MESH_SIZES = {"coarse": (1 / 2, 1 / 5), "default": (1 / 3, 1 / 10), "fine": (1 / 4, 1 / 20)}
+SURFACE = "top|supply"
+
+SCHEMA = Schema(
+    [
+        Field("body.G", default=4e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
+        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-10, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity of the body"),
+        Field("bath.mu_e", default=0.0, unit="J/mol", doc="reference bath (lambda_o, lambda_so in equilibrium with it)"),
+        Field("membrane.Gs", default=4e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
+        Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
+        Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
+        Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, doc="surface diffusivity Ds in units of D"),
+        Field("supply.uptake_fraction", default=0.125, low=0, low_open=True,
+              doc="solvent volume supplied over tau, in units of the layer's reference volume V (spec: 1/8)"),
+        Field("supply.radius", default=10e-6, unit="m", low=0, low_open=True, doc="radius a of the supply disc"),
+        Field("supply.duration", default=1.0, unit="s", low=0, low_open=True, doc="supply time tau"),
+        Field("geometry.L", default=100e-6, unit="m", low=0, low_open=True, doc="edge length of the full layer"),
+        Field("geometry.thickness", default=12.5e-6, unit="m", low=0, low_open=True, doc="layer thickness (L/8)"),
+        Field("model.axisymmetric", bool, default=False,
+              doc="solve the axisymmetric section of equal area (radius L/sqrt(pi)) instead of the quarter"),
+        Field("mesh.disc_maxh", default=None, unit="m", low=0, low_open=True,
+              doc="element size on the supply disc (default by --mesh: a/5, a/10, a/20)"),
+        Field("mesh.grading", default=0.3, low=0, low_open=True, high=1, doc="Netgen grading away from the disc"),
+        Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
+        Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
+        Field("solver.stall_factor", default=1e4, low=1,
+              doc="Newton also stops on a stalled |du.r| below this times its tolerance (gelsurf.newton)"),
+        Field("output.front_level", default=0.05, low=0, low_open=True, high=1, high_open=True,
+              doc="the front is where c_s - c_so falls to this fraction of its value on the axis"),
+    ],
+    sections={"body": "the gel", "bath": "reference bath", "membrane": "the coating (swelling surface)",
+              "supply": "the liquid supply on the disc", "geometry": "layer size", "model": "model",
+              "mesh": "mesh grading", "temperature": "temperature", "time": "time", "solver": "Newton",
+              "output": "post-processing"},
+)
+
+
+def _mesh(cfg, level):
+    g, a = cfg["geometry"], cfg["supply"]["radius"]
+    H, L = g["thickness"], g["L"]
+    coarse, fine = MESH_SIZES[level]
+    disc_h = cfg["mesh"]["disc_maxh"] or fine * a
+    maxh = max(coarse * H, disc_h)
+    if cfg["model"]["axisymmetric"]:
+        mesh = geometry.layer_section(L / math.sqrt(math.pi), H, a, maxh=maxh, disc_maxh=disc_h,
+                                      grading=cfg["mesh"]["grading"])
+        return mesh, [Symmetry("axis", "r"), Clamp("bottom")]
+    mesh = geometry.layer_quarter(L / 2, H, a, maxh=maxh, disc_maxh=disc_h, grading=cfg["mesh"]["grading"])
+    return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Clamp("bottom")]
+
+
+def _materials(cfg):
+    b, m, T = cfg["body"], cfg["membrane"], cfg["temperature"]["T"]
+    mu_e = cfg["bath"]["mu_e"]
+    chi, chi_s = float(b["chi"](T)), float(m["chi_s"](T))
+    lo = reference_stretch(mu_e, G=b["G"], chi=chi, omega=b["omega"], T=T)
+    lso = reference_stretch(mu_e, G=m["Gs"], chi=chi_s, omega=b["omega"], T=T)
+    body = BodyMaterial(G=b["G"], lambda_o=float(lo), D=b["D"], omega=b["omega"], chi=b["chi"])
+    membrane = Membrane(SURFACE, Gs=m["Gs"], lambda_so=float(lso), h=m["h"], Ds=m["Ds_over_D"] * b["D"],
+                        omega=b["omega"], chi_s=m["chi_s"])
+    return body, membrane, mu_e
+
+
+class _Probe:
+    """Point values of a field on the reference mesh (NaN outside)."""
+
+    def __init__(self, mesh, points):
+        self.mesh, self.points = mesh, points
+
+    def __call__(self, cf, vb=ng.VOL):
+        values = []
+        for p in self.points:
+            try:
+                values.append(float(cf(self.mesh(*p, VOL_or_BND=vb))))
+            except Exception:  # noqa: BLE001 - a point just outside the mesh
+                values.append(float("nan"))
+        return np.array(values)
+
+
+def front_radius(r, excess, level):
+    """The largest r at which ``excess`` (ordered by r, excess[0] on the axis) is still at
+    least ``level`` times excess[0], linearly interpolated to the crossing."""
+    excess = np.asarray(excess, float)
+    ref = excess[0]
+    if not ref > 0:
+        return 0.0
+    above = np.flatnonzero(excess >= level * ref)
+    k = int(above[-1])
+    if k == len(r) - 1:
+        return float(r[-1])
+    e0, e1 = excess[k] - level * ref, excess[k + 1] - level * ref
+    return float(r[k] + (r[k + 1] - r[k]) * e0 / (e0 - e1))
+
+
+@dataclass(frozen=True)
+class Spreading:
+    name: str = "spreading"
+    schema: Schema = SCHEMA
+    default_sweep: tuple = ("membrane.Ds_over_D", (1, 10, 100, 1000))
+
+    def run(self, cfg, out, mesh_level):
+        started = time.perf_counter()
+        T, sup, g = cfg["temperature"]["T"], cfg["supply"], cfg["geometry"]
+        body, membrane, mu_e = _materials(cfg)
+        mesh, bcs = _mesh(cfg, mesh_level)
+        axisym = cfg["model"]["axisymmetric"]
+        a, tau, H = sup["radius"], sup["duration"], g["thickness"]
+        if not a < g["L"] / 2:
+            raise ConfigError(f"supply.radius = {a!r} must be smaller than half the layer, L/2 = {g['L'] / 2!r}")
+        full_volume = g["L"] ** 2 * H
+        q = sup["uptake_fraction"] * full_volume / (body.omega * tau * math.pi * a**2)  # mol / (m^2 s)
+        supply = Steps((0.0, tau), (q, 0.0))
+        problem = GelProblem(mesh, body, bcs + [Flux("supply", supply)], axisymmetric=axisym,
+                             temperature=Constant(T), mu_initial=mu_e, membrane=membrane,
+                             newton_options={"update_tolerance": 1e-10,
+                                             "stall_factor": cfg["solver"]["stall_factor"]})
+        volume = problem.integrate(1.0)  # the model's reference volume (quarter or section)
+        disc_area = problem.integrate(1.0, boundary="supply")
+        cs0 = fr.concentration(1.0, membrane.lambda_so, membrane.omega_s)
+        body0 = problem.integrate(problem.concentration())
+        mem0 = problem.integrate(problem.surface_concentration(), boundary=SURFACE)
+
+        def membrane_excess():
+            return problem.integrate(problem.surface_concentration(), boundary=SURFACE) - mem0
+
+        def body_excess():
+            return problem.integrate(problem.concentration()) - body0
+
+        stops = np.linspace(tau / cfg["time"]["outputs"], tau, cfg["time"]["outputs"])
+        series = {k: [] for k in ("t", "supplied_over_V", "uptake_over_V", "membrane_over_V", "body_over_V",
+                                  "membrane_share", "J_max", "Js_delta_max")}
+        inflow = [0.0]
+
+        def record(p):
+            inflow[0] += p.last_inflow
+            if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
+                return
+            m_ex, b_ex = membrane_excess(), body_excess()
+            series["t"].append(p.time)
+            series["supplied_over_V"].append(body.omega * inflow[0] / volume)
+            series["uptake_over_V"].append(body.omega * (m_ex + b_ex) / volume)
+            series["membrane_over_V"].append(body.omega * m_ex / volume)
+            series["body_over_V"].append(body.omega * b_ex / volume)
+            series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
+            series["J_max"].append(float(p._at_quadrature_points(p.volume_ratio()).max()))
+            series["Js_delta_max"].append(float(p._at_surface_points(p.thickness_stretch() * p.area_stretch()).max()))
+
+        fields_base = out.file("fields")
+        fields = FieldWriter(problem, fields_base)
+        fields.write(0.0)
+        control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"])
+        stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr)
+        fields.write(problem.time)
+
+        # profiles at t = tau: J on the top surface along y = 0 and through the thickness on the axis
+        side = g["L"] / math.sqrt(math.pi) if axisym else g["L"] / 2
+        r0 = 1e-3 * a  # just off the axis, where the axisymmetric hoop stretch u_r/r is 0/0
+        r = np.linspace(r0, side * (1 - 1e-9), 401)
+        z = np.linspace(0.0, H, 51)
+        # 3-D: the ray y = r0 on the top face (y = 0 itself is the edge shared with ysym)
+        top_pts = [(ri, H) if axisym else (ri, r0, H) for ri in r]
+        axis_pts = [(r0, zi) if axisym else (r0, r0, zi) for zi in z]
+        J = problem.volume_ratio()
+        J_top = _Probe(mesh, top_pts)(J)
+        J_axis = _Probe(mesh, axis_pts)(J)
+        excess_s = _Probe(mesh, top_pts)(problem.surface_concentration() - cs0, ng.BND)
+        front = front_radius(r, excess_s, cfg["output"]["front_level"])
+        out.write_csv("timeseries.csv", series)
+        out.write_csv("profile_top.csv", {"r_m": list(r), "J": list(J_top), "cs_excess_mol_m2": list(excess_s)})
+        out.write_csv("profile_thickness.csv", {"z_m": list(z), "J": list(J_axis)})
+        snapshot = plots.section_or_top_values(problem, J)
+        out.write_json("J_tau.json", {"r_m": list(r), "J_top": list(J_top), "z_m": list(z), "J_axis": list(J_axis),
+                                      "top_field": snapshot})
+        plots.spreading_run(snapshot, series, r, J_top, z, J_axis, cfg["membrane"]["Ds_over_D"], out,
+                            "spreading.png")
+
+        J_max = series["J_max"][-1]
+        uptake = series["uptake_over_V"][-1]
+        summary = {
+            "Ds_over_D": cfg["membrane"]["Ds_over_D"],
+            "model": "axisymmetric" if axisym else "3-D quarter",
+            "lambda_o": body.lambda_o,
+            "lambda_so": membrane.lambda_so,
+            "supply_q_mol_m2_s": q,
+            "supply_liquid_rate_m_s": q * body.omega,
+            "supply_disc_area_m2": disc_area,
+            "uptake_fraction_target": sup["uptake_fraction"],
+            "uptake_over_V": uptake,
+            "supplied_over_V": series["supplied_over_V"][-1],
+            "mass_balance_error": abs(uptake - series["supplied_over_V"][-1]) / series["supplied_over_V"][-1],
+            "membrane_share": series["membrane_share"][-1],
+            "J_max": J_max,
+            "Js_delta_max": series["Js_delta_max"][-1],
+            "J_top_axis": float(J_top[0]),
+            "J_bottom_axis": float(J_axis[0]),
+            "in_plane_uniformity": float((np.nanmean(J_top[r <= 2 * a]) - 1) / (J_top[0] - 1)) if J_top[0] > 1 else 1.0,
+            "front_radius_um": front * 1e6,
+            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv,
+                     "disc_maxh_m": cfg["mesh"]["disc_maxh"] or MESH_SIZES[mesh_level][1] * a},
+            "dofs": problem.space.ndof,
+            "steps": stats.steps,
+            "rejected_steps": stats.rejected,
+            "newton_iterations": stats.newton_iterations,
+            "solve_wall_time_s": time.perf_counter() - started,
+        }
+        out.write_json("timings.json", {"time_split_s": time_split(time.perf_counter() - started, stats),
+                                        "tangent_assemblies": stats.tangent_assemblies})
+        return summary
+
+    def combine(self, runs, out):
+        """The sweep's figure: J at tau for the smallest and largest Ds, uptake split against time."""
+        plots.spreading_sweep(runs, out, "spreading_sweep.png")
+        return {"J_max_by_Ds": {str(r["Ds_over_D"]): r["J_max"] for r in runs},
+                "front_radius_um_by_Ds": {str(r["Ds_over_D"]): r["front_radius_um"] for r in runs}}
+
+
+SCENARIO = Spreading()

@@ -1,0 +1,127 @@
+"""Spreading versus absorption on a coated gel layer (SPEC §2.6): mass conservation, the
+trend with the surface diffusivity, the opt-in Newton options.  Coarse axisymmetric runs
+(equal-area section of the quarter layer) with an attainable supply, see docs/spreading.md."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gelsurf import geometry
+from gelsurf.cli import parse_override
+from gelsurf.config import load_raw
+from gelsurf.output import ResultDir
+from gelsurf.scenarios.spreading import SCENARIO, front_radius
+
+UPTAKE = 0.002  # attainable: the spec's 1/8 stalls Newton near t = 0.08 s (docs/spreading.md)
+
+
+def _run(tmp_path, name, *sets, level="coarse"):
+    raw = load_raw(SCENARIO.schema, None, [parse_override(s) for s in ("model.axisymmetric=true",
+                                                                       f"supply.uptake_fraction={UPTAKE}", *sets)])
+    with ResultDir(tmp_path / name, force=True) as out:
+        summary = SCENARIO.run(SCENARIO.schema.parse(raw), out, level)
+        out.complete(summary)
+    return summary
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("spreading")
+    return tmp, {ds: _run(tmp, f"Ds={ds}", f"membrane.Ds_over_D={ds}") for ds in (1, 100, 1000)}
+
+
+def test_uptake_equals_the_supply_to_solver_tolerance(sweep):
+    _, runs = sweep
+    for ds, s in runs.items():
+        assert s["uptake_over_V"] == pytest.approx(UPTAKE, rel=1e-8), ds
+        assert s["supplied_over_V"] == pytest.approx(UPTAKE, rel=1e-12), ds
+        assert 0 < s["membrane_share"] < 1
+
+
+def test_larger_surface_diffusivity_spreads_further_and_more_uniformly(sweep):
+    _, runs = sweep
+    ds = sorted(runs)
+    fronts = [runs[d]["front_radius_um"] for d in ds]
+    peaks = [runs[d]["J_max"] for d in ds]
+    uniform = [runs[d]["in_plane_uniformity"] for d in ds]
+    assert all(b > a for a, b in zip(fronts, fronts[1:])), fronts
+    assert fronts[-1] > 1.3 * fronts[0]  # measured 11.5 -> 17.1 um
+    assert all(b < a for a, b in zip(peaks, peaks[1:])), peaks
+    assert all(b > a for a, b in zip(uniform, uniform[1:])), uniform
+    # the front starts at the disc's edge (10 um) and the liquid stays near the surface
+    assert fronts[0] > 10.0
+    for d in ds:
+        assert runs[d]["J_bottom_axis"] < 1 + 0.01 * (runs[d]["J_top_axis"] - 1)
+
+
+def test_outputs_written(sweep):
+    tmp, runs = sweep
+    folder = tmp / "Ds=1"
+    for name in ("summary.json", "timeseries.csv", "profile_top.csv", "profile_thickness.csv", "spreading.png",
+                 "J_tau.json"):
+        assert (folder / name).is_file(), name
+    series = np.genfromtxt(folder / "timeseries.csv", delimiter=",", names=True)
+    # membrane + body = taken up = supplied, at every recorded time
+    np.testing.assert_allclose(series["membrane_over_V"] + series["body_over_V"], series["supplied_over_V"],
+                               rtol=1e-8)
+    np.testing.assert_allclose(series["supplied_over_V"], UPTAKE * series["t"], rtol=1e-12)
+    assert json.loads((folder / "summary.json").read_text())["status"] == "complete"
+
+
+def test_sweep_figure(sweep, tmp_path):
+    tmp, runs = sweep
+
+    class Out:
+        path = tmp
+
+        @staticmethod
+        def save_figure(fig, name, **kw):
+            fig.savefig(tmp_path / name, **kw)
+
+    rows = [{"directory": f"Ds={d}", **s} for d, s in runs.items()]
+    combined = SCENARIO.combine(rows, Out())
+    assert (tmp_path / "spreading_sweep.png").stat().st_size > 10_000
+    assert combined["front_radius_um_by_Ds"]["1000.0"] > combined["front_radius_um_by_Ds"]["1.0"]
+
+
+def test_front_radius_interpolates_the_crossing():
+    r = np.array([0.0, 1.0, 2.0, 3.0])
+    assert front_radius(r, [1.0, 0.5, 0.1, 0.0], 0.3) == pytest.approx(1.5)
+    assert front_radius(r, [1.0, 1.0, 1.0, 1.0], 0.3) == 3.0
+    assert front_radius(r, [0.0, 0.0, 0.0, 0.0], 0.3) == 0.0
+
+
+def test_layer_section_names_and_areas():
+    import ngsolve as ng
+
+    mesh = geometry.layer_section(50e-6, 12.5e-6, 10e-6, maxh=4e-6, disc_maxh=1e-6)
+    length = {b: ng.Integrate(1, mesh, ng.BND, definedon=mesh.Boundaries(b)) for b in
+              ("axis", "rim", "bottom", "supply", "top")}
+    assert length["supply"] == pytest.approx(10e-6, rel=1e-12)
+    assert length["top"] == pytest.approx(40e-6, rel=1e-12)
+    assert length["axis"] == pytest.approx(12.5e-6, rel=1e-12)
+    with pytest.raises(Exception):
+        geometry.layer_section(10e-6, 12.5e-6, 10e-6, maxh=4e-6)
+
+
+def test_newton_options_default_is_unchanged(tmp_path):
+    """Without newton_options a run is bit-identical to one passing them empty."""
+    from gelsurf.body import BodyMaterial
+    from gelsurf.boundary import Clamp, Flux, Symmetry
+    from gelsurf.history import Constant
+    from gelsurf.problem import GelProblem
+
+    def state(options):
+        mesh = geometry.layer_section(30e-6, 10e-6, 5e-6, maxh=5e-6, disc_maxh=2e-6)
+        body = BodyMaterial(G=4e4, lambda_o=3.17, D=1e-10, omega=6e-5, chi=0.2)
+        kw = {} if options is None else {"newton_options": options}
+        p = GelProblem(mesh, body, [Symmetry("axis", "r"), Clamp("bottom"), Flux("supply", Constant(1e-3))],
+                       axisymmetric=True, **kw)
+        for _ in range(3):
+            p.advance(0.01)
+        return p.state.vec.FV().NumPy().copy()
+
+    assert np.array_equal(state(None), state({}))
+    relaxed = state({"update_tolerance": 1e-10, "stall_factor": 1e4, "line_search": True})
+    np.testing.assert_allclose(relaxed, state(None), rtol=1e-6, atol=1e-12)
