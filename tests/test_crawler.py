@@ -153,3 +153,17 @@ def test_sigterm_then_resume_reproduces_the_run(ratchet, tmp_path, monkeypatch, 
     assert resumed["advance_per_cycle_mm"] == pytest.approx(want["advance_per_cycle_mm"], rel=1e-10)
     assert resumed["peaks"][0]["kappa_per_m"] == pytest.approx(want["peaks"][0]["kappa_per_m"], rel=1e-10)
     assert (resumed["steps"], resumed["newton_iterations"]) == (want["steps"], want["newton_iterations"])
+
+
+def test_layer_model_agrees_on_the_stretch_and_advances_further(tmp_path, ratchet):
+    """The coating meshed as a 0.2 mm gel layer (full 3-D): the axis stretch at the peak
+    agrees with the membrane model's (as in bilayer-comparison, within 0.02 %), its
+    advance agrees with its own plane-bending prediction as the membrane's does, and it
+    is larger: its contact edges lie at the coating's outer face, 0.2 mm further from the
+    axis than the membrane model's, and it bends a little more."""
+    s, _ = run(tmp_path, "model.coating='layer'")
+    peak, membrane = s["peaks"][0], ratchet[0]["peaks"][0]
+    assert peak["Lambda_o"] == pytest.approx(membrane["Lambda_o"], rel=2e-4)
+    assert s["advance_per_cycle_mm"] == pytest.approx(peak["predicted_chord_shortening_mm"], rel=0.1)
+    assert s["advance_per_cycle_mm"] > ratchet[0]["advance_per_cycle_mm"]
+    assert s["model"] == "coating as a layer"

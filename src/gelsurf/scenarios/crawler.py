@@ -86,9 +86,12 @@ SCHEMA = Schema(
               doc="friction force per edge length against backward sliding (inf: blocked, the ratchet)"),
         Field("friction.viscosity_number", default=1e-4, low=0,
               doc="viscous regularisation of sliding: viscosity = number G h0 tau / L (N s/m^2)"),
+        Field("model.coating", str, default="membrane", choices=("membrane", "layer"),
+              doc="the coating as a swelling material surface, or meshed as a gel layer (full 3-D)"),
     ],
     sections={"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
-              "beam": "geometry", "cycle": "the temperature cycle", "friction": "the directional substrate"},
+              "beam": "geometry", "cycle": "the temperature cycle", "friction": "the directional substrate",
+              "model": "the coating's model"},
 )
 
 
@@ -103,7 +106,7 @@ class Crawler:
         problem, temperature = _problem(cfg, mesh_level)
         beam, cyc = cfg["beam"], cfg["cycle"]
         L, tau = beam["length"], cyc["period"]
-        z_axis = beam["height"] / 2 - beam["beta"] * beam["height"]  # the whole height's mid-plane
+        z_axis = beam["height"] / 2 - (beam["beta"] * beam["height"] if problem.membrane is not None else 0.0)  # mid-height
         X = np.linspace(0.0, L, AXIS_SAMPLES)
         central = slice(AXIS_SAMPLES // 4, AXIS_SAMPLES - AXIS_SAMPLES // 4)
         series = {k: [] for k in ("t_s", "t_over_tau", "T_K", "chi_s", "x_p_m", "x_a_m", "Lambda_o", "kappa_per_m")}
@@ -174,8 +177,8 @@ class Crawler:
             "advance_over_L": float(advances[-1] / L),
             "advances_mm": (1e3 * advances).tolist(),
             "peaks": peak_rows,
-            "lambda_o": problem.body.lambda_o,
-            "lambda_so": problem.membrane.lambda_so,
+            **dict(zip(("lambda_o", "lambda_so"), _reference_stretches(cfg))),
+            "model": f"coating as a {cfg['model']['coating']}",
             "friction": {"forward_N_per_m": cfg["friction"]["forward"], "backward_N_per_m": cfg["friction"]["backward"],
                          "viscosity_N_s_per_m2": problem.contacts.edges[0].friction.viscosity,
                          "active_set_passes": problem.contacts.switches},
@@ -190,8 +193,15 @@ class Crawler:
         }
 
 
+def _reference_stretches(cfg):
+    """(lambda_o, lambda_so): the body's and the coating's swelling from dry in the bath (SPEC §2.2)."""
+    c, b, mu_e = cfg["coating"], cfg["body"], cfg["bath"]["mu_e"]
+    return tuple(float(reference_stretch(mu_e, G=G, chi=chi, omega=b["omega"], T=c["T_0"]))
+                 for G, chi in ((b["G"], b["chi"]), (c["Gs"], c["chi_0"])))
+
+
 def _problem(cfg, level):
-    """The membrane model of the crawler on the half-width beam, and its T history."""
+    """The crawler on the half-width beam (membrane or layer model), and its T history."""
     b, c, beam, cyc, fr = cfg["body"], cfg["coating"], cfg["beam"], cfg["cycle"], cfg["friction"]
     L, h0, beta, mu_e = beam["length"], beam["height"], beam["beta"], cfg["bath"]["mu_e"]
     T0, tau = c["T_0"], cyc["period"]
@@ -201,19 +211,24 @@ def _problem(cfg, level):
         raise ConfigError("friction.viscosity_number must be > 0 when friction.forward >= friction.backward: "
                           "then both edges can slide at once")
     chi_s = LinearChi(chi_0=c["chi_0"], T_0=T0, slope=c["slope"])
-    lambda_o = float(reference_stretch(mu_e, G=b["G"], chi=b["chi"], omega=b["omega"], T=T0))
-    lambda_so = float(reference_stretch(mu_e, G=c["Gs"], chi=c["chi_0"], omega=b["omega"], T=T0))
+    lambda_o, lambda_so = _reference_stretches(cfg)
     body = BodyMaterial(G=b["G"], lambda_o=lambda_o, D=b["D"], omega=b["omega"], chi=ConstantChi(b["chi"]))
-    membrane = Membrane("bottom", Gs=c["Gs"], lambda_so=lambda_so, h=beta * h0, Ds=b["D"], omega=b["omega"],
-                        chi_s=chi_s)
     times = [tau * (k + s) for k in range(cyc["count"]) for s in (0.0, 0.5)] + [tau * cyc["count"]]
     temperature = PiecewiseLinear(tuple(times), tuple(T0 if i % 2 == 0 else cyc["T_max"] for i in range(len(times))))
     viscosity = fr["viscosity_number"] * b["G"] * h0 * tau / L
     bcs = ([Symmetry("side_front", "y"), Bath(BATH_FACES, Constant(mu_e))]
            + [EdgeSupport(edge, "z") for edge in EDGES.values()]
            + [DirectionalFriction(edge, fr["forward"], fr["backward"], viscosity=viscosity) for edge in EDGES.values()])
-    mesh = geometry.beam(L, beam["width"] / 2, (1 - beta) * h0, maxh=MESH_MAXH[level] * h0 / 2e-3)
-    return GelProblem(mesh, body, bcs, membrane=membrane, temperature=temperature, mu_initial=mu_e), temperature
+    maxh = MESH_MAXH[level] * h0 / 2e-3
+    common = dict(temperature=temperature, mu_initial=mu_e)
+    if cfg["model"]["coating"] == "layer":
+        mesh = geometry.beam_bilayer(L, beam["width"] / 2, h0, beta * h0, maxh=maxh)
+        layer = BodyMaterial(G=c["Gs"], lambda_o=lambda_so, D=b["D"], omega=b["omega"], chi=chi_s)
+        return GelProblem(mesh, {"body": body, "coating": layer}, bcs, **common), temperature
+    membrane = Membrane("bottom", Gs=c["Gs"], lambda_so=lambda_so, h=beta * h0, Ds=b["D"], omega=b["omega"],
+                        chi_s=chi_s)
+    mesh = geometry.beam(L, beam["width"] / 2, (1 - beta) * h0, maxh=maxh)
+    return GelProblem(mesh, body, bcs, membrane=membrane, **common), temperature
 
 
 def _longitudinal_stretch(problem):
@@ -224,7 +239,7 @@ def _longitudinal_stretch(problem):
 
 def _side_view(problem, X, beam):
     """Deformed (x, z) and longitudinal stretch on a grid of the symmetry face y = 0."""
-    Z = np.linspace(0.0, (1 - beam["beta"]) * beam["height"], 7)
+    Z = np.linspace(0.0, (1 - (beam["beta"] if problem.membrane is not None else 0.0)) * beam["height"], 7)
     u, stretch, mesh = problem.displacement(), _longitudinal_stretch(problem), problem.mesh
     x, z, lam = (np.empty((len(Z), len(X))) for _ in range(3))
     for i, zi in enumerate(Z):

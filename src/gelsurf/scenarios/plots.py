@@ -103,25 +103,29 @@ def bilayer_comparison(columns, models, out, name):
 
 def crawler(series, snapshots, length, out, name):
     """The paper's Figure fig:crawler: snapshots of the deformed beam (side view, coloured
-    by the longitudinal stretch) over the last cycle, and x_p/L, x_a/L - 1 and T
-    against t/tau."""
+    by the longitudinal stretch) over the last cycle, on one x axis so that the advance
+    shows, and x_p/L, x_a/L - 1 and T against t/tau."""
     times = sorted(snapshots)
-    fig = plt.figure(figsize=(13, 4.5))
+    fig = plt.figure(figsize=(13, 4.5), layout="constrained")
     grid = fig.add_gridspec(len(times), 2, width_ratios=(1.2, 1))
     values = np.concatenate([snapshots[s]["stretch"].ravel() for s in times])
-    low, high = float(values.min()), float(values.max())
+    low, high = np.percentile(values, (1, 99))  # not the coating's edge corners, where it peaks
+    xs = np.concatenate([snapshots[s]["x_m"].ravel() for s in times]) * 1e3
+    axes = []
     for row, s in enumerate(times):
         ax = fig.add_subplot(grid[row, 0])
         snap = snapshots[s]
-        mesh = ax.pcolormesh(1e3 * snap["x_m"], 1e3 * snap["z_m"], snap["stretch"], shading="gouraud",
-                             vmin=low, vmax=high if high > low else low + 1e-9, cmap="coolwarm")
+        image = ax.pcolormesh(1e3 * snap["x_m"], 1e3 * snap["z_m"], snap["stretch"], shading="gouraud",
+                              vmin=low, vmax=max(high, low + 1e-9), cmap="coolwarm")
+        ax.set_xlim(xs.min() - 0.2, xs.max() + 0.2)
         ax.set_aspect("equal")
         ax.set_ylabel(f"t/τ = {s:g}", fontsize=8)
         ax.tick_params(labelsize=7)
         if row < len(times) - 1:
             ax.set_xticklabels([])
-    ax.set_xlabel("x [mm]")
-    fig.colorbar(mesh, ax=fig.axes, location="left", label="longitudinal stretch $\\lambda$", shrink=0.8)
+        axes.append(ax)
+    axes[-1].set_xlabel("x [mm]  (z [mm] up)")
+    fig.colorbar(image, ax=axes, location="left", label="longitudinal stretch $\\lambda$", shrink=0.8)
     bx = fig.add_subplot(grid[:, 1])
     t = np.asarray(series["t_over_tau"])
     bx.plot(t, np.asarray(series["x_p_m"]) / length, "-", color="C0", label="$x_p/L$ (posterior)")
@@ -132,5 +136,105 @@ def crawler(series, snapshots, length, out, name):
     tx = bx.twinx()
     tx.plot(t, series["T_K"], "k--", lw=1)
     tx.set_ylabel("T [K] (dashed)")
+    out.save_figure(fig, name, dpi=110)
+    plt.close(fig)
+
+
+# --- spreading (SPEC §2.6) -------------------------------------------------------------
+
+
+def section_or_top_values(problem, cf):
+    """``{"x", "y", "triangles", "values", "axes"}`` of ``cf`` (JSON-able lists): on the top
+    surface (supply disc and the rest, z = thickness) of the 3-D quarter layer, on the r–z
+    section in the axisymmetric mode."""
+    import ngsolve as ng
+
+    mesh = problem.mesh
+    vertex_field = ng.GridFunction(ng.H1(mesh, order=1))
+    vertex_field.Set(cf)
+    points = np.array([v.point for v in mesh.vertices])
+    if problem.kin.axisymmetric:
+        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.VOL)]
+        axes = ("r", "z")
+    else:
+        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.BND) if el.mat in ("top", "supply")]
+        axes = ("x", "y")
+    x, y = points[:, 0], points[:, 1]
+    values = vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
+    bad, good = ~np.isfinite(values), np.isfinite(values)
+    for k in np.flatnonzero(bad):  # e.g. the hoop stretch u_r/r = 0/0 on the axis: the nearest vertex's value
+        near = np.argmin(np.where(good, np.hypot(x - x[k], y - y[k]), np.inf))
+        values[k] = values[near]
+    return {"x": x.tolist(), "y": y.tolist(), "triangles": triangles, "values": values.tolist(), "axes": list(axes)}
+
+
+def _spreading_field(ax, snapshot, title, vmin=None, vmax=None):
+    import matplotlib.tri as mtri
+
+    tri = mtri.Triangulation(np.array(snapshot["x"]) * 1e6, np.array(snapshot["y"]) * 1e6,
+                             np.array(snapshot["triangles"]))
+    shade = ax.tripcolor(tri, np.array(snapshot["values"]), shading="gouraud", cmap="viridis", vmin=vmin, vmax=vmax)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{snapshot['axes'][0]} [µm]")
+    ax.set_ylabel(f"{snapshot['axes'][1]} [µm]")
+    ax.set_title(title)
+    return shade
+
+
+def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
+    """One spreading run: J at t = tau over the quarter (top surface), J along the surface and
+    through the thickness, and the uptake split (membrane / body) against time."""
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(15, 4.2))
+    shade = _spreading_field(ax, snapshot, f"J at t = τ, Ds = {ds_over_d:g} D")
+    fig.colorbar(shade, ax=ax, label="J")
+    bx.plot(np.asarray(r) * 1e6, J_top, label="top surface (vs r)")
+    bx.plot(np.asarray(z) * 1e6, J_axis, label="through the thickness on the axis (vs z)")
+    bx.set_xlabel("r or z [µm]")
+    bx.set_ylabel("J at t = τ")
+    bx.legend(fontsize=8)
+    t = series["t"]
+    cx.plot(t, series["supplied_over_V"], "k--", label="supplied")
+    cx.plot(t, series["membrane_over_V"], label="in the membrane")
+    cx.plot(t, series["body_over_V"], label="in the body")
+    cx.set_xlabel("t [s]")
+    cx.set_ylabel("solvent taken up / V")
+    cx.legend(fontsize=8)
+    fig.tight_layout()
+    out.save_figure(fig, name, dpi=110)
+    plt.close(fig)
+
+
+def spreading_sweep(runs, out, name):
+    """The sweep over Ds: J at tau for the smallest and the largest Ds (the paper's fig:spread,
+    on one colour scale), and the membrane's share of the uptake against time for every Ds."""
+    import csv
+    import json
+
+    if not runs:
+        return
+    data = []
+    for run in runs:
+        folder = out.path / run["directory"]
+        with open(folder / "J_tau.json") as fh:
+            snap = json.load(fh)["top_field"]
+        with open(folder / "timeseries.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        data.append((run["Ds_over_D"], snap, [float(r["t"]) for r in rows],
+                     [float(r["membrane_share"]) for r in rows]))
+    data.sort(key=lambda d: d[0])
+    ends = [data[0], data[-1]] if len(data) > 1 else [data[0]]
+    vmax = max(max(d[1]["values"]) for d in ends)
+    vmin = min(min(d[1]["values"]) for d in ends)
+    fig, axes = plt.subplots(1, len(ends) + 1, figsize=(5 * (len(ends) + 1), 4.2))
+    for ax, (ds, snap, _, _) in zip(axes, ends):
+        shade = _spreading_field(ax, snap, f"J at t = τ, Ds = {ds:g} D", vmin, vmax)
+    fig.colorbar(shade, ax=list(axes[:len(ends)]), label="J")
+    cx = axes[-1]
+    for ds, _, t, share in data:
+        cx.plot(t, share, label=f"Ds = {ds:g} D")
+    cx.set_xlabel("t [s]")
+    cx.set_ylabel("membrane share of the uptake")
+    cx.set_ylim(0, 1)
+    cx.legend(fontsize=8)
     out.save_figure(fig, name, dpi=110)
     plt.close(fig)
