@@ -34,12 +34,15 @@ CASES = {
     "free_swelling_disk_3d": ("free-swelling", ["geometry.shape='disk'"]),
     "drug_release_axisymmetric": ("drug-release", []),
     "drug_release_3d": ("drug-release", ["model.axisymmetric=false"]),
+    "crawler_cycle": ("crawler", []),
+    "crawler_cycle_layer": ("crawler", ["model.coating='layer'"]),
 }
 # Cases with a script of their own, run only when named (gel2_cube: the peer's cube, 20-40 min here).
 SCRIPTS = {"gel2_cube": "gel2_cube.py"}
 # headline numbers copied from each scenario's summary
 HEADLINES = {"free-swelling": ("stretch_relative_error",),
-             "drug-release": ("released_percent", "release_rate_percent_per_h", "drug_dofs")}
+             "drug-release": ("released_percent", "release_rate_percent_per_h", "drug_dofs"),
+             "crawler": ("advance_per_cycle_mm", "advance_over_L", "peaks")}
 
 
 def run_case(name, mesh):

@@ -39,7 +39,7 @@ from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
 from ..problem import GelProblem
-from ..stepping import StepControl, integrate
+from ..stepping import StepControl, integrate, time_split
 from . import beam_axis, plots
 from .fields import FieldWriter
 
@@ -171,7 +171,8 @@ class Crawler:
         out.write_csv("axis_at_peak.csv", {"X_m": last_peak["X_m"], "x_m": x, "z_m": z,
                                            "curvature_per_m": beam_axis.local_curvature(x, z, CURVATURE_WINDOW)})
         plots.crawler(series, snapshots, L, out, "crawler.png")
-        wall = time.perf_counter() - started
+        wall = None if saved else time.perf_counter() - started
+        out.write_json("timings.json", {"time_split_s": time_split(wall, stats)})
         return {
             "advance_per_cycle_mm": 1e3 * float(advances[-1]),
             "advance_over_L": float(advances[-1] / L),
@@ -189,7 +190,7 @@ class Crawler:
             "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations,
             "tangent_assemblies": stats.tangent_assemblies,
-            "solve_wall_time_s": None if saved else wall,
+            "solve_wall_time_s": wall,
         }
 
 
