@@ -3,14 +3,13 @@ after the other; a run stopped in either resumes from its last checkpoint withou
 finished model again, and reproduces the uninterrupted run's rows (measured: bit for bit;
 1e-10 asserted)."""
 
-import os
 import signal
 
 import pytest
-from test_checkpoint import flat, start, summary, wait_for_checkpoint
+from test_checkpoint import flat, sigterm_after, start, summary, wait_for_checkpoint
 
 from gelsurf import checkpoint
-from gelsurf.checkpoint import LATEST, PREVIOUS, Checkpoints
+from gelsurf.checkpoint import LATEST, PREVIOUS
 from gelsurf.cli import main
 from gelsurf.scenarios import bilayer_comparison
 
@@ -50,27 +49,12 @@ def reference(tmp_path_factory):
     return out
 
 
-def sigterm_after(monkeypatch, model, steps):
-    """Make the run send itself SIGTERM right after the first checkpoint of ``model`` with at
-    least ``steps`` steps (0: the checkpoint written when the model before it finished)."""
-    real = Checkpoints.save
-
-    def save(self, content, time_s, details):
-        real(self, content, time_s, details)
-        stepping = content["stepping"]
-        done = stepping["stats"]["steps"] if stepping else 0
-        if details.get("model") == model and done >= steps and self.stop is None:
-            os.kill(os.getpid(), signal.SIGTERM)
-
-    monkeypatch.setattr(Checkpoints, "save", save)
-
-
 @pytest.mark.parametrize("steps", [3, 0], ids=["during-full3d", "between-the-models"])
 def test_stopped_in_the_second_model_resumes_without_solving_the_first_again(reference, tmp_path, monkeypatch,
                                                                           capsys, steps):
     out = tmp_path / "run"
     with monkeypatch.context() as patch:
-        sigterm_after(patch, "full3d", steps)
+        sigterm_after(patch, steps, model="full3d")
         assert main([*ARGV, "--out", str(out)]) == 128 + signal.SIGTERM
     assert "interrupted by SIGTERM" in capsys.readouterr().err
     partial = summary(out)

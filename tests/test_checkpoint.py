@@ -49,6 +49,21 @@ def summary(folder):
     return json.loads((Path(folder) / "summary.json").read_text())
 
 
+def sigterm_after(patch, steps, **details):
+    """Make the run send itself SIGTERM right after the first checkpoint of at least ``steps``
+    accepted steps whose details (e.g. model="full3d") match; ``patch`` is a monkeypatch."""
+    real = checkpoint.Checkpoints.save
+
+    def save(self, content, time_s, where):
+        real(self, content, time_s, where)
+        stepping = content["stepping"]
+        done = stepping["stats"]["steps"] if stepping else 0
+        if all(where.get(k) == v for k, v in details.items()) and done >= steps and self.stop is None:
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    patch.setattr(checkpoint.Checkpoints, "save", save)
+
+
 def flat(data, prefix=""):
     out = {}
     for key, value in data.items():

@@ -4,14 +4,12 @@ zero advance under symmetric friction, finite directional friction in between, a
 run stopped by SIGTERM that resumes to the same result."""
 
 import csv
-import os
 import signal
 
 import numpy as np
 import pytest
-from test_checkpoint import summary
+from test_checkpoint import sigterm_after, summary
 
-from gelsurf.checkpoint import Checkpoints
 from gelsurf.cli import main
 from gelsurf.scenarios import beam_axis
 
@@ -133,16 +131,8 @@ def test_bad_crawler_settings_name_their_key(tmp_path, capsys, setting, key):
 
 def test_sigterm_then_resume_reproduces_the_run(ratchet, tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
-    real = Checkpoints.save
-
-    def save(self, content, time_s, details):
-        real(self, content, time_s, details)
-        stepping = content["stepping"]
-        if stepping and stepping["stats"]["steps"] >= 6 and self.stop is None:  # past the peak
-            os.kill(os.getpid(), signal.SIGTERM)
-
     with monkeypatch.context() as patch:
-        patch.setattr(Checkpoints, "save", save)
+        sigterm_after(patch, 6)  # past the peak
         assert main([*ARGV, "--out", str(out)]) == 128 + signal.SIGTERM
     assert "interrupted by SIGTERM" in capsys.readouterr().err
     partial = summary(out)

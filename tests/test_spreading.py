@@ -125,3 +125,24 @@ def test_newton_options_default_is_unchanged(tmp_path):
     assert np.array_equal(state(None), state({}))
     relaxed = state({"update_tolerance": 1e-10, "stall_factor": 1e4, "line_search": True})
     np.testing.assert_allclose(relaxed, state(None), rtol=1e-6, atol=1e-12)
+
+
+def test_sigterm_then_resume_reproduces_the_run(sweep, tmp_path, monkeypatch, capsys):
+    """A run stopped by SIGTERM mid-way resumes from its checkpoint to the uninterrupted
+    run's result (the excesses are measured from the initial state, not from the resumed one)."""
+    from test_checkpoint import sigterm_after, summary
+
+    from gelsurf.cli import main
+
+    argv = ["run", "spreading", "--mesh", "coarse", "--set", "model.axisymmetric=true",
+            "--set", f"supply.uptake_fraction={UPTAKE}", "--set", "membrane.Ds_over_D=100",
+            "--checkpoint-every", "5", "--out", str(tmp_path / "run")]
+    with monkeypatch.context() as patch:
+        sigterm_after(patch, 10)
+        assert main(argv) == 143
+    assert summary(tmp_path / "run")["status"] == "partial"
+    assert "interrupted by SIGTERM" in capsys.readouterr().err
+    assert main(["run", "spreading", "--resume", str(tmp_path / "run")]) == 0
+    got, (_, runs) = summary(tmp_path / "run"), sweep
+    for key in ("uptake_over_V", "membrane_share", "J_max", "front_radius_um"):
+        assert got[key] == pytest.approx(runs[100][key], rel=1e-8), key

@@ -41,6 +41,7 @@ from ..errors import ConfigError
 from ..history import Constant, Steps
 from ..membrane import Membrane
 from ..problem import GelProblem
+from ..checkpoint import continue_fields
 from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .fields import FieldWriter
@@ -147,6 +148,7 @@ class Spreading:
     name: str = "spreading"
     schema: Schema = SCHEMA
     default_sweep: tuple = ("membrane.Ds_over_D", (1, 10, 100, 1000))
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -197,9 +199,19 @@ class Spreading:
 
         fields_base = out.file("fields")
         fields = FieldWriter(problem, fields_base)
-        fields.write(0.0)
+        ck = getattr(out, "checkpoints", None)
+        saved = ck.resumed if ck else None
+        if saved:  # the excesses above are measured from the initial state, computed before this
+            problem.restore_state(saved["problem"])
+            series.update(saved["series"])
+            inflow[0] = saved["inflow"]
+            continue_fields(fields, fields_base, [0.0])
+        else:
+            fields.write(0.0)
+        hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
+                       resume=saved is not None) if ck else None
         control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"])
-        stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr)
+        stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr, checkpoint=hook)
         fields.write(problem.time)
 
         # profiles at t = tau: J on the top surface along y = 0 and through the thickness on the axis
@@ -251,9 +263,9 @@ class Spreading:
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations,
-            "solve_wall_time_s": time.perf_counter() - started,
+            "solve_wall_time_s": None if saved else time.perf_counter() - started,
         }
-        out.write_json("timings.json", {"time_split_s": time_split(time.perf_counter() - started, stats),
+        out.write_json("timings.json", {"time_split_s": time_split(summary["solve_wall_time_s"], stats),
                                         "tangent_assemblies": stats.tangent_assemblies})
         return summary
 
