@@ -6,7 +6,7 @@ finished model again, and reproduces the uninterrupted run's rows (measured: bit
 import signal
 
 import pytest
-from test_checkpoint import flat, sigterm_after, start, summary, wait_for_checkpoint
+from test_checkpoint import flat, sigterm_after, sigterm_from_outside, summary
 
 from gelsurf import checkpoint
 from gelsurf.checkpoint import LATEST, PREVIOUS
@@ -81,14 +81,7 @@ def test_stopped_in_the_second_model_resumes_without_solving_the_first_again(ref
 def test_sigterm_gives_a_partial_result_that_resumes(reference, tmp_path):
     """A real SIGTERM from outside, during the first (membrane) model."""
     out = tmp_path / "run"
-    proc = start([*ARGV, "--out", str(out)])
-    wait_for_checkpoint(proc, out, steps=3)
-    proc.send_signal(signal.SIGTERM)
-    _, stderr = proc.communicate()
-    assert proc.returncode == 143
-    assert "interrupted by SIGTERM" in stderr and f"--resume {out}" in stderr and "Traceback" not in stderr
-    partial = summary(out)
-    assert partial["status"] == "partial" and partial["reason"] == "interrupted by SIGTERM"
+    partial = sigterm_from_outside([*ARGV, "--out", str(out)], out)
     assert partial["model"] == "membrane" and partial["checkpoint"] == LATEST
     meta, content = checkpoint.read(out / LATEST)
     saved = content["scenario"]

@@ -49,6 +49,21 @@ def summary(folder):
     return json.loads((Path(folder) / "summary.json").read_text())
 
 
+def sigterm_from_outside(argv, out, steps=3):
+    """Start ``gelsurf argv``, send it SIGTERM once ``out`` holds a checkpoint of ``steps``
+    steps; assert the clean stop (exit 143, one message naming the resume command, a
+    partial summary) and return that summary."""
+    proc = start(argv)
+    wait_for_checkpoint(proc, out, steps=steps)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate()
+    assert proc.returncode == 143
+    assert "interrupted by SIGTERM" in stderr and f"--resume {out}" in stderr and "Traceback" not in stderr
+    partial = summary(out)
+    assert partial["status"] == "partial" and partial["reason"] == "interrupted by SIGTERM"
+    return partial
+
+
 def sigterm_after(patch, steps, **details):
     """Make the run send itself SIGTERM right after the first checkpoint of at least ``steps``
     accepted steps whose details (e.g. model="full3d") match; ``patch`` is a monkeypatch."""
@@ -122,14 +137,7 @@ def copy(folder, tmp_path):
 
 def test_sigterm_writes_a_partial_result_and_the_resumed_run_is_bit_for_bit(reference, tmp_path, capsys):
     out = tmp_path / "run"
-    proc = start([*FREE, "--out", str(out)])
-    wait_for_checkpoint(proc, out, steps=3)
-    proc.send_signal(signal.SIGTERM)
-    _, stderr = proc.communicate()
-    assert proc.returncode == 143
-    assert "interrupted by SIGTERM" in stderr and f"--resume {out}" in stderr and "Traceback" not in stderr
-    partial = summary(out)
-    assert partial["status"] == "partial" and partial["reason"] == "interrupted by SIGTERM"
+    partial = sigterm_from_outside([*FREE, "--out", str(out)], out)
     meta, content = checkpoint.read(out / LATEST)
     assert partial["last_converged_time_s"] == meta["where"]["time_s"] == content["scenario"]["problem"]["time"]
     assert 0 < partial["last_converged_time_s"] < 2e4

@@ -41,13 +41,13 @@ from ..body import BodyMaterial
 from ..boundary import Bath, EdgeSupport, Symmetry
 from ..chi import ConstantChi, LinearChi
 from ..config import Field, Schema
-from ..equilibrium import reference_stretch
 from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate
 from . import beam_axis, plots
+from .common import CRAWLER_BEAM_SECTIONS, crawler_beam_fields, crawler_reference_stretches
 
 MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
 BATH_FACES = "anterior|side_back|top|bottom"
@@ -66,25 +66,12 @@ def _chi_values(value, key):
 
 SCHEMA = Schema(
     [
-        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
-        Field("body.chi", default=0.2, doc="body mixing parameter"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (sets the hold time)"),
-        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
-        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
-        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
-        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
-        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
-        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
-        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
-        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
-        Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
+        *crawler_beam_fields(),
         Field("comparison.chi_s", "chi_list", default=[0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5], parse=_chi_values,
               doc="coating mixing parameters compared (increasing)"),
         Field("model.full3d", bool, default=True, doc="also solve the full-3-D bilayer (the expensive model)"),
     ],
-    sections={"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
-              "beam": "geometry", "comparison": "chi_s values", "model": "which models"},
+    sections={**CRAWLER_BEAM_SECTIONS, "comparison": "chi_s values", "model": "which models"},
 )
 
 
@@ -104,14 +91,11 @@ class Setup:
 
 
 def _setup(cfg):
-    b, c, mu_e = cfg["body"], cfg["coating"], cfg["bath"]["mu_e"]
+    c = cfg["coating"]
     if cfg["comparison"]["chi_s"][0] < c["chi_0"]:
         raise ConfigError(f"comparison.chi_s starts below coating.chi_0 = {c['chi_0']}: the path rises from the "
                           f"reference state")
-    T0 = c["T_0"]
-    lambda_o = float(reference_stretch(mu_e, G=b["G"], chi=b["chi"], omega=b["omega"], T=T0))
-    lambda_so = float(reference_stretch(mu_e, G=c["Gs"], chi=c["chi_0"], omega=b["omega"], T=T0))
-    return Setup(cfg, lambda_o, lambda_so, LinearChi(chi_0=c["chi_0"], T_0=T0, slope=c["slope"]))
+    return Setup(cfg, *crawler_reference_stretches(cfg), LinearChi(chi_0=c["chi_0"], T_0=c["T_0"], slope=c["slope"]))
 
 
 def _path(setup):

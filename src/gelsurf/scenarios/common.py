@@ -42,3 +42,57 @@ def coating(cfg, region, mu_e, T):
                           f"(mu_e = {mu_e:.6g} J/mol needs lambda_so = {reference_stretch(mu_e, **props):.6g})")
     return Membrane(region, Gs=m["Gs"], lambda_so=float(lambda_so), h=m["h"], Ds=m["Ds"],
                     omega=cfg["body"]["omega"], chi_s=m["chi_s"])
+
+
+def crawler_beam_fields():
+    """The keys that the crawler and bilayer-comparison share (SPEC §2.4, §3): the body's
+    gel, the coating's linear chi_s(T), the bath (lambda_o, lambda_so follow from it, SPEC
+    §2.2) and the beam, whose height includes the coating."""
+    return [
+        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
+        Field("body.chi", default=0.2, doc="body mixing parameter"),
+        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (body and coating)"),
+        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
+        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
+        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
+        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
+        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
+        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
+        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
+        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
+        Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
+    ]
+
+
+CRAWLER_BEAM_SECTIONS = {"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
+                         "beam": "geometry"}
+
+
+def crawler_reference_stretches(cfg):
+    """(lambda_o, lambda_so): the body's and the coating's swelling from dry in
+    equilibrium with the bath at T_0 (SPEC §2.2), for :func:`crawler_beam_fields`."""
+    c, b, mu_e = cfg["coating"], cfg["body"], cfg["bath"]["mu_e"]
+    return tuple(float(reference_stretch(mu_e, G=G, chi=chi, omega=b["omega"], T=c["T_0"]))
+                 for G, chi in ((b["G"], b["chi"]), (c["Gs"], c["chi_0"])))
+
+
+def series_checkpoints(out, problem, series, inflow, fields, fields_base):
+    """For a scenario whose state is its problem, its recorded ``series`` (a dict of lists)
+    and its accumulated ``inflow`` (a one-element list): resume them from the run's
+    checkpoint if it is resumed (else write the t = 0 fields), and return the hook for
+    :func:`gelsurf.stepping.integrate` (None without checkpoints) and whether it resumed."""
+    from ..checkpoint import continue_fields
+
+    ck = getattr(out, "checkpoints", None)
+    saved = ck.resumed if ck else None
+    if saved:
+        problem.restore_state(saved["problem"])
+        series.update(saved["series"])
+        inflow[0] = saved["inflow"]
+        continue_fields(fields, fields_base, [0.0])
+    else:
+        fields.write(0.0)
+    hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
+                   resume=saved is not None) if ck else None
+    return hook, saved is not None

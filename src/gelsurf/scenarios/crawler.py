@@ -34,13 +34,13 @@ from ..body import BodyMaterial
 from ..boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from ..chi import ConstantChi, LinearChi
 from ..config import Field, Schema
-from ..equilibrium import reference_stretch
 from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import beam_axis, plots
+from .common import CRAWLER_BEAM_SECTIONS, crawler_beam_fields, crawler_reference_stretches
 from .fields import FieldWriter
 
 MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
@@ -62,19 +62,7 @@ def _friction_force(value, key):
 
 SCHEMA = Schema(
     [
-        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
-        Field("body.chi", default=0.2, doc="body mixing parameter"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (body and coating)"),
-        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
-        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
-        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
-        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
-        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
-        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
-        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
-        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
-        Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
+        *crawler_beam_fields(),
         Field("cycle.T_max", default=300.0, unit="K", low=0, low_open=True, doc="peak temperature"),
         Field("cycle.period", default=4e9, unit="s", low=0, low_open=True,
               doc="period tau of one temperature cycle (default: quasi-static, see docs/crawler.md)"),
@@ -89,8 +77,7 @@ SCHEMA = Schema(
         Field("model.coating", str, default="membrane", choices=("membrane", "layer"),
               doc="the coating as a swelling material surface, or meshed as a gel layer (full 3-D)"),
     ],
-    sections={"body": "the beam's gel", "coating": "the thermo-responsive coating", "bath": "the bath",
-              "beam": "geometry", "cycle": "the temperature cycle", "friction": "the directional substrate",
+    sections={**CRAWLER_BEAM_SECTIONS, "cycle": "the temperature cycle", "friction": "the directional substrate",
               "model": "the coating's model"},
 )
 
@@ -178,7 +165,7 @@ class Crawler:
             "advance_over_L": float(advances[-1] / L),
             "advances_mm": (1e3 * advances).tolist(),
             "peaks": peak_rows,
-            **dict(zip(("lambda_o", "lambda_so"), _reference_stretches(cfg))),
+            **dict(zip(("lambda_o", "lambda_so"), crawler_reference_stretches(cfg))),
             "model": f"coating as a {cfg['model']['coating']}",
             "friction": {"forward_N_per_m": cfg["friction"]["forward"], "backward_N_per_m": cfg["friction"]["backward"],
                          "viscosity_N_s_per_m2": problem.contacts.edges[0].friction.viscosity,
@@ -194,13 +181,6 @@ class Crawler:
         }
 
 
-def _reference_stretches(cfg):
-    """(lambda_o, lambda_so): the body's and the coating's swelling from dry in the bath (SPEC §2.2)."""
-    c, b, mu_e = cfg["coating"], cfg["body"], cfg["bath"]["mu_e"]
-    return tuple(float(reference_stretch(mu_e, G=G, chi=chi, omega=b["omega"], T=c["T_0"]))
-                 for G, chi in ((b["G"], b["chi"]), (c["Gs"], c["chi_0"])))
-
-
 def _problem(cfg, level):
     """The crawler on the half-width beam (membrane or layer model), and its T history."""
     b, c, beam, cyc, fr = cfg["body"], cfg["coating"], cfg["beam"], cfg["cycle"], cfg["friction"]
@@ -212,7 +192,7 @@ def _problem(cfg, level):
         raise ConfigError("friction.viscosity_number must be > 0 when friction.forward >= friction.backward: "
                           "then both edges can slide at once")
     chi_s = LinearChi(chi_0=c["chi_0"], T_0=T0, slope=c["slope"])
-    lambda_o, lambda_so = _reference_stretches(cfg)
+    lambda_o, lambda_so = crawler_reference_stretches(cfg)
     body = BodyMaterial(G=b["G"], lambda_o=lambda_o, D=b["D"], omega=b["omega"], chi=ConstantChi(b["chi"]))
     times = [tau * (k + s) for k in range(cyc["count"]) for s in (0.0, 0.5)] + [tau * cyc["count"]]
     temperature = PiecewiseLinear(tuple(times), tuple(T0 if i % 2 == 0 else cyc["T_max"] for i in range(len(times))))

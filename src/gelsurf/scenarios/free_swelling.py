@@ -18,7 +18,6 @@ import numpy as np
 
 from .. import geometry
 from ..boundary import Bath, Symmetry
-from ..checkpoint import continue_fields
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential, swelling_stretch
@@ -28,7 +27,7 @@ from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
-from .common import body_fields, body_material, coating
+from .common import body_fields, body_material, coating, series_checkpoints
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
@@ -131,17 +130,7 @@ class FreeSwelling:
             series["inflow"].append(inflow[0])
             series["grand_potential"].append(p.grand_potential(bath(p.time)))
 
-        ck = getattr(out, "checkpoints", None)
-        saved = ck.resumed if ck else None
-        if saved:
-            problem.restore_state(saved["problem"])
-            series.update(saved["series"])
-            inflow[0] = saved["inflow"]
-            continue_fields(fields, fields_base, [0.0])
-        else:
-            fields.write(0.0)
-        hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
-                       resume=saved is not None) if ck else None
+        hook, saved = series_checkpoints(out, problem, series, inflow, fields, fields_base)
         stats = integrate(problem, t_end, StepControl(dt_initial=1e-3 * tau), stops=stops, on_step=record,
                           progress=sys.stderr, checkpoint=hook)
         fields.write(problem.time)

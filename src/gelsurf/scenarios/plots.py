@@ -28,22 +28,27 @@ def free_swelling(series, tau, target, out, name):
     plt.close(fig)
 
 
-def section_values(problem, cf):
-    """(r, z, triangles, values) of ``cf`` on the r–z section: the mesh itself in the
-    axisymmetric mode, the symmetry face y = 0 of the 1/8 disk in 3-D."""
+def _vertex_values(problem, cf, faces):
+    """(points, triangles, values): ``cf`` interpolated (P1) at the mesh's vertices, with the
+    triangles of the axisymmetric mesh itself or, in 3-D, of the boundary ``faces``."""
     import ngsolve as ng
 
     mesh = problem.mesh
     vertex_field = ng.GridFunction(ng.H1(mesh, order=1))
     vertex_field.Set(cf)
     points = np.array([v.point for v in mesh.vertices])
-    if problem.kin.axisymmetric:
-        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.VOL)]
-        r, z = points[:, 0], points[:, 1]
-    else:
-        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.BND) if el.mat == "ysym"]
-        r, z = points[:, 0], points[:, 2]
-    return r, z, np.array(triangles), vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
+    elements = mesh.Elements(ng.VOL) if problem.kin.axisymmetric else (
+        el for el in mesh.Elements(ng.BND) if el.mat in faces)
+    triangles = [[v.nr for v in el.vertices] for el in elements]
+    return points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
+
+
+def section_values(problem, cf):
+    """(r, z, triangles, values) of ``cf`` on the r–z section: the mesh itself in the
+    axisymmetric mode, the symmetry face y = 0 of the 1/8 disk in 3-D."""
+    points, triangles, values = _vertex_values(problem, cf, ("ysym",))
+    r, z = points[:, 0], points[:, 1 if problem.kin.axisymmetric else 2]
+    return r, z, np.array(triangles), values
 
 
 def drug_release(series, snapshots, out, name):
@@ -147,20 +152,9 @@ def section_or_top_values(problem, cf):
     """``{"x", "y", "triangles", "values", "axes"}`` of ``cf`` (JSON-able lists): on the top
     surface (supply disc and the rest, z = thickness) of the 3-D quarter layer, on the r–z
     section in the axisymmetric mode."""
-    import ngsolve as ng
-
-    mesh = problem.mesh
-    vertex_field = ng.GridFunction(ng.H1(mesh, order=1))
-    vertex_field.Set(cf)
-    points = np.array([v.point for v in mesh.vertices])
-    if problem.kin.axisymmetric:
-        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.VOL)]
-        axes = ("r", "z")
-    else:
-        triangles = [[v.nr for v in el.vertices] for el in mesh.Elements(ng.BND) if el.mat in ("top", "supply")]
-        axes = ("x", "y")
+    points, triangles, values = _vertex_values(problem, cf, ("top", "supply"))
+    axes = ("r", "z") if problem.kin.axisymmetric else ("x", "y")
     x, y = points[:, 0], points[:, 1]
-    values = vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
     bad, good = ~np.isfinite(values), np.isfinite(values)
     for k in np.flatnonzero(bad):  # e.g. the hoop stretch u_r/r = 0/0 on the axis: the nearest vertex's value
         near = np.argmin(np.where(good, np.hypot(x - x[k], y - y[k]), np.inf))

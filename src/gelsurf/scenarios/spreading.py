@@ -41,9 +41,9 @@ from ..errors import ConfigError
 from ..history import Constant, Steps
 from ..membrane import Membrane
 from ..problem import GelProblem
-from ..checkpoint import continue_fields
 from ..stepping import StepControl, integrate, time_split
 from . import plots
+from .common import series_checkpoints
 from .fields import FieldWriter
 
 # mesh level -> (maxh / thickness, disc_maxh / disc radius)
@@ -199,17 +199,8 @@ class Spreading:
 
         fields_base = out.file("fields")
         fields = FieldWriter(problem, fields_base)
-        ck = getattr(out, "checkpoints", None)
-        saved = ck.resumed if ck else None
-        if saved:  # the excesses above are measured from the initial state, computed before this
-            problem.restore_state(saved["problem"])
-            series.update(saved["series"])
-            inflow[0] = saved["inflow"]
-            continue_fields(fields, fields_base, [0.0])
-        else:
-            fields.write(0.0)
-        hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
-                       resume=saved is not None) if ck else None
+        # (a resumed run: the excesses above are measured from the initial state, computed before this)
+        hook, saved = series_checkpoints(out, problem, series, inflow, fields, fields_base)
         control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"])
         stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr, checkpoint=hook)
         fields.write(problem.time)
