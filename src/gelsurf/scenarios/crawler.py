@@ -3,8 +3,9 @@
 
 A gel beam (L x b x h0, the coating included: SPEC §2.4) whose bottom is coated with a
 thermo-responsive gel, modelled as a swelling material surface of thickness h = beta h0
-on the bottom face of a body of height (1 - beta) h0; half of the width is meshed (the
-symmetry plane y = 0).  It rests on a directional substrate along its two bottom end
+on the bottom face of a body of height (1 - beta) h0 (``model.coating = "membrane"``), or
+meshed as a gel layer of that thickness (``"layer"``, full 3-D); half of the width is
+meshed (the symmetry plane y = 0).  It rests on a directional substrate along its two bottom end
 edges (posterior x = 0, anterior x = L): no vertical motion there, and directional dry
 friction along x (:class:`gelsurf.boundary.DirectionalFriction`, by default the ideal
 ratchet).  Every face but the symmetry plane is in the bath mu_e = 0.  T rises linearly
