@@ -1,0 +1,241 @@
+"""MPI smoke test (not part of the pytest suite): gelsurf's own GelProblem, a few
+backward-Euler steps of the free-swelling cube (1/8 by symmetry, optionally coated),
+solved serially and on an NGSolve distributed mesh, and the two results compared.
+
+    mpiexec -n 2 python benchmarks/mpi_smoke.py            # free swelling
+    mpiexec -n 2 python benchmarks/mpi_smoke.py --coated   # with the membrane on the bath faces
+    mpiexec -n 3 python benchmarks/mpi_smoke.py            # mesh really split over ranks 1 and 2
+    python benchmarks/mpi_smoke.py                         # one process: both runs serial
+
+Needs ngsolve/netgen-mesher wheels (built with MPI, run-time dispatch to MPICH or Open
+MPI) plus ``pip install mpi4py mpich``; see docs/mpi.md.  Rank 0 first solves the
+reference on its own copy of the mesh (``comm=MPI.COMM_SELF``, the other ranks wait),
+then the same mesh is generated again and distributed with ``ngmesh.Distribute(comm)``
+(NGSolve keeps no elements on rank 0: with 2 ranks rank 1 holds the whole mesh, the
+distributed code paths run all the same; a real split needs 3 or more ranks).
+
+GelProblem is used unchanged except for two things that docs/mpi.md lists as the changes
+gelsurf needs: ``admissible()`` is replaced by a rank-reduced version (the serial one
+calls ``np.argmin`` on the rank's own quadrature points: empty on rank 0, and ranks would
+take different branches), and Newton's ``inverse`` is "masterinverse" (the matrix is
+gathered to rank 0 and factorised there by UMFPACK; MUMPS is not in the wheels).  After
+the steps the last tangent is also solved by GMRes with a BDDC preconditioner and
+compared with the direct solve.
+
+Prints one line per compared quantity and exits 1 if any relative difference exceeds
+``--rtol`` (default 1e-8; measured differences are ~1e-13).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+from mpi4py import MPI
+
+import netgen.meshing
+import ngsolve as ng
+from netgen.occ import X, Y, Z, Box, OCCGeometry, Pnt
+from ngsolve.krylovspace import GMResSolver
+
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, Symmetry
+from gelsurf.equilibrium import bath_potential, reference_stretch
+from gelsurf.history import Exponential
+from gelsurf.linear_poroelasticity import consolidation_coefficient
+from gelsurf.membrane import Membrane
+from gelsurf.problem import GelProblem
+
+COMM = MPI.COMM_WORLD
+L = 1e-3  # cube side (m)
+BATH = "xmax|ymax|zmax"
+BODY = dict(G=1e4, lambda_o=1.5, D=1e-9, chi=0.2, omega=6e-5)
+T = 298.0
+
+
+def cube_geometry():
+    shape = Box(Pnt(0, 0, 0), Pnt(L, L, L))
+    faces = shape.faces
+    for face, name in zip((faces.Min(X), faces.Max(X), faces.Min(Y), faces.Max(Y), faces.Min(Z), faces.Max(Z)),
+                          ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")):
+        face.name = name
+    return OCCGeometry(shape, dim=3)
+
+
+def make_problem(mesh, coated, mu0, mu1, ramp):
+    body = BodyMaterial(**BODY)
+    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
+           Bath(BATH, Exponential(mu0, mu1, ramp))]
+    membrane = None
+    if coated:
+        lambda_so = float(reference_stretch(mu0, G=1e4, chi=0.2, omega=BODY["omega"], T=T))
+        membrane = Membrane(BATH, Gs=1e4, lambda_so=lambda_so, h=1e-5, Ds=1e-9, omega=BODY["omega"], chi_s=0.2)
+    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane,
+                      newton_options={"inverse": "masterinverse"})
+
+
+def parallel_admissible(problem):
+    """GelProblem.admissible reduced over the ranks: every rank gets the same answer
+    (the serial check on ranks that have elements, 'ok' on the others)."""
+    serial = problem.admissible
+    has_volume = problem.mesh.ne > 0
+    has_surface = (problem.membrane is None or
+                   int(np.count_nonzero(problem.mesh.Boundaries(problem.membrane.region).Mask())) > 0)
+
+    def admissible():
+        if has_volume and has_surface:
+            ok, why = serial()
+        elif has_volume:  # volume elements but none of the membrane's faces here
+            saved, problem.membrane = problem.membrane, None
+            try:
+                ok, why = serial()
+            finally:
+                problem.membrane = saved
+        else:
+            ok, why = True, ""
+        whys = COMM.allgather(why if not ok else "")
+        return bool(COMM.allreduce(ok, op=MPI.LAND)), next((w for w in whys if w), "")
+
+    return admissible
+
+
+def run_steps(problem, steps, dt):
+    """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping)."""
+    iterations = []
+    for k in range(steps):
+        iterations.append(problem.advance(dt * 2**k))
+    return iterations
+
+
+def vertex_values(problem):
+    """(points, u, mu) at this rank's mesh vertices (reference coordinates)."""
+    mesh = problem.mesh
+    if mesh.nv == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    pts = np.array([v.point for v in mesh.vertices])
+    mpts = mesh(pts[:, 0], pts[:, 1], pts[:, 2])
+    u = np.asarray(problem.displacement()(mpts)).reshape(-1, 3)
+    mu = np.asarray(problem.chemical_potential()(mpts)).ravel()
+    return pts, u, mu
+
+
+def bddc_check(problem):
+    """Solve K du = r with the last assembled tangent K (form.mat) by the direct solver
+    Newton used and by GMRes + BDDC; returns (relative difference, GMRes iterations)."""
+    form = problem.form
+    r = problem.state.vec.CreateVector()
+    form.Apply(problem.state.vec, r)
+    if ng.Norm(r) == 0:  # a converged state can have an exactly zero residual
+        r.SetRandom()
+    direct = r.CreateVector()
+    direct.data = form.mat.Inverse(problem.space.FreeDofs(), inverse="masterinverse") * r
+    pre = problem._bddc
+    pre.Update()
+    solver = GMResSolver(form.mat, pre.mat, tol=1e-12, maxiter=200)
+    du = r.CreateVector()
+    du.data = solver * r
+    diff = r.CreateVector()
+    diff.data = du - direct
+    return ng.Norm(diff) / ng.Norm(direct), solver.iterations
+
+
+def summary(problem, iterations, seconds):
+    return {"iterations": iterations, "volume": problem.volume(), "solvent": problem.total_solvent(),
+            "ndof": problem.space.ndofglobal, "seconds": seconds}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--coated", action="store_true",
+                        help="membrane (swelling material surface) on the bath faces")
+    parser.add_argument("--divisions", type=int, default=4, help="maxh = L / divisions (default 4)")
+    parser.add_argument("--steps", type=int, default=3, help="backward-Euler steps (default 3)")
+    parser.add_argument("--rtol", type=float, default=1e-8, help="largest accepted relative difference")
+    args = parser.parse_args()
+    rank, size = COMM.rank, COMM.size
+    geo = cube_geometry()
+    props = dict(G=BODY["G"], chi=BODY["chi"], omega=BODY["omega"], T=T)
+    mu0, mu1 = bath_potential(BODY["lambda_o"], **props), -50.0
+    tau = L**2 / consolidation_coefficient(lambda_o=BODY["lambda_o"], D=BODY["D"], **props)
+    ramp, dt = 0.1 * tau, 1e-3 * tau
+    maxh = L / args.divisions
+
+    # serial reference on rank 0 (the others wait in Mesh.Receive / the barrier)
+    serial = None
+    if rank == 0:
+        mesh = ng.Mesh(geo.GenerateMesh(maxh=maxh, comm=MPI.COMM_SELF))
+        problem = make_problem(mesh, args.coated, mu0, mu1, ramp)
+        started = time.perf_counter()
+        serial = summary(problem, run_steps(problem, args.steps, dt), time.perf_counter() - started)
+        serial["elements"] = mesh.ne
+        serial_problem = problem
+
+    # distributed run
+    if rank == 0:
+        ngmesh = geo.GenerateMesh(maxh=maxh)  # not comm=COMM: Distribute then hangs
+        if size > 1:
+            ngmesh = ngmesh.Distribute(COMM)
+    else:
+        ngmesh = netgen.meshing.Mesh.Receive(COMM)
+    mesh = ng.Mesh(ngmesh)
+    elements = COMM.allreduce(mesh.ne)
+    local = COMM.gather(mesh.ne)
+    problem = make_problem(mesh, args.coated, mu0, mu1, ramp)
+    problem.admissible = parallel_admissible(problem)
+    problem._bddc = ng.Preconditioner(problem.form, "bddc")  # updated with every tangent assembly
+    COMM.Barrier()
+    started = time.perf_counter()
+    distributed = summary(problem, run_steps(problem, args.steps, dt), time.perf_counter() - started)
+    distributed["elements"] = elements
+    bddc_diff, bddc_its = bddc_check(problem)
+
+    pts, u, mu = vertex_values(problem)
+    gathered = COMM.gather((pts, u, mu))
+    if rank != 0:
+        return 0
+    pts = np.concatenate([g[0] for g in gathered])
+    u = np.concatenate([g[1] for g in gathered])
+    mu = np.concatenate([g[2] for g in gathered])
+    mpts = serial_problem.mesh(pts[:, 0], pts[:, 1], pts[:, 2])
+    u_ref = np.asarray(serial_problem.displacement()(mpts)).reshape(-1, 3)
+    mu_ref = np.asarray(serial_problem.chemical_potential()(mpts)).ravel()
+
+    mode = "coated" if args.coated else "free swelling"
+    print(f"gelsurf MPI smoke test: {mode} cube, {args.steps} steps from dt = {dt:.4g} s (doubling), "
+          f"ngsolve {ng.__version__}, {MPI.Get_library_version().splitlines()[0].strip()}")
+    print(f"ranks: {size}; elements per rank {local} (serial mesh {serial['elements']} elements); "
+          f"global DOFs serial {serial['ndof']}, distributed {distributed['ndof']}")
+    print(f"Newton iterations per step: serial {serial['iterations']}, distributed {distributed['iterations']}")
+    print(f"wall time of the steps: serial {serial['seconds']:.2f} s, distributed {distributed['seconds']:.2f} s")
+    rows = [
+        ("volume", abs(distributed["volume"] / serial["volume"] - 1), f"{serial['volume']:.12e} m^3"),
+        ("total solvent", abs(distributed["solvent"] / serial["solvent"] - 1), f"{serial['solvent']:.12e} mol"),
+        ("u at vertices", float(np.max(np.abs(u - u_ref)) / np.max(np.abs(u_ref))),
+         f"max |u| {np.max(np.abs(u_ref)):.6e} m"),
+        ("mu at vertices", float(np.max(np.abs(mu - mu_ref)) / np.max(np.abs(mu_ref))),
+         f"max |mu| {np.max(np.abs(mu_ref)):.6e} J/mol"),
+        ("GMRes+BDDC vs direct", bddc_diff, f"{bddc_its} GMRes iterations, last tangent"),
+    ]
+    ok = (serial["elements"] == elements and serial["ndof"] == distributed["ndof"]
+          and serial["iterations"] == distributed["iterations"])
+    for name, rel, note in rows:
+        good = rel <= args.rtol
+        ok &= good
+        print(f"  {name:22s} relative difference {rel:.2e}  {'ok' if good else 'FAIL'}   ({note})")
+    print("PASS" if ok else "FAIL", f"(rtol {args.rtol:g})")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    try:
+        code = main()
+    except Exception:  # one rank failing would leave the others waiting forever
+        import traceback
+
+        traceback.print_exc()
+        sys.stderr.flush()
+        COMM.Abort(2)
+    code = COMM.bcast(code, root=0)
+    sys.exit(code)
