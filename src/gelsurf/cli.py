@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import checkpoint
+from . import checkpoint, solvers
 from .checkpoint import Checkpoints, Interrupted
 from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
@@ -318,6 +318,17 @@ def _sweep(scenario, args, key: str, values: list) -> int:
 
 
 def _cmd_run(args) -> int:
+    """``gelsurf run``: with ``--solver``, the scenario's problems take that linear solver (the
+    module default :data:`gelsurf.solvers.DEFAULT`, restored afterwards)."""
+    default = solvers.DEFAULT
+    solvers.DEFAULT = args.solver or default
+    try:
+        return _cmd_run_with(args)
+    finally:
+        solvers.DEFAULT = default
+
+
+def _cmd_run_with(args) -> int:
     scenario = _scenario(args.scenario)
     schema: Schema = scenario.schema
     default = getattr(scenario, "default_sweep", None)
@@ -382,6 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--resume", metavar="DIR",
                      help="continue the interrupted run in DIR from its last checkpoint, with the "
                           "configuration recorded there")
+    run.add_argument("--solver", choices=solvers.SOLVERS,
+                     help="linear solver of the Newton tangent: direct (UMFPACK), iterative (GMRES with a block "
+                          f"preconditioner) or auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D)")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
     return parser

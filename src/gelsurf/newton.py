@@ -10,6 +10,8 @@ import ngsolve as ng
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from .solvers import Direct
+
 
 class NewtonFailure(Exception):
     """A Newton solve that did not converge; the state is restored to the initial guess."""
@@ -43,7 +45,7 @@ REUSE_CONTRACTION = 1e-2
 
 
 def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25, inverse="umfpack",
-           update_tolerance=None, line_search=False, stall_factor=None):
+           update_tolerance=None, line_search=False, stall_factor=None, linear=None):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
     2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured).
@@ -59,11 +61,16 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
     backtracking); at 1/64 of the step any admissible state is taken.  ``stall_factor`` (e.g.
     1e4) accepts a full fresh-tangent step whose ``|du.r|`` is below ``stall_factor * tolerance``
     when it no longer contracts (at least half the previous fresh-tangent value): Newton has
-    reached the floor set by round-off in the residual and the linear solve."""
+    reached the floor set by round-off in the residual and the linear solve.
+
+    ``linear`` (a :mod:`gelsurf.solvers` object with ``factor(mat, freedofs)``) solves with the
+    tangent; by default ``solvers.Direct(inverse)``, the ``Inverse(freedofs, inverse=inverse)`` of
+    the assembled matrix."""
     with threadpool_limits(1, user_api="blas"):
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
-                       tangent=tangent or Tangent(), max_iterations=max_iterations, inverse=inverse,
-                       update_tolerance=update_tolerance, line_search=line_search, stall_factor=stall_factor)
+                       tangent=tangent or Tangent(), max_iterations=max_iterations,
+                       linear=linear or Direct(inverse), update_tolerance=update_tolerance,
+                       line_search=line_search, stall_factor=stall_factor)
 
 
 def _blocks(state, freedofs):
@@ -90,7 +97,7 @@ def _small_update(du, x, blocks, rtol):
     return True
 
 
-def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, inverse,
+def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, linear,
             update_tolerance=None, line_search=False, stall_factor=None):
     """Newton on ``form(state) = 0`` over ``freedofs``; returns the number of iterations.
 
@@ -119,7 +126,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             tangent.assemblies += 1
             try:
                 with timed(tangent.seconds, "factorisation"):
-                    tangent.solver = form.mat.Inverse(freedofs, inverse=inverse)
+                    tangent.solver = linear.factor(form.mat, freedofs)
             except Exception as err:  # the factorisation reports a singular tangent
                 fail(f"singular tangent ({err})")
         with timed(tangent.seconds, "solve"):

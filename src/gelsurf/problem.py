@@ -19,6 +19,7 @@ import numpy as np
 import ngsolve as ng
 
 from . import flory_rehner as fr
+from . import solvers
 from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
 from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
                        Traction)
@@ -83,17 +84,20 @@ class GelProblem:
     sub-steps of at most ``solute_step`` seconds, as fields of order ``solute_order``
     (default ``order``), by ``solute_scheme`` (see :class:`gelsurf.solute.SoluteField`);
     their fields are ``problem.solutes[i].c``.  ``newton_options`` (a dict, default none) are
-    passed on to :func:`gelsurf.newton.newton` (its opt-in ``update_tolerance``, ``line_search``)."""
+    passed on to :func:`gelsurf.newton.newton` (its opt-in ``update_tolerance``, ``line_search``).
+    ``solver`` ("auto", "direct" or "iterative"; default :data:`gelsurf.solvers.DEFAULT`) is the
+    linear solver of the Newton tangent (see :mod:`gelsurf.solvers`)."""
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
-                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None):
+                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None):
         from .equilibrium import bath_potential
 
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
         self.mesh, self.bcs, self.membrane = mesh, list(bcs), membrane
         self._newton_options = dict(newton_options or {})  # opt-in keywords of gelsurf.newton.newton
+        solvers.check(solvers.DEFAULT if solver is None else solver)
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
@@ -163,6 +167,7 @@ class GelProblem:
         self._increment, self._last_dt = None, None
         self.last_assemblies = 0
         self._tangent = Tangent()
+        self.linear_solver = solvers.make(solver, self)
         self.solutes = [SoluteField(self, s, order=solute_order or order, max_step=solute_step, scheme=solute_scheme)
                         for s in solutes]
 
@@ -319,7 +324,7 @@ class GelProblem:
 
         def solve(freedofs):
             return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
-                          tangent=self._tangent, **self._newton_options)
+                          tangent=self._tangent, linear=self.linear_solver, **self._newton_options)
 
         try:
             iterations = self.contacts.solve(solve) if self.contacts else solve(self.space.FreeDofs())
@@ -416,7 +421,7 @@ class GelProblem:
                 if not assembled:
                     self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
                 copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix")
-                self._tangent.solver = self.form.mat.Inverse(self._freedofs(), inverse="umfpack")
+                self._tangent.solver = self.linear_solver.factor(self.form.mat, self._freedofs())
         for solute, state in zip(self.solutes, saved["solutes"]):
             solute.restore_state(state)
         if self._last_dt is not None:  # the data of the last step (its bath values are in the state already)

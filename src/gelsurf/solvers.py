@@ -1,0 +1,269 @@
+"""Linear solvers for Newton's tangent: a direct sparse factorisation (UMFPACK) or GMRES with a
+block preconditioner, chosen by problem size (``solver="auto"``) or by name.
+
+``factor(mat, freedofs)`` returns an operator ``K^-1`` (``du.data = op * r``) that Newton keeps
+while it reuses the tangent (its chord method): the direct path keeps the factorisation, the
+iterative path its matrix and preconditioner.
+
+The iterative path (:class:`Iterative`) solves ``K du = r`` by GMRES (ngsolve.krylovspace,
+right-preconditioned: relative tolerance ``rtol`` on the true residual ``|r - K du|`` over the
+free DOFs, default 1e-10, at most ``maxiter`` = 300 iterations) with a multiplicative block
+preconditioner over the fields of the u–mu(–membrane) tangent ``[[A, B^T], [B, -dt K]]``:
+
+1. the membrane's surface fields (delta, and mu_s on a resistive interface): the exact
+   factorisation of their block of the tangent (surface-sized; they are strongly coupled to u
+   through J_s, so they are solved first and again last, as in a block LDU);
+2. the displacement: a preconditioner (``u_preconditioner``, NGSolve "h1amg" by default) of an
+   auxiliary linear-elastic form of the reference state, with the shear modulus G/lambda_o and
+   the drained longitudinal modulus (d mu/dJ)/Omega of :mod:`gelsurf.linear_poroelasticity`;
+   set up once per problem;
+3. the chemical potential: the Schur complement ``-(dt K + B A^-1 B^T)`` approximated by
+   ``-(dt K + beta M)``, ``beta = mu_scale^2 / (Omega d mu/dJ)`` (M the P1 mass matrix, K the
+   mobility Laplacian at the current J), with NGSolve's "h1amg"; rebuilt with each fresh
+   tangent (with the mu-mu part of the interface exchange on a resistive S).
+
+GMRES that does not reach ``rtol`` in ``maxiter`` iterations is not trusted: that tangent is
+factorised directly instead (counted in ``fallbacks``), so Newton's convergence test
+(``|du.r| <= tolerance``) always sees an accurate correction.  Measured (BENCHMARKS.md,
+"Solvers"): at fixed mu the displacement block of this tangent is indefinite in the swelling
+transients (a compressed surface layer), so the SPD auxiliary form misses tens to hundreds of
+negative modes and GMRES then needs many iterations.
+"""
+
+from __future__ import annotations
+
+import time
+
+import ngsolve as ng
+import numpy as np
+
+from . import flory_rehner as fr
+from .errors import ConfigError
+
+SOLVERS = ("auto", "direct", "iterative")
+
+# The solver of problems that are not given one: the CLI's ``--solver`` sets it.
+DEFAULT = "auto"
+
+# "auto" takes the iterative path for 3-D problems of at least this many unknowns.  Measured on
+# the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py): the iterative path was slower
+# than UMFPACK at every size measured (2.6e3-8.2e4 DOFs; its GMRES mostly hit maxiter and fell
+# back), so "auto" stays direct up to where UMFPACK's peak memory (~DOFs^1.3, 3.8 GiB at 82 000
+# DOFs) reaches the machine's 24 GiB, about 3e5 DOFs.  Every test problem is far smaller, so
+# "auto" is "direct" there.
+AUTO_MIN_DOFS = 300_000
+
+
+class LinearSolverFailure(Exception):
+    """A linear solve that did not converge."""
+
+
+def check(name):
+    """``name`` if it is one of :data:`SOLVERS`, else a ConfigError naming the choices."""
+    if name not in SOLVERS:
+        raise ConfigError(f"solver = {name!r} is not one of {', '.join(map(repr, SOLVERS))}")
+    return name
+
+
+def choose(name, ndof, dim=3):
+    """"direct" or "iterative" for a problem of ``ndof`` unknowns on a ``dim``-D mesh."""
+    name = check(DEFAULT if name is None else name)
+    if name == "auto":
+        return "iterative" if dim == 3 and ndof >= AUTO_MIN_DOFS else "direct"
+    return name
+
+
+class Direct:
+    """A sparse direct factorisation (UMFPACK by default: fastest here of NGSolve's solvers for
+    this nonsymmetric tangent, BENCHMARKS.md), reused while Newton keeps the tangent."""
+
+    name = "direct"
+
+    def __init__(self, inverse="umfpack"):
+        self.inverse = inverse
+
+    def factor(self, mat, freedofs):
+        return mat.Inverse(freedofs, inverse=self.inverse)
+
+
+class _Sequence(ng.BaseMatrix):
+    """x = 0; for each block b: x += P_b (r - K x): a multiplicative (block Gauss–Seidel)
+    preconditioner with the approximate block inverses P_b (each acting on full vectors)."""
+
+    def __init__(self, K, blocks):
+        super().__init__()
+        self.K, self.blocks = K, blocks
+        self.res, self.tmp = K.CreateColVector(), K.CreateColVector()
+
+    def Height(self):
+        return self.K.height
+
+    def Width(self):
+        return self.K.width
+
+    def CreateColVector(self):
+        return self.K.CreateColVector()
+
+    def CreateRowVector(self):
+        return self.K.CreateRowVector()
+
+    def Mult(self, r, x):
+        x[:] = 0
+        for i, block in enumerate(self.blocks):
+            if i == 0:
+                self.res.data = r
+            else:
+                self.res.data = r - self.K * x
+            self.tmp.data = block * self.res
+            x.data += self.tmp
+
+
+class _Solve(ng.BaseMatrix):
+    """``K^-1`` by GMRES with the preconditioner ``pre``.  When GMRES misses the tolerance, K is
+    factorised (UMFPACK) and that factorisation serves this and every later solve with K."""
+
+    def __init__(self, owner, K, pre, freedofs):
+        super().__init__()
+        self.owner, self.K, self.pre, self.freedofs = owner, K, pre, freedofs
+        self.direct = None
+
+    def Height(self):
+        return self.K.height
+
+    def Width(self):
+        return self.K.width
+
+    def CreateColVector(self):
+        return self.K.CreateColVector()
+
+    def CreateRowVector(self):
+        return self.K.CreateRowVector()
+
+    def Mult(self, r, x):
+        from ngsolve.krylovspace import GMResSolver
+
+        owner = self.owner
+        if self.direct is None:  # right-preconditioned: K P y = r, x = P y, on the true residual
+            gmres = GMResSolver(self.K @ self.pre, freedofs=self.freedofs, tol=owner.rtol, maxiter=owner.maxiter)
+            y = gmres.Solve(rhs=r)
+            x.data = self.pre * y
+            owner.iterations.append(gmres.iterations)
+            res = gmres.residuals
+            if res and np.isfinite(res[-1]) and (res[0] == 0 or res[-1] <= owner.rtol * res[0]):
+                return
+            owner.fallbacks += 1
+            start = time.perf_counter()
+            self.direct = self.K.Inverse(self.freedofs, inverse="umfpack")
+            owner.fallback_seconds += time.perf_counter() - start
+        x.data = self.direct * r
+
+
+class Iterative:
+    """GMRES with the block preconditioner of the module docstring, for a
+    :class:`gelsurf.problem.GelProblem` ``problem``."""
+
+    name = "iterative"
+
+    def __init__(self, problem, rtol=1e-10, maxiter=300, u_preconditioner="h1amg"):
+        self.problem, self.rtol, self.maxiter = problem, rtol, maxiter
+        self.u_preconditioner = u_preconditioner
+        self.iterations, self.fallbacks, self.fallback_seconds = [], 0, 0.0
+        self._u = None  # (form, preconditioner) of the auxiliary elasticity, built on first use
+
+    # --- the blocks ----------------------------------------------------------------
+
+    def _offsets(self):
+        sizes = [c.ndof for c in self.problem.space.components]
+        return np.cumsum([0] + sizes)
+
+    def _mask(self, freedofs, components):
+        """BitArray over the product space: the free DOFs of ``components``."""
+        offsets = self._offsets()
+        free = np.array(freedofs, dtype=bool)
+        mask = np.zeros(len(free), dtype=bool)
+        for k in components:
+            mask[offsets[k]:offsets[k + 1]] = free[offsets[k]:offsets[k + 1]]
+        bits = ng.BitArray(len(free))
+        bits.Clear()
+        for i in np.flatnonzero(mask):
+            bits.Set(int(i))
+        return bits
+
+    def _embedding(self, k):
+        offsets = self._offsets()
+        return ng.la.Embedding(int(offsets[-1]), ng.IntRange(int(offsets[k]), int(offsets[k + 1])))
+
+    def _moduli(self):
+        """(shear, drained longitudinal modulus (Pa), d mu/dJ (J/mol)) of the reference state, as
+        coefficient functions (regions of a BodyRegions body differ)."""
+        p = self.problem
+        b = p.body
+        jo = b.lambda_o**3
+        xi = jo - 1
+        curvature = (1 + xi - 2 * p._chi * xi) / (xi * (1 + xi) ** 3)
+        slope = fr.R_GAS * p._T * jo * curvature + b.omega * b.G / b.lambda_o
+        return b.G / b.lambda_o, slope / b.omega, slope
+
+    def _u_block(self):
+        if self._u is None:
+            p = self.problem
+            V = p.space.components[0]
+            shear, longitudinal, _ = self._moduli()
+            u, v = V.TnT()
+            eps = lambda w: 0.5 * ((p.kin.F(w) - ng.Id(3)) + (p.kin.F(w) - ng.Id(3)).trans)  # noqa: E731
+            a = ng.BilinearForm(V, symmetric=True)
+            a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
+                  * ng.Trace(eps(v))) * p.kin.weight * ng.dx
+            pre = ng.Preconditioner(a, self.u_preconditioner)
+            a.Assemble()
+            self._u = (a, pre, self._embedding(0))
+        a, pre, E = self._u
+        return E @ pre @ E.T
+
+    def _mu_block(self):
+        p = self.problem
+        Q = p.space.components[1]
+        _, _, slope = self._moduli()
+        b, mus = p.body, p.mu_scale
+        q, w = Q.TnT()
+        mobility = fr.concentration(p.volume_ratio(), b.lambda_o, b.omega) * b.D / (fr.R_GAS * p._T)
+        s = ng.BilinearForm(Q, symmetric=True)
+        s += (p._dt * mus**2 * mobility * ng.InnerProduct(p.kin.grad(q), p.kin.grad(w))
+              + mus**2 / (b.omega * slope) * q * w) * p.kin.weight * ng.dx
+        m = p.membrane
+        if m is not None and not p.resistive:
+            ds = ng.ds(definedon=p.mesh.Boundaries(m.region))
+            cs = p.surface_concentration()
+            s += p._dt * mus**2 * cs * m.Ds / (fr.R_GAS * p._T) * ng.InnerProduct(
+                p.kin.surface_grad(q), p.kin.surface_grad(w)) * p.kin.weight * ds
+        if p.resistive:  # the interface exchange (mu - mu_s)/k: its mu-mu part
+            ds = ng.ds(definedon=p.mesh.Boundaries(m.region))
+            s += p._dt * mus**2 / m.k * q * w * p.kin.weight * ds
+        pre = ng.Preconditioner(s, "h1amg" if Q.ndof > 2000 else "direct")
+        s.Assemble()
+        E = self._embedding(1)
+        return E @ (-1 * pre) @ E.T, (s, pre)
+
+    # --- the solver ----------------------------------------------------------------
+
+    def factor(self, mat, freedofs):
+        p = self.problem
+        blocks, keep = [], []
+        surface = list(range(2, len(p.space.components)))
+        if surface:
+            blocks.append(mat.Inverse(self._mask(freedofs, surface), inverse="umfpack"))
+        blocks.append(self._u_block())
+        mu, forms = self._mu_block()
+        blocks.append(mu)
+        keep.append(forms)
+        if surface:
+            blocks.append(blocks[0])
+        pre = _Sequence(mat, blocks)
+        pre._keep = keep
+        return _Solve(self, mat, pre, freedofs)
+
+
+def make(name, problem):
+    """The linear solver object for ``problem`` by ``name`` (see :func:`choose`)."""
+    kind = choose(name, problem.space.ndof, problem.mesh.dim)
+    return Direct() if kind == "direct" else Iterative(problem)

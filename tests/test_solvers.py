@@ -1,0 +1,128 @@
+"""The linear solvers of Newton's tangent (gelsurf.solvers): the iterative path agrees with the
+direct one, "auto" chooses by size, a bad name is refused."""
+
+import numpy as np
+import pytest
+
+from gelsurf import solvers
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, Symmetry
+from gelsurf.cli import build_parser, main
+from gelsurf.equilibrium import bath_potential
+from gelsurf.errors import ConfigError
+from gelsurf.geometry import structured_box
+from gelsurf.history import Exponential
+from gelsurf.linear_poroelasticity import consolidation_coefficient
+from gelsurf.membrane import Membrane
+from gelsurf.problem import GelProblem
+from gelsurf.stepping import StepControl, integrate
+
+G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
+BODY = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI)
+MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
+L = 2e-4
+TAU = L**2 / consolidation_coefficient(G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T, D=D)
+FACES = "xmax|ymax|zmax"
+CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
+
+
+def cube(solver, membrane=False, k=0.0, n=2):
+    coat = Membrane(FACES, Gs=2 * G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI, k=k) if membrane else None
+    return GelProblem(structured_box(L, L, L, n, n, n), BODY,
+                      CORNER + [Bath(FACES, Exponential(MU0, MU0 / 2, 0.3 * TAU))], membrane=coat, solver=solver)
+
+
+def run(problem, steps=3):
+    """A few backward-Euler steps (as integrate() takes them); the states after each."""
+    states = []
+    for i in range(steps):
+        integrate(problem, problem.time + 1e-2 * TAU * (i + 1), StepControl(dt_initial=1e-2 * TAU * (i + 1)))
+        states.append(problem.state.vec.FV().NumPy().copy())
+    return states
+
+
+@pytest.mark.parametrize("membrane, k", [(False, 0.0), (True, 0.0), (True, 1e-3)],
+                         ids=["bare", "coated", "coated-resistive"])
+def test_iterative_path_gives_the_direct_solution(membrane, k):
+    """Free swelling of a small cube (bare, coated, coated with an interface resistance), three
+    steps: GMRES (relative tolerance 1e-10, no direct fallback on these sizes) reaches the
+    direct path's states to the Newton and solver tolerances."""
+    direct, iterative = cube("direct", membrane, k), cube("iterative", membrane, k)
+    assert isinstance(direct.linear_solver, solvers.Direct)
+    assert isinstance(iterative.linear_solver, solvers.Iterative)
+    for a, b in zip(run(direct), run(iterative)):
+        scale = np.abs(a).max()
+        assert np.abs(a - b).max() <= 1e-6 * scale
+    linear = iterative.linear_solver
+    assert linear.iterations and linear.fallbacks == 0
+    assert max(linear.iterations) < linear.maxiter
+
+
+def test_iterative_solve_of_one_tangent_matches_the_factorisation():
+    """One tangent of the coated cube: GMRES with the block preconditioner solves K x = r to
+    its relative tolerance (its residual; compared with UMFPACK, each field within 1e-5 of its largest value)."""
+    problem = cube("direct", membrane=True)
+    run(problem, steps=1)
+    iterative = solvers.Iterative(problem)
+    dt = 2e-2 * TAU  # the first Newton iteration of the next step
+    problem.previous.vec.data = problem.state.vec
+    problem._dt.Set(dt)
+    problem.set_time(problem.time + dt, dt)
+    problem.form.AssembleLinearization(problem.state.vec)
+    free = problem.space.FreeDofs()
+    r = problem.state.vec.CreateVector()
+    problem.form.Apply(problem.state.vec, r)
+    exact, approx = r.CreateVector(), r.CreateVector()
+    exact.data = solvers.Direct().factor(problem.form.mat, free) * r
+    approx.data = iterative.factor(problem.form.mat, free) * r
+    x, y = exact.FV().NumPy(), approx.FV().NumPy()
+    offsets = np.cumsum([0] + [c.ndof for c in problem.space.components])
+    errors = [np.abs(x[a:b] - y[a:b]).max() / np.abs(x[a:b]).max() for a, b in zip(offsets[:-1], offsets[1:])]
+    residual = r.CreateVector()
+    residual.data = r - problem.form.mat * approx
+    relative = np.abs(residual.FV().NumPy()[np.array(free)]).max() / np.abs(r.FV().NumPy()[np.array(free)]).max()
+    assert relative < 1e-8
+    assert max(errors) < 1e-5  # each field to its own scale: the tolerance is on the preconditioned residual
+    assert iterative.fallbacks == 0 and 0 < iterative.iterations[0] < iterative.maxiter
+
+
+def test_auto_chooses_by_size_and_dimension():
+    n = solvers.AUTO_MIN_DOFS
+    assert solvers.choose("auto", n - 1) == "direct"
+    assert solvers.choose("auto", n) == "iterative"
+    assert solvers.choose("auto", 10 * n, dim=2) == "direct"  # axisymmetric sections: always direct
+    assert solvers.choose("direct", 10 * n) == "direct"
+    assert solvers.choose("iterative", 10) == "iterative"
+    # the default is "auto", and every test problem is far below the threshold: direct
+    assert solvers.DEFAULT == "auto"
+    assert isinstance(cube(None).linear_solver, solvers.Direct)
+
+
+def test_module_default_is_what_problems_without_a_solver_take(monkeypatch):
+    monkeypatch.setattr(solvers, "DEFAULT", "iterative")
+    assert isinstance(cube(None).linear_solver, solvers.Iterative)
+    assert isinstance(cube("direct").linear_solver, solvers.Direct)
+
+
+def test_bad_solver_name_is_a_clear_error(monkeypatch, capsys):
+    with pytest.raises(ConfigError, match="solver = 'fast' is not one of 'auto', 'direct', 'iterative'"):
+        cube("fast")
+    monkeypatch.setattr(solvers, "DEFAULT", "umfpack")
+    with pytest.raises(ConfigError, match="'umfpack'"):
+        cube(None)
+    monkeypatch.setattr(solvers, "DEFAULT", "auto")
+    assert main(["run", "free-swelling", "--solver", "fast", "--help-config"]) == 2
+    err = capsys.readouterr().err
+    assert "gelsurf: error:" in err and "--solver" in err and "'fast'" in err
+
+
+def test_cli_flag_sets_the_default_for_the_run_only(monkeypatch):
+    seen = []
+    import gelsurf.cli as cli
+
+    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(solvers.DEFAULT) or 0)
+    assert build_parser().parse_args(["run", "free-swelling", "--solver", "iterative"]).solver == "iterative"
+    assert main(["run", "free-swelling", "--solver", "iterative"]) == 0
+    assert main(["run", "free-swelling"]) == 0
+    assert seen == ["iterative", "auto"]
+    assert solvers.DEFAULT == "auto"
