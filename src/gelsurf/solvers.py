@@ -13,10 +13,12 @@ preconditioner over the fields of the u–mu(–membrane) tangent ``[[A, B^T], [
 1. the membrane's surface fields (delta, and mu_s on a resistive interface): the exact
    factorisation of their block of the tangent (surface-sized; they are strongly coupled to u
    through J_s, so they are solved first and again last, as in a block LDU);
-2. the displacement: a preconditioner (``u_preconditioner``, NGSolve "h1amg" by default) of an
+2. the displacement: a preconditioner (``u_preconditioner``, NGSolve "bddc" by default) of an
    auxiliary linear-elastic form of the reference state, with the shear modulus G/lambda_o and
    the drained longitudinal modulus (d mu/dJ)/Omega of :mod:`gelsurf.linear_poroelasticity`;
-   set up once per problem;
+   set up once per problem and reused for every tangent (for P2 in 3-D the BDDC wirebasket
+   holds the vertex and edge DOFs, so this is in effect a sparse Cholesky factorisation of the
+   SPD auxiliary form, made once; "h1amg" on the P2 VectorH1 form needed ~300 GMRES iterations);
 3. the chemical potential: the Schur complement ``-(dt K + B A^-1 B^T)`` approximated by
    ``-(dt K + beta M)``, ``beta = mu_scale^2 / (Omega d mu/dJ)`` (M the P1 mass matrix, K the
    mobility Laplacian at the current J), with NGSolve's "h1amg"; rebuilt with each fresh
@@ -24,10 +26,7 @@ preconditioner over the fields of the u–mu(–membrane) tangent ``[[A, B^T], [
 
 GMRES that does not reach ``rtol`` in ``maxiter`` iterations is not trusted: that tangent is
 factorised directly instead (counted in ``fallbacks``), so Newton's convergence test
-(``|du.r| <= tolerance``) always sees an accurate correction.  Measured (BENCHMARKS.md,
-"Solvers"): at fixed mu the displacement block of this tangent is indefinite in the swelling
-transients (a compressed surface layer), so the SPD auxiliary form misses tens to hundreds of
-negative modes and GMRES then needs many iterations.
+(``|du.r| <= tolerance``) always sees an accurate correction.  Measured: BENCHMARKS.md, "Solvers".
 """
 
 from __future__ import annotations
@@ -46,11 +45,11 @@ SOLVERS = ("auto", "direct", "iterative")
 DEFAULT = "auto"
 
 # "auto" takes the iterative path for 3-D problems of at least this many unknowns.  Measured on
-# the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py): the iterative path was slower
-# than UMFPACK at every size measured (2.6e3-8.2e4 DOFs; its GMRES mostly hit maxiter and fell
-# back), so "auto" stays direct up to where UMFPACK's peak memory (~DOFs^1.3, 3.8 GiB at 82 000
-# DOFs) reaches the machine's 24 GiB, about 3e5 DOFs.  Every test problem is far smaller, so
-# "auto" is "direct" there.
+# the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py), per Newton iteration: the
+# iterative path is about as fast as UMFPACK up to ~4e4 DOFs and slower above (GMRES iterations
+# grow, 29 -> 153 from 2.6e3 to 8.2e4 DOFs), but needs half the memory.  UMFPACK's peak memory
+# (~DOFs^1.2, 3.8 GiB at 82 000 DOFs) reaches the machine's 24 GiB near 3e5 DOFs, so "auto" is
+# direct below that and iterative from there on.  Every test problem is far smaller.
 AUTO_MIN_DOFS = 300_000
 
 
@@ -164,7 +163,7 @@ class Iterative:
 
     name = "iterative"
 
-    def __init__(self, problem, rtol=1e-10, maxiter=300, u_preconditioner="h1amg"):
+    def __init__(self, problem, rtol=1e-10, maxiter=300, u_preconditioner="bddc"):
         self.problem, self.rtol, self.maxiter = problem, rtol, maxiter
         self.u_preconditioner = u_preconditioner
         self.iterations, self.fallbacks, self.fallback_seconds = [], 0, 0.0
