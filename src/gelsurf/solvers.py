@@ -85,14 +85,8 @@ class Direct:
         return mat.Inverse(freedofs, inverse=self.inverse)
 
 
-class _Sequence(ng.BaseMatrix):
-    """x = 0; for each block b: x += P_b (r - K x): a multiplicative (block Gauss–Seidel)
-    preconditioner with the approximate block inverses P_b (each acting on full vectors)."""
-
-    def __init__(self, K, blocks):
-        super().__init__()
-        self.K, self.blocks = K, blocks
-        self.res, self.tmp = K.CreateColVector(), K.CreateColVector()
+class _ShapedLikeK(ng.BaseMatrix):
+    """An operator with the shape and the vectors of the matrix ``self.K``."""
 
     def Height(self):
         return self.K.height
@@ -105,6 +99,16 @@ class _Sequence(ng.BaseMatrix):
 
     def CreateRowVector(self):
         return self.K.CreateRowVector()
+
+
+class _Sequence(_ShapedLikeK):
+    """x = 0; for each block b: x += P_b (r - K x): a multiplicative (block Gauss–Seidel)
+    preconditioner with the approximate block inverses P_b (each acting on full vectors)."""
+
+    def __init__(self, K, blocks):
+        super().__init__()
+        self.K, self.blocks = K, blocks
+        self.res, self.tmp = K.CreateColVector(), K.CreateColVector()
 
     def Mult(self, r, x):
         x[:] = 0
@@ -117,7 +121,7 @@ class _Sequence(ng.BaseMatrix):
             x.data += self.tmp
 
 
-class _Solve(ng.BaseMatrix):
+class _Solve(_ShapedLikeK):
     """``K^-1`` by GMRES with the preconditioner ``pre``.  When GMRES misses the tolerance, K is
     factorised (UMFPACK) and that factorisation serves this and every later solve with K."""
 
@@ -125,18 +129,6 @@ class _Solve(ng.BaseMatrix):
         super().__init__()
         self.owner, self.K, self.pre, self.freedofs = owner, K, pre, freedofs
         self.direct = None
-
-    def Height(self):
-        return self.K.height
-
-    def Width(self):
-        return self.K.width
-
-    def CreateColVector(self):
-        return self.K.CreateColVector()
-
-    def CreateRowVector(self):
-        return self.K.CreateRowVector()
 
     def Mult(self, r, x):
         from ngsolve.krylovspace import GMResSolver
