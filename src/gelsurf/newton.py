@@ -44,7 +44,7 @@ class Tangent:
 REUSE_CONTRACTION = 1e-2
 
 
-def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25, inverse="umfpack",
+def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25,
            update_tolerance=None, line_search=False, stall_factor=None, linear=None):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
@@ -64,12 +64,11 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
     reached the floor set by round-off in the residual and the linear solve.
 
     ``linear`` (a :mod:`gelsurf.solvers` object with ``factor(mat, freedofs)``) solves with the
-    tangent; by default ``solvers.Direct(inverse)``, the ``Inverse(freedofs, inverse=inverse)`` of
-    the assembled matrix."""
+    tangent; by default ``solvers.Direct()``, UMFPACK's factorisation of the assembled matrix."""
     with threadpool_limits(1, user_api="blas"):
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
                        tangent=tangent or Tangent(), max_iterations=max_iterations,
-                       linear=linear or Direct(inverse), update_tolerance=update_tolerance,
+                       linear=linear or Direct(), update_tolerance=update_tolerance,
                        line_search=line_search, stall_factor=stall_factor)
 
 
