@@ -14,11 +14,11 @@ then the same mesh is generated again and distributed with ``ngmesh.Distribute(c
 (NGSolve keeps no elements on rank 0: with 2 ranks rank 1 holds the whole mesh, the
 distributed code paths run all the same; a real split needs 3 or more ranks).
 
-GelProblem is used unchanged except for two things that docs/mpi.md lists as the changes
+GelProblem is used unchanged except for one thing that docs/mpi.md lists among the changes
 gelsurf needs: ``admissible()`` is replaced by a rank-reduced version (the serial one
 calls ``np.argmin`` on the rank's own quadrature points: empty on rank 0, and ranks would
-take different branches), and Newton's ``inverse`` is "masterinverse" (the matrix is
-gathered to rank 0 and factorised there by UMFPACK; MUMPS is not in the wheels).  After
+take different branches).  Newton's UMFPACK factorisation of the parallel matrix gathers
+it to rank 0, as "masterinverse" does (MUMPS is not in the wheels).  After
 the steps the last tangent is also solved by GMRes with a BDDC preconditioner and
 compared with the direct solve.
 
@@ -72,8 +72,7 @@ def make_problem(mesh, coated, mu0, mu1, ramp):
     if coated:
         lambda_so = float(reference_stretch(mu0, G=1e4, chi=0.2, omega=BODY["omega"], T=T))
         membrane = Membrane(BATH, Gs=1e4, lambda_so=lambda_so, h=1e-5, Ds=1e-9, omega=BODY["omega"], chi_s=0.2)
-    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane,
-                      newton_options={"inverse": "masterinverse"})
+    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane)  # UMFPACK: gathered to rank 0
 
 
 def parallel_admissible(problem):
