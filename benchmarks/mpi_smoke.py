@@ -14,11 +14,9 @@ then the same mesh is generated again and distributed with ``ngmesh.Distribute(c
 (NGSolve keeps no elements on rank 0: with 2 ranks rank 1 holds the whole mesh, the
 distributed code paths run all the same; a real split needs 3 or more ranks).
 
-GelProblem is used unchanged except for one thing that docs/mpi.md lists among the changes
-gelsurf needs: ``admissible()`` is replaced by a rank-reduced version (the serial one
-calls ``np.argmin`` on the rank's own quadrature points: empty on rank 0, and ranks would
-take different branches).  Newton's UMFPACK factorisation of the parallel matrix gathers
-it to rank 0, as "masterinverse" does (MUMPS is not in the wheels).  After
+GelProblem is used unchanged (its ``admissible()`` reduces over the ranks; Newton's UMFPACK
+factorisation of the parallel matrix gathers it to rank 0, as "masterinverse" does; MUMPS
+is not in the wheels).  After
 the steps the last tangent is also solved by GMRes with a BDDC preconditioner and
 compared with the direct solve.
 
@@ -75,37 +73,13 @@ def make_problem(mesh, coated, mu0, mu1, ramp):
     return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane)  # UMFPACK: gathered to rank 0
 
 
-def parallel_admissible(problem):
-    """GelProblem.admissible reduced over the ranks: every rank gets the same answer
-    (the serial check on ranks that have elements, 'ok' on the others)."""
-    serial = problem.admissible
-    has_volume = problem.mesh.ne > 0
-    has_surface = (problem.membrane is None or
-                   int(np.count_nonzero(problem.mesh.Boundaries(problem.membrane.region).Mask())) > 0)
-
-    def admissible():
-        if has_volume and has_surface:
-            ok, why = serial()
-        elif has_volume:  # volume elements but none of the membrane's faces here
-            saved, problem.membrane = problem.membrane, None
-            try:
-                ok, why = serial()
-            finally:
-                problem.membrane = saved
-        else:
-            ok, why = True, ""
-        whys = COMM.allgather(why if not ok else "")
-        return bool(COMM.allreduce(ok, op=MPI.LAND)), next((w for w in whys if w), "")
-
-    return admissible
-
-
 def run_steps(problem, steps, dt):
     """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping)."""
-    iterations = []
+    iterations, inflow = [], 0.0
     for k in range(steps):
         iterations.append(problem.advance(dt * 2**k))
-    return iterations
+        inflow += problem.last_inflow  # through the bath: a reduction of the residual over the ranks
+    return iterations, inflow
 
 
 def vertex_values(problem):
@@ -140,8 +114,9 @@ def bddc_check(problem):
     return ng.Norm(diff) / ng.Norm(direct), solver.iterations
 
 
-def summary(problem, iterations, seconds):
-    return {"iterations": iterations, "volume": problem.volume(), "solvent": problem.total_solvent(),
+def summary(problem, stepped, seconds):
+    iterations, inflow = stepped
+    return {"iterations": iterations, "volume": problem.volume(), "solvent": problem.total_solvent(), "inflow": inflow,
             "ndof": problem.space.ndofglobal, "seconds": seconds}
 
 
@@ -182,7 +157,6 @@ def main():
     elements = COMM.allreduce(mesh.ne)
     local = COMM.gather(mesh.ne)
     problem = make_problem(mesh, args.coated, mu0, mu1, ramp)
-    problem.admissible = parallel_admissible(problem)
     problem._bddc = ng.Preconditioner(problem.form, "bddc")  # updated with every tangent assembly
     COMM.Barrier()
     started = time.perf_counter()
@@ -211,6 +185,7 @@ def main():
     rows = [
         ("volume", abs(distributed["volume"] / serial["volume"] - 1), f"{serial['volume']:.12e} m^3"),
         ("total solvent", abs(distributed["solvent"] / serial["solvent"] - 1), f"{serial['solvent']:.12e} mol"),
+        ("inflow from the bath", abs(distributed["inflow"] / serial["inflow"] - 1), f"{serial['inflow']:.12e} mol"),
         ("u at vertices", float(np.max(np.abs(u - u_ref)) / np.max(np.abs(u_ref))),
          f"max |u| {np.max(np.abs(u_ref)):.6e} m"),
         ("mu at vertices", float(np.max(np.abs(mu - mu_ref)) / np.max(np.abs(mu_ref))),

@@ -1,6 +1,7 @@
 """GelProblem distributed with MPI (issue 8, item 5; docs/mpi.md): the same free-swelling and
 coated cube steps on 3 ranks (rank 0 keeps no elements, so 2 workers share the mesh) as
-serially, compared vertex by vertex by benchmarks/mpi_smoke.py.  Needs the ``mpi`` extra
+serially, compared vertex by vertex, in volume, solvent and bath inflow (reduced over the
+ranks) by benchmarks/mpi_smoke.py; GelProblem's own admissibility check agrees across ranks.  Needs the ``mpi`` extra
 (mpi4py and the MPICH wheel, installed by ``make test``); skipped without it."""
 
 import os
@@ -31,7 +32,8 @@ def test_three_ranks_give_the_serial_steps(coated):
     assert "PASS" in out
     serial, distributed = re.search(r"serial (\[.*?\]), distributed (\[.*?\])", out).groups()
     assert serial == distributed  # the same Newton iterations, step by step
-    differences = [float(v) for v in re.findall(r"relative difference (\S+)", out)]
-    assert len(differences) >= 4 and max(differences) <= 1e-8
+    differences = dict(re.findall(r"^  (\S.*?\S)\s+relative difference (\S+)", out, re.M))
+    assert {"volume", "total solvent", "inflow from the bath", "u at vertices", "mu at vertices"} <= set(differences)
+    assert max(float(v) for v in differences.values()) <= 1e-8
     local = re.search(r"elements per rank (\[[^\]]*\])", out).group(1)
     assert local.startswith("[0,") and local.count(",") == 2  # rank 0 empty, two workers hold the mesh

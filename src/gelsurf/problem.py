@@ -362,8 +362,10 @@ class GelProblem:
 
     def _bath_inflow(self):
         """Solvent that entered through the bath boundaries during the last step (mol),
-        from the residual of the solvent balance at the prescribed-mu DOFs."""
-        if not self._bath_dofs.any():
+        from the residual of the solvent balance at the prescribed-mu DOFs (summed over the ranks of
+        a distributed mesh: each holds its share of the residual)."""
+        comm = self.mesh.comm
+        if comm.size == 1 and not self._bath_dofs.any():
             return 0.0
         if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
             one = ng.GridFunction(self.space)
@@ -373,7 +375,8 @@ class GelProblem:
             self._bath_ones = one.vec.FV().NumPy()[self._bath_dofs].copy()
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
-        return -float(np.dot(r.FV().NumPy()[self._bath_dofs], self._bath_ones)) / self.mu_scale
+        inflow = -float(np.dot(r.FV().NumPy()[self._bath_dofs], self._bath_ones)) / self.mu_scale
+        return inflow if comm.size == 1 else comm.Sum(inflow)
 
     def _flux_rate(self):
         rate = 0.0
@@ -520,7 +523,18 @@ class GelProblem:
     def admissible(self):
         """(ok, why): every quadrature point has a finite J > 0 and c > 0 (xi = Jo J - 1 > 0)
         and, on the membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
-        the time and the worst point."""
+        the time and the worst point.  On a distributed mesh every rank checks its own
+        elements and all get the same answer (docs/mpi.md)."""
+        comm = self.mesh.comm
+        if comm.size == 1:
+            return self._admissible_here()
+        ok, why = self._admissible_here() if self.mesh.ne > 0 else (True, "")
+        if comm.Min(int(ok)) == 1:
+            return True, ""
+        return False, next(w for w in comm.mpi4py.allgather(why) if w)
+
+    def _admissible_here(self):
+        """:meth:`admissible` on this process's elements."""
         J = self._at_quadrature_points(self.volume_ratio())
         if not hasattr(self, "_jo"):  # lambda_o^3 at the quadrature points (per region)
             self._jo = self._at_quadrature_points(ng.CF(self.body.lambda_o**3))
@@ -530,7 +544,7 @@ class GelProblem:
             what = (f"J = {J[k]:.4g} is not finite" if not finite else f"J = {J[k]:.4g} <= 0" if J[k] <= 0
                     else f"c <= 0 (J = {J[k]:.4g} <= 1/lambda_o^3 = {J[k] / (xi[k] + 1):.4g})")
             return False, f"inadmissible state in the step from t = {self.time:.6g} s: {what} {self._point(k)}"
-        if self.membrane is None:
+        if self.membrane is None or not self._has_membrane_faces():
             return True, ""
         delta = self._at_surface_points(self.thickness_stretch())
         Js = self._at_surface_points(self.area_stretch())
@@ -544,6 +558,13 @@ class GelProblem:
                 f"c_s <= 0 (delta J_s = {d * j:.4g} <= 1/lambda_so^3 = {self.membrane.lambda_so**-3:.4g})")
         return False, (f"inadmissible membrane state in the step from t = {self.time:.6g} s: {what} "
                        f"{self._point(k, surface=True)}")
+
+    def _has_membrane_faces(self):
+        """Whether this process's part of the mesh has faces of the membrane (always, serially)."""
+        if not hasattr(self, "_membrane_faces"):
+            self._membrane_faces = self.mesh.comm.size == 1 or bool(
+                np.count_nonzero(self.mesh.Boundaries(self.membrane.region).Mask()))
+        return self._membrane_faces
 
     def _point(self, k, surface=False):
         """'at (x, y, z) = (...) m in region ...': where quadrature point ``k`` of
