@@ -157,3 +157,14 @@ def test_layer_model_agrees_on_the_stretch_and_advances_further(tmp_path, ratche
     assert s["advance_per_cycle_mm"] == pytest.approx(peak["predicted_chord_shortening_mm"], rel=0.1)
     assert s["advance_per_cycle_mm"] > ratchet[0]["advance_per_cycle_mm"]
     assert s["model"] == "coating as a layer"
+
+
+def test_every_cycle_advances_the_crawler_alike(tmp_path):
+    """The gait is periodic: the beam is straight again after each cycle, so a second cycle
+    bends it to the same peak and advances it by the same amount (up to the quasi-static
+    lag, ~1e-5 of L per cycle)."""
+    s, series = run(tmp_path, "cycle.count=2")
+    first, second = s["advances_mm"]
+    assert second == pytest.approx(first, rel=1e-3)
+    assert s["peaks"][1]["chord_shortening_mm"] == pytest.approx(s["peaks"][0]["chord_shortening_mm"], rel=1e-5)
+    assert series["x_p_m"][-1] == pytest.approx(1e-3 * (first + second), rel=2e-3)
