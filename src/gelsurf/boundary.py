@@ -13,6 +13,14 @@ from .history import Constant
 AXES = {"x": 0, "y": 1, "z": 2, "r": 0}
 
 
+def _require_axis(axis, what):
+    """A ConfigError naming ``what`` (e.g. "symmetry axis 'q' on 'xmin'") unless ``axis`` is in AXES."""
+    if axis not in AXES:
+        from .errors import ConfigError
+
+        raise ConfigError(f"{what} must be one of x, y, z, r")
+
+
 @dataclass(frozen=True)
 class Symmetry:
     """Zero normal displacement on a plane ``axis = const`` (also the axis r = 0)."""
@@ -21,10 +29,7 @@ class Symmetry:
     axis: str
 
     def __post_init__(self):
-        if self.axis not in AXES:
-            from .errors import ConfigError
-
-            raise ConfigError(f"symmetry axis {self.axis!r} on {self.boundary!r} must be one of x, y, z, r")
+        _require_axis(self.axis, f"symmetry axis {self.axis!r} on {self.boundary!r}")
 
 
 @dataclass(frozen=True)
@@ -36,10 +41,7 @@ class EdgeSupport:
     axis: str
 
     def __post_init__(self):
-        if self.axis not in AXES:
-            from .errors import ConfigError
-
-            raise ConfigError(f"support axis {self.axis!r} on edge {self.edge!r} must be one of x, y, z, r")
+        _require_axis(self.axis, f"support axis {self.axis!r} on edge {self.edge!r}")
 
 
 @dataclass(frozen=True)
@@ -61,8 +63,7 @@ class DirectionalFriction:
     def __post_init__(self):
         from .errors import ConfigError
 
-        if self.axis not in AXES:
-            raise ConfigError(f"friction axis {self.axis!r} on edge {self.edge!r} must be one of x, y, z")
+        _require_axis(self.axis, f"friction axis {self.axis!r} on edge {self.edge!r}")
         for name in ("forward", "backward", "viscosity"):
             value = getattr(self, name)
             if not value >= 0 or (name != "backward" and value == float("inf")):

@@ -47,6 +47,7 @@ class _Edge:
                            **{f"dirichlet{names[k]}_bbnd": friction.edge})
         self.dofs = np.zeros(problem.space.ndof, dtype=bool)  # the edge's axis DOFs in the product space
         self.dofs[: held.ndof] = ~np.array(list(held.FreeDofs()), dtype=bool)
+        self.indices = [int(i) for i in np.flatnonzero(self.dofs)]
         one = ng.GridFunction(problem.space)  # the unit translation along the axis
         one.components[0].Set(ng.CF(tuple(float(i == k) for i in range(mesh.dim))))
         self.unit = one.vec.FV().NumPy()[self.dofs].copy()
@@ -95,8 +96,8 @@ class FrictionContacts:
         free = ng.BitArray(free)
         for e in self.edges:
             if e.state == STICK:
-                for i in np.flatnonzero(e.dofs):
-                    free.Clear(int(i))
+                for i in e.indices:
+                    free.Clear(i)
         return free
 
     def hold(self):
@@ -124,17 +125,27 @@ class FrictionContacts:
         raise NewtonFailure(f"the stick/slide states of the friction edges did not settle in {MAX_PASSES} "
                             f"passes (last: {dict(zip((e.friction.edge for e in self.edges), self.states))})")
 
-    def _switch(self):
-        """Change every inconsistent edge's state; True if any changed."""
+    def _residual(self):
+        """The problem's residual at its current state, as an array."""
         p = self.problem
         residual = p.state.vec.CreateVector()
         p.form.Apply(p.state.vec, residual)
-        r = residual.FV().NumPy()
+        return residual.FV().NumPy()
+
+    @staticmethod
+    def _held_reaction(e, r):
+        """The substrate's force on the body (N) at the sticking edge ``e``: the residual ``r``
+        at its held DOFs, weighted by the unit translation."""
+        return float(np.dot(r[e.dofs], e.unit))
+
+    def _switch(self):
+        """Change every inconsistent edge's state; True if any changed."""
+        r = self._residual()
         changed = False
         for e in self.edges:
             f = e.friction
             if e.state == STICK:
-                reaction = float(np.dot(r[e.dofs], e.unit))
+                reaction = self._held_reaction(e, r)
                 if reaction < -f.forward * e.length - self.force_tolerance:
                     e.state, changed = FORWARD, True
                 elif reaction > f.backward * e.length + self.force_tolerance:
@@ -158,9 +169,7 @@ class FrictionContacts:
         if e.state != STICK:
             velocity = self.slip(e) / p._last_dt if p._last_dt else 0.0
             return (float(e.force.Get()) - e.friction.viscosity * velocity) * e.length
-        residual = p.state.vec.CreateVector()
-        p.form.Apply(p.state.vec, residual)
-        return float(np.dot(residual.FV().NumPy()[e.dofs], e.unit))
+        return self._held_reaction(e, self._residual())
 
     def position(self, name):
         """Mean coordinate of edge ``name`` along its axis in the current configuration (m)."""

@@ -327,7 +327,7 @@ class GelProblem:
                           tangent=self._tangent, linear=self.linear_solver, **self._newton_options)
 
         try:
-            iterations = self.contacts.solve(solve) if self.contacts else solve(self.space.FreeDofs())
+            iterations = self.contacts.solve(solve) if self.contacts else solve(self._freedofs())
             self.last_assemblies = self._tangent.assemblies - assemblies
         except NewtonFailure:
             if self.contacts:
