@@ -1,9 +1,11 @@
 """GelProblem distributed with MPI (issue 8, item 5; docs/mpi.md): the same free-swelling and
 coated cube steps on 3 ranks (rank 0 keeps no elements, so 2 workers share the mesh) as
 serially, compared vertex by vertex, in volume, solvent and bath inflow (reduced over the
-ranks) by benchmarks/mpi_smoke.py; GelProblem's own admissibility check agrees across ranks.  Needs the ``mpi`` extra
+ranks) by benchmarks/mpi_smoke.py; GelProblem's own admissibility check agrees across ranks.
+Then ``mpiexec gelsurf run free-swelling`` end to end against the serial run.  Needs the ``mpi`` extra
 (mpi4py and the MPICH wheel, installed by ``make test``); skipped without it."""
 
+import json
 import os
 import re
 import shutil
@@ -11,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,10 +23,14 @@ pytest.importorskip("mpi4py")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install gelsurf[mpi])")
 
 
+def _mpiexec_env():
+    return dict(os.environ, OMP_NUM_THREADS="1",
+                PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+
+
 @pytest.mark.parametrize("coated", [False, True], ids=["free-swelling", "coated"])
 def test_three_ranks_give_the_serial_steps(coated):
-    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=os.pathsep.join([str(ROOT / "src"),
-                                                                            os.environ.get("PYTHONPATH", "")]))
+    env = _mpiexec_env()
     argv = [MPIEXEC, "-n", "3", sys.executable, str(ROOT / "benchmarks" / "mpi_smoke.py"), "--rtol", "1e-8"]
     proc = subprocess.run(argv + (["--coated"] if coated else []), env=env, capture_output=True, text=True,
                           timeout=600)
@@ -37,3 +44,52 @@ def test_three_ranks_give_the_serial_steps(coated):
     assert max(float(v) for v in differences.values()) <= 1e-8
     local = re.search(r"elements per rank (\[[^\]]*\])", out).group(1)
     assert local.startswith("[0,") and local.count(",") == 2  # rank 0 empty, two workers hold the mesh
+
+
+def _gelsurf(*args, ranks=None, timeout=600):
+    launcher = [MPIEXEC, "-n", str(ranks)] if ranks else []
+    return subprocess.run([*launcher, sys.executable, "-m", "gelsurf", *args], env=_mpiexec_env(),
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _table(folder):
+    lines = (folder / "timeseries.csv").read_text().splitlines()
+    return lines[0], np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+
+
+@pytest.mark.parametrize("settings", [[], ["membrane.coated=true"], ["geometry.shape='disk'"]],
+                         ids=["cube", "coated-cube", "curved-disk"])
+def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, settings):
+    """``mpiexec -n 3 gelsurf run free-swelling`` (the mesh made on rank 0 and split over two
+    workers) records the serial run's time series and summary: the same steps and Newton
+    iterations, every recorded value to round-off (1e-9 of its column's size).  The disk
+    checks that the workers' parts are curved to the true rim as the serial mesh is."""
+    sets = [arg for s in settings for arg in ("--set", s)]
+    serial, distributed = tmp_path / "serial", tmp_path / "mpi"
+    for folder, ranks in ((serial, None), (distributed, 3)):
+        proc = _gelsurf("run", "free-swelling", "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("free-swelling complete") == 1  # rank 0 alone reports
+    a, b = (json.loads((f / "summary.json").read_text()) for f in (serial, distributed))
+    assert b["status"] == "complete" and b["mpi_ranks"] == 3 and "mpi_ranks" not in a
+    for key in ("steps", "rejected_steps", "newton_iterations", "mesh", "dofs"):
+        assert b[key] == a[key], key
+    assert b["stretch_fe"] == pytest.approx(a["stretch_fe"], rel=1e-12)
+    assert b.get("membrane", {}).keys() == a.get("membrane", {}).keys()
+    for key, value in a.get("membrane", {}).items():
+        assert b["membrane"][key] == pytest.approx(value, rel=1e-10), key
+    (head_a, ta), (head_b, tb) = _table(serial), _table(distributed)
+    assert head_a == head_b and ta.shape == tb.shape
+    assert np.all(np.abs(tb - ta) <= 1e-9 * np.abs(ta).max(axis=0))
+    parts = re.findall(r'part="(\d+)"', (distributed / "fields.pvd").read_text())
+    assert sorted(set(parts)) == ["1", "2"]  # one VTK piece per worker, none from rank 0
+
+
+def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
+    proc = _gelsurf("run", "free-swelling", "--set", "body.G=-1", "--out", str(tmp_path / "bad"), ranks=3,
+                    timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
+    proc = _gelsurf("run", "crawler", "--out", str(tmp_path / "crawler"), ranks=2, timeout=120)
+    assert proc.returncode == 2 and "runs on one process only" in proc.stderr
+    assert not (tmp_path / "crawler").exists()

@@ -17,9 +17,10 @@ import difflib
 import importlib
 import json
 import sys
+import traceback
 from pathlib import Path
 
-from . import checkpoint, solvers
+from . import checkpoint, parallel, solvers
 from .checkpoint import Checkpoints, Interrupted
 from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
@@ -177,7 +178,9 @@ def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
     resumable scenario checkpoints every ``args.checkpoint_every`` steps and stops cleanly
     on SIGINT/SIGTERM (status "partial")."""
     info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
-    resumable = getattr(scenario, "resumable", False)
+    if parallel.ranks() > 1:
+        info["mpi_ranks"] = parallel.ranks()
+    resumable = getattr(scenario, "resumable", False) and parallel.ranks() == 1  # no checkpoints under MPI yet
     every = checkpoint.DEFAULT_EVERY if args.checkpoint_every is None else args.checkpoint_every
     with ResultDir(path, force=args.force, resume=saved is not None,
                    info=dict(info, resumed_from=saved[0]["where"]) if saved else info) as out:
@@ -194,7 +197,8 @@ def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
         out.complete(summary)
     if resumable:
         out.checkpoints.remove()
-    print(f"gelsurf: {scenario.name} complete, results in {out.path}")
+    if parallel.is_root():
+        print(f"gelsurf: {scenario.name} complete, results in {out.path}")
     return json.loads((out.path / SUMMARY).read_text())
 
 
@@ -313,7 +317,8 @@ def _sweep(scenario, args, key: str, values: list) -> int:
                 k: v for k, v in summary.items() if k not in ("parameters", "status", "value", "directory")}})
         combine = getattr(scenario, "combine", None)
         out.complete(dict((combine(runs, out) if combine else None) or {}))
-    print(f"gelsurf: {scenario.name} sweep over {key} complete ({len(runs)} runs), results in {out.path}")
+    if parallel.is_root():
+        print(f"gelsurf: {scenario.name} sweep over {key} complete ({len(runs)} runs), results in {out.path}")
     return 0
 
 
@@ -338,7 +343,14 @@ def _cmd_run_with(args) -> int:
         if default:
             print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
+    if parallel.ranks() > 1 and not getattr(scenario, "parallel", False):
+        raise ConfigError(f"scenario '{scenario.name}' runs on one process only, not under mpiexec "
+                          f"({parallel.ranks()} MPI ranks); on several ranks gelsurf runs free-swelling")
+    if parallel.ranks() > 1 and args.solver == "iterative":
+        solvers.choose(args.solver, 0)  # refused before the result folder is made
     if args.resume is not None:
+        if parallel.ranks() > 1:
+            raise ConfigError("--resume under mpiexec: runs on several MPI ranks write no checkpoints yet")
         return _resume(scenario, args)
     args.mesh = args.mesh or "default"
     if len(args.sweep) > 1:
@@ -408,7 +420,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except GelsurfError as err:
         message = " ".join(line.strip() for line in str(err).splitlines() if line.strip())
-        print(f"gelsurf: error: {message or type(err).__name__}", file=sys.stderr)
+        if parallel.is_root_or_serial():  # under MPI every rank has the same error: print it once
+            print(f"gelsurf: error: {message or type(err).__name__}", file=sys.stderr)
         return 2
     except Interrupted as stop:
         print(f"gelsurf: {stop}", file=sys.stderr)
@@ -418,6 +431,11 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except SystemExit as exit_:  # --help
         return exit_.code if isinstance(exit_.code, int) else 0
+    except Exception:  # a bug: under MPI the other ranks must not wait for this one forever
+        if parallel.ranks_or_serial() > 1:
+            traceback.print_exc()
+            parallel.abort(1)
+        raise
 
 
 if __name__ == "__main__":

@@ -14,11 +14,13 @@ import math
 import tempfile
 from pathlib import Path
 
+import netgen.meshing
 import ngsolve
 from netgen.occ import X, Y, Z, Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane
 from netgen.read_gmsh import ReadGmsh
 from ngsolve.meshes import MakeStructured3DMesh
 
+from . import parallel
 from .errors import MeshError
 
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
@@ -53,7 +55,9 @@ def _name_faces(shape, names):
 
 
 def _occ_mesh(shape, *, maxh, dim=3, **options):
-    return ngsolve.Mesh(OCCGeometry(shape, dim=dim).GenerateMesh(maxh=maxh, **options))
+    """The mesh of ``shape``; under MPI made on rank 0 and distributed (:func:`parallel.mesh`)."""
+    geometry = OCCGeometry(shape, dim=dim)
+    return parallel.mesh(lambda: geometry.GenerateMesh(maxh=maxh, **options), geometry)
 
 
 def box(lx, ly, lz, *, maxh, origin=(0.0, 0.0, 0.0)):
@@ -278,10 +282,10 @@ def _named_gmsh_lines(lines, path):
     return ["$MeshFormat", *header, "$EndMeshFormat", *block, *body]
 
 
-def _nonempty(mesh, path):
-    if mesh.ne == 0:
+def _nonempty(ngmesh, path):
+    if ngmesh.ne == 0:
         raise MeshError(f"mesh file {path} contains no elements")
-    return mesh
+    return ngmesh
 
 
 def read_gmsh(path):
@@ -295,15 +299,20 @@ def read_gmsh(path):
     except (OSError, UnicodeDecodeError) as err:
         raise MeshError(f"cannot read Gmsh mesh {path}: {err}") from err
     lines = _named_gmsh_lines(lines, path)
-    with tempfile.TemporaryDirectory() as tmp:
-        copy = Path(tmp) / "mesh.msh"
-        copy.write_text("\n".join(lines) + "\n")
-        try:
-            with contextlib.redirect_stdout(io.StringIO()):  # ReadGmsh prints a warning per file
-                mesh = ngsolve.Mesh(ReadGmsh(str(copy)))
-        except Exception as err:  # the reader raises bare Exception/KeyError/IndexError on bad input
-            raise MeshError(f"cannot read Gmsh mesh {path}: {err!r}") from err
-    return _nonempty(mesh, path)
+
+    def read():
+        with tempfile.TemporaryDirectory() as tmp:
+            copy = Path(tmp) / "mesh.msh"
+            copy.write_text("\n".join(lines) + "\n")
+            try:
+                with contextlib.redirect_stdout(io.StringIO()):  # ReadGmsh prints a warning per file
+                    return _nonempty(ReadGmsh(str(copy)), path)
+            except MeshError:
+                raise
+            except Exception as err:  # the reader raises bare Exception/KeyError/IndexError on bad input
+                raise MeshError(f"cannot read Gmsh mesh {path}: {err!r}") from err
+
+    return parallel.mesh(read)
 
 
 def load_mesh(path):
@@ -316,11 +325,16 @@ def load_mesh(path):
                         f"accepted: {', '.join(MESH_SUFFIXES)}")
     if not path.is_file():
         raise MeshError(f"mesh file {path} does not exist")
-    try:
-        mesh = ngsolve.Mesh(str(path))
-    except Exception as err:  # netgen raises NgException for unreadable files
-        raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
-    return _nonempty(mesh, path)
+
+    def read():
+        ngmesh = netgen.meshing.Mesh()
+        try:
+            ngmesh.Load(str(path))
+        except Exception as err:  # netgen raises NgException for unreadable files
+            raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
+        return _nonempty(ngmesh, path)
+
+    return parallel.mesh(read)
 
 
 # --- checks ------------------------------------------------------------------------------

@@ -6,7 +6,8 @@ one.  ``summary.json`` says ``"status": "running"`` from the moment a run
 starts, and only :meth:`ResultDir.complete` turns it into ``"complete"``; a
 run that raises (or ends without completing) leaves ``"failed"`` with a
 ``"reason"``, one stopped by a signal ``"partial"`` (:meth:`ResultDir.partial`).
-A lock file holding the pid keeps two runs out of one folder.
+A lock file holding the pid keeps two runs out of one folder.  Under MPI only rank 0
+writes (:mod:`gelsurf.parallel`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import parallel
 from .errors import GelsurfError
 
 SUMMARY = "summary.json"
@@ -126,6 +128,12 @@ class ResultDir:
         self.status = "running"
         self.files: list[str] = []
         self._lock = self.path / LOCK
+        self._writer = parallel.is_root()  # under MPI, rank 0 writes; the others only name files
+        self._t0 = time.perf_counter()
+        self._started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+        parallel.on_root(lambda: self._open(force, resume))
+
+    def _open(self, force: bool, resume: bool) -> None:
         try:
             self.path.mkdir(parents=True, exist_ok=True)
         except OSError as err:
@@ -144,8 +152,6 @@ class ResultDir:
                     hint = ", or --resume to continue it" if old in ("partial", "running") else ""
                     raise GelsurfError(f"result folder '{self.path}' already holds a result "
                                        f"(summary.json, status {old}); use --force to overwrite it{hint}")
-            self._t0 = time.perf_counter()
-            self._started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
             self._write_summary({})
         except BaseException:
             self._lock.unlink(missing_ok=True)
@@ -173,6 +179,8 @@ class ResultDir:
         raise GelsurfError(f"cannot lock result folder '{self.path}': lock file {LOCK} keeps reappearing")
 
     def _write_summary(self, items: dict) -> None:
+        if not self._writer:
+            return
         summary = {"status": self.status, **self.info, **items}
         summary["status"] = self.status
         summary["started"] = self._started
@@ -190,13 +198,19 @@ class ResultDir:
         return self.path / name
 
     def write_json(self, name: str, obj: Any) -> None:
-        write_json(self.file(name), obj)
+        path = self.file(name)
+        if self._writer:
+            write_json(path, obj)
 
     def write_csv(self, name: str, columns: dict[str, Any]) -> None:
-        write_csv(self.file(name), columns)
+        path = self.file(name)
+        if self._writer:
+            write_csv(path, columns)
 
     def save_figure(self, fig, name: str, **savefig_kwargs) -> None:
-        save_figure(fig, self.file(name), **savefig_kwargs)
+        path = self.file(name)
+        if self._writer:
+            save_figure(fig, path, **savefig_kwargs)
 
     def complete(self, summary: dict) -> None:
         """Write the final summary with status "complete" and release the folder."""
@@ -220,7 +234,8 @@ class ResultDir:
         except BaseException:
             self.status = "running"
             raise
-        self._lock.unlink(missing_ok=True)
+        if self._writer:
+            self._lock.unlink(missing_ok=True)
 
     def __enter__(self) -> ResultDir:
         return self

@@ -37,6 +37,7 @@ import ngsolve as ng
 import numpy as np
 
 from . import flory_rehner as fr
+from . import parallel
 from .errors import ConfigError
 
 SOLVERS = ("auto", "direct", "iterative")
@@ -65,8 +66,14 @@ def check(name):
 
 
 def choose(name, ndof, dim=3):
-    """"direct" or "iterative" for a problem of ``ndof`` unknowns on a ``dim``-D mesh."""
+    """"direct" or "iterative" for a problem of ``ndof`` unknowns on a ``dim``-D mesh.  Under
+    MPI always "direct" (UMFPACK on the matrix gathered to rank 0): the iterative path's
+    preconditioner works on serial matrices only (docs/mpi.md)."""
     name = check(DEFAULT if name is None else name)
+    if parallel.world() is not None:
+        if name == "iterative":
+            raise ConfigError("solver 'iterative' runs on one MPI rank only; under mpiexec use 'direct' or 'auto'")
+        return "direct"
     if name == "auto":
         return "iterative" if dim == 3 and ndof >= AUTO_MIN_DOFS else "direct"
     return name

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass
 
 import ngsolve as ng
 
+from . import parallel
 from .errors import ConvergenceError
 from .newton import NewtonFailure
 
@@ -138,6 +139,7 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
         checkpoint(problem, state(first), stepped=False)
     cuts = 0
     last_report = _time.monotonic()
+    progress = progress if parallel.is_root() else None  # one report under MPI: rank 0's
     for i in range(first, len(targets)):
         target = targets[i]
         while problem.time < target * (1 - 1e-12):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry
+from .. import geometry, parallel
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
@@ -82,6 +82,7 @@ class FreeSwelling:
     name: str = "free-swelling"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -150,8 +151,8 @@ class FreeSwelling:
             "ramp_time_s": ramp,
             "t_end_s": t_end,
             "solvent_balance_error": abs(series["solvent"][-1] - inflow[0]) / max(abs(inflow[0]), 1e-300),
-            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv},
-            "dofs": problem.space.ndof,
+            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh)},
+            "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations,
@@ -175,7 +176,7 @@ def _membrane_summary(problem, membrane, mu1, T):
                             omega=membrane.omega, T=T)
     return {"lambda_so": membrane.lambda_so, "thickness_stretch_mean": mean(delta), "area_stretch_mean": mean(Js),
             "Js_delta_mean": mean(Js * delta), "free_stretch_equilibrium": free,
-            "dofs": problem.space.components[2].ndof}
+            "dofs": problem.space.components[2].ndofglobal}
 
 
 SCENARIO = FreeSwelling()

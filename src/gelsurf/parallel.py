@@ -1,0 +1,129 @@
+"""gelsurf on several MPI ranks: ``mpiexec -n N gelsurf run ...`` (docs/mpi.md).
+
+Serial unless started by an MPI launcher on more than one rank, and then only with
+mpi4py installed (``pip install gelsurf[mpi]``).  Rank 0 makes the mesh and sends its
+parts to the others (NGSolve keeps no elements on rank 0); the forms, Newton's method and
+the integrals are then the serial ones, reduced over the ranks by NGSolve.  Rank 0 alone
+writes the result folder and the messages; every rank writes its own part of the VTK fields.
+gelsurf's own errors are raised on every rank alike (a choice made on rank 0 is shared by
+:func:`on_root`, and the solver's decisions rest on reduced values), so each rank ends with
+the same exit status; any other exception ends all of them (:func:`abort`).
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+
+import ngsolve
+
+from .errors import GelsurfError
+
+# Set by the launchers: MPICH's Hydra and Slurm's PMI (PMI_SIZE), Open MPI (OMPI_*), PMIx.
+_LAUNCH_SIZE = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE")
+_LAUNCH_RANK = ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK")
+
+
+@functools.cache
+def world():
+    """mpi4py's COMM_WORLD if this process is one of several MPI ranks, else None."""
+    if not any(name in os.environ for name in _LAUNCH_SIZE + _LAUNCH_RANK):
+        return None
+    sizes = [int(os.environ[name]) for name in _LAUNCH_SIZE if os.environ.get(name, "").isdigit()]
+    try:
+        from mpi4py import MPI
+    except ImportError:
+        if sizes and max(sizes) > 1:
+            raise GelsurfError(f"started on {max(sizes)} MPI ranks, but mpi4py is not installed: "
+                               f"pip install 'gelsurf[mpi]'") from None
+        return None
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
+
+
+def rank() -> int:
+    comm = world()
+    return 0 if comm is None else comm.rank
+
+
+def ranks() -> int:
+    comm = world()
+    return 1 if comm is None else comm.size
+
+
+def ranks_or_serial() -> int:
+    """:func:`ranks`, or 1 where :func:`world` cannot tell (mpi4py missing)."""
+    try:
+        return ranks()
+    except GelsurfError:
+        return 1
+
+
+def is_root() -> bool:
+    """True on rank 0 (and in a serial run): the rank that writes the result folder."""
+    return rank() == 0
+
+
+def is_root_or_serial() -> bool:
+    """:func:`is_root`, or True where :func:`world` cannot tell (mpi4py missing)."""
+    return ranks_or_serial() == 1 or rank() == 0
+
+
+def on_root(action):
+    """``action()`` on rank 0 only, its result (or the GelsurfError it raised) shared with
+    every rank: all of them return the same value or raise the same error."""
+    comm = world()
+    if comm is None:
+        return action()
+    outcome = None
+    if comm.rank == 0:
+        try:
+            outcome = (action(), None)
+        except GelsurfError as err:
+            outcome = (None, err)
+    value, error = comm.bcast(outcome, root=0)
+    if error is not None:
+        raise error
+    return value
+
+
+def mesh(make_ngmesh, geometry=None) -> ngsolve.Mesh:
+    """``ngsolve.Mesh`` of the netgen mesh that ``make_ngmesh()`` returns: serially as it is;
+    on several ranks made on rank 0 alone (an error there is raised on every rank) and
+    distributed over the others, which are given the ``geometry`` it was made from (without
+    it, ``Mesh.Curve`` leaves their elements straight)."""
+    comm = world()
+    if comm is None:
+        return ngsolve.Mesh(make_ngmesh())
+    import netgen.meshing
+
+    made = []
+    on_root(lambda: made.append(make_ngmesh()))  # a meshing error stops every rank alike
+    if comm.rank == 0:
+        made[0].Distribute(comm)  # generated without comm=: with it, Distribute hangs
+        return ngsolve.Mesh(made[0])
+    part = netgen.meshing.Mesh.Receive(comm)
+    if geometry is not None:
+        part.SetGeometry(geometry)
+    return ngsolve.Mesh(part)
+
+
+def mesh_size(mesh) -> dict:
+    """{"elements", "vertices"} of the whole mesh, over all ranks."""
+    comm = world()
+    if comm is None:
+        return {"elements": mesh.ne, "vertices": mesh.nv}
+    return {"elements": comm.allreduce(mesh.ne), "vertices": ngsolve.H1(mesh, order=1).ndofglobal}
+
+
+def total(value: float) -> float:
+    """The sum of this rank's ``value`` over all ranks."""
+    comm = world()
+    return value if comm is None else comm.allreduce(value)
+
+
+def abort(code: int) -> None:
+    """End every rank with exit status ``code`` (after an error on this rank alone, the
+    others would wait in their next collective call for ever)."""
+    sys.stderr.flush()
+    world().Abort(code)
