@@ -9,8 +9,10 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,3 +95,44 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
     proc = _gelsurf("run", "crawler", "--out", str(tmp_path / "crawler"), ranks=2, timeout=120)
     assert proc.returncode == 2 and "runs on one process only" in proc.stderr
     assert not (tmp_path / "crawler").exists()
+
+
+def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
+    """SIGTERM to mpiexec (which passes it to every rank): the ranks agree to stop after the
+    same step, each writes its part of the checkpoint, and ``mpiexec -n 3 gelsurf run --resume``
+    then reproduces the uninterrupted 3-rank run bit for bit.  The checkpoint is refused with
+    another number of ranks."""
+    from gelsurf.checkpoint import LATEST, CheckpointError, read
+
+    argv = ["run", "free-swelling", "--mesh", "coarse", "--set", "time.t_end=2e4", "--set", "time.outputs=10",
+            "--set", "membrane.coated=true", "--checkpoint-every", "3"]
+    reference, stopped = tmp_path / "reference", tmp_path / "stopped"
+    assert _gelsurf(*argv, "--out", str(reference), ranks=3).returncode == 0
+    proc = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "gelsurf", *argv, "--out", str(stopped)],
+                            env=_mpiexec_env(), text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 300
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            if read(stopped / LATEST)[1]["stepping"]["stats"]["steps"] >= 3:
+                break
+        except CheckpointError:
+            pass
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 143, stderr
+    assert stderr.count("interrupted by SIGTERM") == 1
+    assert f"mpiexec -n 3 gelsurf run free-swelling --resume {stopped}" in stderr
+    assert json.loads((stopped / "summary.json").read_text())["status"] == "partial"
+    assert {f"checkpoint.rank{k}.npz" for k in (1, 2)} <= {p.name for p in stopped.iterdir()}
+
+    for ranks, hint in ((None, "resume it with mpiexec -n 3"), (2, "resume it with mpiexec -n 3")):
+        proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), ranks=ranks, timeout=300)
+        assert proc.returncode == 2 and hint in proc.stderr, proc.stderr
+    proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), ranks=3)
+    assert proc.returncode == 0, proc.stderr
+    assert (stopped / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+    a, b = (json.loads((f / "summary.json").read_text()) for f in (reference, stopped))
+    timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from", "files"}
+    assert {k: v for k, v in b.items() if k not in timing} == {k: v for k, v in a.items() if k not in timing}
+    assert not any(p.name.startswith("checkpoint") for p in stopped.iterdir())  # removed once complete

@@ -5,7 +5,9 @@ A checkpoint is one ``.npz`` file in the result folder: the state's arrays (``a0
 and their hash, the content with references to the arrays) and ``sha256`` (of meta and
 arrays), checked on reading, so a damaged or truncated file is refused, never loaded.
 The newest is ``checkpoint.npz``, the one before ``checkpoint.prev.npz`` (the fallback);
-both are written atomically, so a SIGKILL always leaves a whole one.
+both are written atomically, so a SIGKILL always leaves a whole one.  Under MPI every rank
+writes its own pair (:func:`names`), valid for a resume on as many ranks (the mesh is then
+split alike), and the ranks agree on when to stop.
 
 :func:`gelsurf.stepping.integrate` calls a :class:`Hook` at its start and after every
 accepted step.  Every ``every`` steps it writes a checkpoint and drops the reused
@@ -28,12 +30,19 @@ from pathlib import Path
 
 import numpy as np
 
+from . import parallel
 from .errors import GelsurfError
 from .output import _atomic_write
 
 VERSION = 1
 LATEST, PREVIOUS = "checkpoint.npz", "checkpoint.prev.npz"
 DEFAULT_EVERY = 10
+
+
+def names(rank: int = 0) -> tuple[str, str]:
+    """(newest, previous) checkpoint file names of MPI rank ``rank`` (rank 0 and serial runs:
+    LATEST, PREVIOUS; under MPI each rank saves its own part of the state)."""
+    return (LATEST, PREVIOUS) if rank == 0 else (f"checkpoint.rank{rank}.npz", f"checkpoint.rank{rank}.prev.npz")
 
 
 class CheckpointError(GelsurfError):
@@ -138,14 +147,31 @@ def read(path) -> tuple[dict, object]:
 
 def latest(folder) -> tuple[dict, object, str, list[str]]:
     """(meta, content, file name, problems with newer files) of the newest usable checkpoint
-    in ``folder``; CheckpointError listing what is wrong with each if there is none."""
-    problems = []
-    for name in (LATEST, PREVIOUS):
+    in ``folder``; CheckpointError listing what is wrong with each if there is none.  Under
+    MPI each rank reads its own files and all take the newest save that every rank has whole
+    (a run killed while the ranks were writing leaves some of them one save ahead)."""
+    order = names(parallel.rank())
+    problems, usable = {}, {}  # name -> what is wrong with it; save count -> (meta, content, name)
+    for name in order:
         try:
-            return (*read(Path(folder) / name), name, problems)
+            meta, content = read(Path(folder) / name)
+            usable.setdefault(meta.get("count", 0), (meta, content, name))
         except CheckpointError as err:
-            problems.append(str(err))
-    raise CheckpointError(f"'{folder}' has no usable checkpoint: {'; '.join(problems)}")
+            problems[name] = str(err)
+    everyone = parallel.gather({count: saved[0].get("ranks", 1) for count, saved in usable.items()})
+    written = {ranks for saves in everyone for ranks in saves.values()}
+    if written and parallel.ranks() not in written:
+        n = max(written)
+        how = f"with mpiexec -n {n}" if n > 1 else "without mpiexec"
+        raise CheckpointError(f"'{folder}' was checkpointed by {n} MPI rank{'s' * (n > 1)}: resume it {how}")
+    common = set.intersection(*(set(saves) for saves in everyone))
+    if not common:
+        where = f" that all {parallel.ranks()} MPI ranks share" if parallel.ranks() > 1 else ""
+        raise CheckpointError(f"'{folder}' has no usable checkpoint{where}: "
+                              f"{'; '.join(problems.values()) or 'the ranks saved different steps'}")
+    meta, content, name = usable[max(common)]
+    problems = [problems[n] for n in order[:order.index(name)] if n in problems]  # newer files refused
+    return meta, content, name, problems
 
 
 def copy_into(vector, array, what: str) -> None:
@@ -172,7 +198,9 @@ class Checkpoints:
         self.stop: int | None = None
         self.resumed = saved[1]["scenario"] if saved else None
         self._stepping = saved[1]["stepping"] if saved else None
-        self._rotate = saved is not None and saved[2] == LATEST  # else LATEST is stale or damaged
+        self._names = names(parallel.rank())
+        self._rotate = saved is not None and saved[2] == self._names[0]  # else the newest is stale or damaged
+        self._count = saved[0].get("count", 0) if saved else 0  # saves so far: the same on every rank
         if saved is None:
             self.remove()
 
@@ -184,17 +212,20 @@ class Checkpoints:
 
     def save(self, content, time_s: float, details: dict) -> None:
         folder = self.out.path
-        if self._rotate and (folder / LATEST).exists():
-            os.replace(folder / LATEST, folder / PREVIOUS)
+        newest, previous = self._names
+        if self._rotate and (folder / newest).exists():
+            os.replace(folder / newest, folder / previous)
+        self._count += 1
         meta = {"run": self.run, "config_hash": config_hash(self.run), "files": sorted(set(self.out.files)),
-                "where": {"time_s": time_s, **details},
+                "where": {"time_s": time_s, **details}, "count": self._count, "ranks": parallel.ranks(),
                 "written": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")}
-        write(folder / LATEST, content, meta)
+        write(folder / newest, content, meta)
         self._rotate = True
 
     def remove(self) -> None:
-        """Delete the folder's checkpoints (a complete run no longer needs them)."""
-        for name in (LATEST, PREVIOUS):
+        """Delete the folder's checkpoints (a complete run no longer needs them): each MPI
+        rank its own."""
+        for name in self._names:
             (self.out.path / name).unlink(missing_ok=True)
 
     @contextlib.contextmanager
@@ -221,7 +252,8 @@ class Checkpoints:
     def interrupted(self, time_s: float, details: dict) -> Interrupted:
         name = signal.Signals(self.stop).name
         folder = self.out.path
-        resume = f"gelsurf run {self.run['scenario']} --resume {folder}"
+        launch = f"mpiexec -n {parallel.ranks()} " if parallel.ranks() > 1 else ""
+        resume = f"{launch}gelsurf run {self.run['scenario']} --resume {folder}"
         where = "".join(f", {k} {v}" for k, v in details.items())
         message = (f"interrupted by {name} at t = {time_s:.6g} s{where}; the last converged state is in "
                    f"{folder / LATEST}; continue with: {resume}")
@@ -239,12 +271,16 @@ class Hook:
 
     def __call__(self, problem, stepping: dict, stepped: bool = True) -> None:
         ck = self.checkpoints
+        stop = ck.stop  # read once: a signal may set it at any moment
+        if parallel.ranks() > 1:  # a signal that reached any rank stops all of them after this step
+            stop = max(s or 0 for s in parallel.gather(stop)) or None
         due = stepped and ck.every > 0 and stepping["stats"]["steps"] % ck.every == 0
-        if due or ck.stop is not None:
+        if due or stop is not None:
             ck.save({"scenario": self.collect(), "stepping": stepping}, problem.time, self.details)
         if due:  # drop the reused factorisations, as the run resumed from this checkpoint has none
             problem.restore_state(problem.checkpoint_state())
-        if ck.stop is not None:
+        if stop is not None:
+            ck.stop = stop
             raise ck.interrupted(problem.time, self.details)
 
 
@@ -254,12 +290,20 @@ def continue_fields(writer, base, times) -> None:
     (NGSolve counts the writes), the interrupted run's files moved aside meanwhile."""
     base = Path(base)
     aside = base.parent / f".{base.name}.resume"
-    aside.mkdir(exist_ok=True)
-    for path in [*base.parent.glob(f"{base.name}.*"), *base.parent.glob(f"{base.name}_*")]:
-        if not (aside / path.name).exists():  # else the copy aside is the original (a resume cut short)
-            os.replace(path, aside / path.name)
+
+    def move_aside():
+        aside.mkdir(exist_ok=True)
+        for path in [*base.parent.glob(f"{base.name}.*"), *base.parent.glob(f"{base.name}_*")]:
+            if not (aside / path.name).exists():  # else the copy aside is the original (a resume cut short)
+                os.replace(path, aside / path.name)
+
+    def move_back():
+        for path in aside.iterdir():
+            os.replace(path, base.parent / path.name)
+        aside.rmdir()
+
+    parallel.on_root(move_aside)  # under MPI: rank 0 moves the files, every rank writes its part
     for t in times:
         writer.write(t)
-    for path in aside.iterdir():
-        os.replace(path, base.parent / path.name)
-    aside.rmdir()
+    parallel.barrier()
+    parallel.on_root(move_back)

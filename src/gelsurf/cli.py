@@ -180,7 +180,7 @@ def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
     info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
     if parallel.ranks() > 1:
         info["mpi_ranks"] = parallel.ranks()
-    resumable = getattr(scenario, "resumable", False) and parallel.ranks() == 1  # no checkpoints under MPI yet
+    resumable = getattr(scenario, "resumable", False)
     every = checkpoint.DEFAULT_EVERY if args.checkpoint_every is None else args.checkpoint_every
     with ResultDir(path, force=args.force, resume=saved is not None,
                    info=dict(info, resumed_from=saved[0]["where"]) if saved else info) as out:
@@ -225,7 +225,7 @@ def _resume(scenario, args) -> int:
     if not folder.is_dir():
         raise ConfigError(f"--resume {folder}: no such result folder")
     meta, content, name, problems = checkpoint.latest(folder)
-    for problem in problems:
+    for problem in problems:  # under MPI each rank's own files
         print(f"gelsurf: warning: {problem}; resuming from {folder / name}", file=sys.stderr)
     run = meta["run"]
     if run["scenario"] != scenario.name:
@@ -349,8 +349,6 @@ def _cmd_run_with(args) -> int:
     if parallel.ranks() > 1 and args.solver == "iterative":
         solvers.choose(args.solver, 0)  # refused before the result folder is made
     if args.resume is not None:
-        if parallel.ranks() > 1:
-            raise ConfigError("--resume under mpiexec: runs on several MPI ranks write no checkpoints yet")
         return _resume(scenario, args)
     args.mesh = args.mesh or "default"
     if len(args.sweep) > 1:
@@ -424,7 +422,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"gelsurf: error: {message or type(err).__name__}", file=sys.stderr)
         return 2
     except Interrupted as stop:
-        print(f"gelsurf: {stop}", file=sys.stderr)
+        if parallel.is_root_or_serial():
+            print(f"gelsurf: {stop}", file=sys.stderr)
         return 128 + stop.signum
     except KeyboardInterrupt:
         print("gelsurf: interrupted", file=sys.stderr)

@@ -87,6 +87,34 @@ def on_root(action):
     return value
 
 
+def everywhere(action):
+    """``action()`` on every rank; if it raised a GelsurfError on any rank, the first such
+    error is raised on all of them (else each rank returns its own result)."""
+    comm = world()
+    if comm is None:
+        return action()
+    try:
+        value, error = action(), None
+    except GelsurfError as err:
+        value, error = None, err
+    errors = [e for e in comm.allgather(error) if e is not None]
+    if errors:
+        raise errors[0]
+    return value
+
+
+def gather(value) -> list:
+    """Every rank's ``value``, in rank order, on every rank."""
+    comm = world()
+    return [value] if comm is None else comm.allgather(value)
+
+
+def barrier() -> None:
+    comm = world()
+    if comm is not None:
+        comm.Barrier()
+
+
 def mesh(make_ngmesh, geometry=None) -> ngsolve.Mesh:
     """``ngsolve.Mesh`` of the netgen mesh that ``make_ngmesh()`` returns: serially as it is;
     on several ranks made on rank 0 alone (an error there is raised on every rank) and
@@ -120,6 +148,18 @@ def total(value: float) -> float:
     """The sum of this rank's ``value`` over all ranks."""
     comm = world()
     return value if comm is None else comm.allreduce(value)
+
+
+def maximum(value: float) -> float:
+    """The largest of the ranks' ``value``."""
+    comm = world()
+    return value if comm is None else comm.allreduce(value, op=_mpi().MAX)
+
+
+def _mpi():
+    from mpi4py import MPI
+
+    return MPI
 
 
 def abort(code: int) -> None:

@@ -19,7 +19,7 @@ import numpy as np
 import ngsolve as ng
 
 from . import flory_rehner as fr
-from . import solvers
+from . import parallel, solvers
 from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
 from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
                        Traction)
@@ -406,13 +406,19 @@ class GelProblem:
 
         from .checkpoint import CheckpointError, copy_into
 
-        if len(saved["solutes"]) != len(self.solutes):
-            raise CheckpointError(f"the checkpoint has {len(saved['solutes'])} solutes, this problem {len(self.solutes)}")
-        copy_into(self.state.vec, saved["state"], "state")
-        copy_into(self.previous.vec, saved["previous"], "previous state")
-        self._increment = None if saved["increment"] is None else self.state.vec.CreateVector()
-        if self._increment is not None:
-            copy_into(self._increment, saved["increment"], "predictor")
+        def copy_state():
+            if len(saved["solutes"]) != len(self.solutes):
+                raise CheckpointError(f"the checkpoint has {len(saved['solutes'])} solutes, this problem "
+                                      f"{len(self.solutes)}")
+            copy_into(self.state.vec, saved["state"], "state")
+            copy_into(self.previous.vec, saved["previous"], "previous state")
+            self._increment = None if saved["increment"] is None else self.state.vec.CreateVector()
+            if self._increment is not None:
+                copy_into(self._increment, saved["increment"], "predictor")
+
+        # under MPI each rank copies its own part; a mismatch on any rank (a checkpoint of another
+        # mesh partition) is raised on all of them before the collective assembly
+        parallel.everywhere(copy_state)
         self.time, self._last_dt = float(saved["time"]), saved["last_dt"]
         if self.contacts:
             self.contacts.states = [str(s) for s in saved.get("contacts", [])]
@@ -423,7 +429,7 @@ class GelProblem:
             with threadpool_limits(1, user_api="blas"):  # as newton() factorises
                 if not assembled:
                     self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
-                copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix")
+                parallel.everywhere(lambda: copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix"))
                 self._tangent.solver = self.linear_solver.factor(self.form.mat, self._freedofs())
         for solute, state in zip(self.solutes, saved["solutes"]):
             solute.restore_state(state)
