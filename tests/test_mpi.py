@@ -2,7 +2,8 @@
 coated cube steps on 3 ranks (rank 0 keeps no elements, so 2 workers share the mesh) as
 serially, compared vertex by vertex, in volume, solvent and bath inflow (reduced over the
 ranks) by benchmarks/mpi_smoke.py; GelProblem's own admissibility check agrees across ranks.
-Then ``mpiexec gelsurf run free-swelling`` end to end against the serial run.  Needs the ``mpi`` extra
+Then ``mpiexec gelsurf run`` end to end against the serial run (free swelling, drug release),
+and stopped by SIGTERM and resumed.  Needs the ``mpi`` extra
 (mpi4py and the MPICH wheel, installed by ``make test``); skipped without it."""
 
 import json
@@ -54,37 +55,48 @@ def _gelsurf(*args, ranks=None, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
-def _table(folder):
-    lines = (folder / "timeseries.csv").read_text().splitlines()
-    return lines[0], np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+def _flat(data, prefix=""):
+    out = {}
+    for key, value in data.items():
+        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key: value})
+    return out
 
 
-@pytest.mark.parametrize("settings", [[], ["membrane.coated=true"], ["geometry.shape='disk'"]],
-                         ids=["cube", "coated-cube", "curved-disk"])
-def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, settings):
-    """``mpiexec -n 3 gelsurf run free-swelling`` (the mesh made on rank 0 and split over two
-    workers) records the serial run's time series and summary: the same steps and Newton
-    iterations, every recorded value to round-off (1e-9 of its column's size).  The disk
-    checks that the workers' parts are curved to the true rim as the serial mesh is."""
+WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s"}
+
+
+@pytest.mark.parametrize("scenario, settings", [
+    ("free-swelling", []), ("free-swelling", ["membrane.coated=true"]), ("free-swelling", ["geometry.shape='disk'"]),
+    ("drug-release", [])], ids=["cube", "coated-cube", "curved-disk", "drug-release"])
+def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
+    """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
+    the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
+    counts, every other number to 1e-10 and every CSV value to 1e-9 of its column's size.  The
+    curved disk checks that the workers' parts are curved to the true rim as the serial mesh is;
+    drug release adds the solute's reductions and the r-z section gathered for the figure."""
     sets = [arg for s in settings for arg in ("--set", s)]
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
-        proc = _gelsurf("run", "free-swelling", "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)
+        proc = _gelsurf("run", scenario, "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stdout.count("free-swelling complete") == 1  # rank 0 alone reports
-    a, b = (json.loads((f / "summary.json").read_text()) for f in (serial, distributed))
-    assert b["status"] == "complete" and b["mpi_ranks"] == 3 and "mpi_ranks" not in a
-    for key in ("steps", "rejected_steps", "newton_iterations", "mesh", "dofs"):
-        assert b[key] == a[key], key
-    assert b["stretch_fe"] == pytest.approx(a["stretch_fe"], rel=1e-12)
-    assert b.get("membrane", {}).keys() == a.get("membrane", {}).keys()
-    for key, value in a.get("membrane", {}).items():
-        assert b["membrane"][key] == pytest.approx(value, rel=1e-10), key
-    (head_a, ta), (head_b, tb) = _table(serial), _table(distributed)
-    assert head_a == head_b and ta.shape == tb.shape
-    assert np.all(np.abs(tb - ta) <= 1e-9 * np.abs(ta).max(axis=0))
-    parts = re.findall(r'part="(\d+)"', (distributed / "fields.pvd").read_text())
-    assert sorted(set(parts)) == ["1", "2"]  # one VTK piece per worker, none from rank 0
+    assert proc.stdout.count(f"{scenario} complete") == 1  # rank 0 alone reports
+    a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))
+    assert b.pop("mpi_ranks") == 3 and b["status"] == "complete"
+    assert a.keys() == b.keys()
+    for key in sorted(set(a) - WALL_CLOCK):
+        if isinstance(a[key], float):
+            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-14), key
+        else:  # counts (steps, Newton iterations, elements, vertices, DOFs), names, file lists
+            assert b[key] == a[key], key
+    csvs = [name for name in a["files"] if name.endswith(".csv")]
+    assert csvs
+    for name in csvs:
+        ta, tb = (np.genfromtxt(f / name, delimiter=",", names=True) for f in (serial, distributed))
+        assert ta.dtype.names == tb.dtype.names and ta.shape == tb.shape, name
+        for column in ta.dtype.names:
+            assert np.all(np.abs(tb[column] - ta[column]) <= 1e-9 * np.abs(ta[column]).max()), (name, column)
+    pvd = next(distributed.glob("fields*.pvd"))
+    assert sorted(set(re.findall(r'part="(\d+)"', pvd.read_text()))) == ["1", "2"]  # one piece per worker
 
 
 def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):

@@ -338,6 +338,8 @@ def _cmd_run_with(args) -> int:
     schema: Schema = scenario.schema
     default = getattr(scenario, "default_sweep", None)
     if args.help_config:
+        if not parallel.is_root():  # under mpiexec: one listing
+            return 0
         print(f"configuration keys of scenario '{scenario.name}' (TOML tables [section], or --set KEY=VALUE):")
         print(schema.describe())
         if default:
@@ -345,7 +347,7 @@ def _cmd_run_with(args) -> int:
         return 0
     if parallel.ranks() > 1 and not getattr(scenario, "parallel", False):
         raise ConfigError(f"scenario '{scenario.name}' runs on one process only, not under mpiexec "
-                          f"({parallel.ranks()} MPI ranks); on several ranks gelsurf runs free-swelling")
+                          f"({parallel.ranks()} MPI ranks); on several ranks gelsurf runs free-swelling and drug-release")
     if parallel.ranks() > 1 and args.solver == "iterative":
         solvers.choose(args.solver, 0)  # refused before the result folder is made
     if args.resume is not None:

@@ -10,6 +10,7 @@ import ngsolve as ng
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from . import parallel
 from .solvers import Direct
 
 
@@ -84,14 +85,12 @@ def _blocks(state, freedofs):
 
 
 def _small_update(du, x, blocks, rtol):
-    """True if ``max|du_k| <= rtol max|x_k|`` over the free DOFs of every block k."""
+    """True if ``max|du_k| <= rtol max|x_k|`` over the free DOFs of every block k (under MPI
+    the maxima over all ranks, so that every rank decides alike)."""
     d, v = du.FV().NumPy(), x.FV().NumPy()
+    largest = lambda a: parallel.maximum(float(abs(a).max()) if a.size else 0.0)  # noqa: E731
     for start, stop, free in blocks:
-        if not any(free):
-            continue
-        dk, vk = d[start:stop][free], v[start:stop][free]
-        size = float(abs(vk).max()) if vk.size else 0.0
-        if float(abs(dk).max()) > rtol * size:
+        if largest(d[start:stop][free]) > rtol * largest(v[start:stop][free]):
             return False
     return True
 

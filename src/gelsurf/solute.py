@@ -19,6 +19,7 @@ import numpy as np
 from ngsolve.krylovspace import CGSolver
 from threadpoolctl import threadpool_limits
 
+from . import parallel
 from .errors import ConfigError, require_bounds
 from .newton import timed
 
@@ -49,8 +50,11 @@ class Solute:
 def _same(a, b):
     """Whether two (mass coefficient, permeability at the surface points) pairs give the same
     matrix: equal coefficients, permeabilities equal to 1e-12 (a gel at rest moves by
-    round-off every step)."""
-    return a is not None and a[0] == b[0] and np.max(np.abs(a[1] - b[1])) <= 1e-12 * np.max(np.abs(a[1]))
+    round-off every step); under MPI over all ranks' points, so that all decide alike."""
+    if a is None or a[0] != b[0]:
+        return False
+    largest = lambda v: parallel.maximum(float(np.max(np.abs(v))) if v.size else 0.0)  # noqa: E731
+    return largest(a[1] - b[1]) <= 1e-12 * largest(a[1])
 
 
 class SoluteField:

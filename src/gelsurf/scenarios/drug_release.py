@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import geometry
+from .. import geometry, parallel
 from ..boundary import Bath, Symmetry
 from ..checkpoint import continue_fields
 from ..chi import chi_law_from_config
@@ -213,6 +213,7 @@ class DrugRelease:
     name: str = "drug-release"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -253,9 +254,9 @@ class DrugRelease:
             "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"].series, on_h),
                                   f"{o['T_off']:g}": js_delta(onoff, on_h)},
             "bath_mu_e": problem.mu_initial,
-            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv},
-            "dofs": problem.space.ndof,
-            "drug_dofs": problem.solutes[0].space.ndof,
+            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh)},
+            "dofs": problem.space.ndofglobal,
+            "drug_dofs": problem.solutes[0].space.ndofglobal,
             "steps": {name: r.stats.steps for name, r in results.items()},
             "rejected_steps": {name: r.stats.rejected for name, r in results.items()},
             "newton_iterations": {name: r.stats.newton_iterations for name, r in results.items()},

@@ -8,6 +8,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from .. import parallel  # noqa: E402
+
 
 def free_swelling(series, tau, target, out, name):
     """Stretch and bath potential against t / (L^2/c_v), with the `eq:chemeq2` asymptote."""
@@ -36,11 +38,16 @@ def _vertex_values(problem, cf, faces):
     mesh = problem.mesh
     vertex_field = ng.GridFunction(ng.H1(mesh, order=1))
     vertex_field.Set(cf)
-    points = np.array([v.point for v in mesh.vertices])
+    points = np.array([v.point for v in mesh.vertices]).reshape(-1, mesh.dim)
     elements = mesh.Elements(ng.VOL) if problem.kin.axisymmetric else (
         el for el in mesh.Elements(ng.BND) if el.mat in faces)
     triangles = [[v.nr for v in el.vertices] for el in elements]
-    return points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()
+    parts = parallel.gather((points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()))
+    # under MPI each rank's part, in its own vertex numbering (shared vertices appear once per rank)
+    offsets = np.cumsum([0] + [len(part[0]) for part in parts])
+    return (np.concatenate([part[0] for part in parts]),
+            [[offset + v for v in triangle] for part, offset in zip(parts, offsets) for triangle in part[1]],
+            np.concatenate([part[2] for part in parts]))
 
 
 def section_values(problem, cf):
