@@ -56,9 +56,12 @@ def _gelsurf(*args, ranks=None, timeout=600):
 
 
 def _flat(data, prefix=""):
+    """{dotted key: leaf} of nested dicts and lists (list items keyed by their index)."""
+    items = data.items() if isinstance(data, dict) else enumerate(data)
     out = {}
-    for key, value in data.items():
-        out.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key: value})
+    for key, value in items:
+        nested = isinstance(value, (dict, list)) and not (isinstance(value, list) and all(isinstance(v, str) for v in value))
+        out.update(_flat(value, f"{prefix}{key}.") if nested and value else {prefix + str(key): value})
     return out
 
 
@@ -67,13 +70,17 @@ WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s"}
 
 @pytest.mark.parametrize("scenario, settings", [
     ("free-swelling", []), ("free-swelling", ["membrane.coated=true"]), ("free-swelling", ["geometry.shape='disk'"]),
-    ("drug-release", [])], ids=["cube", "coated-cube", "curved-disk", "drug-release"])
+    ("drug-release", []), ("crawler", []), ("bilayer-comparison", [])],
+    ids=["cube", "coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison"])
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
     the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
     counts, every other number to 1e-10 and every CSV value to 1e-9 of its column's size.  The
     curved disk checks that the workers' parts are curved to the true rim as the serial mesh is;
-    drug release adds the solute's reductions and the r-z section gathered for the figure."""
+    drug release adds the solute's reductions and the r-z section gathered for the figure; the
+    crawler the friction edges' reactions (summed over the ranks: the same stick/slide
+    decisions) and the beam axis evaluated where each rank holds it; bilayer-comparison both
+    the membrane and the meshed-layer models."""
     sets = [arg for s in settings for arg in ("--set", s)]
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
@@ -83,9 +90,9 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))
     assert b.pop("mpi_ranks") == 3 and b["status"] == "complete"
     assert a.keys() == b.keys()
-    for key in sorted(set(a) - WALL_CLOCK):
-        if isinstance(a[key], float):
-            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-14), key
+    for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in WALL_CLOCK):
+        if isinstance(a[key], float):  # abs: round-off quantities (balance errors, a straight beam's curvature)
+            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-12), key
         else:  # counts (steps, Newton iterations, elements, vertices, DOFs), names, file lists
             assert b[key] == a[key], key
     csvs = [name for name in a["files"] if name.endswith(".csv")]
@@ -94,9 +101,11 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
         ta, tb = (np.genfromtxt(f / name, delimiter=",", names=True) for f in (serial, distributed))
         assert ta.dtype.names == tb.dtype.names and ta.shape == tb.shape, name
         for column in ta.dtype.names:
-            assert np.all(np.abs(tb[column] - ta[column]) <= 1e-9 * np.abs(ta[column]).max()), (name, column)
-    pvd = next(distributed.glob("fields*.pvd"))
-    assert sorted(set(re.findall(r'part="(\d+)"', pvd.read_text()))) == ["1", "2"]  # one piece per worker
+            x, y = ta[column], tb[column]
+            assert np.array_equal(np.isnan(x), np.isnan(y)), (name, column)  # curvature is NaN near the ends
+            assert np.all(np.abs(y - x)[~np.isnan(x)] <= 1e-9 * np.nanmax(np.abs(x))), (name, column)
+    for pvd in distributed.glob("*.pvd"):  # VTK: one piece per worker
+        assert sorted(set(re.findall(r'part="(\d+)"', pvd.read_text()))) == ["1", "2"], pvd.name
 
 
 def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
@@ -104,9 +113,9 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
                     timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
-    proc = _gelsurf("run", "crawler", "--out", str(tmp_path / "crawler"), ranks=2, timeout=120)
+    proc = _gelsurf("run", "spreading", "--out", str(tmp_path / "spreading"), ranks=2, timeout=120)
     assert proc.returncode == 2 and "runs on one process only" in proc.stderr
-    assert not (tmp_path / "crawler").exists()
+    assert not (tmp_path / "spreading").exists()
 
 
 def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import ngsolve as ng
 
+from . import parallel
 from .boundary import AXES
 from .newton import NewtonFailure
 
@@ -136,7 +137,7 @@ class FrictionContacts:
     def _held_reaction(e, r):
         """The substrate's force on the body (N) at the sticking edge ``e``: the residual ``r``
         at its held DOFs, weighted by the unit translation."""
-        return float(np.dot(r[e.dofs], e.unit))
+        return parallel.total(float(np.dot(r[e.dofs], e.unit)))  # r is distributed under MPI: sum the ranks
 
     def _switch(self):
         """Change every inconsistent edge's state; True if any changed."""

@@ -17,6 +17,7 @@ import os
 import sys
 
 import ngsolve
+import numpy as np
 
 from .errors import GelsurfError
 
@@ -107,6 +108,27 @@ def gather(value) -> list:
     """Every rank's ``value``, in rank order, on every rank."""
     comm = world()
     return [value] if comm is None else comm.allgather(value)
+
+
+def point_values(mesh, coefficients, points):
+    """The values of ``coefficients`` (a list of coefficient functions) at ``points``
+    (reference coordinates, one row each), as one row of their concatenated components per
+    point.  Under MPI each point is evaluated on a rank whose part of the mesh holds it."""
+    def at(point):
+        where = mesh(*map(float, point))
+        if world() is not None and where.nr < 0:  # not in this rank's part
+            return None
+        return np.concatenate([np.atleast_1d(cf(where)) for cf in coefficients])
+
+    rows = [at(point) for point in points]
+    if world() is None:
+        return np.array(rows)
+    parts = gather(rows)
+    found = [next((part[i] for part in parts if part[i] is not None), None) for i in range(len(rows))]
+    missing = [tuple(points[i]) for i, row in enumerate(found) if row is None]
+    if missing:
+        raise GelsurfError(f"point {missing[0]} is not in the mesh")
+    return np.array(found)
 
 
 def barrier() -> None:

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import parallel
+
 
 def axis_points(problem, z_axis, X):
     """Deformed (x, z) of the fibre y = 0, z = ``z_axis`` at the reference abscissae ``X``."""
-    u = problem.displacement()
-    mesh = problem.mesh
-    d = np.array([u(mesh(float(x), 0.0, z_axis)) for x in X])
+    points = [(x, 0.0, z_axis) for x in X]
+    d = parallel.point_values(problem.mesh, [problem.displacement()], points)
     return np.asarray(X) + d[:, 0], z_axis + d[:, 2]
 
 

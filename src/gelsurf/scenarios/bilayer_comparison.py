@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import geometry
+from .. import geometry, parallel
 from ..bilayer import bilayer_axis
 from ..body import BodyMaterial
 from ..boundary import Bath, EdgeSupport, Symmetry
@@ -165,7 +165,7 @@ def _solve(setup, model, level, ck=None, finished=None):
     span = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
     stats = integrate(problem, ends[-1], StepControl(dt_initial=span / 4, dt_max=span / 2), stops=ends,
                       on_step=record, progress=sys.stderr, checkpoint=hook)
-    cost = {"elements": problem.mesh.ne, "dofs": problem.space.ndof, "steps": stats.steps,
+    cost = {"elements": parallel.mesh_size(problem.mesh)["elements"], "dofs": problem.space.ndofglobal, "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
             "tangent_assemblies": stats.tangent_assemblies, "wall_time_s": time.perf_counter() - started}
     return results, cost
@@ -182,6 +182,7 @@ class BilayerComparison:
     name: str = "bilayer-comparison"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()

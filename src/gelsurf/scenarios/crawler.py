@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import ngsolve as ng
 
-from .. import geometry
+from .. import geometry, parallel
 from ..body import BodyMaterial
 from ..boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from ..chi import ConstantChi, LinearChi
@@ -88,6 +88,7 @@ class Crawler:
     name: str = "crawler"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
@@ -172,8 +173,8 @@ class Crawler:
                          "viscosity_N_s_per_m2": problem.contacts.edges[0].friction.viscosity,
                          "active_set_passes": problem.contacts.switches},
             "period_s": tau,
-            "mesh": {"level": mesh_level, "elements": problem.mesh.ne, "vertices": problem.mesh.nv},
-            "dofs": problem.space.ndof,
+            "mesh": {"level": mesh_level, **parallel.mesh_size(problem.mesh)},
+            "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations,
@@ -222,14 +223,10 @@ def _longitudinal_stretch(problem):
 def _side_view(problem, X, beam):
     """Deformed (x, z) and longitudinal stretch on a grid of the symmetry face y = 0."""
     Z = np.linspace(0.0, (1 - (beam["beta"] if problem.membrane is not None else 0.0)) * beam["height"], 7)
-    u, stretch, mesh = problem.displacement(), _longitudinal_stretch(problem), problem.mesh
-    x, z, lam = (np.empty((len(Z), len(X))) for _ in range(3))
-    for i, zi in enumerate(Z):
-        for j, xj in enumerate(X):
-            point = mesh(float(xj), 0.0, float(zi))
-            d = u(point)
-            x[i, j], z[i, j], lam[i, j] = xj + d[0], zi + d[2], stretch(point)
-    return {"x_m": x, "z_m": z, "stretch": lam}
+    points = [(xj, 0.0, zi) for zi in Z for xj in X]
+    values = parallel.point_values(problem.mesh, [problem.displacement(), _longitudinal_stretch(problem)], points)
+    grid = lambda column: values[:, column].reshape(len(Z), len(X))  # noqa: E731
+    return {"x_m": X[None, :] + grid(0), "z_m": Z[:, None] + grid(2), "stretch": grid(3)}
 
 
 SCENARIO = Crawler()
