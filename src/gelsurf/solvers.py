@@ -48,10 +48,11 @@ DEFAULT = "auto"
 # "auto" takes the iterative path for 3-D problems of at least this many unknowns.  Measured on
 # the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py), per Newton iteration: the
 # iterative path is about as fast as UMFPACK up to ~4e4 DOFs and slower above (GMRES iterations
-# grow, 29 -> 153 from 2.6e3 to 8.2e4 DOFs), but needs half the memory.  UMFPACK's peak memory
-# (~DOFs^1.2, 3.8 GiB at 82 000 DOFs) reaches the machine's 24 GiB near 3e5 DOFs, so "auto" is
-# direct below that and iterative from there on.  Every test problem is far smaller.
-AUTO_MIN_DOFS = 300_000
+# grow, 29 -> 179 from 2.6e3 to 2.3e5 DOFs), but needs less than half the memory.  UMFPACK's peak
+# memory (~DOFs^1.35: 3.8 GiB at 82 000 DOFs, 19.9 GiB at 229 000) reaches the machine's 24 GiB
+# near 2.5e5 DOFs, so "auto" is direct below that and iterative from there on.  Every test
+# problem is far smaller.
+AUTO_MIN_DOFS = 250_000
 
 
 class LinearSolverFailure(Exception):
