@@ -70,8 +70,9 @@ WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s"}
 
 @pytest.mark.parametrize("scenario, settings", [
     ("free-swelling", []), ("free-swelling", ["membrane.coated=true"]), ("free-swelling", ["geometry.shape='disk'"]),
-    ("drug-release", []), ("crawler", []), ("bilayer-comparison", [])],
-    ids=["cube", "coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison"])
+    ("drug-release", []), ("crawler", []), ("bilayer-comparison", []),
+    ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"])],
+    ids=["cube", "coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading"])
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
     the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
@@ -80,7 +81,7 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     drug release adds the solute's reductions and the r-z section gathered for the figure; the
     crawler the friction edges' reactions (summed over the ranks: the same stick/slide
     decisions) and the beam axis evaluated where each rank holds it; bilayer-comparison both
-    the membrane and the meshed-layer models."""
+    the membrane and the meshed-layer models; spreading its surface probes (NaN outside)."""
     sets = [arg for s in settings for arg in ("--set", s)]
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
@@ -113,9 +114,6 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
                     timeout=120)
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
-    proc = _gelsurf("run", "spreading", "--out", str(tmp_path / "spreading"), ranks=2, timeout=120)
-    assert proc.returncode == 2 and "runs on one process only" in proc.stderr
-    assert not (tmp_path / "spreading").exists()
 
 
 def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):

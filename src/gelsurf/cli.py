@@ -345,11 +345,6 @@ def _cmd_run_with(args) -> int:
         if default:
             print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
-    if parallel.ranks() > 1 and not getattr(scenario, "parallel", False):
-        runs = ", ".join(name for name, s in importlib.import_module("gelsurf.scenarios").SCENARIOS.items()
-                         if getattr(s, "parallel", False))
-        raise ConfigError(f"scenario '{scenario.name}' runs on one process only, not under mpiexec "
-                          f"({parallel.ranks()} MPI ranks); on several ranks gelsurf runs {runs}")
     if parallel.ranks() > 1 and args.solver == "iterative":
         solvers.choose(args.solver, 0)  # refused before the result folder is made
     if args.resume is not None:

@@ -88,9 +88,8 @@ def _small_update(du, x, blocks, rtol):
     """True if ``max|du_k| <= rtol max|x_k|`` over the free DOFs of every block k (under MPI
     the maxima over all ranks, so that every rank decides alike)."""
     d, v = du.FV().NumPy(), x.FV().NumPy()
-    largest = lambda a: parallel.maximum(float(abs(a).max()) if a.size else 0.0)  # noqa: E731
     for start, stop, free in blocks:
-        if largest(d[start:stop][free]) > rtol * largest(v[start:stop][free]):
+        if parallel.largest(abs(d[start:stop][free])) > rtol * parallel.largest(abs(v[start:stop][free])):
             return False
     return True
 

@@ -110,25 +110,25 @@ def gather(value) -> list:
     return [value] if comm is None else comm.allgather(value)
 
 
-def point_values(mesh, coefficients, points):
+def point_values(mesh, coefficients, points, vb=ngsolve.VOL, outside=None):
     """The values of ``coefficients`` (a list of coefficient functions) at ``points``
-    (reference coordinates, one row each), as one row of their concatenated components per
-    point.  Under MPI each point is evaluated on a rank whose part of the mesh holds it."""
+    (reference coordinates, one row each; on the boundary with ``vb=BND``), as one row of
+    their concatenated components per point.  Under MPI each point is evaluated on a rank
+    whose part of the mesh holds it.  A point outside the mesh gets ``outside`` (a number)
+    in every component, or, with ``outside=None``, raises GelsurfError."""
     def at(point):
-        where = mesh(*map(float, point))
-        if world() is not None and where.nr < 0:  # not in this rank's part
+        where = mesh(*map(float, point), VOL_or_BND=vb)
+        if where.nr < 0:  # outside the mesh, or outside this rank's part of it
             return None
         return np.concatenate([np.atleast_1d(cf(where)) for cf in coefficients])
 
-    rows = [at(point) for point in points]
-    if world() is None:
-        return np.array(rows)
-    parts = gather(rows)
-    found = [next((part[i] for part in parts if part[i] is not None), None) for i in range(len(rows))]
-    missing = [tuple(points[i]) for i, row in enumerate(found) if row is None]
-    if missing:
-        raise GelsurfError(f"point {missing[0]} is not in the mesh")
-    return np.array(found)
+    parts = gather([at(point) for point in points])
+    rows = [next((part[i] for part in parts if part[i] is not None), None) for i in range(len(points))]
+    missing = [i for i, row in enumerate(rows) if row is None]
+    if missing and outside is None:
+        raise GelsurfError(f"point {tuple(points[missing[0]])} is not in the mesh")
+    width = next((len(row) for row in rows if row is not None), 1)
+    return np.array([np.full(width, outside, dtype=float) if row is None else row for row in rows])
 
 
 def barrier() -> None:
@@ -176,6 +176,14 @@ def maximum(value: float) -> float:
     """The largest of the ranks' ``value``."""
     comm = world()
     return value if comm is None else comm.allreduce(value, op=_mpi().MAX)
+
+
+def largest(values, empty: float = 0.0) -> float:
+    """The largest of ``values`` (an array of this rank's) over all ranks; ``empty`` if no rank
+    has any (rank 0 holds no elements, so its arrays over elements are empty)."""
+    here = float(np.max(values)) if np.size(values) else -np.inf
+    top = maximum(here)
+    return empty if top == -np.inf else top
 
 
 def _mpi():

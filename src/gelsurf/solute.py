@@ -53,8 +53,7 @@ def _same(a, b):
     round-off every step); under MPI over all ranks' points, so that all decide alike."""
     if a is None or a[0] != b[0]:
         return False
-    largest = lambda v: parallel.maximum(float(np.max(np.abs(v))) if v.size else 0.0)  # noqa: E731
-    return largest(a[1] - b[1]) <= 1e-12 * largest(a[1])
+    return parallel.largest(np.abs(a[1] - b[1])) <= 1e-12 * parallel.largest(np.abs(a[1]))
 
 
 class SoluteField:

@@ -182,7 +182,6 @@ class BilayerComparison:
     name: str = "bilayer-comparison"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
-    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()

@@ -88,7 +88,6 @@ class Crawler:
     name: str = "crawler"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
-    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()

@@ -82,7 +82,6 @@ class FreeSwelling:
     name: str = "free-swelling"
     schema: Schema = SCHEMA
     resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
-    parallel: bool = True  # runs under mpiexec on a distributed mesh (gelsurf.parallel)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()

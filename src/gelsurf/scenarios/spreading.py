@@ -31,7 +31,7 @@ import numpy as np
 import ngsolve as ng
 
 from .. import flory_rehner as fr
-from .. import geometry
+from .. import geometry, parallel
 from ..body import BodyMaterial
 from ..boundary import Clamp, Flux, Symmetry
 from ..chi import chi_law_from_config
@@ -119,13 +119,7 @@ class _Probe:
         self.mesh, self.points = mesh, points
 
     def __call__(self, cf, vb=ng.VOL):
-        values = []
-        for p in self.points:
-            try:
-                values.append(float(cf(self.mesh(*p, VOL_or_BND=vb))))
-            except Exception:  # noqa: BLE001 - a point just outside the mesh
-                values.append(float("nan"))
-        return np.array(values)
+        return parallel.point_values(self.mesh, [cf], self.points, vb=vb, outside=float("nan"))[:, 0]
 
 
 def front_radius(r, excess, level):
@@ -194,8 +188,8 @@ class Spreading:
             series["membrane_over_V"].append(body.omega * m_ex / volume)
             series["body_over_V"].append(body.omega * b_ex / volume)
             series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
-            series["J_max"].append(float(p._at_quadrature_points(p.volume_ratio()).max()))
-            series["Js_delta_max"].append(float(p._at_surface_points(p.thickness_stretch() * p.area_stretch()).max()))
+            series["J_max"].append(parallel.largest(p._at_quadrature_points(p.volume_ratio())))
+            series["Js_delta_max"].append(parallel.largest(p._at_surface_points(p.thickness_stretch() * p.area_stretch())))
 
         fields_base = out.file("fields")
         fields = FieldWriter(problem, fields_base)
@@ -248,9 +242,9 @@ class Spreading:
             "J_bottom_axis": float(J_axis[0]),
             "in_plane_uniformity": float((np.nanmean(J_top[r <= 2 * a]) - 1) / (J_top[0] - 1)) if J_top[0] > 1 else 1.0,
             "front_radius_um": front * 1e6,
-            "mesh": {"level": mesh_level, "elements": mesh.ne, "vertices": mesh.nv,
+            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh),
                      "disc_maxh_m": cfg["mesh"]["disc_maxh"] or MESH_SIZES[mesh_level][1] * a},
-            "dofs": problem.space.ndof,
+            "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations,
