@@ -5,8 +5,8 @@
 Each JSON records the case, model, mesh, DOFs, steps, Newton iterations, wall time and
 its split (the scenario's timings.json: tangent assembly, factorisation, back-substitution
 "solve", residual, and "other", the rest of this JSON's wall time), peak memory (max RSS),
-threads and ranks.  ``--ranks N`` runs each case under ``mpiexec -n N`` (free-swelling cases
-only; the JSON is then ``<case>-<mesh>-mpiN.json``, its peak memory the largest rank's).
+threads and ranks.  ``--ranks N`` runs each case under ``mpiexec -n N`` (the JSON is then
+``<case>-<mesh>-mpiN.json``, its peak memory the largest rank's).
 BENCHMARKS.md quotes these files.
 """
 
