@@ -28,6 +28,7 @@ from gelsurf import parallel
 from gelsurf.config import load_config
 from gelsurf.output import ResultDir, write_json
 from gelsurf.scenarios import SCENARIOS
+from gelsurf.stepping import SPLIT
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -64,7 +65,7 @@ def run_case(name, mesh):
     finally:
         parallel.on_root(lambda: shutil.rmtree(tmp))
     split = timings["time_split_s"]
-    split["other"] = wall - sum(v for k, v in split.items() if k != "other")  # the rest of this wall time
+    split["other"] = wall - sum(split[k] for k in SPLIT)  # the rest of this wall time
     return {
         "case": name, "scenario": scenario_name, "overrides": overrides, "model": summary["model"],
         "mesh": summary["mesh"], "dofs": summary["dofs"], "steps": summary["steps"],

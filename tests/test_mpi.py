@@ -105,6 +105,10 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
             x, y = ta[column], tb[column]
             assert np.array_equal(np.isnan(x), np.isnan(y)), (name, column)  # curvature is NaN near the ends
             assert np.all(np.abs(y - x)[~np.isnan(x)] <= 1e-9 * np.nanmax(np.abs(x))), (name, column)
+    if (distributed / "timings.json").exists():  # the time split of every rank: rank 0 assembles nothing
+        by_rank = json.loads((distributed / "timings.json").read_text())["time_split_s"]["by_rank"]
+        workers = min(r["assembly"] for r in by_rank[1:])
+        assert len(by_rank) == 3 and by_rank[0]["assembly"] < 0.1 * workers
     for pvd in distributed.glob("*.pvd"):  # VTK: one piece per worker
         assert sorted(set(re.findall(r'part="(\d+)"', pvd.read_text()))) == ["1", "2"], pvd.name
 

@@ -82,9 +82,13 @@ SPLIT = ("assembly", "factorisation", "solve", "residual")
 
 def time_split(wall, *stats):
     """The seconds of ``stats`` (summed) by :data:`SPLIT` key, and "other": ``wall`` minus
-    those (None if ``wall`` is: a resumed run's stats include the time before it resumed)."""
+    those (None if ``wall`` is: a resumed run's stats include the time before it resumed).
+    Under MPI these are this rank's (rank 0's in the files), and "by_rank" lists every rank's:
+    rank 0 holds no elements, and each rank's seconds include its waits for the others."""
     split = {key: sum(getattr(s, f"{key}_s") for s in stats) for key in SPLIT}
     split["other"] = None if wall is None else wall - sum(split.values())
+    if parallel.ranks() > 1:
+        split["by_rank"] = parallel.gather(dict(split))
     return split
 
 
