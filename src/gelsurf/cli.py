@@ -325,6 +325,7 @@ def _sweep(scenario, args, key: str, values: list) -> int:
 def _cmd_run(args) -> int:
     """``gelsurf run``: with ``--solver``, the scenario's problems take that linear solver (the
     module default :data:`gelsurf.solvers.DEFAULT`, restored afterwards)."""
+    parallel.check_launch()
     default = solvers.DEFAULT
     solvers.DEFAULT = args.solver or default
     try:
@@ -417,11 +418,11 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except GelsurfError as err:
         message = " ".join(line.strip() for line in str(err).splitlines() if line.strip())
-        if parallel.is_root_or_serial():  # under MPI every rank has the same error: print it once
+        if parallel.is_root():  # under MPI every rank has the same error: print it once
             print(f"gelsurf: error: {message or type(err).__name__}", file=sys.stderr)
         return 2
     except Interrupted as stop:
-        if parallel.is_root_or_serial():
+        if parallel.is_root():
             print(f"gelsurf: {stop}", file=sys.stderr)
         return 128 + stop.signum
     except KeyboardInterrupt:
@@ -430,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:  # --help
         return exit_.code if isinstance(exit_.code, int) else 0
     except Exception:  # a bug: under MPI the other ranks must not wait for this one forever
-        if parallel.ranks_or_serial() > 1:
+        if parallel.ranks() > 1:
             traceback.print_exc()
             parallel.abort(1)
         raise

@@ -133,11 +133,11 @@ class FrictionContacts:
         p.form.Apply(p.state.vec, residual)
         return residual.FV().NumPy()
 
-    @staticmethod
-    def _held_reaction(e, r):
+    def _held_reaction(self, e, r):
         """The substrate's force on the body (N) at the sticking edge ``e``: the residual ``r``
-        at its held DOFs, weighted by the unit translation."""
-        return parallel.total(float(np.dot(r[e.dofs], e.unit)))  # r is distributed under MPI: sum the ranks
+        at its held DOFs, weighted by the unit translation (r is distributed under MPI: each
+        rank holds its share)."""
+        return parallel.total(float(np.dot(r[e.dofs], e.unit)), self.problem.mesh)
 
     def _switch(self):
         """Change every inconsistent edge's state; True if any changed."""

@@ -306,11 +306,10 @@ def read_gmsh(path):
             copy.write_text("\n".join(lines) + "\n")
             try:
                 with contextlib.redirect_stdout(io.StringIO()):  # ReadGmsh prints a warning per file
-                    return _nonempty(ReadGmsh(str(copy)), path)
-            except MeshError:
-                raise
+                    ngmesh = ReadGmsh(str(copy))
             except Exception as err:  # the reader raises bare Exception/KeyError/IndexError on bad input
                 raise MeshError(f"cannot read Gmsh mesh {path}: {err!r}") from err
+        return _nonempty(ngmesh, path)
 
     return parallel.mesh(read)
 

@@ -84,12 +84,12 @@ def _blocks(state, freedofs):
     return blocks
 
 
-def _small_update(du, x, blocks, rtol):
+def _small_update(du, x, blocks, rtol, mesh):
     """True if ``max|du_k| <= rtol max|x_k|`` over the free DOFs of every block k (under MPI
-    the maxima over all ranks, so that every rank decides alike)."""
+    the maxima over the ranks of ``mesh``, so that every rank decides alike)."""
     d, v = du.FV().NumPy(), x.FV().NumPy()
     for start, stop, free in blocks:
-        if parallel.largest(abs(d[start:stop][free])) > rtol * parallel.largest(abs(v[start:stop][free])):
+        if parallel.largest(abs(d[start:stop][free]), mesh) > rtol * parallel.largest(abs(v[start:stop][free]), mesh):
             return False
     return True
 
@@ -170,7 +170,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             continue
         if alpha == 1.0 and energy <= tolerance:
             return iteration
-        if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance):
+        if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance, state.space.mesh):
             return iteration
         if stall_factor is not None and alpha == 1.0 and fresh:
             if energy <= stall_factor * tolerance and last_fresh is not None and energy >= 0.5 * last_fresh:

@@ -26,20 +26,39 @@ _LAUNCH_SIZE = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE")
 _LAUNCH_RANK = ("PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK")
 
 
+def _launched_size() -> int:
+    """The number of ranks an MPI launcher started (1 without one)."""
+    sizes = [int(os.environ[name]) for name in _LAUNCH_SIZE if os.environ.get(name, "").isdigit()]
+    return max(sizes, default=1)
+
+
 @functools.cache
 def world():
-    """mpi4py's COMM_WORLD if this process is one of several MPI ranks, else None."""
+    """mpi4py's COMM_WORLD if this process is one of several MPI ranks, else None (also when
+    mpi4py is missing: :func:`check_launch` says so)."""
     if not any(name in os.environ for name in _LAUNCH_SIZE + _LAUNCH_RANK):
         return None
-    sizes = [int(os.environ[name]) for name in _LAUNCH_SIZE if os.environ.get(name, "").isdigit()]
     try:
         from mpi4py import MPI
     except ImportError:
-        if sizes and max(sizes) > 1:
-            raise GelsurfError(f"started on {max(sizes)} MPI ranks, but mpi4py is not installed: "
-                               f"pip install 'gelsurf[mpi]'") from None
         return None
     return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
+
+
+def check_launch() -> None:
+    """GelsurfError if an MPI launcher started several ranks but mpi4py is missing (each
+    rank would run the whole problem alone, into the same folder)."""
+    if world() is None and _launched_size() > 1:
+        raise GelsurfError(f"started on {_launched_size()} MPI ranks, but mpi4py is not installed: "
+                           f"pip install 'gelsurf[mpi]'")
+
+
+def _comm(mesh=None):
+    """The mpi4py communicator of the ranks that share ``mesh`` (without a mesh: all ranks),
+    or None when there is only one (NGSolve reduces a mesh's integrals over the same ranks)."""
+    if mesh is None:
+        return world()
+    return mesh.comm.mpi4py if mesh.comm.size > 1 else None
 
 
 def rank() -> int:
@@ -52,22 +71,9 @@ def ranks() -> int:
     return 1 if comm is None else comm.size
 
 
-def ranks_or_serial() -> int:
-    """:func:`ranks`, or 1 where :func:`world` cannot tell (mpi4py missing)."""
-    try:
-        return ranks()
-    except GelsurfError:
-        return 1
-
-
 def is_root() -> bool:
     """True on rank 0 (and in a serial run): the rank that writes the result folder."""
     return rank() == 0
-
-
-def is_root_or_serial() -> bool:
-    """:func:`is_root`, or True where :func:`world` cannot tell (mpi4py missing)."""
-    return ranks_or_serial() == 1 or rank() == 0
 
 
 def on_root(action):
@@ -88,10 +94,10 @@ def on_root(action):
     return value
 
 
-def everywhere(action):
-    """``action()`` on every rank; if it raised a GelsurfError on any rank, the first such
-    error is raised on all of them (else each rank returns its own result)."""
-    comm = world()
+def everywhere(action, mesh=None):
+    """``action()`` on every rank (of ``mesh``); if it raised a GelsurfError on any rank, the
+    first such error is raised on all of them (else each rank returns its own result)."""
+    comm = _comm(mesh)
     if comm is None:
         return action()
     try:
@@ -104,9 +110,9 @@ def everywhere(action):
     return value
 
 
-def gather(value) -> list:
-    """Every rank's ``value``, in rank order, on every rank."""
-    comm = world()
+def gather(value, mesh=None) -> list:
+    """Every rank's (of ``mesh``) ``value``, in rank order, on every rank."""
+    comm = _comm(mesh)
     return [value] if comm is None else comm.allgather(value)
 
 
@@ -122,7 +128,7 @@ def point_values(mesh, coefficients, points, vb=ngsolve.VOL, outside=None):
             return None
         return np.concatenate([np.atleast_1d(cf(where)) for cf in coefficients])
 
-    parts = gather([at(point) for point in points])
+    parts = gather([at(point) for point in points], mesh)
     rows = [next((part[i] for part in parts if part[i] is not None), None) for i in range(len(points))]
     missing = [i for i, row in enumerate(rows) if row is None]
     if missing and outside is None:
@@ -159,37 +165,35 @@ def mesh(make_ngmesh, geometry=None) -> ngsolve.Mesh:
 
 
 def mesh_size(mesh) -> dict:
-    """{"elements", "vertices"} of the whole mesh, over all ranks."""
-    comm = world()
+    """{"elements", "vertices"} of the whole mesh, over all its ranks."""
+    comm = _comm(mesh)
     if comm is None:
         return {"elements": mesh.ne, "vertices": mesh.nv}
     return {"elements": comm.allreduce(mesh.ne), "vertices": ngsolve.H1(mesh, order=1).ndofglobal}
 
 
-def total(value: float) -> float:
-    """The sum of this rank's ``value`` over all ranks."""
-    comm = world()
+def total(value: float, mesh=None) -> float:
+    """The sum of this rank's ``value`` over all ranks (of ``mesh``)."""
+    comm = _comm(mesh)
     return value if comm is None else comm.allreduce(value)
 
 
-def maximum(value: float) -> float:
-    """The largest of the ranks' ``value``."""
-    comm = world()
-    return value if comm is None else comm.allreduce(value, op=_mpi().MAX)
-
-
-def largest(values, empty: float = 0.0) -> float:
-    """The largest of ``values`` (an array of this rank's) over all ranks; ``empty`` if no rank
-    has any (rank 0 holds no elements, so its arrays over elements are empty)."""
-    here = float(np.max(values)) if np.size(values) else -np.inf
-    top = maximum(here)
-    return empty if top == -np.inf else top
-
-
-def _mpi():
+def maximum(value: float, mesh=None) -> float:
+    """The largest of the ranks' (of ``mesh``) ``value``."""
+    comm = _comm(mesh)
+    if comm is None:
+        return value
     from mpi4py import MPI
 
-    return MPI
+    return comm.allreduce(value, op=MPI.MAX)
+
+
+def largest(values, mesh=None, empty: float = 0.0) -> float:
+    """The largest of ``values`` (an array of this rank's) over all ranks (of ``mesh``);
+    ``empty`` if no rank has any (rank 0 holds no elements, so its arrays over them are empty)."""
+    here = float(np.max(values)) if np.size(values) else -np.inf
+    top = maximum(here, mesh)
+    return empty if top == -np.inf else top
 
 
 def abort(code: int) -> None:

@@ -364,8 +364,7 @@ class GelProblem:
         """Solvent that entered through the bath boundaries during the last step (mol),
         from the residual of the solvent balance at the prescribed-mu DOFs (summed over the ranks of
         a distributed mesh: each holds its share of the residual)."""
-        comm = self.mesh.comm
-        if comm.size == 1 and not self._bath_dofs.any():
+        if self.mesh.comm.size == 1 and not self._bath_dofs.any():
             return 0.0
         if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
             one = ng.GridFunction(self.space)
@@ -376,7 +375,7 @@ class GelProblem:
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
         inflow = -float(np.dot(r.FV().NumPy()[self._bath_dofs], self._bath_ones)) / self.mu_scale
-        return inflow if comm.size == 1 else comm.Sum(inflow)
+        return parallel.total(inflow, self.mesh)
 
     def _flux_rate(self):
         rate = 0.0
@@ -418,7 +417,7 @@ class GelProblem:
 
         # under MPI each rank copies its own part; a mismatch on any rank (a checkpoint of another
         # mesh partition) is raised on all of them before the collective assembly
-        parallel.everywhere(copy_state)
+        parallel.everywhere(copy_state, self.mesh)
         self.time, self._last_dt = float(saved["time"]), saved["last_dt"]
         if self.contacts:
             self.contacts.states = [str(s) for s in saved.get("contacts", [])]
@@ -429,7 +428,8 @@ class GelProblem:
             with threadpool_limits(1, user_api="blas"):  # as newton() factorises
                 if not assembled:
                     self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
-                parallel.everywhere(lambda: copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix"))
+                parallel.everywhere(lambda: copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix"),
+                                    self.mesh)
                 self._tangent.solver = self.linear_solver.factor(self.form.mat, self._freedofs())
         for solute, state in zip(self.solutes, saved["solutes"]):
             solute.restore_state(state)
@@ -531,13 +531,11 @@ class GelProblem:
         and, on the membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
         the time and the worst point.  On a distributed mesh every rank checks its own
         elements and all get the same answer (docs/mpi.md)."""
-        comm = self.mesh.comm
-        if comm.size == 1:
+        if self.mesh.comm.size == 1:
             return self._admissible_here()
         ok, why = self._admissible_here() if self.mesh.ne > 0 else (True, "")
-        if comm.Min(int(ok)) == 1:
-            return True, ""
-        return False, next(w for w in comm.mpi4py.allgather(why) if w)
+        reasons = [w for w in parallel.gather(None if ok else why, self.mesh) if w]
+        return (False, reasons[0]) if reasons else (True, "")
 
     def _admissible_here(self):
         """:meth:`admissible` on this process's elements."""

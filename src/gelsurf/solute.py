@@ -47,13 +47,14 @@ class Solute:
                                         "initial": (None, False), "c_ext": (None, False)})
 
 
-def _same(a, b):
+def _same(a, b, mesh):
     """Whether two (mass coefficient, permeability at the surface points) pairs give the same
     matrix: equal coefficients, permeabilities equal to 1e-12 (a gel at rest moves by
-    round-off every step); under MPI over all ranks' points, so that all decide alike."""
+    round-off every step); under MPI over the points of all ranks of ``mesh``, so that all
+    decide alike."""
     if a is None or a[0] != b[0]:
         return False
-    return parallel.largest(np.abs(a[1] - b[1])) <= 1e-12 * parallel.largest(np.abs(a[1]))
+    return parallel.largest(np.abs(a[1] - b[1]), mesh) <= 1e-12 * parallel.largest(np.abs(a[1]), mesh)
 
 
 class SoluteField:
@@ -130,12 +131,13 @@ class SoluteField:
         iterations while A is close to the factorised matrix; only when it does not is A
         factorised anew."""
         step = (mass_coefficient, permeability)
-        if not _same(self._assembled, step):
+        mesh = self.problem.mesh
+        if not _same(self._assembled, step, mesh):
             self._mass_coefficient.Set(mass_coefficient)
             with timed(self.seconds, "assembly"):
                 self._matrix.Assemble()
             self._assembled = step
-        if _same(self._factorised, step):
+        if _same(self._factorised, step, mesh):
             with timed(self.seconds, "solve"):
                 self.c.vec.data = self._inverse * rhs
             return

@@ -152,7 +152,7 @@ class _Solve(_ShapedLikeK):
                 return
             owner.fallbacks += 1
             start = time.perf_counter()
-            self.direct = self.K.Inverse(self.freedofs, inverse="umfpack")
+            self.direct = Direct().factor(self.K, self.freedofs)
             owner.fallback_seconds += time.perf_counter() - start
         x.data = self.direct * r
 
@@ -250,7 +250,7 @@ class Iterative:
         blocks, keep = [], []
         surface = list(range(2, len(p.space.components)))
         if surface:
-            blocks.append(mat.Inverse(self._mask(freedofs, surface), inverse="umfpack"))
+            blocks.append(Direct().factor(mat, self._mask(freedofs, surface)))
         blocks.append(self._u_block())
         mu, forms = self._mu_block()
         blocks.append(mu)

@@ -42,7 +42,7 @@ def _vertex_values(problem, cf, faces):
     elements = mesh.Elements(ng.VOL) if problem.kin.axisymmetric else (
         el for el in mesh.Elements(ng.BND) if el.mat in faces)
     triangles = [[v.nr for v in el.vertices] for el in elements]
-    parts = parallel.gather((points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()))
+    parts = parallel.gather((points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()), mesh)
     # under MPI each rank's part, in its own vertex numbering (shared vertices appear once per rank)
     offsets = np.cumsum([0] + [len(part[0]) for part in parts])
     return (np.concatenate([part[0] for part in parts]),

@@ -188,8 +188,9 @@ class Spreading:
             series["membrane_over_V"].append(body.omega * m_ex / volume)
             series["body_over_V"].append(body.omega * b_ex / volume)
             series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
-            series["J_max"].append(parallel.largest(p._at_quadrature_points(p.volume_ratio())))
-            series["Js_delta_max"].append(parallel.largest(p._at_surface_points(p.thickness_stretch() * p.area_stretch())))
+            series["J_max"].append(parallel.largest(p._at_quadrature_points(p.volume_ratio()), p.mesh))
+            series["Js_delta_max"].append(parallel.largest(p._at_surface_points(p.thickness_stretch() * p.area_stretch()),
+                                                           p.mesh))
 
         fields_base = out.file("fields")
         fields = FieldWriter(problem, fields_base)
