@@ -1,16 +1,21 @@
 # The two commands of the README: `make demo` and `make test`.
-# Each creates (or refreshes) a local virtual environment and installs what it needs.
+# Each creates (or refreshes) a local virtual environment and installs what it needs, at
+# the versions in constraints.txt: every package, transitive ones too, as the suite last
+# passed with them.  `make test-latest` tries the newest releases instead, and `make pins`
+# writes constraints.txt anew from them once the suite passes (README, "Development").
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+LATEST := .venv-latest
+PINS   := constraints.txt
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-latest pins bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(PINS)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[test,mpi]"
+	$(BIN)/pip install --quiet --constraint $(PINS) --upgrade pip
+	$(BIN)/pip install --quiet --constraint $(PINS) -e ".[test,mpi]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -20,8 +25,22 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# The newest releases that pyproject.toml admits, in an environment of their own.
+test-latest:
+	rm -rf $(LATEST)
+	$(PYTHON) -m venv $(LATEST)
+	$(LATEST)/bin/pip install --quiet --upgrade pip
+	$(LATEST)/bin/pip install --quiet -e ".[test,mpi]"
+	$(LATEST)/bin/python -m pytest -q
+
+# New pins: the versions of test-latest, written only if the suite passed with them.
+pins: test-latest
+	$(LATEST)/bin/pip freeze --all --exclude-editable --exclude setuptools --exclude wheel > $(PINS).new
+	mv $(PINS).new $(PINS)
+	@echo "$(PINS) written; commit it with the change that needed it"
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) demo-output .pytest_cache
+	rm -rf $(VENV) $(LATEST) demo-output .pytest_cache

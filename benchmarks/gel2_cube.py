@@ -4,7 +4,7 @@
     python benchmarks/run.py --case gel2_cube
 
 The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
-FEniCS, MUMPS; /work/shared/peers/gel2-cube.md), about 11 min on this 2-core machine.
+FEniCS, MUMPS; ../shared/peers/gel2-cube.md beside the repository), about 11 min on this 2-core machine.
 Its problem in gelsurf's variables (SI units):
 
 - 1/8 cube of side L = 2.5 mm, 10 x 10 x 10 boxes of 6 tetrahedra (6000 tets, 1331

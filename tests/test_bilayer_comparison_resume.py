@@ -11,6 +11,7 @@ from test_checkpoint import flat, sigterm_after, sigterm_from_outside, summary
 from gelsurf import checkpoint
 from gelsurf.checkpoint import LATEST, PREVIOUS
 from gelsurf.cli import main
+from gelsurf.output import PROCESS_KEYS
 from gelsurf.scenarios import bilayer_comparison
 
 # coarse meshes, two chi_s: 8 accepted steps per model (~2 s membrane, ~4 s full-3-D),
@@ -24,7 +25,7 @@ def assert_same_rows(folder, reference):
     1e-10, the counts (DOFs, steps, Newton iterations) exactly; wall times aside."""
     got, want = flat(summary(folder)), flat(summary(reference))
     assert got["status"] == "complete"
-    keys = {k for k in want if not k.endswith("wall_time_s") and k not in ("started", "finished")}
+    keys = {k for k in want if not k.endswith("wall_time_s") and k not in ("started", "finished", *PROCESS_KEYS)}
     assert keys <= set(got)
     for key in keys:
         if key == "rows":

@@ -4,6 +4,7 @@ reproduces the uninterrupted run bit for bit; a damaged checkpoint is refused, n
 import json
 import os
 import re
+import shlex
 import shutil
 import signal
 import subprocess
@@ -17,12 +18,14 @@ import pytest
 from gelsurf import checkpoint
 from gelsurf.checkpoint import LATEST, PREVIOUS, CheckpointError
 from gelsurf.cli import main
+from gelsurf.output import PROCESS_KEYS
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 # a short coarse free-swelling run: ~25 accepted steps, a checkpoint every 3
 FREE = ["run", "free-swelling", "--mesh", "coarse", "--set", "time.t_end=2e4", "--set", "time.outputs=10",
         "--checkpoint-every", "3"]
-TIMING = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from.time_s", "resumed_from.mode"}
+TIMING = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from.time_s", "resumed_from.mode",
+          *PROCESS_KEYS}
 
 
 def start(argv):
@@ -168,6 +171,38 @@ def test_sigkill_leaves_readable_checkpoints_and_the_resumed_run_is_bit_for_bit(
     assert not list(out.glob(".*.tmp"))  # no half-written file
     assert main(["run", "free-swelling", "--resume", str(out)]) == 0  # takes over the dead run's lock
     assert_same_results(out, reference, ["timeseries.csv"])
+
+
+def test_status_says_running_while_the_process_lives_and_stopped_with_the_resume_command_after_sigkill(
+        reference, tmp_path, capsys):
+    """``gelsurf status``: while another process runs into the folder, "running" with its pid;
+    after SIGKILL (summary.json still says "running"), "stopped" with the last converged time
+    and the command that resumes it, which then completes bit for bit."""
+    out = tmp_path / "run"
+    proc = start([*FREE, "--out", str(out)])
+    meta = wait_for_checkpoint(proc, out, steps=6)
+    assert main(["status", str(out)]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith(f"{out}: running: pid {proc.pid}, last converged at t = "), line
+    proc.kill()
+    assert proc.wait() == -signal.SIGKILL
+    last = summary(out)
+    assert last["status"] == "running" and last["pid"] == proc.pid
+    assert last["last_converged_time_s"] >= meta["where"]["time_s"] > 0  # refreshed after every step
+    assert main(["status", str(out)]) == 0
+    line = capsys.readouterr().out.strip()
+    found = re.fullmatch(rf"{re.escape(str(out))}: stopped: killed or crashed after the step to t = (\S+) s "
+                         r"\(summary updated [^)]+\); resume with: (gelsurf run free-swelling --resume \S+) "
+                         r"\(it continues from the checkpoint at t = (\S+) s\)", line)
+    assert found, line
+    t_last, command, t_saved = found.groups()
+    assert float(t_last) == pytest.approx(last["last_converged_time_s"], rel=1e-5)
+    assert float(t_saved) == pytest.approx(checkpoint.read(out / LATEST)[0]["where"]["time_s"], rel=1e-5)
+    assert main(shlex.split(command)[1:]) == 0
+    assert_same_results(out, reference, ["timeseries.csv"])
+    capsys.readouterr()
+    assert main(["status", str(out)]) == 0
+    assert capsys.readouterr().out.startswith(f"{out}: complete: finished ")
 
 
 def test_damaged_newest_checkpoint_is_refused_and_the_previous_one_used(killed, reference, tmp_path, capsys):

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gelsurf.output import PROCESS_KEYS
+
 ROOT = Path(__file__).resolve().parents[1]
 MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
 
@@ -65,7 +67,7 @@ def _flat(data, prefix=""):
     return out
 
 
-WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s"}
+WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s", *PROCESS_KEYS}
 
 
 @pytest.mark.parametrize("scenario, settings", [
@@ -156,6 +158,6 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert (stopped / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
     a, b = (json.loads((f / "summary.json").read_text()) for f in (reference, stopped))
-    timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from", "files"}
+    timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from", "files", *PROCESS_KEYS}
     assert {k: v for k, v in b.items() if k not in timing} == {k: v for k, v in a.items() if k not in timing}
     assert not any(p.name.startswith("checkpoint") for p in stopped.iterdir())  # removed once complete

@@ -1,6 +1,9 @@
 """Admissibility (issue 7): each check of GelProblem.admissible() (J > 0, c > 0, finite; on
-the membrane delta > 0, J_s > 0, c_s > 0) is forced, and the message names the quantity, the
-time and the worst point; a run whose step cuts are exhausted fails with that message."""
+the membrane delta > 0, J_s > 0, c_s > 0) is forced on a manufactured state, and the message
+names the quantity, the time and the worst point; a run whose step cuts are exhausted fails
+with that message.  Which bound a diverging Newton iterate crosses first depends on round-off
+(it differs between CPUs and library builds, issue 19), so the runs into an extreme bath assert
+what is guaranteed: one of the bounds, the time, and a place inside the body."""
 
 import json
 import re
@@ -24,6 +27,13 @@ from gelsurf.stepping import StepControl, integrate
 L = 1e-3
 MU0 = bath_potential(1.5, G=1e4, chi=0.2, omega=6e-5, T=298.0)
 WHERE = r"at \(x, y, z\) = \(([-0-9.e]+), ([-0-9.e]+), ([-0-9.e]+)\) m \(reference\), (region|boundary) '(\w+)'"
+NUMBER = r"-?[\d.]+(?:e[-+]\d+)?"
+# every bound that admissible() names (problem.py), body first, then membrane
+BOUND = "|".join([r"J = \S+ is not finite", rf"J = {NUMBER} <= 0",
+                  rf"c <= 0 \(J = {NUMBER} <= 1/lambda_o\^3 = 0\.2963\)",
+                  r"delta = \S+, J_s = \S+ not finite", rf"delta = {NUMBER} <= 0", rf"J_s = {NUMBER} <= 0",
+                  rf"c_s <= 0 \(delta J_s = {NUMBER} <= 1/lambda_so\^3 = {NUMBER}\)"])
+INADMISSIBLE = rf"inadmissible (membrane )?state in the step from t = 0 s: (?:{BOUND}) {WHERE}"
 
 
 def cube(mu_e=MU0, Gs=1e4, h=1e-6):
@@ -105,13 +115,24 @@ def test_axisymmetric_message_gives_r_and_z():
     assert not ok and re.search(r"c <= 0 .* at \(r, z\) = \(", message), message
 
 
-@pytest.mark.parametrize("mu_e, dt, Gs, h, pattern", [
-    (-300.0, 1.0, 1e3, 1e-6, r"inadmissible state .*: J = -[\d.]+ <= 0 "),
-    (-3000.0, 100.0, 1e5, 1e-6, r"inadmissible state .*: c <= 0 \(J = [\d.]+ <= 1/lambda_o\^3 = 0\.2963\) "),
-    (-30000.0, 1.0, 1e3, 1e-6, r"inadmissible membrane state .*: delta = -[\d.]+ <= 0 "),
-    (-3000.0, 1.0, 1e5, 1e-4, r"inadmissible membrane state .*: c_s <= 0 \(delta J_s = [\d.]+ <= 1/lambda_so\^3 = [\d.]+\) "),
-])
-def test_too_large_step_into_an_extreme_bath_fails_naming_time_quantity_and_place(tmp_path, mu_e, dt, Gs, h, pattern):
+def assert_names_a_bound_and_a_place_in_the_body(reason):
+    """``reason`` names one of admissible()'s bounds, t = 0 and a point of the body: inside
+    the cube for the body, on a coated face (xmax, ymax, zmax) for the membrane."""
+    found = re.search(INADMISSIBLE, reason)
+    assert found, reason
+    membrane, x, y, z, kind, place = found.groups()
+    xyz = [float(v) for v in (x, y, z)]
+    assert all(-1e-3 * L <= v <= 1.001 * L for v in xyz), reason  # printed to 4 digits
+    if membrane:
+        assert kind == "boundary" and place in ("xmax", "ymax", "zmax"), reason
+        assert xyz["xyz".index(place[0])] == pytest.approx(L, rel=1e-3), reason
+    else:
+        assert kind == "region" and place == "default", reason
+
+
+@pytest.mark.parametrize("mu_e, dt, Gs, h", [(-300.0, 1.0, 1e3, 1e-6), (-3000.0, 100.0, 1e5, 1e-6),
+                                             (-30000.0, 1.0, 1e3, 1e-6), (-3000.0, 1.0, 1e5, 1e-4)])
+def test_too_large_step_into_an_extreme_bath_fails_naming_time_quantity_and_place(tmp_path, mu_e, dt, Gs, h):
     """One step of dt into a bath of mu_e, no cuts allowed: Newton ends in an inadmissible
     state, and the failed summary's reason says which, when and where."""
     problem = cube(mu_e, Gs, h)
@@ -120,8 +141,9 @@ def test_too_large_step_into_an_extreme_bath_fails_naming_time_quantity_and_plac
             integrate(problem, dt, StepControl(dt_initial=dt, max_cuts=0))
             out.complete({})
     reason = json.loads((tmp_path / "out" / "summary.json").read_text())["reason"]
-    assert reason.startswith("time step from t = 0 s could not be made to converge after 0 step cuts")
-    assert re.search(pattern + WHERE, reason), reason
+    assert reason.startswith("time step from t = 0 s could not be made to converge after 0 step cuts "
+                             f"(last dt = {dt:g} s): inadmissible "), reason
+    assert_names_a_bound_and_a_place_in_the_body(reason)
 
 
 def test_cli_run_into_an_extreme_bath_fails_with_the_place(tmp_path, capsys):
@@ -133,4 +155,5 @@ def test_cli_run_into_an_extreme_bath_fails_with_the_place(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("gelsurf: error: time step from t = 0 s could not be made to converge "
                                                "after 12 step cuts")
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "failed" and re.search(r"J = -[\d.]+ <= 0 " + WHERE, summary["reason"])
+    assert summary["status"] == "failed" and err[0] == f"gelsurf: error: {summary['reason']}"
+    assert_names_a_bound_and_a_place_in_the_body(summary["reason"])

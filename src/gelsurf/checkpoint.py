@@ -10,9 +10,10 @@ writes its own pair (:func:`names`), valid for a resume on as many ranks (the me
 split alike), and the ranks agree on when to stop.
 
 :func:`gelsurf.stepping.integrate` calls a :class:`Hook` at its start and after every
-accepted step.  Every ``every`` steps it writes a checkpoint and drops the reused
-factorisations (``problem.restore_state``), as a resumed run starts without them: a run
-resumed from such a checkpoint repeats the uninterrupted run bit for bit.  The first
+accepted step.  It records the converged time in summary.json
+(:meth:`gelsurf.output.ResultDir.progress`); every ``every`` steps it writes a checkpoint
+and drops the reused factorisations (``problem.restore_state``), as a resumed run starts
+without them: a run resumed from such a checkpoint repeats the uninterrupted run bit for bit.  The first
 SIGTERM/SIGINT makes the hook write a checkpoint after the current step and raise
 :class:`Interrupted`; a second one raises KeyboardInterrupt at once.
 """
@@ -271,6 +272,7 @@ class Hook:
 
     def __call__(self, problem, stepping: dict, stepped: bool = True) -> None:
         ck = self.checkpoints
+        ck.out.progress(problem.time, **self.details)  # summary.json: alive, and how far
         stop = ck.stop  # read once: a signal may set it at any moment
         if parallel.ranks() > 1:  # a signal that reached any rank stops all of them after this step
             stop = max(s or 0 for s in parallel.gather(stop)) or None

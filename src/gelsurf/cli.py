@@ -1,6 +1,7 @@
 """Command line: ``gelsurf equilibrium``, ``gelsurf bilayer``, ``gelsurf run SCENARIO``
 (one run, or with ``--sweep KEY=V1,V2,...`` one run per value; ``--resume DIR``
-continues an interrupted run from its checkpoint).
+continues an interrupted run from its checkpoint), ``gelsurf status DIR`` (what became
+of the runs in a result folder).
 
 Every user error (a :class:`GelsurfError`, or bad usage) ends with one line
 ``gelsurf: error: <message>`` on stderr and exit status 2.  A run stopped by SIGINT
@@ -363,6 +364,14 @@ def _cmd_run_with(args) -> int:
     return 0
 
 
+def _cmd_status(args) -> int:
+    from . import status
+
+    for run in status.report(args.folder):
+        print(run.line())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gelsurf", description="Polymer gels with swelling material surfaces.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -408,6 +417,13 @@ def build_parser() -> argparse.ArgumentParser:
                           f"preconditioner) or auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D)")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
+
+    st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",
+                        description="One line per run in DIR and its sub-folders (a sweep's runs): running (its "
+                                    "process is alive), stopped (killed or crashed: the command that resumes it), "
+                                    "partial, failed or complete, with the last converged time.")
+    st.add_argument("folder", metavar="DIR")
+    st.set_defaults(func=_cmd_status)
     return parser
 
 

@@ -6,8 +6,11 @@ one.  ``summary.json`` says ``"status": "running"`` from the moment a run
 starts, and only :meth:`ResultDir.complete` turns it into ``"complete"``; a
 run that raises (or ends without completing) leaves ``"failed"`` with a
 ``"reason"``, one stopped by a signal ``"partial"`` (:meth:`ResultDir.partial`).
-A lock file holding the pid keeps two runs out of one folder.  Under MPI only rank 0
-writes (:mod:`gelsurf.parallel`).
+A process killed outright (SIGKILL, a crash) leaves ``"running"``: the summary names
+the process that wrote it (``pid``, ``host``, ``pid_started``) and when (``updated``,
+refreshed after every accepted step by :meth:`ResultDir.progress`), so that
+:mod:`gelsurf.status` can tell a live run from a dead one.  A lock file holding the pid
+keeps two runs out of one folder.  Under MPI only rank 0 writes (:mod:`gelsurf.parallel`).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import datetime as dt
 import json
 import math
 import os
+import socket
 import tempfile
 import time
 from pathlib import Path
@@ -31,6 +35,8 @@ from .errors import GelsurfError
 
 SUMMARY = "summary.json"
 LOCK = ".gelsurf.lock"
+# what summary.json says of the process that writes it, and when it last did: not results
+PROCESS_KEYS = ("pid", "host", "pid_started", "updated")
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -53,6 +59,10 @@ def to_jsonable(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return to_jsonable(dataclasses.asdict(obj))
     raise TypeError(f"cannot write {type(obj).__name__} to JSON: {obj!r}")
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
 
 
 def _atomic_write(path, write: Callable, binary: bool = False) -> None:
@@ -99,16 +109,35 @@ def save_figure(fig, path, **savefig_kwargs) -> None:
     _atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **savefig_kwargs), binary=True)
 
 
-def _lock_owner(lock: Path) -> int | None:
+def process_started(pid: int) -> int | None:
+    """When process ``pid`` started (clock ticks after boot, Linux ``/proc``), None where
+    unknown; with the pid it names one process, as pids are reused."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return int(fh.read().rsplit(")", 1)[1].split()[19])  # field 22, starttime
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def process_alive(pid: int, started: int | None = None) -> bool:
+    """Whether process ``pid`` (of this host) is alive, and is the one that started at
+    ``started`` (:func:`process_started`) if that is known."""
+    try:
+        os.kill(pid, 0)
+    except PermissionError:  # alive, owned by someone else
+        pass
+    except (OSError, OverflowError, ValueError):
+        return False
+    return started is None or process_started(pid) in (None, started)
+
+
+def lock_owner(lock: Path) -> int | None:
     """Pid of the live process holding ``lock``, or None if the lock is stale or unreadable."""
     try:
         pid = int(lock.read_text().split()[0])
-        os.kill(pid, 0)
-    except PermissionError:  # alive, owned by someone else
-        return pid
-    except (OSError, ValueError, IndexError, OverflowError):
+    except (OSError, ValueError, IndexError):
         return None
-    return pid
+    return pid if process_alive(pid) else None
 
 
 class ResultDir:
@@ -118,8 +147,9 @@ class ResultDir:
             rd.write_csv("timeseries.csv", {...})
             rd.complete({"released_percent": 42.0})
 
-    ``info`` is written into every state of summary.json (running, failed, partial, complete).
-    ``resume=True`` reopens the folder of a run that did not complete, to continue it.
+    ``info`` is written into every state of summary.json (running, failed, partial, complete),
+    with :data:`PROCESS_KEYS`.  ``resume=True`` reopens the folder of a run that did not
+    complete, to continue it.
     """
 
     def __init__(self, path, force: bool = False, info: dict | None = None, resume: bool = False):
@@ -130,7 +160,9 @@ class ResultDir:
         self._lock = self.path / LOCK
         self._writer = parallel.is_root()  # under MPI, rank 0 writes; the others only name files
         self._t0 = time.perf_counter()
-        self._started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+        self._started = _now()
+        self._process = {"pid": os.getpid(), "host": socket.gethostname(), "pid_started": process_started(os.getpid())}
+        self._progress: dict = {}
         parallel.on_root(lambda: self._open(force, resume))
 
     def _open(self, force: bool, resume: bool) -> None:
@@ -168,7 +200,7 @@ class ResultDir:
                         os.link(tmp, self._lock)  # atomic create-with-content
                         return
                     except FileExistsError:
-                        if (pid := _lock_owner(self._lock)) is not None:
+                        if (pid := lock_owner(self._lock)) is not None:
                             raise GelsurfError(f"result folder '{self.path}' is in use by another gelsurf "
                                                f"run (pid {pid}, lock file {LOCK})") from None
                         self._lock.unlink(missing_ok=True)  # stale: its process is gone
@@ -181,14 +213,23 @@ class ResultDir:
     def _write_summary(self, items: dict) -> None:
         if not self._writer:
             return
-        summary = {"status": self.status, **self.info, **items}
+        progress = self._progress if self.status != "complete" else {}
+        summary = {"status": self.status, **self.info, **progress, **items}
         summary["status"] = self.status
         summary["started"] = self._started
+        summary.update(self._process, updated=_now())
         if self.status != "running":
-            summary["finished"] = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+            summary["finished"] = summary["updated"]
             summary["wall_time_s"] = time.perf_counter() - self._t0
             summary["files"] = sorted(set(self.files))
         write_json(self.path / SUMMARY, summary)
+
+    def progress(self, time_s: float, **details) -> None:
+        """Record a converged state at ``time_s`` (``details`` such as mode="onoff" say of
+        which stage) in the running summary: ``last_converged_time_s`` and ``updated``."""
+        self._progress = {"last_converged_time_s": time_s, **details}
+        if self.status == "running":
+            self._write_summary({})
 
     def file(self, name: str) -> Path:
         """Path of an output file in the folder (recorded in the summary's "files")."""
