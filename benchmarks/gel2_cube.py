@@ -1,6 +1,6 @@
 """Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
 
-    python benchmarks/gel2_cube.py [--boxes 10] [--threads N] [--solvers] [--out FILE]
+    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--peer-model] [--threads N] [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
 
 The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
@@ -29,7 +29,13 @@ the corner stretch 1 + u_i(L, L, L)/L (mean over i = x, y, z) against time.
 Where the models differ (beyond gelsurf's incompressible constituents, the peer's bulk
 modulus being 1000 G): the peer's mobility is c D/(RT) C^-1 (gelsurf's `eq:flux3d`: c D/RT
 I, referential), and its network energy carries -G ln J, so that its free-swelling limit in
-pure solvent is V/L^3 = 5.50 against gelsurf's 4.47 (`eq:chemeq2`).
+pure solvent is V/L^3 = 5.50 against gelsurf's 4.47 (`eq:chemeq2`).  ``--peer-model`` takes
+the peer's equations instead (:mod:`gelsurf.compressible`, ``mobility="current"``, K = 1000 G;
+mu0 = the peer's, the mixing part alone); its Arruda-Boyce network with locking stretch 100
+is taken as the neo-Hookean one it approaches (they differ by < 2e-4 in stress here).
+
+``history`` in the JSON holds V/L^3 and the corner stretch at t = 0.5, 1, ..., 3 h, the
+times at which the work-precision benchmark compares runs (benchmarks/work_precision.py).
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ from pathlib import Path
 import ngsolve as ng
 import numpy as np
 
+from gelsurf import compressible
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential, swelling_stretch
@@ -61,6 +68,8 @@ G, CHI, OMEGA, D, T = 1.0e6, 0.1, 1.0e-4, 5.0e-9, 298.0
 PHI0 = 0.999
 LAMBDA_O = PHI0 ** (-1 / 3)
 TAU_BATH, DT, T_END = 400.0, 200.0, 3 * 3600.0
+K_PEER = 1000 * G  # the peer's bulk modulus
+REPORT_TIMES_H = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 # Newton stops at |du.r| <= TOLERANCE^2 G V/lambda_o (GelProblem's rule, here 1.6e-20 J):
 # errors of ~1e-9 in strain and in mu/RT, as tight as the peer's residual reduction by 1e-8
 # of steps whose strain increments are <= 0.1.  1e-8 and 1e-10 change V/L^3 at 3 h by < 1e-5
@@ -72,26 +81,34 @@ TIMERS = {"assembly": ("Assemble Linearization",), "residual": ("Apply Matrix",)
           "back_substitution": ("Umfpack Solve, mat = d, vec = d",)}
 
 
-def body():
-    return BodyMaterial(G=G, lambda_o=LAMBDA_O, D=D, omega=OMEGA, chi=CHI)
+def body(peer_model=False):
+    """The paper's gel, or with ``peer_model`` the peer's equations (compressible, current metric)."""
+    options = {"mobility": "current", "bulk_modulus": K_PEER} if peer_model else {}
+    return BodyMaterial(G=G, lambda_o=LAMBDA_O, D=D, omega=OMEGA, chi=CHI, **options)
 
 
-def mu0():
-    """Bath potential in equilibrium with the reference state (`eq:chemeq2`, lambda = 1)."""
+def mu0(peer_model=False):
+    """Bath potential at t = 0: in equilibrium with the reference state (`eq:chemeq2`, lambda
+    = 1), or the peer's RT (ln(1 - phi0) + phi0 + chi phi0^2)."""
+    if peer_model:
+        return compressible.bath_potential(LAMBDA_O, chi=CHI, T=T)
     return bath_potential(LAMBDA_O, G=G, chi=CHI, omega=OMEGA, T=T)
 
 
-def equilibrium_volume_ratio(mu_e=0.0):
-    """Free-swelling V/L^3 in a bath ``mu_e`` (`eq:chemeq2`): the long-time limit."""
+def equilibrium_volume_ratio(mu_e=0.0, peer_model=False):
+    """Free-swelling V/L^3 in a bath ``mu_e`` (`eq:chemeq2`, or the peer's equations): the long-time limit."""
+    if peer_model:
+        return compressible.free_swelling(mu_e, G=G, chi=CHI, K=K_PEER, omega=OMEGA, T=T)[0] ** 3
     return swelling_stretch(mu_e, G=G, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T) ** 3
 
 
-def problem(boxes=10, side=SIDE, tolerance=TOLERANCE):
-    """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max faces."""
+def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2):
+    """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max
+    faces; displacement of ``order`` (chemical potential one lower)."""
     mesh = structured_box(side, side, side, boxes, boxes, boxes)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
-           Bath("xmax|ymax|zmax", Exponential(mu0(), 0.0, TAU_BATH))]
-    return GelProblem(mesh, body(), bcs, tolerance=tolerance)
+           Bath("xmax|ymax|zmax", Exponential(mu0(peer_model), 0.0, TAU_BATH))]
+    return GelProblem(mesh, body(peer_model), bcs, tolerance=tolerance, order=order)
 
 
 def corner_stretch(p, side=SIDE):
@@ -101,7 +118,7 @@ def corner_stretch(p, side=SIDE):
 
 def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
     """Integrate on the peer's grid of ``dt`` steps, recording the histories (and at each
-    accepted step calling ``on_step(p)``); returns (RunStats, history dict)."""
+    accepted step calling ``on_step(p)``); returns (RunStats, history dict of every step)."""
     history = {"t_s": [0.0], "volume_ratio": [p.volume() / side**3], "corner_stretch": [corner_stretch(p, side)],
                "newton_iterations": [0], "assemblies": [0]}
     stats = RunStats()
@@ -116,8 +133,19 @@ def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
             on_step(q)
 
     grid = dt * np.arange(1, round(t_end / dt))
-    integrate(p, t_end, StepControl(dt_initial=dt, dt_max=dt), restarts=grid, on_step=record, stats=stats)
+    integrate(p, t_end, StepControl(dt_initial=dt, dt_max=dt), restarts=grid, stops=3600.0 * np.array(REPORT_TIMES_H),
+              on_step=record, stats=stats)
     return stats, history
+
+
+def at_report_times(history):
+    """``history`` (of :func:`swell`) at t = 0.5, 1, ..., 3 h: times_h, volume_ratio, corner_stretch."""
+    t = np.asarray(history["t_s"])
+    index = [int(np.argmin(np.abs(t - 3600.0 * h))) for h in REPORT_TIMES_H]
+    if any(abs(t[i] - 3600.0 * h) > 1e-6 for i, h in zip(index, REPORT_TIMES_H)):
+        raise RuntimeError("the run did not land on every report time")
+    return {"times_h": list(REPORT_TIMES_H), "volume_ratio": [history["volume_ratio"][i] for i in index],
+            "corner_stretch": [history["corner_stretch"][i] for i in index]}
 
 
 def _task_manager_threads():
@@ -162,12 +190,12 @@ def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky
     return out
 
 
-def run(boxes=10, threads=None, solvers=False, progress=True):
+def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2):
     """The benchmark: the record written to JSON."""
     if threads is not None:
         ng.SetNumThreads(threads)
     started = time.perf_counter()
-    p = problem(boxes)
+    p = problem(boxes, peer_model=peer_model, order=order)
     setup = time.perf_counter() - started
     t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
     timers0 = _timer_totals()
@@ -177,20 +205,24 @@ def run(boxes=10, threads=None, solvers=False, progress=True):
             print(f"  t = {q.time:7.1f} s  V/L^3 = {q.volume() / SIDE**3:.5f}  "
                   f"wall {time.perf_counter() - t0:6.1f} s", file=sys.stderr, flush=True)
 
-    stats, history = swell(p, on_step=report)
+    stats, history = swell(p, dt=dt, on_step=report)
     wall, u1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
     split = {k: v - timers0[k] for k, v in _timer_totals().items()}
-    on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / DT - round(t / DT)) < 1e-9]
+    on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / dt - round(t / dt)) < 1e-9]
     result = {
         "case": "gel2_cube",
         "peer": "SolidMechanicsCoupledTheories/example_codes 03_gel_mechanics/GEL2_3d_swell.py "
                 "(FEniCS 2019, MUMPS): 31 776 DOFs, 145 Newton iterations, ~11 min here with field output off",
-        "model": "3-D, 1/8 cube, P2 displacement / P1 chemical potential, incompressible constituents",
+        "model": (f"3-D, 1/8 cube, P{order} displacement / P{order - 1} chemical potential, "
+                  + ("the peer's equations: compressible (K = 1000 G, P1 concentration), mobility c D/RT C^-1"
+                     if peer_model else "incompressible constituents")),
+        "peer_model": peer_model, "order": order,
         "mesh": {"boxes": boxes, "elements": p.mesh.ne, "vertices": p.mesh.nv, "side_m": SIDE},
         "dofs": p.space.ndof,
         "material": {"G_Pa": G, "chi": CHI, "omega_m3_per_mol": OMEGA, "D_m2_per_s": D, "T_K": T,
-                     "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(), "bath_tau_s": TAU_BATH},
-        "dt_s": DT, "t_end_s": T_END, "tolerance": TOLERANCE, "newton_tolerance_J": p.tolerance,
+                     "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(peer_model), "bath_tau_s": TAU_BATH,
+                     **({"K_Pa": K_PEER} if peer_model else {})},
+        "dt_s": dt, "t_end_s": T_END, "tolerance": TOLERANCE, "newton_tolerance_J": p.tolerance,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": "umfpack",
         "setup_s": setup, "wall_time_s": wall,
@@ -199,9 +231,10 @@ def run(boxes=10, threads=None, solvers=False, progress=True):
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "threads": _task_manager_threads(), "cores": os.cpu_count(),
         "final_volume_ratio": history["volume_ratio"][-1], "final_corner_stretch": history["corner_stretch"][-1],
-        "equilibrium_volume_ratio": equilibrium_volume_ratio(),
+        "equilibrium_volume_ratio": equilibrium_volume_ratio(peer_model=peer_model),
         "peer_final_volume_ratio": "about 4.3-4.5",
-        "history": history,
+        "history": at_report_times(history),
+        "history_of_steps": history,
         "history_on_peer_grid": {k: [v[i] for i in on_grid] for k, v in history.items()},
         "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
                    f"Python {platform.python_version()}, NGSolve {ng.__version__}",
@@ -214,11 +247,14 @@ def run(boxes=10, threads=None, solvers=False, progress=True):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--boxes", type=int, default=10, help="boxes per edge (peer: 10)")
+    parser.add_argument("--dt", type=float, default=DT, help=f"the grid of time steps, s (peer: {DT:g})")
+    parser.add_argument("--order", type=int, default=2, help="displacement order (chemical potential: one lower)")
+    parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
     parser.add_argument("--threads", type=int, help="NGSolve TaskManager threads (default: all cores)")
     parser.add_argument("--solvers", action="store_true", help="also time each direct solver on the final tangent")
     parser.add_argument("--out", type=Path, help="JSON file (default benchmarks/results/gel2_cube.json)")
     args = parser.parse_args(argv)
-    result = run(args.boxes, args.threads, args.solvers)
+    result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order)
     out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)

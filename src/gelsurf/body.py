@@ -12,31 +12,51 @@ from .chi import ConstantChi
 from .errors import ConfigError, require_bounds
 
 
+MOBILITIES = ("reference", "current")
+
+
 @dataclass(frozen=True)
 class BodyMaterial:
     """Flory–Rehner gel (`eq:flory3d`) with solvent mobility ``c D / RT`` (`eq:flux3d`).
 
     ``chi`` is a chi(T) law (a number is taken as constant).  ``lambda_o`` is the
-    swelling stretch of the reference state from the dry state."""
+    swelling stretch of the reference state from the dry state.
+
+    Options for the open peer's equations (not the paper's): ``mobility = "current"``
+    takes ``c D / RT C^-1`` (the current metric) instead of the paper's referential
+    ``"reference"``; a finite ``bulk_modulus`` K (Pa) makes the constituents compressible,
+    with the peer's neo-Hookean network (:mod:`gelsurf.compressible`: the mesh is then the
+    network's natural state, holding ``lambda_o^3 - 1`` of solvent per volume at t = 0)."""
 
     G: float
     lambda_o: float
     D: float
     omega: float = 6e-5
     chi: Callable = field(default=ConstantChi(0.2))
+    mobility: str = "reference"
+    bulk_modulus: float = math.inf
 
     def __post_init__(self):
         if not callable(self.chi):
             object.__setattr__(self, "chi", ConstantChi(float(self.chi)))
         require_bounds(self, "body", {"G": (0.0, True), "D": (0.0, True), "omega": (0.0, True),
                                       "lambda_o": (1.0, True)})
+        if self.mobility not in MOBILITIES:
+            raise ConfigError(f"body.mobility = {self.mobility!r} is not one of {', '.join(map(repr, MOBILITIES))}")
+        if not float(self.bulk_modulus) > 0:
+            raise ConfigError(f"body.bulk_modulus = {self.bulk_modulus!r} must be > 0 Pa (inf: incompressible constituents)")
+
+    @property
+    def compressible(self) -> bool:
+        return math.isfinite(self.bulk_modulus)
 
 
 class BodyRegions:
     """Different gels on the mesh's material regions (e.g. a body and its coating meshed as
     a gel layer: the paper's full-3-D bilayer): ``materials`` maps every region name of
     the mesh to a :class:`BodyMaterial`.  ``G``, ``lambda_o``, ``D`` and ``omega`` are
-    coefficient functions constant on each region."""
+    coefficient functions constant on each region; ``mobility`` and ``bulk_modulus`` are
+    one for all."""
 
     def __init__(self, mesh, materials: dict):
         regions = set(mesh.GetMaterials())
@@ -48,6 +68,12 @@ class BodyRegions:
         self.materials = dict(materials)
         for name in ("G", "lambda_o", "D", "omega"):
             setattr(self, name, mesh.MaterialCF({r: getattr(m, name) for r, m in self.materials.items()}))
+        for name in ("mobility", "bulk_modulus"):  # one model for the whole body
+            values = {getattr(m, name) for m in self.materials.values()}
+            if len(values) > 1:
+                raise ConfigError(f"body materials: {name} must be the same in every region, got {sorted(values)}")
+            setattr(self, name, values.pop())
+        self.compressible = math.isfinite(self.bulk_modulus)
 
 
 class Kinematics:

@@ -11,6 +11,11 @@ A u–mu mixed form, exactly equivalent to the paper's (`eq:balforcesweak` –
 with ``W = psi(F, c(J)) - mu c(J)`` (see :func:`flory_rehner.body_grand_energy`).
 Displacement is P2 and chemical potential P1 (Taylor–Hood, inf-sup stable).  The
 unknown is ``mu / mu_scale`` so that both blocks of the tangent are of order one.
+
+With a finite bulk modulus (the peer's compressible gel, :mod:`gelsurf.compressible`) c is
+a P1 field of its own, ``W = psi(F, c) - mu c`` is stationary in it where
+`eq:constbody`_2 holds, and the volumetric stress and potential (the peer's, which no energy
+has) are added to the balances as they are.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import ngsolve as ng
 
+from . import compressible as cm
 from . import flory_rehner as fr
 from . import parallel, solvers
 from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
@@ -101,8 +107,14 @@ class GelProblem:
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
+        self.compressible = self.body.compressible
+        if self.compressible and (membrane is not None or solutes):
+            raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
+                              "(body.bulk_modulus = inf)")
         T0 = float(temperature(0.0))
         self.mu_scale = fr.R_GAS * T0
+        if mu_initial is None and self.compressible:  # the peer's: the mixing part alone
+            mu_initial = cm.bath_potential(self.body.lambda_o, chi=float(self.body.chi(T0)), T=T0)
         if mu_initial is None:
             baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T0)), omega=m.omega, T=T0))
                      for name, m in materials.items()}
@@ -138,6 +150,9 @@ class GelProblem:
             if self.resistive:
                 spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[3, False]),
                                     dirichlet_bbnd=_union(baths[3, True])))
+        if self.compressible:
+            self._c = len(spaces)  # index of the concentration field
+            spaces.append(ng.H1(mesh, order=order - 1))
         self.space = ng.FESpace(spaces)
         self.state = ng.GridFunction(self.space)
         self.previous = ng.GridFunction(self.space)
@@ -224,13 +239,26 @@ class GelProblem:
         w = kin.weight
         F = kin.F(u)
         J = ng.Det(F)
-        W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
-                                 lambda_o=b.lambda_o, omega=b.omega, T=self._T)
         c_prev = self.concentration(self.previous)
-        mobility = fr.concentration(J, b.lambda_o, b.omega) * b.D / (fr.R_GAS * self._T)
         a = ng.BilinearForm(self.space, symmetric=False)
+        if self.compressible:
+            c = trial[self._c]
+            W = (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G)
+                 + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T) - mus * mu_hat * c)
+            p = cm.pressure(J, c, K=b.bulk_modulus, omega=b.omega)
+            dF = kin.F(test[0]) - ng.Id(3)  # the variation of F
+            a += ((-p * J * ng.InnerProduct(ng.Inv(F).trans, dF)
+                   + b.omega * cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w).Compile() * ng.dx
+        else:
+            c = fr.concentration(J, b.lambda_o, b.omega)
+            W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
+                                     lambda_o=b.lambda_o, omega=b.omega, T=self._T)
         a += ng.Variation(((W + c_prev * mus * mu_hat) * w).Compile() * ng.dx)
-        a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.grad(mu_hat), kin.grad(nu)) * w * ng.dx
+        grad_mu = kin.grad(mu_hat)
+        if b.mobility == "current":  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
+            grad_mu = ng.Inv(F.trans * F) * grad_mu
+        mobility = c * b.D / (fr.R_GAS * self._T)
+        a += -self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w * ng.dx
         if self.membrane is not None:
             potential, test_s = (trial[3], test[3]) if self.resistive else (mu_hat, nu)
             self._add_membrane_terms(a, u, potential, trial[2], test_s)
@@ -268,6 +296,8 @@ class GelProblem:
     def _set_initial_state(self):
         self.state.vec[:] = 0
         self.state.components[1].Set(self.mu_initial / self.mu_scale)
+        if self.compressible:
+            self.state.components[self._c].Set(cm.initial_concentration(self.body.lambda_o, self.body.omega))
         if self.membrane is not None:
             region = self.mesh.Boundaries(self.membrane.region)
             self.state.components[2].Set(1.0, ng.BND, definedon=region)
@@ -452,6 +482,9 @@ class GelProblem:
         return ng.Det(self.deformation_gradient(gf))
 
     def concentration(self, gf=None):
+        """c per reference volume: `eq:swellingconstr`, or the field of a compressible body."""
+        if self.compressible:
+            return (gf or self.state).components[self._c]
         return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
 
     def surface_chemical_potential(self, gf=None):
@@ -476,19 +509,30 @@ class GelProblem:
 
     def pressure(self, gf=None):
         b = self.body
+        if self.compressible:
+            return cm.pressure(self.volume_ratio(gf), self.concentration(gf), K=b.bulk_modulus, omega=b.omega)
         return fr.body_pressure(self.chemical_potential(gf), self.volume_ratio(gf), chi=self._chi,
                                 lambda_o=b.lambda_o, omega=b.omega, T=self._T)
 
     def free_energy_density(self, gf=None):
+        """psi per reference volume (`eq:flory3d`); of a compressible body, the network and
+        mixing energies plus ``K (1 + Omega c) (ln J_e)^2 / 2``, whose derivatives are the
+        peer's equations to ``Omega K (ln J_e)^2 / 2`` in mu (:mod:`gelsurf.compressible`)."""
         F = self.deformation_gradient(gf)
         b = self.body
+        if self.compressible:
+            J, c = ng.Det(F), self.concentration(gf)
+            volumetric = 0.5 * b.bulk_modulus * (1 + b.omega * c) * ng.log(cm.elastic_volume_ratio(J, c, b.omega))**2
+            return (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G) + volumetric
+                    + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T))
         return fr.body_energy(ng.InnerProduct(F, F), ng.Det(F), G=b.G, chi=self._chi, lambda_o=b.lambda_o,
                               omega=b.omega, T=self._T)
 
     def cauchy_stress(self, gf=None):
         F = self.deformation_gradient(gf)
         J = ng.Det(F)
-        S = self.body.G / self.body.lambda_o * F - self.pressure(gf) * J * ng.Inv(F).trans
+        network = self.body.G * (F - ng.Inv(F).trans) if self.compressible else self.body.G / self.body.lambda_o * F
+        S = network - self.pressure(gf) * J * ng.Inv(F).trans
         return S * F.trans / J
 
     def integrate(self, cf, boundary=None, edge=None):
@@ -540,12 +584,16 @@ class GelProblem:
     def _admissible_here(self):
         """:meth:`admissible` on this process's elements."""
         J = self._at_quadrature_points(self.volume_ratio())
-        if not hasattr(self, "_jo"):  # lambda_o^3 at the quadrature points (per region)
-            self._jo = self._at_quadrature_points(ng.CF(self.body.lambda_o**3))
-        xi = self._jo * J - 1
+        if self.compressible:  # xi = Omega c, solvent volume per reference volume
+            xi = self._at_quadrature_points(self.body.omega * self.concentration())
+        else:
+            if not hasattr(self, "_jo"):  # lambda_o^3 at the quadrature points (per region)
+                self._jo = self._at_quadrature_points(ng.CF(self.body.lambda_o**3))
+            xi = self._jo * J - 1
         k, finite = _worst(J, xi)
         if not (finite and xi[k] > 0):
             what = (f"J = {J[k]:.4g} is not finite" if not finite else f"J = {J[k]:.4g} <= 0" if J[k] <= 0
+                    else f"c <= 0 (Omega c = {xi[k]:.4g})" if self.compressible
                     else f"c <= 0 (J = {J[k]:.4g} <= 1/lambda_o^3 = {J[k] / (xi[k] + 1):.4g})")
             return False, f"inadmissible state in the step from t = {self.time:.6g} s: {what} {self._point(k)}"
         if self.membrane is None or not self._has_membrane_faces():

@@ -263,6 +263,12 @@ class Iterative:
 
 
 def make(name, problem):
-    """The linear solver object for ``problem`` by ``name`` (see :func:`choose`)."""
+    """The linear solver object for ``problem`` by ``name`` (see :func:`choose`); a compressible
+    body (whose concentration field the block preconditioner does not know) is solved directly."""
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
+    if kind == "iterative" and getattr(problem, "compressible", False):
+        if check(DEFAULT if name is None else name) == "iterative":
+            raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; "
+                              "a compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
+        kind = "direct"
     return Direct() if kind == "direct" else Iterative(problem)

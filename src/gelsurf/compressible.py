@@ -1,0 +1,91 @@
+"""A gel of compressible constituents: the open peer's model (GEL2_3d_swell.py of
+SolidMechanicsCoupledTheories/example_codes, after Chester & Anand), not the paper's.
+
+The paper's constituents are incompressible (`eq:swellingconstr` ties c to J).  Here the
+mixture has a bulk modulus K: with ``xi = Omega c`` the solvent volume per volume of the
+mesh (c per mesh volume) and ``J_e = J / (1 + xi)`` the elastic volume change,
+
+    S  = G (F - F^-T) - J p F^-T,     p = -K ln(J_e) / J_e,               (stress, pressure)
+    mu = RT mixing_potential(xi, chi) + Omega J_e p,                      (chemical potential)
+
+a neo-Hookean network with the -G ln J term, stress free at F = I: the mesh is the
+network's natural state, which holds ``xi = lambda_o^3 - 1`` of solvent at t = 0 (the
+peer's phi0 = lambda_o^-3).  The peer's pressure equation is solved pointwise here (it
+interpolates p in P1).  As K -> oo, J_e -> 1 and c -> (J - 1)/Omega.  These equations are
+not the derivatives of one energy (they differ from those of ``K (1 + xi) (ln J_e)^2 / 2``
+by ``Omega K (ln J_e)^2 / 2`` in mu); they are the peer's, as it solves them.
+
+Every function is plain arithmetic plus a logarithm, for NumPy values and NGSolve
+coefficient functions alike (see :mod:`gelsurf.flory_rehner`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .errors import ConfigError
+from .flory_rehner import R_GAS, _log, mixing_energy, mixing_potential
+
+
+def initial_concentration(lambda_o, omega):
+    """Solvent per mesh volume at t = 0, ``(lambda_o^3 - 1)/Omega`` (mol/m^3)."""
+    return (lambda_o**3 - 1) / omega
+
+
+def elastic_volume_ratio(J, c, omega):
+    """``J_e = J / (1 + Omega c)``."""
+    return J / (1 + omega * c)
+
+
+def pressure(J, c, *, K, omega):
+    """``p = -K ln(J_e) / J_e`` (Pa), the peer's pressure equation ``p J_e / K + ln J_e = 0``."""
+    Je = elastic_volume_ratio(J, c, omega)
+    return -K * _log(Je) / Je
+
+
+def network_energy(I1, J, *, G):
+    """``G/2 (I1 - 3 - 2 ln J)`` per mesh volume (J/m^3)."""
+    return 0.5 * G * (I1 - 3 - 2 * _log(J))
+
+
+def mixing_energy_density(c, *, chi, omega, T):
+    """``RT/Omega mixing_energy(Omega c, chi)`` per mesh volume (J/m^3); its c-derivative is
+    ``RT mixing_potential(Omega c, chi)``."""
+    return R_GAS * T / omega * mixing_energy(omega * c, chi)
+
+
+def chemical_potential(J, c, *, chi, K, omega, T):
+    """``mu = RT mixing_potential(Omega c, chi) + Omega J_e p`` (J/mol)."""
+    Je = elastic_volume_ratio(J, c, omega)
+    return R_GAS * T * mixing_potential(omega * c, chi) + omega * Je * pressure(J, c, K=K, omega=omega)
+
+
+def bath_potential(lambda_o, *, chi, T):
+    """The peer's initial and bath potential ``RT (ln(1 - phi0) + phi0 + chi phi0^2)``,
+    ``phi0 = lambda_o^-3``: the mixing part alone (its initial pressure is left out)."""
+    return R_GAS * T * mixing_potential(lambda_o**3 - 1, chi)
+
+
+def free_swelling(mu_e, *, G, chi, K, omega, T):
+    """(lambda, c): the stretch from the mesh (network natural) state and the solvent per
+    mesh volume of a free, stress-free isotropic gel in a bath ``mu_e``: the roots of
+    ``G (lambda^2 - 1) + K (1 + Omega c) ln J_e = 0`` (zero stress) and of
+    ``mu_e = mu(J, c)``, ``J = lambda^3``."""
+
+    def solvent_at(lam):  # the zero-stress xi for a stretch: J_e from the stress balance
+        # G(lam^2-1) + K (1+xi) ln(lam^3/(1+xi)) = 0, increasing in xi for xi > lam^3/e - 1
+        f = lambda xi: G * (lam**2 - 1) + K * (1 + xi) * np.log(lam**3 / (1 + xi))  # noqa: E731
+        return brentq(f, lam**3 / np.e - 1, lam**3 * 10, xtol=1e-15, rtol=1e-15)
+
+    def residual(log_lam):
+        lam = np.exp(log_lam)
+        xi = solvent_at(lam)
+        return chemical_potential(lam**3, xi / omega, chi=chi, K=K, omega=omega, T=T) - mu_e
+
+    # xi -> 0+ and mu -> -oo as lambda -> 1+ (no solvent: the network's natural state)
+    low, high = 1e-12, np.log(1e2)
+    if not residual(high) > 0:
+        raise ConfigError(f"free swelling of the compressible gel: no stretch below 100 balances mu_e = {mu_e:g} J/mol")
+    lam = np.exp(brentq(residual, low, high, xtol=1e-15, rtol=1e-15))
+    return float(lam), float(solvent_at(lam) / omega)
