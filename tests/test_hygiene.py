@@ -29,5 +29,6 @@ def test_no_file_names_an_absolute_path_of_one_machine():
 
 
 def test_the_pattern_catches_such_a_path():
-    assert MACHINE_PATH.search("see /work/shared/peers/gel2-cube.md") and MACHINE_PATH.search("(/home/me/x)")
+    root = "/"  # split, so that this file does not name such a path itself
+    assert MACHINE_PATH.search(f"see {root}work/shared/peers/gel2-cube.md") and MACHINE_PATH.search(f"({root}home/me/x)")
     assert not MACHINE_PATH.search("../shared/peers/gel2-cube.md") and not MACHINE_PATH.search("a/work/b")

@@ -9,6 +9,8 @@ A u–mu mixed form, exactly equivalent to the paper's (`eq:balforcesweak` –
     d/dmu ...  - dt int (c D/RT) grad mu . grad mu~ + dt int q mu~ = 0   (solvent balance)
 
 with ``W = psi(F, c(J)) - mu c(J)`` (see :func:`flory_rehner.body_grand_energy`).
+``time_scheme="sdirk2"`` takes two such solves per step instead (:meth:`GelProblem.advance`),
+second order in time, with an estimate of the step's error.
 Displacement is P2 and chemical potential P1 (Taylor–Hood, inf-sup stable).  The
 unknown is ``mu / mu_scale`` so that both blocks of the tangent are of order one.
 
@@ -34,9 +36,13 @@ from .friction import FrictionContacts
 from .history import Constant
 from .newton import NewtonFailure, Tangent, newton
 from .solute import SoluteField
+from .stepping import StepTooLarge
 
 
 _BATHS, _FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
+TIME_SCHEMES = ("euler", "sdirk2")
+GAMMA = 1 - 2**-0.5  # Alexander's two-stage, L-stable SDIRK of order 2: both stages solve with dt_eff = GAMMA dt
+
 
 
 def _set_on_boundary(gf, value, region):
@@ -92,13 +98,24 @@ class GelProblem:
     their fields are ``problem.solutes[i].c``.  ``newton_options`` (a dict, default none) are
     passed on to :func:`gelsurf.newton.newton` (its opt-in ``update_tolerance``, ``line_search``).
     ``solver`` ("auto", "direct" or "iterative"; default :data:`gelsurf.solvers.DEFAULT`) is the
-    linear solver of the Newton tangent (see :mod:`gelsurf.solvers`)."""
+    linear solver of the Newton tangent (see :mod:`gelsurf.solvers`).  ``time_scheme`` is
+    "euler" (backward Euler) or "sdirk2" (:meth:`advance`); with ``time_tolerance`` an
+    sdirk2 step whose estimated error exceeds it is refused (:class:`StepTooLarge`) and
+    :attr:`step_factor` suggests the next step size."""
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
-                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None):
+                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None,
+                 time_scheme="euler", time_tolerance=None):
         from .equilibrium import bath_potential
 
+        if time_scheme not in TIME_SCHEMES:
+            raise ConfigError(f"time scheme {time_scheme!r} is not one of {', '.join(map(repr, TIME_SCHEMES))}")
+        if time_scheme == "sdirk2" and any(isinstance(bc, DirectionalFriction) for bc in bcs):
+            raise ConfigError("time scheme 'sdirk2' does not take DirectionalFriction (its stick/slide states "
+                              "are decided per backward-Euler step): use 'euler'")
+        if time_tolerance is not None and not (time_scheme == "sdirk2" and float(time_tolerance) > 0):
+            raise ConfigError(f"time tolerance {time_tolerance!r}: needs time scheme 'sdirk2' and a number > 0")
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
         self.mesh, self.bcs, self.membrane = mesh, list(bcs), membrane
@@ -108,6 +125,9 @@ class GelProblem:
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
         self.compressible = self.body.compressible
+        self.time_scheme, self.time_tolerance = time_scheme, time_tolerance
+        self.step_factor = None  # after an sdirk2 step with a tolerance: the suggested next dt / this dt
+        self._settled = None  # the solvent taken up by _settle(), until the first step counts it
         if self.compressible and (membrane is not None or solutes):
             raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
                               "(body.bulk_modulus = inf)")
@@ -156,6 +176,8 @@ class GelProblem:
         self.space = ng.FESpace(spaces)
         self.state = ng.GridFunction(self.space)
         self.previous = ng.GridFunction(self.space)
+        self.stage = ng.GridFunction(self.space) if time_scheme == "sdirk2" else None  # its first stage
+        self._kappa = ng.Parameter(0.0)  # in sdirk2's second stage (1 - GAMMA)/GAMMA, else 0
         self.time = 0.0
         self._T = ng.Parameter(T0)
         self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
@@ -239,7 +261,7 @@ class GelProblem:
         w = kin.weight
         F = kin.F(u)
         J = ng.Det(F)
-        c_prev = self.concentration(self.previous)
+        c_prev = self._history(self.concentration)
         a = ng.BilinearForm(self.space, symmetric=False)
         if self.compressible:
             c = trial[self._c]
@@ -278,6 +300,12 @@ class GelProblem:
             self.contacts.add_terms(a, u, self.displacement(self.previous), self._dt, w, _measure)
         self.form = a
 
+    def _history(self, concentration):
+        """What a step's solvent balance starts from: ``c(previous)``, plus in sdirk2's second
+        stage ``kappa (c(stage) - c(previous))`` (the first stage's flux, :meth:`advance`)."""
+        before = concentration(self.previous)
+        return before if self.stage is None else before + self._kappa * (concentration(self.stage) - before)
+
     def _add_membrane_terms(self, a, u, mu_hat, delta, nu):
         """Membrane energy (`eq:constsurfstress`-`eq:constmusurf` follow from it by
         differentiation) and surface transport `eq:fluxsurf`, `eq:localmassbalsurf`."""
@@ -288,7 +316,7 @@ class GelProblem:
         Js = area_stretch(Fs)
         Ws = fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mus * mu_hat, Gs=m.Gs, chi_s=self._chi_s,
                                       lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T, c_n=m.c_n)
-        cs_prev = self.surface_concentration(self.previous)
+        cs_prev = self._history(self.surface_concentration)
         mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
         a += ng.Variation(((Ws + cs_prev * mus * mu_hat) * w).Compile() * ds)
         a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w * ds
@@ -338,35 +366,51 @@ class GelProblem:
     # --- one time step -------------------------------------------------------------
 
     def advance(self, dt):
-        """Backward-Euler step to ``time + dt``; returns Newton iterations (of which
-        ``last_assemblies`` assembled and factorised a new tangent).  The initial
-        guess extrapolates the last step linearly.  On failure the state is left as it
-        was and :class:`NewtonFailure` propagates."""
+        """One time step to ``time + dt``; returns Newton iterations (of which
+        ``last_assemblies`` assembled and factorised a new tangent).  On failure the state is
+        left as it was and :class:`NewtonFailure` (or :class:`StepTooLarge`) propagates.
+
+        Backward Euler: one solve of the step.  sdirk2 (Alexander's two-stage L-stable SDIRK,
+        order 2): a backward-Euler solve of ``GAMMA dt`` to ``t + GAMMA dt``, then one to
+        ``t + dt`` from the history ``c_n + (1 - GAMMA)/GAMMA (c_1 - c_n)``, which holds the
+        first stage's flux exactly (so the solvent balance stays exact); both solve with
+        ``dt_eff = GAMMA dt``, so they share a tangent.  Its error estimate is the distance of
+        the result from the first stage extrapolated linearly to ``t + dt``.  Before the first
+        step under a time tolerance the state settles (:meth:`_settle`)."""
+        t0, sdirk = self.time, self.time_scheme == "sdirk2"
+        if self.time_tolerance and self._increment is None and self._settled is None:
+            self._settled = self._settle()  # its uptake is counted with the first step's
+        settled = self._settled or 0.0
         self.previous.vec.data = self.state.vec
-        self._dt.Set(dt)
-        if self._increment is not None:
-            self.state.vec.data += (dt / self._last_dt) * self._increment
-            if not self.admissible()[0]:
-                self.state.vec.data = self.previous.vec
-        self.set_time(self.time + dt, dt)
-        assemblies = self._tangent.assemblies
+        dt_eff = GAMMA * dt if sdirk else dt
+        stages = [(GAMMA * dt, 0.0), (dt, (1 - GAMMA) / GAMMA)] if sdirk else [(dt, 0.0)]
+        assemblies, iterations, inflow = self._tangent.assemblies, 0, settled
         states = self.contacts.states if self.contacts else None
-
-        def solve(freedofs):
-            return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
-                          tangent=self._tangent, linear=self.linear_solver, **self._newton_options)
-
         try:
-            iterations = self.contacts.solve(solve) if self.contacts else solve(self._freedofs())
-            self.last_assemblies = self._tangent.assemblies - assemblies
-        except NewtonFailure:
+            for k, (reach, kappa) in enumerate(stages):
+                if sdirk:
+                    self._kappa.Set(kappa)
+                self._dt.Set(dt_eff)
+                self._predict(reach, first=k == 0)
+                self.set_time(t0 + reach, dt)
+                iterations += self._solve()
+                if sdirk:  # the baths' reaction and the fluxes of this solve; the first stage's weighs kappa
+                    inflow = self._bath_inflow() + dt_eff * self._flux_rate() + kappa * (inflow - settled) + settled
+                    if k == 0:
+                        self.stage.vec.data = self.state.vec
+            self.step_factor = self._check_time_error(dt) if self.time_tolerance else None
+        except (NewtonFailure, StepTooLarge):
             if self.contacts:
                 self.contacts.states = states
             self._tangent = Tangent()
             self.state.vec.data = self.previous.vec
-            self.set_time(self.time)
+            self._kappa.Set(0.0)
+            self.set_time(t0)
             raise
-        self._inflow = None  # computed on demand: see last_inflow
+        self._kappa.Set(0.0)
+        self.last_assemblies = self._tangent.assemblies - assemblies
+        self._inflow = inflow if sdirk else None  # backward Euler: computed on demand (see last_inflow)
+        self._settled = 0.0 if self._settled is not None else None
         if self._increment is None:
             self._increment = self.state.vec.CreateVector()
         self._increment.data = self.state.vec - self.previous.vec
@@ -375,6 +419,70 @@ class GelProblem:
             solute.advance(dt)
         self.time += dt
         return iterations
+
+    def _settle(self):
+        """The instantaneous response at the current time: a solve with no time for transport
+        (dt_eff = 0), so that c stays and u, mu (and a compressible body's pressure) satisfy
+        their balances.  An initial state out of equilibrium (the peer's) jumps there, at
+        t = 0+, as every backward-Euler step towards dt -> 0 would; a step's time error is
+        then measured from a consistent state.  An initial state in equilibrium stays.  Returns
+        the solvent that entered through the baths meanwhile (mol)."""
+        self.previous.vec.data = self.state.vec
+        self._dt.Set(0.0)
+        self.set_time(self.time)
+        try:
+            self._solve()
+        except NewtonFailure:
+            self._tangent = Tangent()
+            self.state.vec.data = self.previous.vec
+            raise
+        return self._bath_inflow()
+
+    def _predict(self, reach, first):
+        """Initial guess of a solve to ``time + reach``: the last step (or, for sdirk2's second
+        stage, its first) extrapolated linearly, if that is admissible."""
+        base = self.state.vec.CreateVector()
+        base.data = self.state.vec
+        if first and self._increment is not None:
+            self.state.vec.data += (reach / self._last_dt) * self._increment
+        elif not first:
+            self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
+        else:
+            return
+        if not self.admissible()[0]:
+            self.state.vec.data = base
+
+    def _solve(self):
+        def solve(freedofs):
+            return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
+                          tangent=self._tangent, linear=self.linear_solver, **self._newton_options)
+
+        return self.contacts.solve(solve) if self.contacts else solve(self._freedofs())
+
+    def _check_time_error(self, dt):
+        """sdirk2's step error over ``time_tolerance`` (the largest over the fields of the
+        distance from the first stage extrapolated to t + dt, relative to the field's size;
+        chemical potentials in units of RT, absolutely): StepTooLarge above 1, else the
+        suggested next dt / dt (error ~ dt^2, safety 0.9, within [0.2, 2])."""
+        estimate = self.state.vec.CreateVector()
+        estimate.data = self.state.vec - self.previous.vec - (1 / GAMMA) * (self.stage.vec - self.previous.vec)
+        error = 0.0
+        offset = 0
+        for k, component in enumerate(self.space.components):
+            n = component.ndof
+            part = estimate.FV().NumPy()[offset:offset + n]
+            if n:
+                potential = k == 1 or (self.resistive and k == 3) or (self.membrane is not None and k == 2)
+                size = 1.0 if potential else max(np.abs(self.state.vec.FV().NumPy()[offset:offset + n]).max(),
+                                                  np.abs(self.previous.vec.FV().NumPy()[offset:offset + n]).max(),
+                                                  1e-300)
+                error = max(error, float(np.abs(part).max()) / size)
+            offset += n
+        error = parallel.maximum(error, self.mesh) / self.time_tolerance
+        factor = float(np.clip(0.9 / max(error, 1e-10) ** 0.5, 0.2, 2.0))
+        if error > 1:
+            raise StepTooLarge(error, factor)
+        return factor
 
     def _freedofs(self):
         """The unknowns Newton solves for: the space's free DOFs less the sticking friction edges'."""
@@ -464,7 +572,7 @@ class GelProblem:
         for solute, state in zip(self.solutes, saved["solutes"]):
             solute.restore_state(state)
         if self._last_dt is not None:  # the data of the last step (its bath values are in the state already)
-            self._dt.Set(self._last_dt)
+            self._dt.Set(GAMMA * self._last_dt if self.time_scheme == "sdirk2" else self._last_dt)
             self.set_time(self.time, self._last_dt)
 
     # --- fields and integrals ------------------------------------------------------

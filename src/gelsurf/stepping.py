@@ -1,5 +1,7 @@
-"""Adaptive backward-Euler time integration: a step whose Newton iteration fails is
-retried smaller; easy steps let the step grow.  A run never returns unconverged states."""
+"""Adaptive time integration: a step whose Newton iteration fails is retried smaller; easy
+steps let the step grow.  With a problem's time tolerance (sdirk2) its estimated time error
+sets the next step, and a step above the tolerance is retried at the size it suggests.  A
+run never returns unconverged states."""
 
 from __future__ import annotations
 
@@ -12,6 +14,16 @@ import ngsolve as ng
 from . import parallel
 from .errors import ConvergenceError
 from .newton import NewtonFailure
+
+
+class StepTooLarge(Exception):
+    """A converged step whose estimated time error exceeds the tolerance; ``factor`` is the
+    suggested step-size ratio for the retry (the problem's state is restored, as after a
+    NewtonFailure)."""
+
+    def __init__(self, error, factor):
+        super().__init__(f"estimated time error {error:.3g} times the tolerance")
+        self.error, self.factor = error, factor
 
 # Steps of problems with at least this many unknowns run inside ng.TaskManager() (2 threads
 # on this 2-core machine); smaller ones run sequentially.  Measured with GelProblem on
@@ -154,11 +166,11 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             try:
                 with _threads(problem):
                     iterations = problem.advance(step)
-            except NewtonFailure as why:
+            except (NewtonFailure, StepTooLarge) as why:
                 _add_seconds(stats, clocks)
                 stats.rejected += 1
                 cuts += 1
-                dt = step * control.cut
+                dt = step * getattr(why, "factor", control.cut)
                 if cuts > control.max_cuts or dt < control.dt_min:
                     raise ConvergenceError(
                         f"time step from t = {problem.time:.6g} s could not be made to converge "
@@ -171,7 +183,9 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             stats.tangent_assemblies += getattr(problem, "last_assemblies", iterations)
             if on_step is not None:
                 on_step(problem)
-            if _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):
+            if getattr(problem, "step_factor", None) is not None:  # the step's time error sets the next
+                dt = step * problem.step_factor
+            elif _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):
                 dt = step * control.growth
             if checkpoint is not None:
                 checkpoint(problem, state(i))
