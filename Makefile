@@ -22,8 +22,9 @@ demo: $(STAMP)
 	$(BIN)/gelsurf run drug-release --mesh coarse --out demo-output --force
 	@echo "demo written to demo-output/ (summary.json, release_*.csv, drug_release.png, VTK fields)"
 
+# the suite on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures)
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadscope
 
 # The newest releases that pyproject.toml admits, in an environment of their own.
 test-latest:
@@ -31,7 +32,7 @@ test-latest:
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/pip install --quiet --upgrade pip
 	$(LATEST)/bin/pip install --quiet -e ".[test,mpi]"
-	$(LATEST)/bin/python -m pytest -q
+	$(LATEST)/bin/python -m pytest -q -n auto --dist loadscope
 
 # New pins: the versions of test-latest, written only if the suite passed with them.
 pins: test-latest

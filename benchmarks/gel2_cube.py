@@ -1,6 +1,7 @@
 """Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
 
-    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--peer-model] [--threads N] [--solvers] [--out FILE]
+    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--order 2] [--scheme euler|sdirk2] [--tolerance TOL]
+                                   [--peer-model] [--threads N] [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
 
 The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
@@ -102,13 +103,15 @@ def equilibrium_volume_ratio(mu_e=0.0, peer_model=False):
     return swelling_stretch(mu_e, G=G, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T) ** 3
 
 
-def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2):
+def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2, scheme="euler", time_tolerance=None):
     """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max
-    faces; displacement of ``order`` (chemical potential one lower)."""
+    faces; displacement of ``order`` (chemical potential one lower); ``scheme`` and
+    ``time_tolerance`` as :class:`GelProblem`'s ``time_scheme``, ``time_tolerance``."""
     mesh = structured_box(side, side, side, boxes, boxes, boxes)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath("xmax|ymax|zmax", Exponential(mu0(peer_model), 0.0, TAU_BATH))]
-    return GelProblem(mesh, body(peer_model), bcs, tolerance=tolerance, order=order)
+    return GelProblem(mesh, body(peer_model), bcs, tolerance=tolerance, order=order, time_scheme=scheme,
+                      time_tolerance=time_tolerance)
 
 
 def corner_stretch(p, side=SIDE):
@@ -117,8 +120,9 @@ def corner_stretch(p, side=SIDE):
 
 
 def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
-    """Integrate on the peer's grid of ``dt`` steps, recording the histories (and at each
-    accepted step calling ``on_step(p)``); returns (RunStats, history dict of every step)."""
+    """Integrate on the peer's grid of ``dt`` steps (or, if ``p`` has a time tolerance, from
+    dt by its error estimate), recording the histories (and at each accepted step calling
+    ``on_step(p)``); returns (RunStats, history dict of every step)."""
     history = {"t_s": [0.0], "volume_ratio": [p.volume() / side**3], "corner_stretch": [corner_stretch(p, side)],
                "newton_iterations": [0], "assemblies": [0]}
     stats = RunStats()
@@ -133,8 +137,8 @@ def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
             on_step(q)
 
     grid = dt * np.arange(1, round(t_end / dt))
-    integrate(p, t_end, StepControl(dt_initial=dt, dt_max=dt), restarts=grid, stops=3600.0 * np.array(REPORT_TIMES_H),
-              on_step=record, stats=stats)
+    control, restarts = (StepControl(dt_initial=dt), ()) if p.time_tolerance else (StepControl(dt_initial=dt, dt_max=dt), grid)
+    integrate(p, t_end, control, restarts=restarts, stops=3600.0 * np.array(REPORT_TIMES_H), on_step=record, stats=stats)
     return stats, history
 
 
@@ -190,12 +194,13 @@ def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky
     return out
 
 
-def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2):
+def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
+        time_tolerance=None):
     """The benchmark: the record written to JSON."""
     if threads is not None:
         ng.SetNumThreads(threads)
     started = time.perf_counter()
-    p = problem(boxes, peer_model=peer_model, order=order)
+    p = problem(boxes, peer_model=peer_model, order=order, scheme=scheme, time_tolerance=time_tolerance)
     setup = time.perf_counter() - started
     t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
     timers0 = _timer_totals()
@@ -216,7 +221,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "model": (f"3-D, 1/8 cube, P{order} displacement / P{order - 1} chemical potential, "
                   + ("the peer's equations: compressible (K = 1000 G, P1 concentration), mobility c D/RT C^-1"
                      if peer_model else "incompressible constituents")),
-        "peer_model": peer_model, "order": order,
+        "peer_model": peer_model, "order": order, "time_scheme": scheme, "time_tolerance": time_tolerance,
         "mesh": {"boxes": boxes, "elements": p.mesh.ne, "vertices": p.mesh.nv, "side_m": SIDE},
         "dofs": p.space.ndof,
         "material": {"G_Pa": G, "chi": CHI, "omega_m3_per_mol": OMEGA, "D_m2_per_s": D, "T_K": T,
@@ -249,12 +254,15 @@ def main(argv=None):
     parser.add_argument("--boxes", type=int, default=10, help="boxes per edge (peer: 10)")
     parser.add_argument("--dt", type=float, default=DT, help=f"the grid of time steps, s (peer: {DT:g})")
     parser.add_argument("--order", type=int, default=2, help="displacement order (chemical potential: one lower)")
+    parser.add_argument("--scheme", choices=("euler", "sdirk2"), default="euler", help="time scheme (default euler)")
+    parser.add_argument("--tolerance", type=float, help="sdirk2: step by the error estimate to this tolerance")
     parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
     parser.add_argument("--threads", type=int, help="NGSolve TaskManager threads (default: all cores)")
     parser.add_argument("--solvers", action="store_true", help="also time each direct solver on the final tangent")
     parser.add_argument("--out", type=Path, help="JSON file (default benchmarks/results/gel2_cube.json)")
     args = parser.parse_args(argv)
-    result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order)
+    result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order,
+                 scheme=args.scheme, time_tolerance=args.tolerance)
     out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)

@@ -1,0 +1,187 @@
+"""Work-precision on the open peer's gel cube (issue 15, SPEC §6): wall time against error,
+gelsurf and the peer side by side, in one run on one machine.
+
+    PEER_REPO=<git dir of SolidMechanicsCoupledTheories/example_codes> \\
+        python benchmarks/work_precision.py [--peer N:DT ...] [--gelsurf N:DT:SCHEME[:ORDER[:TOL]] ...]
+                                            [--reference N:DT:ORDER] [--out docs/work_precision.json]
+
+Both codes solve the same equations: the peer's (GEL2_3d_swell.py, legacy FEniCS, run
+unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh) and gelsurf's
+``benchmarks/gel2_cube.py --peer-model`` (gelsurf.compressible, mobility c D/RT C^-1).
+The error of a run is the largest relative error of V/L^3 and of the corner stretch over
+t = 0.5, 1, ..., 3 h (a peer run whose grid misses a time is compared at the times it
+has), against a reference: gelsurf's sdirk2 on a fine mesh and step, whose own error is
+estimated from a run with twice its step (time) and one on a coarser mesh (space) and must
+be at least 10 times below the smallest error it judges.  Every run is a separate process,
+timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
+beforehand by a small run (its cache), which is not counted.
+
+Writes the JSON (reference: times_h, volume_ratio, corner_stretch, how, error estimates;
+runs: code, settings, command, wall_s, max_rel_error) and a log-log PNG beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PEER_SCRIPT = ROOT.parent / "shared" / "peers" / "run_peer_gel2.sh"
+TIMES_H = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
+DIAG = re.compile(r"^DIAG t=([\d.]+) .*?stretch_corner=([\d.]+) vol_ratio=([\d.]+)", re.M)
+
+
+def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, out="OUT.json"):
+    """argv (from the repository root) of one gelsurf run of the peer's equations."""
+    argv = [sys.executable, "benchmarks/gel2_cube.py", "--peer-model", "--boxes", str(boxes), "--dt", f"{dt:g}",
+            "--scheme", scheme, "--order", str(order), "--out", str(out)]
+    return argv + (["--tolerance", f"{tolerance:g}"] if tolerance else [])
+
+
+def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None):
+    """(record, history) of one gelsurf run, timed as a whole process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.json"
+        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, out)
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
+        start = time.perf_counter()
+        subprocess.run(argv, cwd=ROOT, env=env, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        result = json.loads(out.read_text())
+    settings = {"boxes": boxes, "dt_s": dt, "scheme": scheme, "order": order, "time_tolerance": tolerance,
+                "dofs": result["dofs"], "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
+    command = [Path(argv[0]).name, *argv[1:]]
+    command[command.index("--out") + 1] = f"work_precision_gelsurf_{boxes}_{dt:g}.json"
+    record = {"code": "gelsurf", "settings": settings, "command": command, "wall_s": wall}
+    return record, result["history"]
+
+
+def run_peer(boxes, dt, peer_repo):
+    """(record, history) of one peer run through run_peer_gel2.sh, timed as a whole process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, PEER_REPO=str(peer_repo), DT=f"{dt:g}", WRITE_XDMF="0", WORKDIR=tmp)
+        start = time.perf_counter()
+        subprocess.run(["bash", str(PEER_SCRIPT), str(boxes)], env=env, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        log = (Path(tmp) / "run.log").read_text()
+    rows = [(float(t), float(s), float(v)) for t, s, v in DIAG.findall(log)]
+    t = np.array([r[0] for r in rows])
+    keep = [(h, i) for h in TIMES_H for i in np.flatnonzero(np.abs(t - 3600 * h) < 1e-6)[:1]]
+    history = {"times_h": [h for h, _ in keep], "volume_ratio": [rows[i][2] for _, i in keep],
+               "corner_stretch": [rows[i][1] for _, i in keep]}
+    settings = {"boxes": boxes, "dt_s": dt, "steps": len(rows),
+                "newton_iterations": int(re.search(r"newton_total=(\d+)", log).group(1))}
+    command = ["env", "PEER_REPO=<git dir>", f"DT={dt:g}", "WRITE_XDMF=0", "bash", "../shared/peers/run_peer_gel2.sh",
+               str(boxes)]
+    return {"code": "peer", "settings": settings, "command": command, "wall_s": wall}, history
+
+
+def max_rel_error(history, reference):
+    """Largest relative error of V/L^3 and of the corner stretch at the history's report times."""
+    errors = []
+    for h, v, s in zip(history["times_h"], history["volume_ratio"], history["corner_stretch"]):
+        k = reference["times_h"].index(h)
+        errors += [abs(v / reference["volume_ratio"][k] - 1), abs(s / reference["corner_stretch"][k] - 1)]
+    return max(errors)
+
+
+def reference_solution(boxes, dt, order, coarse_boxes):
+    """The reference and its error estimate: the sdirk2 run (boxes, dt, order); time: against
+    dt doubled, the difference / 3 (order 2); space: against ``coarse_boxes``, the difference."""
+    fine, history = run_gelsurf(boxes, dt, "sdirk2", order)
+    _, doubled = run_gelsurf(boxes, 2 * dt, "sdirk2", order)
+    _, coarse = run_gelsurf(coarse_boxes, dt, "sdirk2", order)
+    time_error = max_rel_error(doubled, history) / 3
+    mesh_error = max_rel_error(coarse, history)
+    how = (f"gelsurf, the peer's equations, sdirk2, P{order}/P{order - 1}, {boxes}^3 boxes, dt = {dt:g} s; its "
+           f"error <= time ({time_error:.2g}: against dt = {2 * dt:g} s, / 3 for order 2) + space "
+           f"({mesh_error:.2g}: the whole difference to {coarse_boxes}^3 boxes, an upper bound while the error falls)")
+    return {**history, "how": how, "time_error": time_error, "mesh_error": mesh_error,
+            "error_bound": time_error + mesh_error, "command": fine["command"], "wall_s": fine["wall_s"]}
+
+
+def plot(result, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
+    for code, style in (("peer", "s-"), ("gelsurf", "o-")):
+        runs = sorted((r for r in result["runs"] if r["code"] == code), key=lambda r: r["wall_s"])
+        if runs:
+            ax.loglog([r["wall_s"] for r in runs], [r["max_rel_error"] for r in runs], style, label=code)
+            for r in runs:
+                s = r["settings"]
+                label = f"{s['boxes']}³, {s['dt_s']:g} s" + (f", {s['scheme']}" if "scheme" in s else "")
+                ax.annotate(label, (r["wall_s"], r["max_rel_error"]), fontsize=7, xytext=(3, 3),
+                            textcoords="offset points")
+    ax.axhline(result["reference"]["error_bound"], color="gray", ls=":", label="reference's error bound")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("largest relative error of V/L³, corner stretch (0.5–3 h)")
+    ax.set_title("gel cube of the peer (GEL2_3d_swell.py): work–precision")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+
+
+def _specs(texts, kinds):
+    return [tuple(kind(v) if v != "" else None for kind, v in zip(kinds, text.split(":"))) for text in texts]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100", "10:100"],
+                        help="peer runs N:DT")
+    parser.add_argument("--gelsurf", nargs="*",
+                        default=["3:200:sdirk2", "5:200:sdirk2", "5:100:sdirk2", "8:100:sdirk2", "5:200:euler",
+                                 "10:200:euler"], help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL]]")
+    parser.add_argument("--reference", default="10:25:2:6", help="reference N:DT:ORDER:COARSE_N")
+    parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"), help="git dir of the peer's repository")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
+    args = parser.parse_args(argv)
+    if args.peer and not args.peer_repo:
+        parser.error("the peer runs need --peer-repo or PEER_REPO (the fetched SolidMechanicsCoupledTheories/example_codes)")
+    started = time.strftime("%Y-%m-%d %H:%M")
+    if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
+        run_peer(2, 3600.0, args.peer_repo)
+    ref_n, ref_dt, ref_order, coarse = _specs([args.reference], (int, float, int, int))[0]
+    print(f"reference: {ref_n}^3 boxes, dt {ref_dt:g} s, P{ref_order}", file=sys.stderr, flush=True)
+    reference = reference_solution(ref_n, ref_dt, ref_order, coarse)
+    runs = []
+    for boxes, dt in _specs(args.peer, (int, float)):
+        record, history = run_peer(boxes, dt, args.peer_repo)
+        runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
+        print(f"peer {boxes}^3 dt {dt:g}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
+              file=sys.stderr, flush=True)
+    for spec in _specs(args.gelsurf, (int, float, str, int, float)):
+        boxes, dt, scheme, order, tolerance = (list(spec) + [None, None])[:5]
+        record, history = run_gelsurf(boxes, dt, scheme, order or 2, tolerance)
+        runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
+        print(f"gelsurf {spec}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
+              file=sys.stderr, flush=True)
+    judged = min(r["max_rel_error"] for r in runs) if runs else float("nan")
+    result = {"reference": reference, "runs": runs, "started": started,
+              "reference_ok": reference["error_bound"] <= 0.1 * judged,
+              "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
+              "command": ["python", "benchmarks/work_precision.py", *(argv if argv is not None else sys.argv[1:])]}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
+    plot(result, args.out.with_suffix(".png"))
+    print(json.dumps([{k: r[k] for k in ("code", "settings", "wall_s", "max_rel_error")} for r in runs], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
