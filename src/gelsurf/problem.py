@@ -264,13 +264,13 @@ class GelProblem:
         c_prev = self._history(self.concentration)
         a = ng.BilinearForm(self.space, symmetric=False)
         if self.compressible:
-            c = trial[self._c]
+            c = trial[self._c] / b.omega  # the unknown is xi = Omega c, of order one
             W = (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G)
                  + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T) - mus * mu_hat * c)
             p = cm.pressure(J, c, K=b.bulk_modulus, omega=b.omega)
             dF = kin.F(test[0]) - ng.Id(3)  # the variation of F
             a += ((-p * J * ng.InnerProduct(ng.Inv(F).trans, dF)
-                   + b.omega * cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w).Compile() * ng.dx
+                   + cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w).Compile() * ng.dx
         else:
             c = fr.concentration(J, b.lambda_o, b.omega)
             W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
@@ -325,7 +325,8 @@ class GelProblem:
         self.state.vec[:] = 0
         self.state.components[1].Set(self.mu_initial / self.mu_scale)
         if self.compressible:
-            self.state.components[self._c].Set(cm.initial_concentration(self.body.lambda_o, self.body.omega))
+            self.state.components[self._c].Set(self.body.omega * cm.initial_concentration(self.body.lambda_o,
+                                                                                          self.body.omega))
         if self.membrane is not None:
             region = self.mesh.Boundaries(self.membrane.region)
             self.state.components[2].Set(1.0, ng.BND, definedon=region)
@@ -592,7 +593,7 @@ class GelProblem:
     def concentration(self, gf=None):
         """c per reference volume: `eq:swellingconstr`, or the field of a compressible body."""
         if self.compressible:
-            return (gf or self.state).components[self._c]
+            return (gf or self.state).components[self._c] / self.body.omega
         return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
 
     def surface_chemical_potential(self, gf=None):
