@@ -11,8 +11,9 @@ unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh) and gelsurf's
 The error of a run is the largest relative error of V/L^3 and of the corner stretch over
 t = 0.5, 1, ..., 3 h (a peer run whose grid misses a time is compared at the times it
 has), against a reference: gelsurf's sdirk2 on a fine mesh and step, whose own error is
-estimated from a run with twice its step (time) and one on a coarser mesh (space) and must
-be at least 10 times below the smallest error it judges.  Every run is a separate process,
+estimated from a run with twice its step (time) and from a coarser pair of meshes
+(space; it is extrapolated in h, see :func:`reference_solution`) and must be at least 10
+times below the smallest error it judges (``reference_ok``).  Every run is a separate process,
 timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
 beforehand by a small run (its cache), which is not counted.
 
@@ -95,19 +96,34 @@ def max_rel_error(history, reference):
     return max(errors)
 
 
-def reference_solution(boxes, dt, order, coarse_boxes):
-    """The reference and its error estimate: the sdirk2 run (boxes, dt, order); time: against
-    dt doubled, the difference / 3 (order 2); space: against ``coarse_boxes``, the difference."""
-    fine, history = run_gelsurf(boxes, dt, "sdirk2", order)
-    _, doubled = run_gelsurf(boxes, 2 * dt, "sdirk2", order)
-    _, coarse = run_gelsurf(coarse_boxes, dt, "sdirk2", order)
-    time_error = max_rel_error(doubled, history) / 3
-    mesh_error = max_rel_error(coarse, history)
-    how = (f"gelsurf, the peer's equations, sdirk2, P{order}/P{order - 1}, {boxes}^3 boxes, dt = {dt:g} s; its "
-           f"error <= time ({time_error:.2g}: against dt = {2 * dt:g} s, / 3 for order 2) + space "
-           f"({mesh_error:.2g}: the whole difference to {coarse_boxes}^3 boxes, an upper bound while the error falls)")
-    return {**history, "how": how, "time_error": time_error, "mesh_error": mesh_error,
-            "error_bound": time_error + mesh_error, "command": fine["command"], "wall_s": fine["wall_s"]}
+def reference_solution(meshes, dt, order):
+    """The reference and its error bound, from gelsurf's sdirk2 (P``order``) at ``dt`` on the
+    ``meshes`` (three box counts, rising): at each report time, V/L^3 and the corner stretch
+    extrapolated in h from the two finest as h^2 (Richardson); its error bound is the
+    distance to the same extrapolation from the two coarsest (space) plus a third of the
+    change when dt is doubled on the finest mesh (time, order 2)."""
+    runs = {n: run_gelsurf(n, dt, "sdirk2", order) for n in meshes}
+    _, doubled = run_gelsurf(meshes[-1], 2 * dt, "sdirk2", order)
+
+    def extrapolate(a, b, key):  # a, b: box counts, b finer
+        ha, hb = 1 / a, 1 / b
+        va, vb = np.array(runs[a][1][key]), np.array(runs[b][1][key])
+        return vb + (vb - va) * hb**2 / (ha**2 - hb**2)
+
+    reference = {"times_h": list(TIMES_H)}
+    space, time_error = 0.0, max_rel_error(doubled, runs[meshes[-1]][1]) / 3
+    for key in ("volume_ratio", "corner_stretch"):
+        fine, coarse = extrapolate(meshes[1], meshes[2], key), extrapolate(meshes[0], meshes[1], key)
+        reference[key] = fine.tolist()
+        space = max(space, float(np.max(np.abs(coarse / fine - 1))))
+    how = (f"gelsurf, the peer's equations, sdirk2, P{order}/P{order - 1}, dt = {dt:g} s, on {meshes[1]}^3 and "
+           f"{meshes[2]}^3 boxes extrapolated as h^2; error bound = space ({space:.2g}: the distance to the "
+           f"extrapolation from {meshes[0]}^3 and {meshes[1]}^3) + time ({time_error:.2g}: a third of the change "
+           f"when dt is doubled on {meshes[2]}^3)")
+    finest = runs[meshes[-1]][0]
+    return {**reference, "how": how, "mesh_error": space, "time_error": time_error,
+            "error_bound": space + time_error, "runs": {str(n): r[1] for n, r in runs.items()},
+            "command": finest["command"], "wall_s": sum(r[0]["wall_s"] for r in runs.values())}
 
 
 def plot(result, path):
@@ -142,12 +158,12 @@ def _specs(texts, kinds):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100", "10:100"],
+    parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100"],
                         help="peer runs N:DT")
     parser.add_argument("--gelsurf", nargs="*",
-                        default=["3:200:sdirk2", "5:200:sdirk2", "5:100:sdirk2", "8:100:sdirk2", "5:200:euler",
-                                 "10:200:euler"], help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL]]")
-    parser.add_argument("--reference", default="10:25:2:6", help="reference N:DT:ORDER:COARSE_N")
+                        default=["3:200:sdirk2", "4:200:sdirk2", "5:200:sdirk2", "6:200:sdirk2", "5:200:euler"],
+                        help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL]]")
+    parser.add_argument("--reference", default="4,6,8:100:2", help="reference MESHES:DT:ORDER (three box counts)")
     parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"), help="git dir of the peer's repository")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
     args = parser.parse_args(argv)
@@ -156,9 +172,11 @@ def main(argv=None):
     started = time.strftime("%Y-%m-%d %H:%M")
     if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
         run_peer(2, 3600.0, args.peer_repo)
-    ref_n, ref_dt, ref_order, coarse = _specs([args.reference], (int, float, int, int))[0]
-    print(f"reference: {ref_n}^3 boxes, dt {ref_dt:g} s, P{ref_order}", file=sys.stderr, flush=True)
-    reference = reference_solution(ref_n, ref_dt, ref_order, coarse)
+    meshes, ref_dt, ref_order = _specs([args.reference], (str, float, int))[0]
+    meshes = [int(n) for n in meshes.split(",")]
+    print(f"reference: {meshes} boxes, dt {ref_dt:g} s, P{ref_order}", file=sys.stderr, flush=True)
+    reference = reference_solution(meshes, ref_dt, ref_order)
+    print(f"reference error bound {reference['error_bound']:.3g}", file=sys.stderr, flush=True)
     runs = []
     for boxes, dt in _specs(args.peer, (int, float)):
         record, history = run_peer(boxes, dt, args.peer_repo)
