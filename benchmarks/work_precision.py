@@ -152,6 +152,16 @@ def plot(result, path):
     fig.savefig(path, dpi=130)
 
 
+def _relative(argv):
+    """``argv`` with paths inside the repository written relative to it (no machine's paths in the JSON)."""
+    out = []
+    for arg in argv:
+        path = Path(arg)
+        out.append(str(path.resolve().relative_to(ROOT)) if path.is_absolute() and ROOT in path.resolve().parents
+                   else arg)
+    return out
+
+
 def _specs(texts, kinds):
     return [tuple(kind(v) if v != "" else None for kind, v in zip(kinds, text.split(":"))) for text in texts]
 
@@ -193,7 +203,7 @@ def main(argv=None):
     result = {"reference": reference, "runs": runs, "started": started,
               "reference_ok": reference["error_bound"] <= 0.1 * judged,
               "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
-              "command": ["python", "benchmarks/work_precision.py", *(argv if argv is not None else sys.argv[1:])]}
+              "command": ["python", "benchmarks/work_precision.py", *_relative(argv if argv is not None else sys.argv[1:])]}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     plot(result, args.out.with_suffix(".png"))
