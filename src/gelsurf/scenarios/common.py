@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from ..body import MOBILITIES, BodyMaterial
 from ..chi import chi_law_from_config
 from ..config import Field
@@ -23,8 +21,6 @@ def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9):
         Field("body.D", default=D, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
         Field("body.mobility", str, default="reference", choices=MOBILITIES,
               doc="solvent mobility c D/RT in the reference metric (eq:flux3d) or c D/RT C^-1 (current, the peer's)"),
-        Field("body.bulk_modulus", default=None, unit="Pa", low=0, low_open=True,
-              doc="unset: incompressible constituents (the paper's); a number: the peer's compressible gel"),
     ]
 
 
@@ -32,7 +28,7 @@ def body_material(cfg):
     """The :class:`BodyMaterial` of a parsed configuration's ``body`` table."""
     b = cfg["body"]
     return BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"],
-                        mobility=b["mobility"], bulk_modulus=math.inf if b["bulk_modulus"] is None else b["bulk_modulus"])
+                        mobility=b["mobility"])
 
 
 def coating(cfg, region, mu_e, T):

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import compressible, geometry, parallel
+from .. import geometry, parallel
 from ..boundary import Bath, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
@@ -93,11 +93,7 @@ class FreeSwelling:
         mu0 = bath_potential(body.lambda_o, **props)
         mu1 = cfg["bath"]["mu_e"]
         try:
-            if body.compressible:  # the peer's gel: its stretch from the mesh, its network's natural state
-                mu0 = compressible.bath_potential(body.lambda_o, chi=chi0, T=T)
-                target = compressible.free_swelling(mu1, K=body.bulk_modulus, **props)[0]
-            else:
-                target = swelling_stretch(mu1, lambda_o=body.lambda_o, **props)
+            target = swelling_stretch(mu1, lambda_o=body.lambda_o, **props)
         except ConfigError as err:
             raise ConfigError(f"bath.mu_e = {mu1!r} with body.G, body.chi, body.omega, body.lambda_o as given: "
                               f"{err}") from None
