@@ -42,6 +42,8 @@ def _cpu() -> str:
 
 def pytest_sessionstart(session):
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is None:  # an xdist worker: the controller prints it
+        return
     installed = _installed()
     listed = ", ".join(f"{name} {version}" for _, (name, version) in sorted(installed.items()))
     reporter.write_line(f"gelsurf tests with Python {platform.python_version()} on {platform.machine()} "
