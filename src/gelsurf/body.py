@@ -44,11 +44,8 @@ class BodyMaterial:
         if self.mobility not in MOBILITIES:
             raise ConfigError(f"body.mobility = {self.mobility!r} is not one of {', '.join(map(repr, MOBILITIES))}")
         if not float(self.bulk_modulus) > 0:
-            raise ConfigError(f"body.bulk_modulus = {self.bulk_modulus!r} must be > 0 Pa (inf: incompressible constituents)")
-
-    @property
-    def compressible(self) -> bool:
-        return math.isfinite(self.bulk_modulus)
+            raise ConfigError(f"body.bulk_modulus = {self.bulk_modulus!r} must be > 0 Pa "
+                              "(inf: incompressible constituents)")
 
 
 class BodyRegions:
@@ -73,7 +70,6 @@ class BodyRegions:
             if len(values) > 1:
                 raise ConfigError(f"body materials: {name} must be the same in every region, got {sorted(values)}")
             setattr(self, name, values.pop())
-        self.compressible = math.isfinite(self.bulk_modulus)
 
 
 class Kinematics:

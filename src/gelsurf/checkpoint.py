@@ -13,9 +13,9 @@ split alike), and the ranks agree on when to stop.
 accepted step.  It records the converged time in summary.json
 (:meth:`gelsurf.output.ResultDir.progress`); every ``every`` steps it writes a checkpoint
 and drops the reused factorisations (``problem.restore_state``), as a resumed run starts
-without them: a run resumed from such a checkpoint repeats the uninterrupted run bit for bit.  The first
-SIGTERM/SIGINT makes the hook write a checkpoint after the current step and raise
-:class:`Interrupted`; a second one raises KeyboardInterrupt at once.
+without them: a run resumed from such a checkpoint repeats the uninterrupted run bit for
+bit.  The first SIGTERM/SIGINT makes the hook write a checkpoint after the current step and
+raise :class:`Interrupted`; a second one raises KeyboardInterrupt at once.
 """
 
 from __future__ import annotations
@@ -253,13 +253,18 @@ class Checkpoints:
     def interrupted(self, time_s: float, details: dict) -> Interrupted:
         name = signal.Signals(self.stop).name
         folder = self.out.path
-        launch = f"mpiexec -n {parallel.ranks()} " if parallel.ranks() > 1 else ""
-        resume = f"{launch}gelsurf run {self.run['scenario']} --resume {folder}"
+        resume = resume_command(self.run["scenario"], folder, parallel.ranks())
         where = "".join(f", {k} {v}" for k, v in details.items())
         message = (f"interrupted by {name} at t = {time_s:.6g} s{where}; the last converged state is in "
                    f"{folder / LATEST}; continue with: {resume}")
         return Interrupted(self.stop, message, {"reason": f"interrupted by {name}", "last_converged_time_s": time_s,
                                                 **details, "checkpoint": LATEST, "resume": resume})
+
+
+def resume_command(scenario: str, folder, ranks: int = 1) -> str:
+    """The command that continues the run of ``scenario`` in ``folder`` (on ``ranks`` MPI ranks)."""
+    launch = f"mpiexec -n {ranks} " if ranks > 1 else ""
+    return f"{launch}gelsurf run {scenario} --resume {folder}"
 
 
 class Hook:

@@ -49,6 +49,12 @@ def network_energy(I1, J, *, G):
     return 0.5 * G * (I1 - 3 - 2 * _log(J))
 
 
+def volumetric_energy(J, c, *, K, omega):
+    """``K (1 + Omega c) (ln J_e)^2 / 2`` per mesh volume (J/m^3): its J-derivative is ``-p``, its
+    c-derivative the peer's ``Omega J_e p`` plus ``Omega K (ln J_e)^2 / 2`` (see above)."""
+    return 0.5 * K * (1 + omega * c) * _log(elastic_volume_ratio(J, c, omega)) ** 2
+
+
 def mixing_energy_density(c, *, chi, omega, T):
     """``RT/Omega mixing_energy(Omega c, chi)`` per mesh volume (J/m^3); its c-derivative is
     ``RT mixing_potential(Omega c, chi)``."""
@@ -74,7 +80,7 @@ def free_swelling(mu_e, *, G, chi, K, omega, T):
     ``mu_e = mu(J, c)``, ``J = lambda^3``."""
 
     def solvent_at(lam):  # the zero-stress xi for a stretch: J_e from the stress balance
-        # G(lam^2-1) + K (1+xi) ln(lam^3/(1+xi)) = 0, increasing in xi for xi > lam^3/e - 1
+        # G(lam^2-1) + K (1+xi) ln(lam^3/(1+xi)) = 0: decreasing in xi for xi > lam^3/e - 1
         f = lambda xi: G * (lam**2 - 1) + K * (1 + xi) * np.log(lam**3 / (1 + xi))  # noqa: E731
         return brentq(f, lam**3 / np.e - 1, lam**3 * 10, xtol=1e-15, rtol=1e-15)
 

@@ -22,6 +22,8 @@ has) are added to the balances as they are.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import ngsolve as ng
 
@@ -42,7 +44,6 @@ from .stepping import StepTooLarge
 _BATHS, _FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
 TIME_SCHEMES = ("euler", "sdirk2")
 GAMMA = 1 - 2**-0.5  # Alexander's two-stage, L-stable SDIRK of order 2: both stages solve with dt_eff = GAMMA dt
-
 
 
 def _set_on_boundary(gf, value, region):
@@ -124,7 +125,7 @@ class GelProblem:
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         self._check_boundaries()
-        self.compressible = self.body.compressible
+        self.compressible = math.isfinite(self.body.bulk_modulus)
         self.time_scheme, self.time_tolerance = time_scheme, time_tolerance
         self.step_factor = None  # after an sdirk2 step with a tolerance: the suggested next dt / this dt
         self._settled = None  # the solvent taken up by _settle(), until the first step counts it
@@ -395,8 +396,9 @@ class GelProblem:
                 self._predict(reach, first=k == 0)
                 self.set_time(t0 + reach, dt)
                 iterations += self._solve()
-                if sdirk:  # the baths' reaction and the fluxes of this solve; the first stage's weighs kappa
-                    inflow = self._bath_inflow() + dt_eff * self._flux_rate() + kappa * (inflow - settled) + settled
+                if sdirk:  # this solve's uptake (baths' reaction, fluxes); the second holds kappa x the first's
+                    first = inflow - settled
+                    inflow = settled + self._bath_inflow() + dt_eff * self._flux_rate() + kappa * first
                     if k == 0:
                         self.stage.vec.data = self.state.vec
             self.step_factor = self._check_time_error(dt) if self.time_tolerance else None
@@ -411,7 +413,8 @@ class GelProblem:
         self._kappa.Set(0.0)
         self.last_assemblies = self._tangent.assemblies - assemblies
         self._inflow = inflow if sdirk else None  # backward Euler: computed on demand (see last_inflow)
-        self._settled = 0.0 if self._settled is not None else None
+        if self._settled:  # counted now
+            self._settled = 0.0
         if self._increment is None:
             self._increment = self.state.vec.CreateVector()
         self._increment.data = self.state.vec - self.previous.vec
@@ -442,14 +445,14 @@ class GelProblem:
     def _predict(self, reach, first):
         """Initial guess of a solve to ``time + reach``: the last step (or, for sdirk2's second
         stage, its first) extrapolated linearly, if that is admissible."""
+        if first and self._increment is None:
+            return
         base = self.state.vec.CreateVector()
         base.data = self.state.vec
-        if first and self._increment is not None:
+        if first:
             self.state.vec.data += (reach / self._last_dt) * self._increment
-        elif not first:
-            self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
         else:
-            return
+            self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
         if not self.admissible()[0]:
             self.state.vec.data = base
 
@@ -465,20 +468,16 @@ class GelProblem:
         distance from the first stage extrapolated to t + dt, relative to the field's size;
         chemical potentials in units of RT, absolutely): StepTooLarge above 1, else the
         suggested next dt / dt (error ~ dt^2, safety 0.9, within [0.2, 2])."""
-        estimate = self.state.vec.CreateVector()
-        estimate.data = self.state.vec - self.previous.vec - (1 / GAMMA) * (self.stage.vec - self.previous.vec)
-        error = 0.0
-        offset = 0
+        now, before, stage = (v.FV().NumPy() for v in (self.state.vec, self.previous.vec, self.stage.vec))
+        estimate = now - before - (stage - before) / GAMMA
+        error, offset = 0.0, 0
         for k, component in enumerate(self.space.components):
-            n = component.ndof
-            part = estimate.FV().NumPy()[offset:offset + n]
-            if n:
+            part = slice(offset, offset + component.ndof)
+            offset = part.stop
+            if part.stop > part.start:
                 potential = k == 1 or (self.resistive and k == 3) or (self.membrane is not None and k == 2)
-                size = 1.0 if potential else max(np.abs(self.state.vec.FV().NumPy()[offset:offset + n]).max(),
-                                                  np.abs(self.previous.vec.FV().NumPy()[offset:offset + n]).max(),
-                                                  1e-300)
-                error = max(error, float(np.abs(part).max()) / size)
-            offset += n
+                size = 1.0 if potential else max(np.abs(now[part]).max(), np.abs(before[part]).max(), 1e-300)
+                error = max(error, float(np.abs(estimate[part]).max()) / size)
         error = parallel.maximum(error, self.mesh) / self.time_tolerance
         factor = float(np.clip(0.9 / max(error, 1e-10) ** 0.5, 0.2, 2.0))
         if error > 1:
@@ -624,15 +623,14 @@ class GelProblem:
                                 lambda_o=b.lambda_o, omega=b.omega, T=self._T)
 
     def free_energy_density(self, gf=None):
-        """psi per reference volume (`eq:flory3d`); of a compressible body, the network and
-        mixing energies plus ``K (1 + Omega c) (ln J_e)^2 / 2``, whose derivatives are the
-        peer's equations to ``Omega K (ln J_e)^2 / 2`` in mu (:mod:`gelsurf.compressible`)."""
+        """psi per reference volume (`eq:flory3d`); of a compressible body, the network,
+        volumetric and mixing energies of :mod:`gelsurf.compressible`."""
         F = self.deformation_gradient(gf)
         b = self.body
         if self.compressible:
             J, c = ng.Det(F), self.concentration(gf)
-            volumetric = 0.5 * b.bulk_modulus * (1 + b.omega * c) * ng.log(cm.elastic_volume_ratio(J, c, b.omega))**2
-            return (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G) + volumetric
+            return (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G)
+                    + cm.volumetric_energy(J, c, K=b.bulk_modulus, omega=b.omega)
                     + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T))
         return fr.body_energy(ng.InnerProduct(F, F), ng.Det(F), G=b.G, chi=self._chi, lambda_o=b.lambda_o,
                               omega=b.omega, T=self._T)

@@ -73,9 +73,8 @@ def _stopped(folder: Path, summary: dict) -> RunStatus:
     if t_saved is None:
         return RunStatus(folder, "stopped", f"{where}; it wrote no checkpoint, so it cannot be resumed: run it "
                                             "again (--force)", t)
-    ranks = int(summary.get("mpi_ranks", 1))
-    launch = f"mpiexec -n {ranks} " if ranks > 1 else ""
-    resume = f"{launch}gelsurf run {summary.get('scenario', 'SCENARIO')} --resume {shlex.quote(str(folder))}"
+    resume = checkpoint.resume_command(summary.get("scenario", "SCENARIO"), shlex.quote(str(folder)),
+                                       int(summary.get("mpi_ranks", 1)))
     return RunStatus(folder, "stopped", f"{where}; resume with: {resume} (it continues from the checkpoint "
                                         f"at {_time(t_saved)})", t, resume)
 

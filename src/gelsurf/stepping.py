@@ -25,6 +25,7 @@ class StepTooLarge(Exception):
         super().__init__(f"estimated time error {error:.3g} times the tolerance")
         self.error, self.factor = error, factor
 
+
 # Steps of problems with at least this many unknowns run inside ng.TaskManager() (2 threads
 # on this 2-core machine); smaller ones run sequentially.  Measured with GelProblem on
 # structured boxes: one backward-Euler step (3-4 Newton iterations, one BLAS thread inside
