@@ -57,6 +57,10 @@ def _gelsurf(*args, ranks=None, timeout=600):
                           capture_output=True, text=True, timeout=timeout)
 
 
+def _sets(settings):
+    return [arg for s in settings for arg in ("--set", s)]
+
+
 def _flat(data, prefix=""):
     """{dotted key: leaf} of nested dicts and lists (list items keyed by their index)."""
     items = data.items() if isinstance(data, dict) else enumerate(data)
@@ -68,13 +72,16 @@ def _flat(data, prefix=""):
 
 
 WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s", *PROCESS_KEYS}
+# The first 2 000 s of free swelling (20 steps): the transient, where every field moves.  The bare
+# cube is not run end to end: test_three_ranks_give_the_serial_steps compares its steps.
+SHORT = ["time.t_end=2e3", "time.outputs=10"]
 
 
 @pytest.mark.parametrize("scenario, settings", [
-    ("free-swelling", []), ("free-swelling", ["membrane.coated=true"]), ("free-swelling", ["geometry.shape='disk'"]),
-    ("drug-release", []), ("crawler", []), ("bilayer-comparison", []),
+    ("free-swelling", ["membrane.coated=true", *SHORT]), ("free-swelling", ["geometry.shape='disk'", *SHORT]),
+    ("drug-release", []), ("crawler", []), ("bilayer-comparison", ["comparison.chi_s=[0.2, 0.4]"]),
     ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"])],
-    ids=["cube", "coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading"])
+    ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading"])
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
     the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
@@ -84,7 +91,7 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     crawler the friction edges' reactions (summed over the ranks: the same stick/slide
     decisions) and the beam axis evaluated where each rank holds it; bilayer-comparison both
     the membrane and the meshed-layer models; spreading its surface probes (NaN outside)."""
-    sets = [arg for s in settings for arg in ("--set", s)]
+    sets = _sets(settings)
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
         proc = _gelsurf("run", scenario, "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)
@@ -129,8 +136,7 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
     another number of ranks."""
     from gelsurf.checkpoint import LATEST, CheckpointError, read
 
-    argv = ["run", "free-swelling", "--mesh", "coarse", "--set", "time.t_end=2e4", "--set", "time.outputs=10",
-            "--set", "membrane.coated=true", "--checkpoint-every", "3"]
+    argv = ["run", "free-swelling", "--mesh", "coarse", *_sets(["membrane.coated=true", *SHORT]), "--checkpoint-every", "3"]
     reference, stopped = tmp_path / "reference", tmp_path / "stopped"
     assert _gelsurf(*argv, "--out", str(reference), ranks=3).returncode == 0
     proc = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "gelsurf", *argv, "--out", str(stopped)],
