@@ -248,6 +248,11 @@ class ResultDir:
         if self._writer:
             write_csv(path, columns)
 
+    @property
+    def writes(self) -> bool:
+        """Whether this process writes the folder's files (rank 0 under MPI)."""
+        return self._writer
+
     def save_figure(self, fig, name: str, **savefig_kwargs) -> None:
         path = self.file(name)
         if self._writer:

@@ -1,18 +1,26 @@
-"""The PNG figures of the scenarios (matplotlib, no display needed)."""
+"""The PNG figures of the scenarios (matplotlib, no display needed).  A figure is drawn only
+where its result folder writes (rank 0 under MPI), and matplotlib is imported then."""
 
 from __future__ import annotations
 
-import matplotlib
 import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from .. import parallel
 
-from .. import parallel  # noqa: E402
+
+def _pyplot():
+    """matplotlib's pyplot on the Agg backend (no display)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 
 def free_swelling(series, tau, target, out, name):
     """Stretch and bath potential against t / (L^2/c_v), with the `eq:chemeq2` asymptote."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
     t = [ti / tau for ti in series["t"]]
     ax.semilogx(t, series["stretch"], "o-", ms=3, label="finite elements: $(V/V_0)^{1/3}$")
@@ -61,6 +69,9 @@ def section_values(problem, cf):
 def drug_release(series, snapshots, out, name):
     """The paper's Figure fig:drug: released percent of both modes on one axis, and the
     drug concentration c_dr on the r–z section at several times for each mode."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     import matplotlib.tri as mtri
 
     modes = list(series)
@@ -98,6 +109,9 @@ MODEL_STYLES = {"analytic": ("k", "-.", "analytic bilayer"), "full3d": ("C0", "-
 
 def bilayer_comparison(columns, models, out, name):
     """The paper's Figure fig:compmemb3d: Lambda_o and kappa of the crawler's axis against chi_s."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
     for m in models:
         color, style, label = MODEL_STYLES[m]
@@ -117,6 +131,9 @@ def crawler(series, snapshots, length, out, name):
     """The paper's Figure fig:crawler: snapshots of the deformed beam (side view, coloured
     by the longitudinal stretch) over the last cycle, on one x axis so that the advance
     shows, and x_p/L, x_a/L - 1 and T against t/tau."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     times = sorted(snapshots)
     fig = plt.figure(figsize=(13, 4.5), layout="constrained")
     grid = fig.add_gridspec(len(times), 2, width_ratios=(1.2, 1))
@@ -185,6 +202,9 @@ def _spreading_field(ax, snapshot, title, vmin=None, vmax=None):
 def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
     """One spreading run: J at t = tau over the quarter (top surface), J along the surface and
     through the thickness, and the uptake split (membrane / body) against time."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(15, 4.2))
     shade = _spreading_field(ax, snapshot, f"J at t = τ, Ds = {ds_over_d:g} D")
     fig.colorbar(shade, ax=ax, label="J")
@@ -208,6 +228,9 @@ def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
 def spreading_sweep(runs, out, name):
     """The sweep over Ds: J at tau for the smallest and the largest Ds (the paper's fig:spread,
     on one colour scale), and the membrane's share of the uptake against time for every Ds."""
+    if not out.writes:
+        return
+    plt = _pyplot()
     import csv
     import json
 
