@@ -74,6 +74,7 @@ def test_sweep_figure(sweep, tmp_path):
 
     class Out:
         path = tmp
+        writes = True
 
         @staticmethod
         def save_figure(fig, name, **kw):
