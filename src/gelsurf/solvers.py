@@ -82,7 +82,13 @@ def choose(name, ndof, dim=3):
 
 class Direct:
     """A sparse direct factorisation (UMFPACK by default: fastest here of NGSolve's solvers for
-    this nonsymmetric tangent, BENCHMARKS.md), reused while Newton keeps the tangent."""
+    this nonsymmetric tangent, BENCHMARKS.md), reused while Newton keeps the tangent.
+
+    A serial matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)``
+    (1 where the diagonal is 0), and ``K^-1 = S (S K S)^-1 S``: the displacement rows of the
+    tangent are ~1e6 times larger than the chemical potential's, and UMFPACK's pivoting on
+    the raw matrix filled it in 3-4x more (peer cube, 5^3 boxes at 1 h: factorisation 0.67 s
+    -> 0.23 s, BENCHMARKS.md).  Under MPI NGSolve gathers the parallel matrix as it is."""
 
     name = "direct"
 
@@ -90,7 +96,18 @@ class Direct:
         self.inverse = inverse
 
     def factor(self, mat, freedofs):
-        return mat.Inverse(freedofs, inverse=self.inverse)
+        if not isinstance(mat, ng.la.SparseMatrixd):
+            return mat.Inverse(freedofs, inverse=self.inverse)
+        rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
+        diagonal = np.zeros(mat.height)
+        on = rows == cols
+        diagonal[rows[on]] = np.abs(values[on])
+        scale = np.ones(mat.height)
+        scale[diagonal > 0] = diagonal[diagonal > 0] ** -0.5
+        equilibrated = mat.CreateMatrix()
+        equilibrated.AsVector().FV().NumPy()[:] = values * scale[rows] * scale[cols]
+        S = ng.la.DiagonalMatrix(ng.BaseVector(scale))
+        return S @ equilibrated.Inverse(freedofs, inverse=self.inverse) @ S
 
 
 class _ShapedLikeK(ng.BaseMatrix):
