@@ -100,12 +100,14 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
 
     Convergence is measured in the energy norm ``|du . r|`` (joules: the u- and
     mu-residuals are work-conjugate to their unknowns), accepted below ``tolerance``
-    after a full step.  A step whose state fails ``admissible() -> (ok, why)`` is
-    halved (a few times) before giving up.  The factorised ``tangent`` (from an earlier
+    after a full step.  A step whose state fails ``admissible() -> (ok, why)``, or whose
+    residual is not finite (``admissible`` checks the vertices; a log of J or c can still
+    fail at a quadrature point), is halved (a few times) before giving up.  The factorised ``tangent`` (from an earlier
     iteration or solve) is reused while each iteration with it shrinks ``|du . r|`` by
     ``REUSE_CONTRACTION`` and stays admissible (a chord method); an iteration whose
     reused tangent does not is redone, from the same state, with a fresh tangent."""
     r = state.vec.CreateVector()
+    r_next = state.vec.CreateVector()  # the residual at the updated state
     du = state.vec.CreateVector()
     start = state.vec.CreateVector()
     start.data = state.vec
@@ -142,9 +144,9 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         return math.isfinite(value) and (value < energy or value <= tolerance)
 
     previous = last_fresh = None
+    with timed(tangent.seconds, "residual"):
+        form.Apply(state.vec, r)
     for iteration in range(1, max_iterations + 1):
-        with timed(tangent.seconds, "residual"):
-            form.Apply(state.vec, r)
         fresh = tangent.solver is None
         energy = correction(fresh)
         if not fresh and not (math.isfinite(energy) and (previous is None or energy <= REUSE_CONTRACTION * previous)):
@@ -154,9 +156,16 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             fail("non-finite residual")
         x0.data = state.vec
         alpha = 1.0
+        converged = energy <= tolerance
         while True:
             state.vec.data = x0 - alpha * du
             ok, why = admissible()
+            if ok and not (converged and alpha == 1.0):  # the next iteration's residual
+                with timed(tangent.seconds, "residual"):
+                    form.Apply(state.vec, r_next)
+                nonfinite = float(not np.all(np.isfinite(r_next.FV().NumPy())))
+                if parallel.maximum(nonfinite, state.space.mesh) > 0:  # on any MPI rank
+                    ok, why = False, "non-finite residual at the updated state"
             if ok and line_search and fresh and alpha >= 1 / 32 and not _decreases(energy):
                 ok, why = False, "no decrease of |du.r| along the Newton direction"
             if ok or alpha < 1 / 32 or not fresh:
@@ -168,7 +177,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
                 fail(why)
             tangent.solver = None  # redo this iteration with a fresh tangent
             continue
-        if alpha == 1.0 and energy <= tolerance:
+        if alpha == 1.0 and converged:
             return iteration
         if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance, state.space.mesh):
             return iteration
@@ -177,4 +186,5 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
                 return iteration
             last_fresh = energy
         previous = energy
+        r, r_next = r_next, r
     fail(f"no convergence in {max_iterations} iterations (last |du.r| = {energy:.3g} J)")

@@ -202,7 +202,7 @@ class GelProblem:
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
         self._inflow = 0.0
-        self._increment, self._last_dt = None, None
+        self._last_dt = None
         self.last_assemblies = 0
         self._tangent = Tangent()
         self.linear_solver = solvers.make(solver, self)
@@ -380,7 +380,7 @@ class GelProblem:
         the result from the first stage extrapolated linearly to ``t + dt``.  Before the first
         step under a time tolerance the state settles (:meth:`_settle`)."""
         t0, sdirk = self.time, self.time_scheme == "sdirk2"
-        if self.time_tolerance and self._increment is None and self._settled is None:
+        if self.time_tolerance and self._last_dt is None and self._settled is None:
             self._settled = self._settle()  # its uptake is counted with the first step's
         settled = self._settled or 0.0
         self.previous.vec.data = self.state.vec
@@ -393,7 +393,8 @@ class GelProblem:
                 if sdirk:
                     self._kappa.Set(kappa)
                 self._dt.Set(dt_eff)
-                self._predict(reach, first=k == 0)
+                if k == 1:
+                    self._predict_second_stage()
                 self.set_time(t0 + reach, dt)
                 iterations += self._solve()
                 if sdirk:  # this solve's uptake (baths' reaction, fluxes); the second holds kappa x the first's
@@ -415,9 +416,6 @@ class GelProblem:
         self._inflow = inflow if sdirk else None  # backward Euler: computed on demand (see last_inflow)
         if self._settled:  # counted now
             self._settled = 0.0
-        if self._increment is None:
-            self._increment = self.state.vec.CreateVector()
-        self._increment.data = self.state.vec - self.previous.vec
         self._last_dt = dt
         for solute in self.solutes:
             solute.advance(dt)
@@ -442,17 +440,15 @@ class GelProblem:
             raise
         return self._bath_inflow()
 
-    def _predict(self, reach, first):
-        """Initial guess of a solve to ``time + reach``: the last step (or, for sdirk2's second
-        stage, its first) extrapolated linearly, if that is admissible."""
-        if first and self._increment is None:
-            return
+    def _predict_second_stage(self):
+        """sdirk2's second solve starts from its first stage extrapolated linearly to t + dt, if
+        that is admissible.  A step's solve starts from the last state: extrapolating the last
+        step cost more than it saved (bilayer-comparison 147 -> 73 Newton iterations without
+        it, the peer's cube 75 + 9 cut steps -> 57 + 1, BENCHMARKS.md; c overshot through the
+        diffusion front)."""
         base = self.state.vec.CreateVector()
         base.data = self.state.vec
-        if first:
-            self.state.vec.data += (reach / self._last_dt) * self._increment
-        else:
-            self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
+        self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
         if not self.admissible()[0]:
             self.state.vec.data = base
 
@@ -530,7 +526,7 @@ class GelProblem:
         vector = lambda v: None if v is None else v.FV().NumPy().copy()  # noqa: E731
         tangent = None if self._tangent.solver is None else vector(self.form.mat.AsVector())
         return {"time": self.time, "last_dt": self._last_dt, "state": vector(self.state.vec),
-                "previous": vector(self.previous.vec), "increment": vector(self._increment), "tangent": tangent,
+                "previous": vector(self.previous.vec), "tangent": tangent,
                 "solutes": [s.checkpoint_state() for s in self.solutes],
                 "contacts": self.contacts.states if self.contacts else []}
 
@@ -549,9 +545,6 @@ class GelProblem:
                                       f"{len(self.solutes)}")
             copy_into(self.state.vec, saved["state"], "state")
             copy_into(self.previous.vec, saved["previous"], "previous state")
-            self._increment = None if saved["increment"] is None else self.state.vec.CreateVector()
-            if self._increment is not None:
-                copy_into(self._increment, saved["increment"], "predictor")
 
         # under MPI each rank copies its own part; a mismatch on any rank (a checkpoint of another
         # mesh partition) is raised on all of them before the collective assembly
