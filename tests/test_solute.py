@@ -139,7 +139,7 @@ def _swelling_slab_run(with_solute):
         last[0] = p.time
         if with_solute:
             record["rate"].append(p.solutes[0].release_rate())
-            record["permeability"].append(p._at_surface_points(p.solutes[0].permeability()))
+            record["permeability"].append(p._at_surface_points(p.solutes[0].permeability))
 
     m0 = problem.solutes[0].amount() if with_solute else None
     integrate(problem, TAU, StepControl(dt_initial=0.01 * TAU, dt_max=0.05 * TAU, growth=1.5), on_step=on_step)
@@ -235,13 +235,13 @@ def swollen_run(n, steps):
                    Solute(D=D_SOLUTE, k=K, n=n, initial=2.0))
     history = released_history(problem, steps)
     js_delta = problem._at_surface_points(problem.area_stretch() * problem.thickness_stretch())
-    permeability = problem._at_surface_points(problem.solutes[0].permeability())
+    permeability = problem._at_surface_points(problem.solutes[0].permeability)
     return history, js_delta, permeability
 
 
 def test_permeability_follows_the_membrane_swelling():
     """Swollen membrane, J_s delta = 1.0489 on S (the exact delta of `eq:constmusurf` at
-    J_s = 1 to 2e-15; permeability() = k (J_s delta)^10 to 2e-14): with n = 10 the release
+    J_s = 1 to 2e-15; permeability = k (J_s delta)^10 to 2e-14): with n = 10 the release
     follows Crank's curve for Bi_eff = Bi (J_s delta)^10 = 3.224 (Richardson value of
     dt = TAU/40, /80: measured error 1.3e-4 at t = 0.1 TAU, <= 4.6e-5 later; the same
     discretisation at Bi = 2 erred by 7.9e-5), not that for Bi = 2 (0.044-0.089 above it);

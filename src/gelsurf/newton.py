@@ -8,10 +8,20 @@ from contextlib import contextmanager
 
 import ngsolve as ng
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from . import parallel
 from .solvers import Direct
+
+
+_BLAS = []  # the ThreadpoolController, made on first use (its scan of the loaded libraries costs ~2 ms)
+
+
+def one_blas_thread():
+    """A ``with`` context in which BLAS runs on one thread."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
 
 
 class NewtonFailure(Exception):
@@ -66,7 +76,7 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
 
     ``linear`` (a :mod:`gelsurf.solvers` object with ``factor(mat, freedofs)``) solves with the
     tangent; by default ``solvers.Direct()``, UMFPACK's factorisation of the assembled matrix."""
-    with threadpool_limits(1, user_api="blas"):
+    with one_blas_thread():
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
                        tangent=tangent or Tangent(), max_iterations=max_iterations,
                        linear=linear or Direct(), update_tolerance=update_tolerance,

@@ -36,7 +36,7 @@ from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlu
 from .errors import ConfigError, MeshError
 from .friction import FrictionContacts
 from .history import Constant
-from .newton import NewtonFailure, Tangent, newton
+from .newton import NewtonFailure, Tangent, newton, one_blas_thread
 from .solute import SoluteField
 from .stepping import StepTooLarge
 
@@ -535,8 +535,6 @@ class GelProblem:
         again from the saved matrix (bit for bit the one Newton was reusing), the solutes'
         matrices afresh.  A run that checkpoints restores itself so too: it and a run
         resumed from its checkpoint then take the next step identically."""
-        from threadpoolctl import threadpool_limits
-
         from .checkpoint import CheckpointError, copy_into
 
         def copy_state():
@@ -556,7 +554,7 @@ class GelProblem:
         assembled = self._tangent.solver is not None  # form.mat exists, with the tangent's structure
         self._tangent = Tangent()
         if saved["tangent"] is not None:
-            with threadpool_limits(1, user_api="blas"):  # as newton() factorises
+            with one_blas_thread():  # as newton() factorises
                 if not assembled:
                     self.form.AssembleLinearization(self.state.vec)  # the matrix's structure
                 parallel.everywhere(lambda: copy_into(self.form.mat.AsVector(), saved["tangent"], "tangent matrix"),
@@ -683,9 +681,10 @@ class GelProblem:
 
     def _admissible_here(self):
         """:meth:`admissible` on this process's elements."""
-        J = self._at_quadrature_points(self.volume_ratio())
+        fields = self._admissibility_fields()
+        J = self._at_quadrature_points(fields["J"])
         if self.compressible:  # xi = Omega c, solvent volume per reference volume
-            xi = self._at_quadrature_points(self.body.omega * self.concentration())
+            xi = self._at_quadrature_points(fields["xi"])
         else:
             if not hasattr(self, "_jo"):  # lambda_o^3 at the quadrature points (per region)
                 self._jo = self._at_quadrature_points(ng.CF(self.body.lambda_o**3))
@@ -698,8 +697,8 @@ class GelProblem:
             return False, f"inadmissible state in the step from t = {self.time:.6g} s: {what} {self._point(k)}"
         if self.membrane is None or not self._has_membrane_faces():
             return True, ""
-        delta = self._at_surface_points(self.thickness_stretch())
-        Js = self._at_surface_points(self.area_stretch())
+        delta = self._at_surface_points(fields["delta"])
+        Js = self._at_surface_points(fields["J_s"])
         xi_s = self.membrane.lambda_so**3 * delta * Js - 1
         k, finite = _worst(delta, Js, xi_s)
         d, j = delta[k], Js[k]
@@ -710,6 +709,17 @@ class GelProblem:
                 f"c_s <= 0 (delta J_s = {d * j:.4g} <= 1/lambda_so^3 = {self.membrane.lambda_so**-3:.4g})")
         return False, (f"inadmissible membrane state in the step from t = {self.time:.6g} s: {what} "
                        f"{self._point(k, surface=True)}")
+
+    def _admissibility_fields(self):
+        """J, Omega c (compressible), delta and J_s of the state, as coefficient functions made
+        once (making them anew took 2-4 ms per check, a sixth of a coarse drug release)."""
+        if not hasattr(self, "_checked_fields"):
+            self._checked_fields = {"J": self.volume_ratio()}
+            if self.compressible:
+                self._checked_fields["xi"] = self.body.omega * self.concentration()
+            if self.membrane is not None:
+                self._checked_fields.update(delta=self.thickness_stretch(), J_s=self.area_stretch())
+        return self._checked_fields
 
     def _has_membrane_faces(self):
         """Whether this process's part of the mesh has faces of the membrane (always, serially)."""

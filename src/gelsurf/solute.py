@@ -13,15 +13,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import ngsolve as ng
 import numpy as np
 from ngsolve.krylovspace import CGSolver
-from threadpoolctl import threadpool_limits
 
 from . import parallel
 from .errors import ConfigError, require_bounds
-from .newton import timed
+from .newton import one_blas_thread, timed
 
 # CG on a changed matrix, preconditioned by the last factorisation (SoluteField._solve):
 # stop when the preconditioned residual is below CG_TOLERANCE |c|_A; refactorise
@@ -88,13 +88,15 @@ class SoluteField:
         self._mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()
         self._matrix = ng.BilinearForm(self._mass_coefficient * c * v * w * ng.dx
                                        + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
-                                       + self.permeability() * c * v * w * ds)
-        self._sink = ng.LinearForm(self.permeability() * solute.c_ext * v * w * ds) if solute.c_ext else None
+                                       + self.permeability * c * v * w * ds)
+        self._sink = ng.LinearForm(self.permeability * solute.c_ext * v * w * ds) if solute.c_ext else None
         self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
         self.seconds = dict.fromkeys(("assembly", "factorisation", "solve"), 0.0)
 
+    @cached_property
     def permeability(self):
-        """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state."""
+        """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state (a coefficient
+        function of the state, made once)."""
         p = self.problem
         return self.solute.k * (p.area_stretch() * p.thickness_stretch()) ** self.solute.n
 
@@ -104,11 +106,11 @@ class SoluteField:
         factorisation is reused (see :meth:`_solve`)."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
-        permeability = self.problem._at_surface_points(self.permeability())
+        permeability = self.problem._at_surface_points(self.permeability)
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()
-        with threadpool_limits(1, user_api="blas"):
+        with one_blas_thread():
             for _ in range(substeps):
                 ratio = dt / self._last_step if self._last_step else None
                 bdf2 = self.scheme == "bdf2" and ratio is not None and ratio <= 2
@@ -178,6 +180,6 @@ class SoluteField:
     def release_rate(self):
         """Outflow through S, ``int_S k (J_s delta)^n (c - c_ext)`` (per second, in units of c times volume)."""
         p = self.problem
-        flux = self.permeability() * (self.c - self.solute.c_ext) * p.kin.weight
+        flux = self.permeability * (self.c - self.solute.c_ext) * p.kin.weight
         return float(ng.Integrate(flux, p.mesh, ng.BND, definedon=p.mesh.Boundaries(p.membrane.region),
                                   order=2 * self.space.globalorder))  # the rule the step's matrix uses
