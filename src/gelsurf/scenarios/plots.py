@@ -8,20 +8,19 @@ import numpy as np
 from .. import parallel
 
 
-def _pyplot():
-    """matplotlib's pyplot on the Agg backend (no display)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+def _figure(**kwargs):
+    """A matplotlib Figure of its own (no pyplot state, no display; PNG through Agg)."""
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
 
 
 def free_swelling(series, tau, target, out, name):
     """Stretch and bath potential against t / (L^2/c_v), with the `eq:chemeq2` asymptote."""
     if not out.writes:
         return
-    plt = _pyplot()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = _figure(figsize=(10, 4))
+    ax, bx = fig.subplots(1, 2)
     t = [ti / tau for ti in series["t"]]
     ax.semilogx(t, series["stretch"], "o-", ms=3, label="finite elements: $(V/V_0)^{1/3}$")
     ax.axhline(target, color="k", ls="--", label="free-swelling equilibrium (eq. chemeq2)")
@@ -35,7 +34,6 @@ def free_swelling(series, tau, target, out, name):
     bx.set_title("bath exchange")
     fig.tight_layout()
     out.save_figure(fig, name, dpi=120)
-    plt.close(fig)
 
 
 def _vertex_values(problem, cf, faces):
@@ -71,12 +69,11 @@ def drug_release(series, snapshots, out, name):
     drug concentration c_dr on the r–z section at several times for each mode."""
     if not out.writes:
         return
-    plt = _pyplot()
     import matplotlib.tri as mtri
 
     modes = list(series)
     hours = sorted(next(iter(snapshots.values())))
-    fig = plt.figure(figsize=(14, 3 + 1.6 * len(modes)))
+    fig = _figure(figsize=(14, 3 + 1.6 * len(modes)))
     grid = fig.add_gridspec(len(modes), len(hours) + 2)
     ax = fig.add_subplot(grid[:, :2])
     for mode, style in zip(modes, ("-", "--")):
@@ -100,7 +97,6 @@ def drug_release(series, snapshots, out, name):
                 bx.set_xlabel("r [mm]", fontsize=8)
     fig.colorbar(tc, ax=fig.axes[1:], label="$c_{dr}$", shrink=0.8)
     out.save_figure(fig, name, dpi=110)
-    plt.close(fig)
 
 
 MODEL_STYLES = {"analytic": ("k", "-.", "analytic bilayer"), "full3d": ("C0", "-", "full 3-D bilayer"),
@@ -111,8 +107,8 @@ def bilayer_comparison(columns, models, out, name):
     """The paper's Figure fig:compmemb3d: Lambda_o and kappa of the crawler's axis against chi_s."""
     if not out.writes:
         return
-    plt = _pyplot()
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = _figure(figsize=(10, 4))
+    ax, bx = fig.subplots(1, 2)
     for m in models:
         color, style, label = MODEL_STYLES[m]
         ax.plot(columns["chi_s"], columns[f"Lambda_o_{m}"], style, color=color, marker="o", ms=3, label=label)
@@ -124,7 +120,6 @@ def bilayer_comparison(columns, models, out, name):
     ax.legend()
     fig.tight_layout()
     out.save_figure(fig, name, dpi=120)
-    plt.close(fig)
 
 
 def crawler(series, snapshots, length, out, name):
@@ -133,9 +128,8 @@ def crawler(series, snapshots, length, out, name):
     shows, and x_p/L, x_a/L - 1 and T against t/tau."""
     if not out.writes:
         return
-    plt = _pyplot()
     times = sorted(snapshots)
-    fig = plt.figure(figsize=(13, 4.5), layout="constrained")
+    fig = _figure(figsize=(13, 4.5), layout="constrained")
     grid = fig.add_gridspec(len(times), 2, width_ratios=(1.2, 1))
     values = np.concatenate([snapshots[s]["stretch"].ravel() for s in times])
     low, high = np.percentile(values, (1, 99))  # not the coating's edge corners, where it peaks
@@ -166,7 +160,6 @@ def crawler(series, snapshots, length, out, name):
     tx.plot(t, series["T_K"], "k--", lw=1)
     tx.set_ylabel("T [K] (dashed)")
     out.save_figure(fig, name, dpi=110)
-    plt.close(fig)
 
 
 # --- spreading (SPEC §2.6) -------------------------------------------------------------
@@ -204,8 +197,8 @@ def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
     through the thickness, and the uptake split (membrane / body) against time."""
     if not out.writes:
         return
-    plt = _pyplot()
-    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(15, 4.2))
+    fig = _figure(figsize=(15, 4.2))
+    ax, bx, cx = fig.subplots(1, 3)
     shade = _spreading_field(ax, snapshot, f"J at t = τ, Ds = {ds_over_d:g} D")
     fig.colorbar(shade, ax=ax, label="J")
     bx.plot(np.asarray(r) * 1e6, J_top, label="top surface (vs r)")
@@ -222,7 +215,6 @@ def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
     cx.legend(fontsize=8)
     fig.tight_layout()
     out.save_figure(fig, name, dpi=110)
-    plt.close(fig)
 
 
 def spreading_sweep(runs, out, name):
@@ -230,7 +222,6 @@ def spreading_sweep(runs, out, name):
     on one colour scale), and the membrane's share of the uptake against time for every Ds."""
     if not out.writes:
         return
-    plt = _pyplot()
     import csv
     import json
 
@@ -249,7 +240,8 @@ def spreading_sweep(runs, out, name):
     ends = [data[0], data[-1]] if len(data) > 1 else [data[0]]
     vmax = max(max(d[1]["values"]) for d in ends)
     vmin = min(min(d[1]["values"]) for d in ends)
-    fig, axes = plt.subplots(1, len(ends) + 1, figsize=(5 * (len(ends) + 1), 4.2))
+    fig = _figure(figsize=(5 * (len(ends) + 1), 4.2))
+    axes = fig.subplots(1, len(ends) + 1)
     for ax, (ds, snap, _, _) in zip(axes, ends):
         shade = _spreading_field(ax, snap, f"J at t = τ, Ds = {ds:g} D", vmin, vmax)
     fig.colorbar(shade, ax=list(axes[:len(ends)]), label="J")
@@ -261,4 +253,3 @@ def spreading_sweep(runs, out, name):
     cx.set_ylim(0, 1)
     cx.legend(fontsize=8)
     out.save_figure(fig, name, dpi=110)
-    plt.close(fig)
