@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from contextlib import contextmanager
@@ -14,14 +15,15 @@ from . import parallel
 from .solvers import Direct
 
 
-_BLAS = []  # the ThreadpoolController, made on first use (its scan of the loaded libraries costs ~2 ms)
+@functools.cache
+def _blas():
+    """The ThreadpoolController, made once: its scan of the loaded libraries costs ~2 ms."""
+    return ThreadpoolController()
 
 
 def one_blas_thread():
     """A ``with`` context in which BLAS runs on one thread."""
-    if not _BLAS:
-        _BLAS.append(ThreadpoolController())
-    return _BLAS[0].limit(limits=1, user_api="blas")
+    return _blas().limit(limits=1, user_api="blas")
 
 
 class NewtonFailure(Exception):
@@ -112,10 +114,11 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     mu-residuals are work-conjugate to their unknowns), accepted below ``tolerance``
     after a full step.  A step whose state fails ``admissible() -> (ok, why)``, or whose
     residual is not finite (``admissible`` checks the vertices; a log of J or c can still
-    fail at a quadrature point), is halved (a few times) before giving up.  The factorised ``tangent`` (from an earlier
-    iteration or solve) is reused while each iteration with it shrinks ``|du . r|`` by
-    ``REUSE_CONTRACTION`` and stays admissible (a chord method); an iteration whose
-    reused tangent does not is redone, from the same state, with a fresh tangent."""
+    fail at a quadrature point), is halved (a few times) before giving up.  The factorised
+    ``tangent`` (from an earlier iteration or solve) is reused while each iteration with it
+    shrinks ``|du . r|`` by ``REUSE_CONTRACTION`` and stays admissible (a chord method); an
+    iteration whose reused tangent does not is redone, from the same state, with a fresh
+    tangent."""
     r = state.vec.CreateVector()
     r_next = state.vec.CreateVector()  # the residual at the updated state
     du = state.vec.CreateVector()
@@ -144,13 +147,12 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
 
     blocks = _blocks(state, freedofs) if update_tolerance is not None else None
     trial = state.vec.CreateVector() if line_search else None
-    trial_r = state.vec.CreateVector() if line_search else None
 
     def _decreases(energy):
-        """``|dv.r(x)| < |du.r(x0)|`` at the trial state x, dv = K^-1 r(x) with the same K."""
-        form.Apply(state.vec, trial_r)
-        trial.data = tangent.solver * trial_r
-        value = abs(ng.InnerProduct(trial, trial_r))
+        """``|dv.r(x)| < |du.r(x0)|`` at the trial state x, dv = K^-1 r(x) with the same K
+        (``r_next`` holds r(x))."""
+        trial.data = tangent.solver * r_next
+        value = abs(ng.InnerProduct(trial, r_next))
         return math.isfinite(value) and (value < energy or value <= tolerance)
 
     previous = last_fresh = None
@@ -170,13 +172,14 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         while True:
             state.vec.data = x0 - alpha * du
             ok, why = admissible()
-            if ok and not (converged and alpha == 1.0):  # the next iteration's residual
+            searching = line_search and fresh and alpha >= 1 / 32
+            if ok and (searching or not (converged and alpha == 1.0)):  # the residual at the update
                 with timed(tangent.seconds, "residual"):
                     form.Apply(state.vec, r_next)
                 nonfinite = float(not np.all(np.isfinite(r_next.FV().NumPy())))
                 if parallel.maximum(nonfinite, state.space.mesh) > 0:  # on any MPI rank
                     ok, why = False, "non-finite residual at the updated state"
-            if ok and line_search and fresh and alpha >= 1 / 32 and not _decreases(energy):
+            if ok and searching and not _decreases(energy):
                 ok, why = False, "no decrease of |du.r| along the Newton direction"
             if ok or alpha < 1 / 32 or not fresh:
                 break
