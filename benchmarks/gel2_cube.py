@@ -1,7 +1,8 @@
 """Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
 
     python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--order 2] [--scheme euler|sdirk2] [--tolerance TOL]
-                                   [--peer-model] [--threads N] [--solvers] [--out FILE]
+                                   [--newton-tolerance TOL] [--native-code] [--peer-model] [--threads N]
+                                   [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
 
 The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
@@ -103,15 +104,16 @@ def equilibrium_volume_ratio(mu_e=0.0, peer_model=False):
     return swelling_stretch(mu_e, G=G, chi=CHI, lambda_o=LAMBDA_O, omega=OMEGA, T=T) ** 3
 
 
-def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2, scheme="euler", time_tolerance=None):
+def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2, scheme="euler", time_tolerance=None,
+            native_code=False):
     """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max
-    faces; displacement of ``order`` (chemical potential one lower); ``scheme`` and
-    ``time_tolerance`` as :class:`GelProblem`'s ``time_scheme``, ``time_tolerance``."""
+    faces; displacement of ``order`` (chemical potential one lower); ``scheme``,
+    ``time_tolerance`` and ``native_code`` as :class:`GelProblem`'s."""
     mesh = structured_box(side, side, side, boxes, boxes, boxes)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath("xmax|ymax|zmax", Exponential(mu0(peer_model), 0.0, TAU_BATH))]
     return GelProblem(mesh, body(peer_model), bcs, tolerance=tolerance, order=order, time_scheme=scheme,
-                      time_tolerance=time_tolerance)
+                      time_tolerance=time_tolerance, native_code=native_code)
 
 
 def corner_stretch(p, side=SIDE):
@@ -195,12 +197,13 @@ def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky
 
 
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
-        time_tolerance=None):
+        time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False):
     """The benchmark: the record written to JSON."""
     if threads is not None:
         ng.SetNumThreads(threads)
     started = time.perf_counter()
-    p = problem(boxes, peer_model=peer_model, order=order, scheme=scheme, time_tolerance=time_tolerance)
+    p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,
+                time_tolerance=time_tolerance, native_code=native_code)
     setup = time.perf_counter() - started
     t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
     timers0 = _timer_totals()
@@ -227,7 +230,8 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "material": {"G_Pa": G, "chi": CHI, "omega_m3_per_mol": OMEGA, "D_m2_per_s": D, "T_K": T,
                      "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(peer_model), "bath_tau_s": TAU_BATH,
                      **({"K_Pa": K_PEER} if peer_model else {})},
-        "dt_s": dt, "t_end_s": T_END, "tolerance": TOLERANCE, "newton_tolerance_J": p.tolerance,
+        "dt_s": dt, "t_end_s": T_END, "tolerance": newton_tolerance, "newton_tolerance_J": p.tolerance,
+        "native_code": native_code,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": "umfpack",
         "setup_s": setup, "wall_time_s": wall,
@@ -256,13 +260,17 @@ def main(argv=None):
     parser.add_argument("--order", type=int, default=2, help="displacement order (chemical potential: one lower)")
     parser.add_argument("--scheme", choices=("euler", "sdirk2"), default="euler", help="time scheme (default euler)")
     parser.add_argument("--tolerance", type=float, help="sdirk2: step by the error estimate to this tolerance")
+    parser.add_argument("--newton-tolerance", type=float, default=TOLERANCE,
+                        help=f"Newton's tolerance, in strain (default {TOLERANCE:g}, see TOLERANCE)")
+    parser.add_argument("--native-code", action="store_true", help="compile the forms to machine code (gelsurf.native)")
     parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
     parser.add_argument("--threads", type=int, help="NGSolve TaskManager threads (default: all cores)")
     parser.add_argument("--solvers", action="store_true", help="also time each direct solver on the final tangent")
     parser.add_argument("--out", type=Path, help="JSON file (default benchmarks/results/gel2_cube.json)")
     args = parser.parse_args(argv)
     result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order,
-                 scheme=args.scheme, time_tolerance=args.tolerance)
+                 scheme=args.scheme, time_tolerance=args.tolerance, newton_tolerance=args.newton_tolerance,
+                 native_code=args.native_code)
     out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)

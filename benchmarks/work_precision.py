@@ -42,25 +42,29 @@ TIMES_H = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 DIAG = re.compile(r"^DIAG t=([\d.]+) .*?stretch_corner=([\d.]+) vol_ratio=([\d.]+)", re.M)
 
 
-def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, out="OUT.json"):
+def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False,
+                    out="OUT.json"):
     """argv (from the repository root) of one gelsurf run of the peer's equations."""
     argv = [sys.executable, "benchmarks/gel2_cube.py", "--peer-model", "--boxes", str(boxes), "--dt", f"{dt:g}",
             "--scheme", scheme, "--order", str(order), "--out", str(out)]
-    return argv + (["--tolerance", f"{tolerance:g}"] if tolerance else [])
+    argv += ["--tolerance", f"{tolerance:g}"] if tolerance else []
+    argv += ["--newton-tolerance", f"{newton_tolerance:g}"] if newton_tolerance else []
+    return argv + (["--native-code"] if native else [])
 
 
-def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None):
+def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False):
     """(record, history) of one gelsurf run, timed as a whole process."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run.json"
-        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, out)
+        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, newton_tolerance, native, out)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
         start = time.perf_counter()
         subprocess.run(argv, cwd=ROOT, env=env, check=True, capture_output=True, text=True)
         wall = time.perf_counter() - start
         result = json.loads(out.read_text())
     settings = {"boxes": boxes, "dt_s": dt, "scheme": scheme, "order": order, "time_tolerance": tolerance,
-                "dofs": result["dofs"], "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
+                "newton_tolerance": result["tolerance"], "native_code": native, "dofs": result["dofs"],
+                "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]
     command[command.index("--out") + 1] = f"work_precision_gelsurf_{boxes}_{dt:g}.json"
     record = {"code": "gelsurf", "settings": settings, "command": command, "wall_s": wall}
@@ -96,34 +100,26 @@ def max_rel_error(history, reference):
     return max(errors)
 
 
-def reference_solution(meshes, dt, order):
-    """The reference and its error bound, from gelsurf's sdirk2 (P``order``) at ``dt`` on the
-    ``meshes`` (three box counts, rising): at each report time, V/L^3 and the corner stretch
-    extrapolated in h from the two finest as h^2 (Richardson); its error bound is the
-    distance to the same extrapolation from the two coarsest (space) plus a third of the
-    change when dt is doubled on the finest mesh (time, order 2)."""
-    runs = {n: run_gelsurf(n, dt, "sdirk2", order) for n in meshes}
-    _, doubled = run_gelsurf(meshes[-1], 2 * dt, "sdirk2", order)
-
-    def extrapolate(a, b, key):  # a, b: box counts, b finer
-        ha, hb = 1 / a, 1 / b
-        va, vb = np.array(runs[a][1][key]), np.array(runs[b][1][key])
-        return vb + (vb - va) * hb**2 / (ha**2 - hb**2)
-
-    reference = {"times_h": list(TIMES_H)}
-    space, time_error = 0.0, max_rel_error(doubled, runs[meshes[-1]][1]) / 3
-    for key in ("volume_ratio", "corner_stretch"):
-        fine, coarse = extrapolate(meshes[1], meshes[2], key), extrapolate(meshes[0], meshes[1], key)
-        reference[key] = fine.tolist()
-        space = max(space, float(np.max(np.abs(coarse / fine - 1))))
-    how = (f"gelsurf, the peer's equations, sdirk2, P{order}/P{order - 1}, dt = {dt:g} s, on {meshes[1]}^3 and "
-           f"{meshes[2]}^3 boxes extrapolated as h^2; error bound = space ({space:.2g}: the distance to the "
-           f"extrapolation from {meshes[0]}^3 and {meshes[1]}^3) + time ({time_error:.2g}: a third of the change "
-           f"when dt is doubled on {meshes[2]}^3)")
-    finest = runs[meshes[-1]][0]
-    return {**reference, "how": how, "mesh_error": space, "time_error": time_error,
-            "error_bound": space + time_error, "runs": {str(n): r[1] for n, r in runs.items()},
-            "command": finest["command"], "wall_s": sum(r[0]["wall_s"] for r in runs.values())}
+def reference_solution(meshes, dt):
+    """The reference and its error bound, from gelsurf's sdirk2 at ``dt`` on ``meshes`` (a list of
+    (boxes, order), each more accurate than the one before): the last run is the reference.
+    Its space error is bounded by its distance from the run before (an overestimate when each
+    refinement at least halves the error, which the distances of the runs before show); its
+    time error by a third of the change when dt is doubled (sdirk2 is of order 2)."""
+    runs = [run_gelsurf(n, dt, "sdirk2", order) for n, order in meshes]
+    finest = runs[-1][1]
+    _, doubled = run_gelsurf(*meshes[-1][:1], 2 * dt, "sdirk2", meshes[-1][1])
+    distances = [max_rel_error(a[1], b[1]) for a, b in zip(runs[:-1], runs[1:])]
+    space, time_error = distances[-1], max_rel_error(doubled, finest) / 3
+    names = [f"{n}^3 P{order}" for n, order in meshes]
+    how = (f"gelsurf, the peer's equations, sdirk2, dt = {dt:g} s, on {names[-1]} boxes; error bound = space "
+           f"({space:.2g}: the distance from {names[-2]}; the distances along {', '.join(names)} are "
+           f"{', '.join(f'{d:.2g}' for d in distances)}) + time ({time_error:.2g}: a third of the change when dt "
+           f"is doubled)")
+    return {"times_h": list(TIMES_H), "volume_ratio": finest["volume_ratio"], "corner_stretch": finest["corner_stretch"],
+            "how": how, "mesh_error": space, "time_error": time_error, "error_bound": space + time_error,
+            "distances": distances, "runs": {name: r[1] for name, r in zip(names, runs)},
+            "command": runs[-1][0]["command"], "wall_s": sum(r[0]["wall_s"] for r in runs)}
 
 
 def plot(result, path):
@@ -166,38 +162,50 @@ def _specs(texts, kinds):
     return [tuple(kind(v) if v != "" else None for kind, v in zip(kinds, text.split(":"))) for text in texts]
 
 
+def _gelsurf_spec(text):
+    """N:DT:SCHEME[:ORDER[:TOL[:NEWTON_TOL[:native]]]] -> run_gelsurf's arguments."""
+    fields = text.split(":") + [""] * 7
+    boxes, dt, scheme, order, tolerance, newton_tolerance, native = fields[:7]
+    return (int(boxes), float(dt), scheme, int(order or 2), float(tolerance) if tolerance else None,
+            float(newton_tolerance) if newton_tolerance else None, native == "native")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100"],
                         help="peer runs N:DT")
-    parser.add_argument("--gelsurf", nargs="*",
-                        default=["3:200:sdirk2", "4:200:sdirk2", "5:200:sdirk2", "6:200:sdirk2", "5:200:euler"],
-                        help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL]]")
-    parser.add_argument("--reference", default="4,6,8:100:2", help="reference MESHES:DT:ORDER (three box counts)")
+    parser.add_argument("--gelsurf", nargs="*", default=["2:200:sdirk2:3:3e-2:1e-6", "3:200:sdirk2:3:1e-2:1e-6"],
+                        help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL[:NEWTON_TOL[:native]]]]")
+    parser.add_argument("--reference", nargs="*", default=["2:4", "3:4", "4:4"],
+                        help="the reference's runs BOXES:ORDER, each more accurate than the one before")
+    parser.add_argument("--reference-dt", type=float, default=100.0, help="their sdirk2 step (s)")
+    parser.add_argument("--reference-from", type=Path,
+                        help="take the reference of this earlier output instead of computing it")
     parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"), help="git dir of the peer's repository")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
     args = parser.parse_args(argv)
     if args.peer and not args.peer_repo:
         parser.error("the peer runs need --peer-repo or PEER_REPO (the fetched SolidMechanicsCoupledTheories/example_codes)")
     started = time.strftime("%Y-%m-%d %H:%M")
-    if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
-        run_peer(2, 3600.0, args.peer_repo)
-    meshes, ref_dt, ref_order = _specs([args.reference], (str, float, int))[0]
-    meshes = [int(n) for n in meshes.split(",")]
-    print(f"reference: {meshes} boxes, dt {ref_dt:g} s, P{ref_order}", file=sys.stderr, flush=True)
-    reference = reference_solution(meshes, ref_dt, ref_order)
+    if args.reference_from:
+        reference = json.loads(args.reference_from.read_text())["reference"]
+    else:
+        meshes = [tuple(int(v) for v in text.split(":")) for text in args.reference]
+        print(f"reference: {meshes} (boxes, order), dt {args.reference_dt:g} s", file=sys.stderr, flush=True)
+        reference = reference_solution(meshes, args.reference_dt)
     print(f"reference error bound {reference['error_bound']:.3g}", file=sys.stderr, flush=True)
     runs = []
+    if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
+        run_peer(2, 3600.0, args.peer_repo)
     for boxes, dt in _specs(args.peer, (int, float)):
         record, history = run_peer(boxes, dt, args.peer_repo)
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
         print(f"peer {boxes}^3 dt {dt:g}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
               file=sys.stderr, flush=True)
-    for spec in _specs(args.gelsurf, (int, float, str, int, float)):
-        boxes, dt, scheme, order, tolerance = (list(spec) + [None, None])[:5]
-        record, history = run_gelsurf(boxes, dt, scheme, order or 2, tolerance)
+    for text in args.gelsurf:
+        record, history = run_gelsurf(*_gelsurf_spec(text))
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
-        print(f"gelsurf {spec}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
+        print(f"gelsurf {text}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
               file=sys.stderr, flush=True)
     judged = min(r["max_rel_error"] for r in runs) if runs else float("nan")
     result = {"reference": reference, "runs": runs, "started": started,

@@ -91,3 +91,22 @@ def test_bad_time_options_are_one_clear_error():
     friction = DirectionalFriction("e", axis="x", forward=0.0, backward=1.0)
     with pytest.raises(ConfigError, match="'sdirk2' does not take DirectionalFriction"):
         GelProblem(p.mesh, p.body, p.bcs + [friction], time_scheme="sdirk2")
+
+
+class SteadyErrorProblem:
+    """Stands in for GelProblem under a time tolerance: every step's error says 'keep dt'."""
+
+    def __init__(self):
+        self.time, self.steps, self.step_factor = 0.0, [], None
+
+    def advance(self, dt):
+        self.steps.append(dt)
+        self.time += dt
+        self.step_factor = 1.0
+        return 1
+
+
+def test_a_step_cut_short_at_an_output_time_does_not_shrink_the_next():
+    p = SteadyErrorProblem()
+    integrate(p, 5.0, StepControl(dt_initial=1.0), stops=[2.5])
+    assert np.allclose(p.steps, [1.0, 1.0, 0.5, 1.0, 1.0, 0.5])

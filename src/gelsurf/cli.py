@@ -21,7 +21,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import checkpoint, parallel, solvers
+from . import checkpoint, native, parallel, solvers
 from .checkpoint import Checkpoints, Interrupted
 from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
@@ -325,14 +325,16 @@ def _sweep(scenario, args, key: str, values: list) -> int:
 
 def _cmd_run(args) -> int:
     """``gelsurf run``: with ``--solver``, the scenario's problems take that linear solver (the
-    module default :data:`gelsurf.solvers.DEFAULT`, restored afterwards)."""
+    module default :data:`gelsurf.solvers.DEFAULT`), with ``--native-code`` machine-code forms
+    (:data:`gelsurf.native.DEFAULT`); both restored afterwards."""
     parallel.check_launch()
-    default = solvers.DEFAULT
-    solvers.DEFAULT = args.solver or default
+    defaults = solvers.DEFAULT, native.DEFAULT
+    solvers.DEFAULT = args.solver or defaults[0]
+    native.DEFAULT = args.native_code or defaults[1]
     try:
         return _cmd_run_with(args)
     finally:
-        solvers.DEFAULT = default
+        solvers.DEFAULT, native.DEFAULT = defaults
 
 
 def _cmd_run_with(args) -> int:
@@ -415,6 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--solver", choices=solvers.SOLVERS,
                      help="linear solver of the Newton tangent: direct (UMFPACK), iterative (GMRES with a block "
                           f"preconditioner) or auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D)")
+    run.add_argument("--native-code", action="store_true",
+                     help="compile the forms to machine code: assembly about 2x faster, for a compile of ~25 s "
+                          "when the run starts (~5 s with ccache installed); needs a C++ compiler")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
 

@@ -29,7 +29,7 @@ import ngsolve as ng
 
 from . import compressible as cm
 from . import flory_rehner as fr
-from . import parallel, solvers
+from . import native, parallel, solvers
 from .body import BodyMaterial, BodyRegions, Kinematics, area_stretch
 from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
                        Traction)
@@ -102,12 +102,14 @@ class GelProblem:
     linear solver of the Newton tangent (see :mod:`gelsurf.solvers`).  ``time_scheme`` is
     "euler" (backward Euler) or "sdirk2" (:meth:`advance`); with ``time_tolerance`` an
     sdirk2 step whose estimated error exceeds it is refused (:class:`StepTooLarge`) and
-    :attr:`step_factor` suggests the next step size."""
+    :attr:`step_factor` suggests the next step size.  ``native_code`` (default
+    :data:`gelsurf.native.DEFAULT`, off) compiles the forms' integrands to machine code
+    (:mod:`gelsurf.native`)."""
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None,
-                 time_scheme="euler", time_tolerance=None):
+                 time_scheme="euler", time_tolerance=None, native_code=None):
         from .equilibrium import bath_potential
 
         if time_scheme not in TIME_SCHEMES:
@@ -127,6 +129,7 @@ class GelProblem:
         self._check_boundaries()
         self.compressible = math.isfinite(self.body.bulk_modulus)
         self.time_scheme, self.time_tolerance = time_scheme, time_tolerance
+        self.native_code = native.DEFAULT if native_code is None else bool(native_code)
         self.step_factor = None  # after an sdirk2 step with a tolerance: the suggested next dt / this dt
         self._settled = None  # the solvent taken up by _settle(), until the first step counts it
         if self.compressible and (membrane is not None or solutes):
@@ -270,18 +273,18 @@ class GelProblem:
                  + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T) - mus * mu_hat * c)
             p = cm.pressure(J, c, K=b.bulk_modulus, omega=b.omega)
             dF = kin.F(test[0]) - ng.Id(3)  # the variation of F
-            a += ((-p * J * ng.InnerProduct(ng.Inv(F).trans, dF)
-                   + cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w).Compile() * ng.dx
+            a += self._compiled((-p * J * ng.InnerProduct(ng.Inv(F).trans, dF)
+                                 + cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w) * ng.dx
         else:
             c = fr.concentration(J, b.lambda_o, b.omega)
             W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
                                      lambda_o=b.lambda_o, omega=b.omega, T=self._T)
-        a += ng.Variation(((W + c_prev * mus * mu_hat) * w).Compile() * ng.dx)
+        a += ng.Variation(self._compiled((W + c_prev * mus * mu_hat) * w) * ng.dx)
         grad_mu = kin.grad(mu_hat)
         if b.mobility == "current":  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
             grad_mu = ng.Inv(F.trans * F) * grad_mu
         mobility = c * b.D / (fr.R_GAS * self._T)
-        a += -self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w * ng.dx
+        a += self._compiled(-self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w) * ng.dx
         if self.membrane is not None:
             potential, test_s = (trial[3], test[3]) if self.resistive else (mu_hat, nu)
             self._add_membrane_terms(a, u, potential, trial[2], test_s)
@@ -301,6 +304,10 @@ class GelProblem:
             self.contacts.add_terms(a, u, self.displacement(self.previous), self._dt, w, _measure)
         self.form = a
 
+    def _compiled(self, integrand):
+        """``integrand`` compiled, as machine code if the problem's ``native_code`` (:mod:`gelsurf.native`)."""
+        return native.compiled(integrand, self.native_code)
+
     def _history(self, concentration):
         """What a step's solvent balance starts from: ``c(previous)``, plus in sdirk2's second
         stage ``kappa (c(stage) - c(previous))`` (the first stage's flux, :meth:`advance`)."""
@@ -319,8 +326,9 @@ class GelProblem:
                                       lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T, c_n=m.c_n)
         cs_prev = self._history(self.surface_concentration)
         mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
-        a += ng.Variation(((Ws + cs_prev * mus * mu_hat) * w).Compile() * ds)
-        a += -self._dt * mus**2 * mobility * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w * ds
+        a += ng.Variation(self._compiled((Ws + cs_prev * mus * mu_hat) * w) * ds)
+        a += self._compiled(-self._dt * mus**2 * mobility
+                            * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w) * ds
 
     def _set_initial_state(self):
         self.state.vec[:] = 0
@@ -460,21 +468,29 @@ class GelProblem:
         return self.contacts.solve(solve) if self.contacts else solve(self._freedofs())
 
     def _check_time_error(self, dt):
-        """sdirk2's step error over ``time_tolerance`` (the largest over the fields of the
-        distance from the first stage extrapolated to t + dt, relative to the field's size;
-        chemical potentials in units of RT, absolutely): StepTooLarge above 1, else the
-        suggested next dt / dt (error ~ dt^2, safety 0.9, within [0.2, 2])."""
+        """sdirk2's step error over ``time_tolerance``: the largest over the fields of the
+        root mean square over its DOFs of the distance from the first stage extrapolated to
+        t + dt, relative to the field's largest value (chemical potentials in units of RT, and
+        absolutely below 1 RT).  StepTooLarge above 1, else the suggested next dt / dt (error ~ dt^2,
+        safety 0.9, within [0.2, 2]).  A mean, not the largest DOF: a diffusion front's few
+        DOFs would otherwise set every step (the peer's cube: 70 steps at 1e-2 for a time error
+        of 1e-4 in V, BENCHMARKS.md)."""
         now, before, stage = (v.FV().NumPy() for v in (self.state.vec, self.previous.vec, self.stage.vec))
         estimate = now - before - (stage - before) / GAMMA
         error, offset = 0.0, 0
         for k, component in enumerate(self.space.components):
             part = slice(offset, offset + component.ndof)
             offset = part.stop
-            if part.stop > part.start:
-                potential = k == 1 or (self.resistive and k == 3) or (self.membrane is not None and k == 2)
-                size = 1.0 if potential else max(np.abs(now[part]).max(), np.abs(before[part]).max(), 1e-300)
-                error = max(error, float(np.abs(estimate[part]).max()) / size)
-        error = parallel.maximum(error, self.mesh) / self.time_tolerance
+            count = parallel.total(part.stop - part.start, self.mesh)
+            if count == 0:
+                continue
+            potential = k == 1 or (self.resistive and k == 3) or (self.membrane is not None and k == 2)
+            size = parallel.largest(np.abs(np.concatenate([now[part], before[part]])), self.mesh)
+            if potential:
+                size = max(size, 1.0)
+            mean_square = parallel.total(float(np.sum(estimate[part] ** 2)), self.mesh) / count
+            error = max(error, math.sqrt(mean_square) / max(size, 1e-300))
+        error /= self.time_tolerance
         factor = float(np.clip(0.9 / max(error, 1e-10) ** 0.5, 0.2, 2.0))
         if error > 1:
             raise StepTooLarge(error, factor)

@@ -160,7 +160,8 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
     for i in range(first, len(targets)):
         target = targets[i]
         while problem.time < target * (1 - 1e-12):
-            step = min(dt, control.dt_max, target - problem.time)
+            proposed = min(dt, control.dt_max)
+            step = min(proposed, target - problem.time)
             if target - problem.time - step < 1e-3 * step:
                 step = target - problem.time
             clocks = _clocks(problem)
@@ -184,8 +185,10 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             stats.tangent_assemblies += getattr(problem, "last_assemblies", iterations)
             if on_step is not None:
                 on_step(problem)
-            if getattr(problem, "step_factor", None) is not None:  # the step's time error sets the next
-                dt = step * problem.step_factor
+            if getattr(problem, "step_factor", None) is not None:  # the step's time error sets the next,
+                dt = step * problem.step_factor  # but a step cut short to land on a target keeps the one proposed
+                if step < proposed * (1 - 1e-9):
+                    dt = max(dt, proposed)
             elif _easy(problem, iterations, control) and step >= dt * (1 - 1e-9):
                 dt = step * control.growth
             if checkpoint is not None:

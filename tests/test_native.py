@@ -1,0 +1,75 @@
+"""Forms compiled to machine code (gelsurf.native) are the interpreted forms: a coated gel's
+residual and tangent agree to round-off, and so do three steps of swelling.  The compile
+needs a C++ compiler; without one the option is refused with a clear message."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from gelsurf import native
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, Symmetry
+from gelsurf.equilibrium import bath_potential
+from gelsurf.errors import ConfigError
+from gelsurf.geometry import structured_box
+from gelsurf.history import Exponential
+from gelsurf.membrane import Membrane
+from gelsurf.problem import GelProblem
+from gelsurf.stepping import StepControl, integrate
+
+G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
+MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
+L = 2e-4
+FACES = "xmax|ymax|zmax"
+HAS_COMPILER = any(shutil.which(name) for name in ("g++", "c++", "clang++"))
+
+
+def coated_cube(native_code):
+    """The body's and the membrane's energies and transport (every compiled integrand of the
+    paper's model) on 2 x 2 x 2 boxes, swelling from a bath that drops to mu0/2."""
+    coat = Membrane(FACES, Gs=2 * G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI)
+    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"), Bath(FACES, Exponential(MU0, MU0 / 2, 5.0))]
+    return GelProblem(structured_box(L, L, L, 2, 2, 2), BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI), bcs,
+                      membrane=coat, native_code=native_code)
+
+
+@pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
+def test_native_forms_are_the_interpreted_forms():
+    interpreted, compiled = coated_cube(False), coated_cube(True)
+    assert compiled.native_code and not interpreted.native_code
+    rng = np.random.default_rng(0)
+    perturbation = 1e-3 * rng.standard_normal(interpreted.space.ndof)
+    residuals, tangents = [], []
+    for p in (interpreted, compiled):
+        p._dt.Set(1.0)
+        p.state.vec.FV().NumPy()[:] += perturbation  # a state away from equilibrium: every term is nonzero
+        r = p.state.vec.CreateVector()
+        p.form.Apply(p.state.vec, r)
+        p.form.AssembleLinearization(p.state.vec)
+        residuals.append(r.FV().NumPy().copy())
+        tangents.append(p.form.mat.AsVector().FV().NumPy().copy())
+    for a, b in (residuals, tangents):
+        assert np.abs(a).max() > 0
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+    for p in (interpreted, compiled):  # back to the initial state, and three steps of swelling
+        p.state.vec.FV().NumPy()[:] -= perturbation
+        integrate(p, 15.0, StepControl(dt_initial=5.0, dt_max=5.0))
+    a, b = (p.state.vec.FV().NumPy() for p in (interpreted, compiled))
+    assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+
+
+def test_without_a_compiler_native_code_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(native.shutil, "which", lambda name: "/usr/bin/ngscxx" if name == "ngscxx" else None)
+    with pytest.raises(ConfigError, match="C\\+\\+ compiler"):
+        coated_cube(True)
+
+
+def test_cli_flag_sets_native_code_for_the_run_only(monkeypatch):
+    import gelsurf.cli as cli
+
+    seen = []
+    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(native.DEFAULT) or 0)
+    assert cli.main(["run", "free-swelling", "--native-code"]) == 0
+    assert cli.main(["run", "free-swelling"]) == 0
+    assert seen == [True, False] and native.DEFAULT is False
