@@ -1,6 +1,6 @@
 """Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
 
-    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--order 2] [--scheme euler|sdirk2] [--tolerance TOL]
+    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--dt-growth 1] [--order 2] [--scheme euler|sdirk2] [--tolerance TOL]
                                    [--newton-tolerance TOL] [--native-code] [--peer-model] [--threads N]
                                    [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
@@ -121,10 +121,22 @@ def corner_stretch(p, side=SIDE):
     return 1 + float(np.mean(p.displacement()(p.mesh(side, side, side)))) / side
 
 
-def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
-    """Integrate on the peer's grid of ``dt`` steps (or, if ``p`` has a time tolerance, from
-    dt by its error estimate), recording the histories (and at each accepted step calling
-    ``on_step(p)``); returns (RunStats, history dict of every step)."""
+def step_grid(dt, growth, t_end=T_END):
+    """The times between 0 and ``t_end`` at which steps of ``dt``, each ``growth`` times the one
+    before, end (the last step is shortened to land on t_end; growth 1: the peer's grid)."""
+    times, t, h = [], 0.0, dt
+    while t + h < t_end * (1 - 1e-9):
+        t += h
+        times.append(t)
+        h *= growth
+    return np.array(times)
+
+
+def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None, growth=1.0):
+    """Integrate on the peer's grid of ``dt`` steps, or with ``growth`` on a grid of steps that
+    grow by that factor (:func:`step_grid`), or, if ``p`` has a time tolerance, from dt by its
+    error estimate; records the histories (and at each accepted step calls ``on_step(p)``);
+    returns (RunStats, history dict of every step)."""
     history = {"t_s": [0.0], "volume_ratio": [p.volume() / side**3], "corner_stretch": [corner_stretch(p, side)],
                "newton_iterations": [0], "assemblies": [0]}
     stats = RunStats()
@@ -138,8 +150,12 @@ def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None):
         if on_step is not None:
             on_step(q)
 
-    grid = dt * np.arange(1, round(t_end / dt))
-    control, restarts = (StepControl(dt_initial=dt), ()) if p.time_tolerance else (StepControl(dt_initial=dt, dt_max=dt), grid)
+    if p.time_tolerance:
+        control, restarts = StepControl(dt_initial=dt), ()
+    elif growth == 1.0:
+        control, restarts = StepControl(dt_initial=dt, dt_max=dt), dt * np.arange(1, round(t_end / dt))
+    else:  # each grid interval is tried as one step first
+        control, restarts = StepControl(dt_initial=t_end), step_grid(dt, growth, t_end)
     integrate(p, t_end, control, restarts=restarts, stops=3600.0 * np.array(REPORT_TIMES_H), on_step=record, stats=stats)
     return stats, history
 
@@ -197,7 +213,7 @@ def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky
 
 
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
-        time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False):
+        time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False, growth=1.0):
     """The benchmark: the record written to JSON."""
     if threads is not None:
         ng.SetNumThreads(threads)
@@ -213,7 +229,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
             print(f"  t = {q.time:7.1f} s  V/L^3 = {q.volume() / SIDE**3:.5f}  "
                   f"wall {time.perf_counter() - t0:6.1f} s", file=sys.stderr, flush=True)
 
-    stats, history = swell(p, dt=dt, on_step=report)
+    stats, history = swell(p, dt=dt, on_step=report, growth=growth)
     wall, u1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
     split = {k: v - timers0[k] for k, v in _timer_totals().items()}
     on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / dt - round(t / dt)) < 1e-9]
@@ -231,7 +247,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
                      "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(peer_model), "bath_tau_s": TAU_BATH,
                      **({"K_Pa": K_PEER} if peer_model else {})},
         "dt_s": dt, "t_end_s": T_END, "tolerance": newton_tolerance, "newton_tolerance_J": p.tolerance,
-        "native_code": native_code,
+        "native_code": native_code, "dt_growth": growth,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": "umfpack",
         "setup_s": setup, "wall_time_s": wall,
@@ -258,6 +274,8 @@ def main(argv=None):
     parser.add_argument("--boxes", type=int, default=10, help="boxes per edge (peer: 10)")
     parser.add_argument("--dt", type=float, default=DT, help=f"the grid of time steps, s (peer: {DT:g})")
     parser.add_argument("--order", type=int, default=2, help="displacement order (chemical potential: one lower)")
+    parser.add_argument("--dt-growth", type=float, default=1.0,
+                        help="each step of the grid this many times the one before (default 1: the peer's grid)")
     parser.add_argument("--scheme", choices=("euler", "sdirk2"), default="euler", help="time scheme (default euler)")
     parser.add_argument("--tolerance", type=float, help="sdirk2: step by the error estimate to this tolerance")
     parser.add_argument("--newton-tolerance", type=float, default=TOLERANCE,
@@ -270,7 +288,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order,
                  scheme=args.scheme, time_tolerance=args.tolerance, newton_tolerance=args.newton_tolerance,
-                 native_code=args.native_code)
+                 native_code=args.native_code, growth=args.dt_growth)
     out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)

@@ -401,10 +401,15 @@ class GelProblem:
                 if sdirk:
                     self._kappa.Set(kappa)
                 self._dt.Set(dt_eff)
-                if k == 1:
-                    self._predict_second_stage()
+                predicted = k == 1 and self._predict_second_stage()
                 self.set_time(t0 + reach, dt)
-                iterations += self._solve()
+                try:
+                    iterations += self._solve()
+                except NewtonFailure:
+                    if not predicted:
+                        raise
+                    self.state.vec.data = self.stage.vec  # from the first stage itself instead
+                    iterations += self._solve()
                 if sdirk:  # this solve's uptake (baths' reaction, fluxes); the second holds kappa x the first's
                     first = inflow - settled
                     inflow = settled + self._bath_inflow() + dt_eff * self._flux_rate() + kappa * first
@@ -450,15 +455,17 @@ class GelProblem:
 
     def _predict_second_stage(self):
         """sdirk2's second solve starts from its first stage extrapolated linearly to t + dt, if
-        that is admissible.  A step's solve starts from the last state: extrapolating the last
-        step cost more than it saved (bilayer-comparison 147 -> 73 Newton iterations without
-        it, the peer's cube 75 + 9 cut steps -> 57 + 1, BENCHMARKS.md; c overshot through the
-        diffusion front)."""
-        base = self.state.vec.CreateVector()
-        base.data = self.state.vec
+        that is admissible (returns whether it does; :meth:`advance` solves again from the
+        first stage if Newton fails from there: near a diffusion front the extrapolated c can
+        be admissible at the vertices and still leave Newton no finite residual to step to).
+        A step's solve starts from the last state: extrapolating the last step cost more
+        than it saved (bilayer-comparison 147 -> 73 Newton iterations without it, the peer's
+        cube 75 + 9 cut steps -> 57 + 1, BENCHMARKS.md; c overshot through the front)."""
         self.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - self.previous.vec)
-        if not self.admissible()[0]:
-            self.state.vec.data = base
+        if self.admissible()[0]:
+            return True
+        self.state.vec.data = self.stage.vec
+        return False
 
     def _solve(self):
         def solve(freedofs):
