@@ -2,18 +2,21 @@
 gelsurf and the peer side by side, in one run on one machine.
 
     PEER_REPO=<git dir of SolidMechanicsCoupledTheories/example_codes> \\
-        python benchmarks/work_precision.py [--peer N:DT ...] [--gelsurf N:DT:SCHEME[:ORDER[:TOL]] ...]
-                                            [--reference N:DT:ORDER] [--out docs/work_precision.json]
+        python benchmarks/work_precision.py [--peer N:DT ...] [--gelsurf boxes=N,dt=S[,KEY=VALUE...] ...]
+                                            [--reference BOXES:ORDER ...] [--reference-dt S]
+                                            [--reference-from JSON] [--out docs/work_precision.json]
 
 Both codes solve the same equations: the peer's (GEL2_3d_swell.py, legacy FEniCS, run
 unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh) and gelsurf's
 ``benchmarks/gel2_cube.py --peer-model`` (gelsurf.compressible, mobility c D/RT C^-1).
 The error of a run is the largest relative error of V/L^3 and of the corner stretch over
 t = 0.5, 1, ..., 3 h (a peer run whose grid misses a time is compared at the times it
-has), against a reference: gelsurf's sdirk2 on a fine mesh and step, whose own error is
-estimated from a run with twice its step (time) and from a coarser pair of meshes
-(space; it is extrapolated in h, see :func:`reference_solution`) and must be at least 10
-times below the smallest error it judges (``reference_ok``).  Every run is a separate process,
+has), against a reference: gelsurf's sdirk2 on a sequence of ever more accurate meshes and
+orders at a fixed step, the last of them, whose own error is bounded by its distance from
+the one before (space) and from a run with twice its step (time, see
+:func:`reference_solution`) and must be at least 10 times below the smallest error it
+judges (``reference_ok``).  ``--reference-from`` takes the reference of an earlier output
+(it is gelsurf's converged solution, not a timing).  Every run is a separate process,
 timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
 beforehand by a small run (its cache), which is not counted.
 
@@ -43,26 +46,28 @@ DIAG = re.compile(r"^DIAG t=([\d.]+) .*?stretch_corner=([\d.]+) vol_ratio=([\d.]
 
 
 def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False,
-                    out="OUT.json"):
+                    growth=1.0, out="OUT.json"):
     """argv (from the repository root) of one gelsurf run of the peer's equations."""
     argv = [sys.executable, "benchmarks/gel2_cube.py", "--peer-model", "--boxes", str(boxes), "--dt", f"{dt:g}",
             "--scheme", scheme, "--order", str(order), "--out", str(out)]
+    argv += ["--dt-growth", f"{growth:g}"] if growth != 1.0 else []
     argv += ["--tolerance", f"{tolerance:g}"] if tolerance else []
     argv += ["--newton-tolerance", f"{newton_tolerance:g}"] if newton_tolerance else []
     return argv + (["--native-code"] if native else [])
 
 
-def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False):
+def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False, growth=1.0):
     """(record, history) of one gelsurf run, timed as a whole process."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run.json"
-        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, newton_tolerance, native, out)
+        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, newton_tolerance, native, growth, out)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
         start = time.perf_counter()
         subprocess.run(argv, cwd=ROOT, env=env, check=True, capture_output=True, text=True)
         wall = time.perf_counter() - start
         result = json.loads(out.read_text())
-    settings = {"boxes": boxes, "dt_s": dt, "scheme": scheme, "order": order, "time_tolerance": tolerance,
+    settings = {"boxes": boxes, "dt_s": dt, "dt_growth": growth, "scheme": scheme, "order": order,
+                "time_tolerance": tolerance,
                 "newton_tolerance": result["tolerance"], "native_code": native, "dofs": result["dofs"],
                 "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]
@@ -162,20 +167,36 @@ def _specs(texts, kinds):
     return [tuple(kind(v) if v != "" else None for kind, v in zip(kinds, text.split(":"))) for text in texts]
 
 
+SPEC_KEYS = {"boxes": int, "dt": float, "growth": float, "scheme": str, "order": int, "tolerance": float,
+             "newton_tolerance": float}
+
+
 def _gelsurf_spec(text):
-    """N:DT:SCHEME[:ORDER[:TOL[:NEWTON_TOL[:native]]]] -> run_gelsurf's arguments."""
-    fields = text.split(":") + [""] * 7
-    boxes, dt, scheme, order, tolerance, newton_tolerance, native = fields[:7]
-    return (int(boxes), float(dt), scheme, int(order or 2), float(tolerance) if tolerance else None,
-            float(newton_tolerance) if newton_tolerance else None, native == "native")
+    """``boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P][,tolerance=TOL][,newton_tolerance=TOL][,native]``
+    -> run_gelsurf's keyword arguments (scheme sdirk2 and order 2 unless given)."""
+    spec = {"scheme": "sdirk2", "order": 2}
+    for item in text.split(","):
+        key, _, value = item.partition("=")
+        if key == "native" and not value:
+            spec["native"] = True
+        elif key in SPEC_KEYS and value:
+            spec[key] = SPEC_KEYS[key](value)
+        else:
+            raise SystemExit(f"work_precision.py: gelsurf run {text!r}: {item!r} is not one of "
+                             f"{', '.join(f'{k}=...' for k in SPEC_KEYS)}, native")
+    if "boxes" not in spec or "dt" not in spec:
+        raise SystemExit(f"work_precision.py: gelsurf run {text!r}: give boxes= and dt=")
+    return spec
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100"],
                         help="peer runs N:DT")
-    parser.add_argument("--gelsurf", nargs="*", default=["2:200:sdirk2:3:3e-2:1e-6", "3:200:sdirk2:3:1e-2:1e-6"],
-                        help="gelsurf runs N:DT:SCHEME[:ORDER[:TOL[:NEWTON_TOL[:native]]]]")
+    parser.add_argument("--gelsurf", nargs="*", default=["boxes=2,dt=100,growth=1.05,order=3,newton_tolerance=1e-5",
+                                                         "boxes=3,dt=100,growth=1.05,order=3,newton_tolerance=1e-5"],
+                        help="gelsurf runs, each boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P]"
+                             "[,tolerance=TOL][,newton_tolerance=TOL][,native]")
     parser.add_argument("--reference", nargs="*", default=["2:4", "3:4", "4:4"],
                         help="the reference's runs BOXES:ORDER, each more accurate than the one before")
     parser.add_argument("--reference-dt", type=float, default=100.0, help="their sdirk2 step (s)")
@@ -203,7 +224,7 @@ def main(argv=None):
         print(f"peer {boxes}^3 dt {dt:g}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
               file=sys.stderr, flush=True)
     for text in args.gelsurf:
-        record, history = run_gelsurf(*_gelsurf_spec(text))
+        record, history = run_gelsurf(**_gelsurf_spec(text))
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
         print(f"gelsurf {text}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
               file=sys.stderr, flush=True)
