@@ -35,6 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -105,26 +106,40 @@ def max_rel_error(history, reference):
     return max(errors)
 
 
-def reference_solution(meshes, dt):
-    """The reference and its error bound, from gelsurf's sdirk2 at ``dt`` on ``meshes`` (a list of
-    (boxes, order), each more accurate than the one before): the last run is the reference.
-    Its space error is bounded by its distance from the run before (an overestimate when each
-    refinement at least halves the error, which the distances of the runs before show); its
-    time error by a third of the change when dt is doubled (sdirk2 is of order 2)."""
-    runs = [run_gelsurf(n, dt, "sdirk2", order) for n, order in meshes]
-    finest = runs[-1][1]
-    _, doubled = run_gelsurf(*meshes[-1][:1], 2 * dt, "sdirk2", meshes[-1][1])
-    distances = [max_rel_error(a[1], b[1]) for a, b in zip(runs[:-1], runs[1:])]
-    space, time_error = distances[-1], max_rel_error(doubled, finest) / 3
+def reference_solution(meshes, dt, time_mesh, grid, space_runs=None):
+    """The reference and its error bound, from gelsurf's sdirk2.
+
+    Space: the runs on ``meshes`` (a list of (boxes, order), each more accurate than the one
+    before) at the fixed step ``dt``, or the histories ``space_runs`` of such runs made
+    before (a dict by mesh name, as this function returns them).  Their distances d_k
+    contract by rho = d_(n-1)/d_n; the error of the next-to-last mesh is then below
+    d_n rho/(rho - 1) (a geometric series; d_n if rho < 2 is not shown).  Time: on
+    ``time_mesh`` (boxes, order), that next-to-last mesh, on the growing step grid ``grid``
+    = (dt0, R) (gel2_cube's ``--dt --dt-growth``) and on the grid of twice its steps (2 dt0,
+    1 + 2 (R - 1)); sdirk2 is of order 2, so the finer run's time error is a third of
+    their distance.  The reference is the finer run of the time pair."""
     names = [f"{n}^3 P{order}" for n, order in meshes]
-    how = (f"gelsurf, the peer's equations, sdirk2, dt = {dt:g} s, on {names[-1]} boxes; error bound = space "
-           f"({space:.2g}: the distance from {names[-2]}; the distances along {', '.join(names)} are "
-           f"{', '.join(f'{d:.2g}' for d in distances)}) + time ({time_error:.2g}: a third of the change when dt "
-           f"is doubled)")
-    return {"times_h": list(TIMES_H), "volume_ratio": finest["volume_ratio"], "corner_stretch": finest["corner_stretch"],
+    if space_runs is None:
+        space_runs = {name: run_gelsurf(n, dt, "sdirk2", order)[1] for name, (n, order) in zip(names, meshes)}
+    distances = [max_rel_error(space_runs[a], space_runs[b]) for a, b in zip(names[:-1], names[1:])]
+    rho = distances[-2] / distances[-1] if len(distances) > 1 else 0.0
+    space = distances[-1] * (rho / (rho - 1) if rho >= 2 else 1.0)
+    if (time_mesh[0], time_mesh[1]) != meshes[-2]:
+        raise SystemExit(f"work_precision.py: the time pair's mesh {time_mesh} must be the next-to-last of {meshes}")
+    dt0, growth = grid
+    with ThreadPoolExecutor(2) as pool:  # not timed: the two runs side by side
+        pair = [pool.submit(run_gelsurf, time_mesh[0], step, "sdirk2", time_mesh[1], growth=rate)
+                for step, rate in ((dt0, growth), (2 * dt0, 1 + 2 * (growth - 1)))]
+        (fine_record, fine), (_, coarse) = (job.result() for job in pair)
+    time_error = max_rel_error(coarse, fine) / 3
+    how = (f"gelsurf, the peer's equations, sdirk2, on {names[-2]} boxes, steps from {dt0:g} s growing by {growth:g}; "
+           f"error bound = space ({space:.2g}: along {', '.join(names)} at dt = {dt:g} s the distances are "
+           f"{', '.join(f'{d:.2g}' for d in distances)}, contracting by {rho:.2g}) + time ({time_error:.2g}: a third "
+           f"of the distance from twice the steps)")
+    return {"times_h": list(TIMES_H), "volume_ratio": fine["volume_ratio"], "corner_stretch": fine["corner_stretch"],
             "how": how, "mesh_error": space, "time_error": time_error, "error_bound": space + time_error,
-            "distances": distances, "runs": {name: r[1] for name, r in zip(names, runs)},
-            "command": runs[-1][0]["command"], "wall_s": sum(r[0]["wall_s"] for r in runs)}
+            "distances": distances, "runs": space_runs, "time_runs": {"fine": fine, "coarse": coarse},
+            "command": fine_record["command"]}
 
 
 def plot(result, path):
@@ -140,7 +155,9 @@ def plot(result, path):
             ax.loglog([r["wall_s"] for r in runs], [r["max_rel_error"] for r in runs], style, label=code)
             for r in runs:
                 s = r["settings"]
-                label = f"{s['boxes']}³, {s['dt_s']:g} s" + (f", {s['scheme']}" if "scheme" in s else "")
+                label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + f", {s['dt_s']:g} s"
+                label += (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
+                    f", {s['scheme']}" if "scheme" in s else "")
                 ax.annotate(label, (r["wall_s"], r["max_rel_error"]), fontsize=7, xytext=(3, 3),
                             textcoords="offset points")
     ax.axhline(result["reference"]["error_bound"], color="gray", ls=":", label="reference's error bound")
@@ -198,10 +215,14 @@ def main(argv=None):
                         help="gelsurf runs, each boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P]"
                              "[,tolerance=TOL][,newton_tolerance=TOL][,native]")
     parser.add_argument("--reference", nargs="*", default=["2:4", "3:4", "4:4"],
-                        help="the reference's runs BOXES:ORDER, each more accurate than the one before")
+                        help="the reference's space sequence BOXES:ORDER, each more accurate than the one before")
     parser.add_argument("--reference-dt", type=float, default=100.0, help="their sdirk2 step (s)")
+    parser.add_argument("--reference-grid", default="5:1.025",
+                        help="DT0:GROWTH, the step grid of the reference run on the next-to-last mesh (and twice it)")
+    parser.add_argument("--space-from", type=Path,
+                        help="take the space sequence's histories from this earlier output instead of running them")
     parser.add_argument("--reference-from", type=Path,
-                        help="take the reference of this earlier output instead of computing it")
+                        help="take the whole reference of this earlier output instead of computing it")
     parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"), help="git dir of the peer's repository")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
     args = parser.parse_args(argv)
@@ -212,8 +233,11 @@ def main(argv=None):
         reference = json.loads(args.reference_from.read_text())["reference"]
     else:
         meshes = [tuple(int(v) for v in text.split(":")) for text in args.reference]
-        print(f"reference: {meshes} (boxes, order), dt {args.reference_dt:g} s", file=sys.stderr, flush=True)
-        reference = reference_solution(meshes, args.reference_dt)
+        grid = tuple(float(v) for v in args.reference_grid.split(":"))
+        space_runs = json.loads(args.space_from.read_text())["reference"]["runs"] if args.space_from else None
+        print(f"reference: {meshes} (boxes, order), dt {args.reference_dt:g} s; grid {grid}", file=sys.stderr,
+              flush=True)
+        reference = reference_solution(meshes, args.reference_dt, meshes[-2], grid, space_runs)
     print(f"reference error bound {reference['error_bound']:.3g}", file=sys.stderr, flush=True)
     runs = []
     if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
