@@ -143,29 +143,40 @@ def reference_solution(meshes, dt, time_mesh, grid, space_runs=None):
 
 
 def plot(result, path):
+    """Error against wall time, log-log: every run a marker, each code's best error so far as a
+    line (its work-precision front).  An error below the reference's bound is not resolved:
+    drawn at the bound, as a downward triangle."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.6))
-    for code, style in (("peer", "s-"), ("gelsurf", "o-")):
+    bound = result["reference"]["error_bound"]
+    fig, ax = plt.subplots(figsize=(7.4, 5.0))
+    for code, marker, color in (("peer", "s", "C0"), ("gelsurf", "o", "C1")):
         runs = sorted((r for r in result["runs"] if r["code"] == code), key=lambda r: r["wall_s"])
-        if runs:
-            ax.loglog([r["wall_s"] for r in runs], [r["max_rel_error"] for r in runs], style, label=code)
-            for r in runs:
-                s = r["settings"]
-                label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + f", {s['dt_s']:g} s"
-                label += (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
-                    f", {s['scheme']}" if "scheme" in s else "")
-                ax.annotate(label, (r["wall_s"], r["max_rel_error"]), fontsize=7, xytext=(3, 3),
-                            textcoords="offset points")
-    ax.axhline(result["reference"]["error_bound"], color="gray", ls=":", label="reference's error bound")
-    ax.set_xlabel("wall time (s)")
+        if not runs:
+            continue
+        walls = [r["wall_s"] for r in runs]
+        errors = [max(r["max_rel_error"], bound) for r in runs]
+        front = np.minimum.accumulate(errors)
+        ax.step(walls, front, where="post", color=color, alpha=0.6, label=f"{code}: best error so far")
+        for k, (r, wall, error) in enumerate(zip(runs, walls, errors)):
+            ax.plot(wall, error, "v" if r["max_rel_error"] < bound else marker, color=color, ms=6)
+            s = r["settings"]
+            label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + f", {s['dt_s']:g} s"
+            label += (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
+                f", {s['scheme']}" if "scheme" in s else "") + (", native" if s.get("native_code") else "")
+            ax.annotate(label, (wall, error), fontsize=6, xytext=(4, 2 - 8 * (k % 3)), textcoords="offset points",
+                        color=color)
+    ax.axhline(bound, color="gray", ls=":", label="reference's error bound")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time (s), each run its own process")
     ax.set_ylabel("largest relative error of V/L³, corner stretch (0.5–3 h)")
-    ax.set_title("gel cube of the peer (GEL2_3d_swell.py): work–precision")
+    ax.set_title("gel cube of the peer (GEL2_3d_swell.py), its equations: work–precision")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
 
@@ -259,7 +270,8 @@ def main(argv=None):
               "command": ["python", "benchmarks/work_precision.py", *_relative(argv if argv is not None else sys.argv[1:])]}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
-    plot(result, args.out.with_suffix(".png"))
+    if runs:
+        plot(result, args.out.with_suffix(".png"))
     print(json.dumps([{k: r[k] for k in ("code", "settings", "wall_s", "max_rel_error")} for r in runs], indent=1))
     return 0
 
