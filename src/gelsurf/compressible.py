@@ -22,7 +22,6 @@ coefficient functions alike (see :mod:`gelsurf.flory_rehner`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import ConfigError
 from .flory_rehner import R_GAS, _log, mixing_energy, mixing_potential
@@ -78,6 +77,8 @@ def free_swelling(mu_e, *, G, chi, K, omega, T):
     mesh volume of a free, stress-free isotropic gel in a bath ``mu_e``: the roots of
     ``G (lambda^2 - 1) + K (1 + Omega c) ln J_e = 0`` (zero stress) and of
     ``mu_e = mu(J, c)``, ``J = lambda^3``."""
+
+    from scipy.optimize import brentq  # imported when needed, as in gelsurf.equilibrium
 
     def solvent_at(lam):  # the zero-stress xi for a stretch: J_e from the stress balance
         # G(lam^2-1) + K (1+xi) ln(lam^3/(1+xi)) = 0: decreasing in xi for xi > lam^3/e - 1

@@ -16,7 +16,6 @@ potential is unbounded below).  The minimum is returned, a metastable state.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import ConfigError
 from .flory_rehner import R_GAS, body_grand_energy, mixing_potential
@@ -80,6 +79,8 @@ def _xi_roots(mu_e, G, chi, omega, T):
 
     def residual(x):
         return _potential_of_xi(x, G, chi, omega, T) - mu_e
+
+    from scipy.optimize import brentq  # imported when needed: it takes 0.5 s, and most runs never get here
 
     f = residual(xi)
     roots = list(xi[f == 0])

@@ -151,6 +151,7 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, ck=No
     stops = sorted({h * HOUR for h in REPORT_HOURS + snapshot_hours} | set(switches)
                    | {o["off_at"] - window, o["off_at"], o["on_at"], o["on_at"] + window})
     area = problem.integrate(1.0, boundary="top|rim")
+    membrane_stretch = problem.area_stretch() * problem.thickness_stretch()  # of the current state, made once
     series = {k: [] for k in ("t_h", "T", "released_percent", "Js_delta_mean")}
     snapshots = {}
     fields_base = out.file(f"fields_{name}")
@@ -161,7 +162,7 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, ck=No
         series["t_h"].append(p.time / HOUR)
         series["T"].append(float(p._T.Get()))
         series["released_percent"].append(100 * (1 - drug.amount() / volume))
-        series["Js_delta_mean"].append(p.integrate(p.area_stretch() * p.thickness_stretch(), boundary="top|rim") / area)
+        series["Js_delta_mean"].append(p.integrate(membrane_stretch, boundary="top|rim") / area)
         hour = round(p.time / HOUR, 9)
         if hour in snapshot_hours:
             snapshots[hour] = plots.section_values(p, drug.c)
