@@ -29,6 +29,23 @@ def test_run_reaches_the_free_swelling_equilibrium(coarse_run):
     assert summary["dofs"] > 0 and summary["newton_iterations"] >= summary["steps"] > 0
 
 
+def test_higher_order_reaches_the_same_equilibrium(coarse_run, tmp_path):
+    """model.order = 3 (P3 displacement, P2 chemical potential) on the same mesh: more DOFs, the
+    same `eq:chemeq2` state to the Newton tolerance, the solvent balance still exact."""
+    out = tmp_path / "p3"
+    assert main(["run", "free-swelling", "--mesh", "coarse", "--out", str(out), "--set", "time.outputs=12",
+                 "--set", "model.order=3"]) == 0
+    p2, p3 = (json.loads((o / "summary.json").read_text()) for o in (coarse_run[1], out))
+    assert p3["dofs"] > 2 * p2["dofs"]
+    assert p3["stretch_relative_error"] < 1e-5 and p3["solvent_balance_error"] < 1e-9
+
+
+def test_order_below_taylor_hood_is_one_clear_error(tmp_path, capsys):
+    assert main(["run", "free-swelling", "--out", str(tmp_path / "o1"), "--set", "model.order=1"]) == 2
+    err = capsys.readouterr().err
+    assert "model.order" in err and err.count("\n") == 1
+
+
 def test_run_writes_series_fields_and_plot(coarse_run):
     _, out = coarse_run
     with open(out / "timeseries.csv") as fh:

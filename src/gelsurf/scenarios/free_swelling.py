@@ -50,6 +50,9 @@ SCHEMA = Schema(
         Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
         Field("geometry.thickness", default=5e-4, unit="m", low=0, low_open=True, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=False, doc="disk only: solve the r-z section"),
+        Field("model.order", int, default=2, low=2, high=5,
+              doc="displacement order, the chemical potential's one lower (BENCHMARKS.md: on a few boxes P3-P4 "
+                  "reach a given error far sooner than P2)"),
         Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
     ],
@@ -107,7 +110,7 @@ class FreeSwelling:
         bath = Exponential(mu0, mu1, ramp)
         membrane = coating(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
-                             temperature=Constant(T), mu_initial=mu0, membrane=membrane)
+                             temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"])
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
