@@ -4,6 +4,7 @@ gelsurf and the peer side by side, in one run on one machine.
     PEER_REPO=<git dir of SolidMechanicsCoupledTheories/example_codes> \\
         python benchmarks/work_precision.py [--peer N:DT ...] [--gelsurf boxes=N,dt=S[,KEY=VALUE...] ...]
                                             [--reference BOXES:ORDER ...] [--reference-dt S]
+                                            [--reference-grid DT0:GROWTH] [--space-from JSON]
                                             [--reference-from JSON] [--out docs/work_precision.json]
 
 Both codes solve the same equations: the peer's (GEL2_3d_swell.py, legacy FEniCS, run
@@ -11,12 +12,13 @@ unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh) and gelsurf's
 ``benchmarks/gel2_cube.py --peer-model`` (gelsurf.compressible, mobility c D/RT C^-1).
 The error of a run is the largest relative error of V/L^3 and of the corner stretch over
 t = 0.5, 1, ..., 3 h (a peer run whose grid misses a time is compared at the times it
-has), against a reference: gelsurf's sdirk2 on a sequence of ever more accurate meshes and
-orders at a fixed step, the last of them, whose own error is bounded by its distance from
-the one before (space) and from a run with twice its step (time, see
-:func:`reference_solution`) and must be at least 10 times below the smallest error it
-judges (``reference_ok``).  ``--reference-from`` takes the reference of an earlier output
-(it is gelsurf's converged solution, not a timing).  Every run is a separate process,
+has), against a reference: gelsurf's sdirk2 on the next-to-last of a sequence of ever more
+accurate meshes and orders, on a grid of growing steps; its space error is bounded from the
+sequence's distances at a fixed step, its time error from a run on twice its steps (see
+:func:`reference_solution`), and the bound must be at least 10 times below the smallest
+error it judges (``reference_ok``).  ``--space-from`` takes the sequence's histories, and
+``--reference-from`` the whole reference, from an earlier output (they are gelsurf's
+converged solution, not timings).  Every run is a separate process,
 timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
 beforehand by a small run (its cache), which is not counted.
 
@@ -106,15 +108,15 @@ def max_rel_error(history, reference):
     return max(errors)
 
 
-def reference_solution(meshes, dt, time_mesh, grid, space_runs=None):
+def reference_solution(meshes, dt, grid, space_runs=None):
     """The reference and its error bound, from gelsurf's sdirk2.
 
     Space: the runs on ``meshes`` (a list of (boxes, order), each more accurate than the one
     before) at the fixed step ``dt``, or the histories ``space_runs`` of such runs made
     before (a dict by mesh name, as this function returns them).  Their distances d_k
     contract by rho = d_(n-1)/d_n; the error of the next-to-last mesh is then below
-    d_n rho/(rho - 1) (a geometric series; d_n if rho < 2 is not shown).  Time: on
-    ``time_mesh`` (boxes, order), that next-to-last mesh, on the growing step grid ``grid``
+    d_n rho/(rho - 1) (a geometric series; d_n if rho < 2 is not shown).  Time: on that
+    next-to-last mesh, on the growing step grid ``grid``
     = (dt0, R) (gel2_cube's ``--dt --dt-growth``) and on the grid of twice its steps (2 dt0,
     1 + 2 (R - 1)); sdirk2 is of order 2, so the finer run's time error is a third of
     their distance.  The reference is the finer run of the time pair."""
@@ -124,11 +126,10 @@ def reference_solution(meshes, dt, time_mesh, grid, space_runs=None):
     distances = [max_rel_error(space_runs[a], space_runs[b]) for a, b in zip(names[:-1], names[1:])]
     rho = distances[-2] / distances[-1] if len(distances) > 1 else 0.0
     space = distances[-1] * (rho / (rho - 1) if rho >= 2 else 1.0)
-    if (time_mesh[0], time_mesh[1]) != meshes[-2]:
-        raise SystemExit(f"work_precision.py: the time pair's mesh {time_mesh} must be the next-to-last of {meshes}")
+    boxes, order = meshes[-2]
     dt0, growth = grid
     with ThreadPoolExecutor(2) as pool:  # not timed: the two runs side by side
-        pair = [pool.submit(run_gelsurf, time_mesh[0], step, "sdirk2", time_mesh[1], growth=rate)
+        pair = [pool.submit(run_gelsurf, boxes, step, "sdirk2", order, growth=rate)
                 for step, rate in ((dt0, growth), (2 * dt0, 1 + 2 * (growth - 1)))]
         (fine_record, fine), (_, coarse) = (job.result() for job in pair)
     time_error = max_rel_error(coarse, fine) / 3
@@ -248,7 +249,7 @@ def main(argv=None):
         space_runs = json.loads(args.space_from.read_text())["reference"]["runs"] if args.space_from else None
         print(f"reference: {meshes} (boxes, order), dt {args.reference_dt:g} s; grid {grid}", file=sys.stderr,
               flush=True)
-        reference = reference_solution(meshes, args.reference_dt, meshes[-2], grid, space_runs)
+        reference = reference_solution(meshes, args.reference_dt, grid, space_runs)
     print(f"reference error bound {reference['error_bound']:.3g}", file=sys.stderr, flush=True)
     runs = []
     if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
