@@ -115,6 +115,16 @@ def test_stale_lock_is_taken_over(tmp_path):
         rd.complete({})
 
 
+def test_a_killed_runs_unfinished_writes_are_removed_when_the_folder_is_reopened(tmp_path):
+    with ResultDir(tmp_path) as rd:
+        rd.partial("interrupted by SIGKILL", 1.0)
+    (tmp_path / ".summary.json.x1y2z3.tmp").write_text('{"status": "runn')  # killed mid-write
+    (tmp_path / "notes.tmp").write_text("the user's")
+    with ResultDir(tmp_path, resume=True) as rd:
+        rd.complete({})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.tmp", "summary.json"]
+
+
 def test_existing_result_refused_without_force(tmp_path):
     with ResultDir(tmp_path) as rd:
         rd.complete({"value": 1})

@@ -65,6 +65,9 @@ def _now() -> str:
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
 
 
+UNFINISHED_WRITE = ".*.tmp"  # the temporary file of an _atomic_write, while (or if killed while) writing
+
+
 def _atomic_write(path, write: Callable, binary: bool = False) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -171,6 +174,8 @@ class ResultDir:
         except OSError as err:
             raise GelsurfError(f"cannot create result folder '{self.path}': {err.strerror or err}") from None
         self._take_lock()
+        for unfinished in self.path.glob(UNFINISHED_WRITE):  # left by a killed run; the lock is ours now
+            unfinished.unlink(missing_ok=True)
         try:
             summary = self.path / SUMMARY
             if summary.exists() and (resume or not force):
