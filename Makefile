@@ -15,7 +15,7 @@ PINS   := constraints.txt
 $(STAMP): pyproject.toml $(PINS)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --constraint $(PINS) --upgrade pip
-	$(BIN)/pip install --quiet --constraint $(PINS) -e ".[test,mpi]"
+	$(BIN)/pip install --quiet --constraint $(PINS) -e ".[test,mpi,mumps]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -31,7 +31,7 @@ test-latest:
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/pip install --quiet --upgrade pip
-	$(LATEST)/bin/pip install --quiet -e ".[test,mpi]"
+	$(LATEST)/bin/pip install --quiet -e ".[test,mpi,mumps]"
 	$(LATEST)/bin/python -m pytest -q -n auto --dist loadscope
 
 # New pins: the versions of test-latest, written only if the suite passed with them.

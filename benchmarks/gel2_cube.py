@@ -62,7 +62,7 @@ from gelsurf.geometry import structured_box
 from gelsurf.history import Exponential
 from gelsurf.output import write_json
 from gelsurf.problem import GelProblem
-from gelsurf.stepping import RunStats, StepControl, integrate
+from gelsurf.stepping import RunStats, StepControl, integrate, time_split
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SIDE = 2.5e-3  # m
@@ -77,12 +77,6 @@ REPORT_TIMES_H = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 # of steps whose strain increments are <= 0.1.  1e-8 and 1e-10 change V/L^3 at 3 h by < 1e-5
 # (3^3 boxes, measured).
 TOLERANCE = 1e-9
-# NGSolve timers (wall seconds) for the time split
-TIMERS = {"assembly": ("Assemble Linearization",), "residual": ("Apply Matrix",),
-          "factorisation": ("Umfpack Inverse symbolic", "Umfpack Inverse numeric"),
-          "back_substitution": ("Umfpack Solve, mat = d, vec = d",)}
-
-
 def body(peer_model=False):
     """The paper's gel, or with ``peer_model`` the peer's equations (compressible, current metric)."""
     options = {"mobility": "current", "bulk_modulus": K_PEER} if peer_model else {}
@@ -175,11 +169,6 @@ def _task_manager_threads():
         return ng.GetNumThreads()
 
 
-def _timer_totals():
-    times = {t["name"]: t["time"] for t in ng.Timers()}
-    return {key: sum(times.get(name, 0.0) for name in names) for key, names in TIMERS.items()}
-
-
 def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky")):
     """Factorisation and back-substitution times (s) of the tangent at ``p``'s state for each
     direct solver, with the relative residual of the solve: sparsecholesky factorises the
@@ -222,7 +211,6 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
                 time_tolerance=time_tolerance, native_code=native_code)
     setup = time.perf_counter() - started
     t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
-    timers0 = _timer_totals()
 
     def report(q):
         if progress:
@@ -231,7 +219,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
 
     stats, history = swell(p, dt=dt, on_step=report, growth=growth)
     wall, u1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
-    split = {k: v - timers0[k] for k, v in _timer_totals().items()}
+    split = time_split(wall, stats)  # Newton's own timers, as the scenarios' timings.json
     on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / dt - round(t / dt)) < 1e-9]
     result = {
         "case": "gel2_cube",
@@ -249,7 +237,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "dt_s": dt, "t_end_s": T_END, "tolerance": newton_tolerance, "newton_tolerance_J": p.tolerance,
         "native_code": native_code, "dt_growth": growth,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
-        "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": "umfpack",
+        "tangent_assemblies": int(sum(history["assemblies"])), "linear_solver": p.linear_solver.inverse,
         "setup_s": setup, "wall_time_s": wall,
         "user_time_s": u1.ru_utime - u0.ru_utime, "system_time_s": u1.ru_stime - u0.ru_stime,
         "time_split_s": split,

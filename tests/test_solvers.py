@@ -1,6 +1,8 @@
-"""The linear solvers of Newton's tangent (gelsurf.solvers): the iterative path agrees with the
-direct one, "auto" chooses by size, a bad name is refused."""
+"""The linear solvers of Newton's tangent (gelsurf.solvers): MUMPS and UMFPACK solve a tangent
+alike, the iterative path agrees with the direct one, "auto" chooses by size, a bad name is
+refused."""
 
+import ngsolve as ng
 import numpy as np
 import pytest
 
@@ -56,6 +58,74 @@ def test_iterative_path_gives_the_direct_solution(membrane, k):
     linear = iterative.linear_solver
     assert linear.iterations and linear.fallbacks == 0
     assert max(linear.iterations) < linear.maxiter
+
+
+def tangent_of_the_next_step(problem):
+    """The coated cube's tangent, residual and free DOFs at the first Newton iteration of the
+    step after the ones taken."""
+    dt = 2e-2 * TAU
+    problem.previous.vec.data = problem.state.vec
+    problem._dt.Set(dt)
+    problem.set_time(problem.time + dt, dt)
+    problem.form.AssembleLinearization(problem.state.vec)
+    r = problem.state.vec.CreateVector()
+    problem.form.Apply(problem.state.vec, r)
+    return problem.form.mat, r, problem.space.FreeDofs()
+
+
+needs_mumps = pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps is not installed")
+
+
+@needs_mumps
+def test_mumps_and_umfpack_solve_the_tangent_alike():
+    """The coated cube's tangent (nonsymmetric, its rows scaled 1e6 apart): both factorisations
+    leave a relative residual below 1e-12 and agree to 1e-10; the fixed DOFs stay zero."""
+    problem = cube("direct", membrane=True)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    mask = np.array(free, dtype=bool)
+    solutions = {}
+    for name in ("mumps", "umfpack"):
+        x, residual = r.CreateVector(), r.CreateVector()
+        x.data = solvers.Direct(name).factor(K, free) * r
+        residual.data = r - K * x
+        assert np.linalg.norm(residual.FV().NumPy()[mask]) <= 1e-12 * np.linalg.norm(r.FV().NumPy()[mask]), name
+        solutions[name] = x.FV().NumPy().copy()
+    a, b = solutions["mumps"], solutions["umfpack"]
+    assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+
+
+@needs_mumps
+def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay():
+    """A new tangent of the same pattern is factorised on the kept analysis (and solves to
+    1e-12); the factorisation it replaced refuses to solve; other free DOFs get a new analysis."""
+    problem = cube("direct")
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    mask = np.array(free, dtype=bool)
+    direct = solvers.Direct("mumps")
+    first = direct.factor(K, free)
+    analysis = direct._analysis[0]
+    K.AsVector().FV().NumPy()[:] *= np.linspace(1.0, 2.0, len(K.AsVector()))  # new values, same pattern
+    second = direct.factor(K, free)
+    assert direct._analysis[0] is analysis
+    x, residual = r.CreateVector(), r.CreateVector()
+    x.data = second * r
+    residual.data = r - K * x
+    assert np.linalg.norm(residual.FV().NumPy()[mask]) <= 1e-12 * np.linalg.norm(r.FV().NumPy()[mask])
+    with pytest.raises(RuntimeError, match="replaced by a later one"):
+        x.data = first * r
+    fewer = ng.BitArray(free)
+    fewer.Clear(int(np.flatnonzero(mask)[0]))
+    direct.factor(K, fewer)
+    assert direct._analysis[0] is not analysis
+
+
+def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
+    monkeypatch.setattr(solvers, "_mumps", lambda: None)
+    assert solvers.Direct().inverse == "umfpack"
+    with pytest.raises(ConfigError, match=r"python-mumps: pip install 'gelsurf\[mumps\]'"):
+        solvers.Direct("mumps")
 
 
 def test_iterative_solve_of_one_tangent_matches_the_factorisation():

@@ -1,4 +1,4 @@
-"""Linear solvers for Newton's tangent: a direct sparse factorisation (UMFPACK) or GMRES with a
+"""Linear solvers for Newton's tangent: a direct sparse factorisation (MUMPS, or UMFPACK) or GMRES with a
 block preconditioner, chosen by problem size (``solver="auto"``) or by name.
 
 ``factor(mat, freedofs)`` returns an operator ``K^-1`` (``du.data = op * r``) that Newton keeps
@@ -80,25 +80,52 @@ def choose(name, ndof, dim=3):
     return name
 
 
-class Direct:
-    """A sparse direct factorisation (UMFPACK by default: fastest here of NGSolve's solvers for
-    this nonsymmetric tangent, BENCHMARKS.md), reused while Newton keeps the tangent.
+def _mumps():
+    """python-mumps (MUMPS 5 with METIS, in a wheel: the ``mumps`` extra, ``pip install
+    gelsurf[mumps]``), or None where it is not installed."""
+    try:
+        import mumps
+    except ImportError:
+        return None
+    return mumps
 
-    A serial matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)``
-    (1 where the diagonal is 0), and ``K^-1 = S (S K S)^-1 S``: the displacement rows of the
-    tangent are ~1e6 times larger than the chemical potential's, and UMFPACK's pivoting on
-    the raw matrix filled it in 3-4x more (peer cube, 5^3 boxes at 1 h: factorisation 0.67 s
-    -> 0.23 s, BENCHMARKS.md).  Under MPI NGSolve gathers the parallel matrix as it is."""
+
+class Direct:
+    """A sparse direct factorisation of the tangent, kept while Newton reuses it.
+
+    ``inverse="mumps"`` (the default where python-mumps is installed): MUMPS with METIS
+    ordering, on the free rows and columns.  Its analysis (ordering and symbolic
+    factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
+    new tangent costs the numerical factorisation alone.  Measured on the peer's cube with one
+    BLAS thread (BENCHMARKS.md): 3 971 free DOFs, 0.11 s against UMFPACK's 0.22 s, a solve
+    0.007 s against 0.025 s; 28 791 free DOFs, 3.5 s against 16 s.
+
+    ``inverse="umfpack"`` (the default without python-mumps, and the one NGSolve offers for a
+    matrix gathered under MPI): a serial matrix K is factorised equilibrated, as ``S K S``
+    with ``S = |diag K|^(-1/2)`` (1 where the diagonal is 0), and ``K^-1 = S (S K S)^-1 S``:
+    the displacement rows of the tangent are ~1e6 times larger than the chemical
+    potential's, and UMFPACK's pivoting on the raw matrix filled it in 3-4x more (peer cube,
+    5^3 boxes at 1 h: factorisation 0.67 s -> 0.23 s, BENCHMARKS.md).  Under MPI NGSolve
+    gathers the parallel matrix as it is.
+
+    Each factorisation replaces the one before: an operator returned earlier refuses to solve."""
 
     name = "direct"
 
-    def __init__(self, inverse="umfpack"):
-        self.inverse = inverse
+    def __init__(self, inverse=None):
+        self.inverse = inverse or ("mumps" if _mumps() else "umfpack")
+        if self.inverse == "mumps" and not _mumps():
+            raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
+        self._analysis = None  # MUMPS: (context, free mask, rows, cols) of the last analysis
+        self.factorisations = 0
 
     def factor(self, mat, freedofs):
+        self.factorisations += 1
         if not isinstance(mat, ng.la.SparseMatrixd):
-            return mat.Inverse(freedofs, inverse=self.inverse)
+            return mat.Inverse(freedofs, inverse="umfpack" if self.inverse == "mumps" else self.inverse)
         rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
+        if self.inverse == "mumps":
+            return self._mumps_factor(mat, np.array(freedofs, dtype=bool), rows, cols, values)
         diagonal = np.zeros(mat.height)
         on = rows == cols
         diagonal[rows[on]] = np.abs(values[on])
@@ -108,6 +135,23 @@ class Direct:
         equilibrated.AsVector().FV().NumPy()[:] = values * scale[rows] * scale[cols]
         S = ng.la.DiagonalMatrix(ng.BaseVector(scale))
         return S @ equilibrated.Inverse(freedofs, inverse=self.inverse) @ S
+
+    def _mumps_factor(self, mat, free, rows, cols, values):
+        import scipy.sparse
+
+        keep = free[rows] & free[cols]
+        number = np.cumsum(free) - 1  # the free DOFs' numbers among themselves
+        i, j = number[rows[keep]], number[cols[keep]]
+        n = int(free.sum())
+        A = scipy.sparse.coo_array((values[keep], (i, j)), shape=(n, n))
+        kept = self._analysis
+        if kept is None or not (np.array_equal(kept[1], free) and np.array_equal(kept[2], i)
+                                and np.array_equal(kept[3], j)):
+            context = _mumps().Context()
+            context.analyze(A, ordering="metis")
+            self._analysis = kept = (context, free, i, j)
+        kept[0].factor(A, reuse_analysis=True)
+        return _Factorisation(self, mat, kept[0], free)
 
 
 class _ShapedLikeK(ng.BaseMatrix):
@@ -124,6 +168,23 @@ class _ShapedLikeK(ng.BaseMatrix):
 
     def CreateRowVector(self):
         return self.K.CreateRowVector()
+
+
+class _Factorisation(_ShapedLikeK):
+    """``K^-1`` by the MUMPS factorisation in ``context`` (zero on the fixed DOFs), valid until
+    ``owner`` (a :class:`Direct`) factorises the next tangent."""
+
+    def __init__(self, owner, K, context, free):
+        super().__init__()
+        self.owner, self.K, self.context, self.free = owner, K, context, free
+        self.number = owner.factorisations
+
+    def Mult(self, r, x):
+        if self.owner.factorisations != self.number:
+            raise RuntimeError("this factorisation was replaced by a later one of the same solver")
+        solution = x.FV().NumPy()
+        solution[:] = 0
+        solution[self.free] = self.context.solve(r.FV().NumPy()[self.free])
 
 
 class _Sequence(_ShapedLikeK):
