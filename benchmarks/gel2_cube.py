@@ -169,24 +169,37 @@ def _task_manager_threads():
         return ng.GetNumThreads()
 
 
-def compare_solvers(p, solvers=("umfpack", "pardiso", "superlu", "sparsecholesky")):
+def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umfpack raw", "pardiso", "superlu",
+                                 "sparsecholesky")):
     """Factorisation and back-substitution times (s) of the tangent at ``p``'s state for each
-    direct solver, with the relative residual of the solve: sparsecholesky factorises the
-    lower triangle only (LDL^T), while the tangent of the u-mu form is indefinite and,
-    through the mobility c(J), nonsymmetric.  pardiso needs MKL (``pip install mkl``)."""
+    direct solver, one BLAS thread, with the relative residual of the solve.  "mumps" and
+    "umfpack" are gelsurf's :class:`gelsurf.solvers.Direct` (MUMPS with METIS, analysis
+    included; "mumps, analysis kept": a second factorisation on that analysis, as Newton's
+    next tangent; UMFPACK of the equilibrated tangent); the others are NGSolve's ``Inverse``
+    of the raw tangent: sparsecholesky factorises the lower triangle only (LDL^T), while the
+    tangent of the u-mu form is indefinite and, through the mobility c(J), nonsymmetric;
+    pardiso needs MKL (``pip install mkl``)."""
     from threadpoolctl import threadpool_limits
+
+    from gelsurf.solvers import Direct
 
     form, free = p.form, p.space.FreeDofs()
     form.AssembleLinearization(p.state.vec)
     r, du, check = (p.state.vec.CreateVector() for _ in range(3))
     form.Apply(p.state.vec, r)
     mask = np.array(free, dtype=bool)
-    out = {}
-    with threadpool_limits(1, user_api="blas"), ng.TaskManager():
+    out, mumps = {}, None
+    with threadpool_limits(1, user_api="blas"):
         for name in solvers:
             try:
                 wall, cpu = time.perf_counter(), time.process_time()
-                inverse = form.mat.Inverse(free, inverse=name)
+                if name.startswith("mumps"):
+                    mumps = mumps if name != "mumps" else Direct("mumps")
+                    inverse = mumps.factor(form.mat, free)
+                elif name == "umfpack":
+                    inverse = Direct("umfpack").factor(form.mat, free)
+                else:
+                    inverse = form.mat.Inverse(free, inverse=name.split()[0])
                 factor = (time.perf_counter() - wall, time.process_time() - cpu)
                 wall = time.perf_counter()
                 du.data = inverse * r

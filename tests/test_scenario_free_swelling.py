@@ -40,6 +40,28 @@ def test_higher_order_reaches_the_same_equilibrium(coarse_run, tmp_path):
     assert p3["stretch_relative_error"] < 1e-5 and p3["solvent_balance_error"] < 1e-9
 
 
+def test_time_tolerance_steps_by_the_error_estimate_and_converges(coarse_run, tmp_path):
+    """time.tolerance: sdirk2 with steps sized by its error estimate.  Tightening it takes more
+    steps, brings the volume history at the recorded times closer to a run at 1e-4 (by more
+    than 3x per decade: order 2, dt ~ tol^(1/2), global error ~ tol), still reaches `eq:chemeq2`
+    and keeps the solvent balance exact."""
+    runs = {}
+    for tol in ("1e-2", "1e-3", "1e-4"):
+        out = tmp_path / tol
+        assert main(["run", "free-swelling", "--mesh", "coarse", "--out", str(out), "--set", "time.outputs=12",
+                     "--set", f"time.tolerance={tol}"]) == 0
+        with open(out / "timeseries.csv") as fh:
+            volume = np.array([float(r["volume_ratio"]) for r in csv.DictReader(fh)])
+        runs[tol] = (json.loads((out / "summary.json").read_text()), volume)
+    for summary, _ in runs.values():
+        assert summary["stretch_relative_error"] < 1e-5 and summary["solvent_balance_error"] < 1e-9
+    steps = [runs[t][0]["steps"] for t in ("1e-2", "1e-3", "1e-4")]
+    assert steps[0] < steps[1] < steps[2]
+    reference = runs["1e-4"][1]
+    loose, tight = (np.abs(runs[t][1] / reference - 1).max() for t in ("1e-2", "1e-3"))
+    assert tight < loose / 3
+
+
 def test_order_below_taylor_hood_is_one_clear_error(tmp_path, capsys):
     assert main(["run", "free-swelling", "--out", str(tmp_path / "o1"), "--set", "model.order=1"]) == 2
     err = capsys.readouterr().err

@@ -24,6 +24,19 @@ def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9):
     ]
 
 
+def time_tolerance_field():
+    """``time.tolerance``: the steps sized by sdirk2's estimate of their time error, or as by default."""
+    return Field("time.tolerance", default=None, low=0, low_open=True,
+                 doc="time error allowed per step, relative to each field's size: sdirk2 (order 2) with steps sized "
+                     "by its error estimate (default none: backward Euler, steps grown while Newton converges easily)")
+
+
+def time_stepping(cfg):
+    """GelProblem's ``time_scheme`` and ``time_tolerance`` for a configuration's ``time.tolerance``."""
+    tolerance = cfg["time"]["tolerance"]
+    return {} if tolerance is None else {"time_scheme": "sdirk2", "time_tolerance": tolerance}
+
+
 def body_material(cfg):
     """The :class:`BodyMaterial` of a parsed configuration's ``body`` table."""
     b = cfg["body"]

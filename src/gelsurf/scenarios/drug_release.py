@@ -34,7 +34,7 @@ from ..problem import GelProblem
 from ..solute import Solute
 from ..stepping import RunStats, StepControl, integrate, time_split
 from . import plots
-from .common import body_fields, body_material, coating
+from .common import body_fields, body_material, coating, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
 HOUR = 3600.0
@@ -78,6 +78,7 @@ SCHEMA = Schema(
               doc="drug time stepping: backward Euler or BDF2"),
         Field("time.dt_initial", default=10.0, unit="s", low=0, low_open=True,
               doc="first step, and first step after each switch"),
+        time_tolerance_field(),
     ],
     sections={"body": "the gel disk", "membrane": "the thermo-responsive coating", "drug": "the drug",
               "onoff": "the on-off temperature history", "geometry": "the disk", "time": "time span and steps"},
@@ -123,7 +124,7 @@ def _problem(cfg, mesh, symmetry, temperature):
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
                          solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
-                         solute_scheme=cfg["time"]["solute_scheme"])
+                         solute_scheme=cfg["time"]["solute_scheme"], **time_stepping(cfg))
     return problem
 
 

@@ -27,7 +27,7 @@ from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
-from .common import body_fields, body_material, coating, series_checkpoints
+from .common import body_fields, body_material, coating, series_checkpoints, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
@@ -55,6 +55,7 @@ SCHEMA = Schema(
                   "reach a given error far sooner than P2)"),
         Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
+        time_tolerance_field(),
     ],
     sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
 )
@@ -110,7 +111,8 @@ class FreeSwelling:
         bath = Exponential(mu0, mu1, ramp)
         membrane = coating(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
-                             temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"])
+                             temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"],
+                             **time_stepping(cfg))
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])

@@ -43,7 +43,7 @@ from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
-from .common import series_checkpoints
+from .common import series_checkpoints, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
 # mesh level -> (maxh / thickness, disc_maxh / disc radius)
@@ -74,6 +74,7 @@ SCHEMA = Schema(
         Field("mesh.grading", default=0.3, low=0, low_open=True, high=1, doc="Netgen grading away from the disc"),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
+        time_tolerance_field(),
         Field("solver.stall_factor", default=1e4, low=1,
               doc="Newton also stops on a stalled |du.r| below this times its tolerance (gelsurf.newton)"),
         Field("output.front_level", default=0.05, low=0, low_open=True, high=1, high_open=True,
@@ -159,7 +160,7 @@ class Spreading:
         problem = GelProblem(mesh, body, bcs + [Flux("supply", supply)], axisymmetric=axisym,
                              temperature=Constant(T), mu_initial=mu_e, membrane=membrane,
                              newton_options={"update_tolerance": 1e-10,
-                                             "stall_factor": cfg["solver"]["stall_factor"]})
+                                             "stall_factor": cfg["solver"]["stall_factor"]}, **time_stepping(cfg))
         volume = problem.integrate(1.0)  # the model's reference volume (quarter or section)
         disc_area = problem.integrate(1.0, boundary="supply")
         cs0 = fr.concentration(1.0, membrane.lambda_so, membrane.omega_s)
