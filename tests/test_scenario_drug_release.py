@@ -35,6 +35,20 @@ def test_release_curves_have_the_specified_keys_and_rise(summary):
     assert set(summary["release_rate_percent_per_h"]["onoff"]) >= {"before_off", "during_off", "after_on"}
 
 
+def test_time_tolerance_gives_the_release_of_the_default_steps(summary, tmp_path):
+    """time.tolerance = 1e-3 (sdirk2, steps by its error estimate) and the default backward-Euler
+    steps are two time discretisations of one problem: their released percent agrees within
+    3e-3 points at every reported hour of both modes (measured: 6e-4, at the switch-off)."""
+    scenario = SCENARIOS["drug-release"]
+    with ResultDir(tmp_path / "out") as out:
+        adaptive = scenario.run(load_config(scenario.schema, overrides=["time.tolerance=1e-3"]), out, "coarse")
+        out.complete(adaptive)
+    for mode in ("continuous", "onoff"):
+        for h in HOURS:
+            assert adaptive["released_percent"][mode][h] == pytest.approx(summary["released_percent"][mode][h],
+                                                                           rel=0, abs=3e-3), (mode, h)
+
+
 def test_both_modes_agree_until_the_switch_off(summary):
     """Until 12 h both runs are the same problem (same steps): identical to round-off."""
     for h in ("6", "12"):
