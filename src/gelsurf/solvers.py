@@ -97,8 +97,9 @@ class Direct:
     ordering, on the free rows and columns.  Its analysis (ordering and symbolic
     factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
     new tangent costs the numerical factorisation alone.  Measured on the peer's cube with one
-    BLAS thread (BENCHMARKS.md): 3 971 free DOFs, 0.11 s against UMFPACK's 0.22 s, a solve
-    0.007 s against 0.025 s; 28 791 free DOFs, 3.5 s against 16 s.
+    BLAS thread (BENCHMARKS.md, docs/direct_solvers_gel2_5.json): 4 425 DOFs, 0.11 s against the
+    equilibrated UMFPACK's 0.21 s, a solve 0.004 s against 0.021 s; 30 445 DOFs (a scratch
+    measurement), 3.5 s against 16 s.
 
     ``inverse="umfpack"`` (the default without python-mumps, and the one NGSolve offers for a
     matrix gathered under MPI): a serial matrix K is factorised equilibrated, as ``S K S``
