@@ -6,7 +6,7 @@ import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-MACHINE_PATH = re.compile(r"(?<![\w.~-])/(?:work|root|home|Users|mnt|scratch)/[\w.-]+")
+MACHINE_PATH = re.compile(r"(?<![\w.~-])/(?:work|root|home|Users|mnt|scratch|tmp)/[\w.-]+")
 
 
 def tracked_text_files():
@@ -31,4 +31,5 @@ def test_no_file_names_an_absolute_path_of_one_machine():
 def test_the_pattern_catches_such_a_path():
     root = "/"  # split, so that this file does not name such a path itself
     assert MACHINE_PATH.search(f"see {root}work/shared/peers/gel2-cube.md") and MACHINE_PATH.search(f"({root}home/me/x)")
+    assert MACHINE_PATH.search(f"written to {root}tmp/wp/race")
     assert not MACHINE_PATH.search("../shared/peers/gel2-cube.md") and not MACHINE_PATH.search("a/work/b")
