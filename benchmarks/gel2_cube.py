@@ -194,7 +194,8 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
             try:
                 wall, cpu = time.perf_counter(), time.process_time()
                 if name.startswith("mumps"):
-                    mumps = mumps if name != "mumps" else Direct("mumps")
+                    if name == "mumps":  # a fresh solver; "mumps, analysis kept" factorises again with it
+                        mumps = Direct("mumps")
                     inverse = mumps.factor(form.mat, free)
                 elif name == "umfpack":
                     inverse = Direct("umfpack").factor(form.mat, free)

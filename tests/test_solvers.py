@@ -73,6 +73,14 @@ def tangent_of_the_next_step(problem):
     return problem.form.mat, r, problem.space.FreeDofs()
 
 
+def relative_residual(K, x, r, free):
+    """``|r - K x| / |r|`` over the free DOFs."""
+    mask = np.array(free, dtype=bool)
+    residual = r.CreateVector()
+    residual.data = r - K * x
+    return np.linalg.norm(residual.FV().NumPy()[mask]) / np.linalg.norm(r.FV().NumPy()[mask])
+
+
 needs_mumps = pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps is not installed")
 
 
@@ -86,10 +94,9 @@ def test_mumps_and_umfpack_solve_the_tangent_alike():
     mask = np.array(free, dtype=bool)
     solutions = {}
     for name in ("mumps", "umfpack"):
-        x, residual = r.CreateVector(), r.CreateVector()
+        x = r.CreateVector()
         x.data = solvers.Direct(name).factor(K, free) * r
-        residual.data = r - K * x
-        assert np.linalg.norm(residual.FV().NumPy()[mask]) <= 1e-12 * np.linalg.norm(r.FV().NumPy()[mask]), name
+        assert relative_residual(K, x, r, free) <= 1e-12, name
         solutions[name] = x.FV().NumPy().copy()
     a, b = solutions["mumps"], solutions["umfpack"]
     assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
@@ -109,10 +116,9 @@ def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay():
     K.AsVector().FV().NumPy()[:] *= np.linspace(1.0, 2.0, len(K.AsVector()))  # new values, same pattern
     second = direct.factor(K, free)
     assert direct._analysis[0] is analysis
-    x, residual = r.CreateVector(), r.CreateVector()
+    x = r.CreateVector()
     x.data = second * r
-    residual.data = r - K * x
-    assert np.linalg.norm(residual.FV().NumPy()[mask]) <= 1e-12 * np.linalg.norm(r.FV().NumPy()[mask])
+    assert relative_residual(K, x, r, free) <= 1e-12
     with pytest.raises(RuntimeError, match="replaced by a later one"):
         x.data = first * r
     fewer = ng.BitArray(free)
@@ -130,21 +136,15 @@ def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypa
 
 def test_iterative_solve_of_one_tangent_matches_the_factorisation():
     """One tangent of the coated cube: GMRES with the block preconditioner solves K x = r to
-    its relative tolerance (its residual; compared with UMFPACK, each field within 1e-5 of its largest value)."""
+    its relative tolerance (its residual; compared with the direct solve, each field within 1e-5 of its largest
+    value)."""
     problem = cube("direct", membrane=True)
     run(problem, steps=1)
     iterative = solvers.Iterative(problem)
-    dt = 2e-2 * TAU  # the first Newton iteration of the next step
-    problem.previous.vec.data = problem.state.vec
-    problem._dt.Set(dt)
-    problem.set_time(problem.time + dt, dt)
-    problem.form.AssembleLinearization(problem.state.vec)
-    free = problem.space.FreeDofs()
-    r = problem.state.vec.CreateVector()
-    problem.form.Apply(problem.state.vec, r)
+    K, r, free = tangent_of_the_next_step(problem)
     exact, approx = r.CreateVector(), r.CreateVector()
-    exact.data = solvers.Direct().factor(problem.form.mat, free) * r
-    approx.data = iterative.factor(problem.form.mat, free) * r
+    exact.data = solvers.Direct().factor(K, free) * r
+    approx.data = iterative.factor(K, free) * r
     x, y = exact.FV().NumPy(), approx.FV().NumPy()
     offsets = np.cumsum([0] + [c.ndof for c in problem.space.components])
     errors = [np.abs(x[a:b] - y[a:b]).max() / np.abs(x[a:b]).max() for a, b in zip(offsets[:-1], offsets[1:])]

@@ -82,15 +82,15 @@ def _worst(*arrays):
 
 
 @contextlib.contextmanager
-def symbolic_derivatives():
-    """Integrators built meanwhile differentiate their integrands symbolically for the element
+def symbolic_derivatives(on=True):
+    """With ``on``, integrators built meanwhile differentiate their integrands symbolically for the element
     matrices (NGSolve's ``symbolic_integrator_uses_diff``, read when an integrator is built):
     the same tangent to round-off (1e-16) in 27 % less time (the peer's cube, 5^3 boxes, one
     thread).  Not for native code: there it saved 16 % of an assembly but made the C++ compile
     of a coated gel's forms 4x longer (31 s against 7.6 s)."""
     flags = ng.ngsglobals
     before = flags.symbolic_integrator_uses_diff
-    flags.symbolic_integrator_uses_diff = True
+    flags.symbolic_integrator_uses_diff = before or on
     try:
         yield
     finally:
@@ -218,7 +218,7 @@ class GelProblem:
             self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
         frictions = [bc for bc in self.bcs if isinstance(bc, DirectionalFriction)]
         self.contacts = FrictionContacts(self, frictions) if frictions else None
-        with contextlib.nullcontext() if self.native_code else symbolic_derivatives():
+        with symbolic_derivatives(on=not self.native_code):
             self._build_forms()
         self.tolerance = tolerance**2 * self.energy_scale
         self._set_initial_state()
