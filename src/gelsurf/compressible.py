@@ -54,6 +54,12 @@ def volumetric_energy(J, c, *, K, omega):
     return 0.5 * K * (1 + omega * c) * _log(elastic_volume_ratio(J, c, omega)) ** 2
 
 
+def potential_excess(J, c, *, K, omega):
+    """``Omega K (ln J_e)^2 / 2`` (J/mol): by how much the c-derivative of
+    :func:`volumetric_energy` exceeds the peer's volumetric potential ``Omega J_e p``."""
+    return 0.5 * omega * K * _log(elastic_volume_ratio(J, c, omega)) ** 2
+
+
 def mixing_energy_density(c, *, chi, omega, T):
     """``RT/Omega mixing_energy(Omega c, chi)`` per mesh volume (J/m^3); its c-derivative is
     ``RT mixing_potential(Omega c, chi)``."""

@@ -16,8 +16,11 @@ unknown is ``mu / mu_scale`` so that both blocks of the tangent are of order one
 
 With a finite bulk modulus (the peer's compressible gel, :mod:`gelsurf.compressible`) c is
 a P1 field of its own, ``W = psi(F, c) - mu c`` is stationary in it where
-`eq:constbody`_2 holds, and the volumetric stress and potential (the peer's, which no energy
-has) are added to the balances as they are.
+`eq:constbody`_2 holds.  No energy has the peer's volumetric stress and potential: ``W`` holds
+:func:`compressible.volumetric_energy`, whose stress is the peer's, and its excess potential
+(:func:`compressible.potential_excess`) is taken off the solvent balance as a separate term (one
+energy and a scalar term linearise in 0.17 s against 0.37 s for the stress and potential as a
+form of their own, the peer's cube, 5^3 boxes).
 """
 
 from __future__ import annotations
@@ -288,11 +291,11 @@ class GelProblem:
         if self.compressible:
             c = trial[self._c] / b.omega  # the unknown is xi = Omega c, of order one
             W = (cm.network_energy(ng.InnerProduct(F, F), J, G=b.G)
-                 + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T) - mus * mu_hat * c)
-            p = cm.pressure(J, c, K=b.bulk_modulus, omega=b.omega)
-            dF = kin.F(test[0]) - ng.Id(3)  # the variation of F
-            a += self._compiled((-p * J * ng.InnerProduct(ng.Inv(F).trans, dF)
-                                 + cm.elastic_volume_ratio(J, c, b.omega) * p * test[self._c]) * w) * ng.dx
+                 + cm.mixing_energy_density(c, chi=self._chi, omega=b.omega, T=self._T)
+                 + cm.volumetric_energy(J, c, K=b.bulk_modulus, omega=b.omega) - mus * mu_hat * c)
+            # the peer's potential is the energy's less potential_excess (per xi = Omega c: / Omega)
+            excess = cm.potential_excess(J, c, K=b.bulk_modulus, omega=b.omega)
+            a += self._compiled(-excess / b.omega * test[self._c] * w) * ng.dx
         else:
             c = fr.concentration(J, b.lambda_o, b.omega)
             W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
