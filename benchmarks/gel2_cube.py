@@ -54,7 +54,7 @@ from pathlib import Path
 import ngsolve as ng
 import numpy as np
 
-from gelsurf import compressible
+from gelsurf import compressible, stepping
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential, swelling_stretch
@@ -164,9 +164,10 @@ def at_report_times(history):
             "corner_stretch": [history["corner_stretch"][i] for i in index]}
 
 
-def _task_manager_threads():
-    with ng.TaskManager():
-        return ng.GetNumThreads()
+def _threads_of_steps(p):
+    """The threads that the steps of ``p`` ran on (gelsurf.stepping's choice)."""
+    with stepping._threads(p):
+        return ng.GetNumThreads()  # 1 outside a TaskManager
 
 
 def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umfpack raw", "pardiso", "superlu",
@@ -218,8 +219,9 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
         time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False, growth=1.0):
     """The benchmark: the record written to JSON."""
-    if threads is not None:
+    if threads is not None:  # every step on that many threads, whatever its size
         ng.SetNumThreads(threads)
+        stepping.THREADS = threads
     started = time.perf_counter()
     p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,
                 time_tolerance=time_tolerance, native_code=native_code)
@@ -256,7 +258,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "user_time_s": u1.ru_utime - u0.ru_utime, "system_time_s": u1.ru_stime - u0.ru_stime,
         "time_split_s": split,
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "threads": _task_manager_threads(), "cores": os.cpu_count(),
+        "threads": _threads_of_steps(p), "cores": os.cpu_count(),
         "final_volume_ratio": history["volume_ratio"][-1], "final_corner_stretch": history["corner_stretch"][-1],
         "equilibrium_volume_ratio": equilibrium_volume_ratio(peer_model=peer_model),
         "peer_final_volume_ratio": "about 4.3-4.5",
@@ -284,7 +286,8 @@ def main(argv=None):
                         help=f"Newton's tolerance, in strain (default {TOLERANCE:g}, see TOLERANCE)")
     parser.add_argument("--native-code", action="store_true", help="compile the forms to machine code (gelsurf.native)")
     parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
-    parser.add_argument("--threads", type=int, help="NGSolve TaskManager threads (default: all cores)")
+    parser.add_argument("--threads", type=int, help="run every step on N threads (default: all cores from "
+                        "10 000 DOFs on, sequential below: gelsurf.stepping)")
     parser.add_argument("--solvers", action="store_true", help="also time each direct solver on the final tangent")
     parser.add_argument("--out", type=Path, help="JSON file (default benchmarks/results/gel2_cube.json)")
     args = parser.parse_args(argv)

@@ -25,10 +25,23 @@ def free_swelling(folder):
 
 def test_free_swelling_twice_and_threaded_is_bit_for_bit(tmp_path, monkeypatch):
     first, second = free_swelling(tmp_path / "a"), free_swelling(tmp_path / "b")
-    monkeypatch.setattr(stepping, "TASK_MANAGER_MIN_DOFS", 0)  # every step inside ng.TaskManager()
+    monkeypatch.setattr(stepping, "THREADS", 2)  # every step inside ng.TaskManager(), as --threads 2
     threaded = free_swelling(tmp_path / "c")
     assert first[1]["steps"] > 5
     assert first == second == threaded
+
+
+def test_threads_flag_holds_for_the_run_only_and_refuses_zero(monkeypatch, capsys):
+    import gelsurf.cli as cli
+
+    seen = []
+    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(stepping.THREADS) or 0)
+    assert cli.main(["run", "free-swelling", "--threads", "2"]) == 0
+    assert cli.main(["run", "free-swelling"]) == 0
+    assert seen == [2, None] and stepping.THREADS is None
+    assert cli.main(["run", "free-swelling", "--threads", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "gelsurf: error:" in err and "--threads" in err and "'0'" in err
 
 
 def test_drug_release_gel_is_bit_for_bit_the_drug_equal_to_round_off():

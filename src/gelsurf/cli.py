@@ -21,7 +21,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from . import checkpoint, native, parallel, solvers
+from . import checkpoint, native, parallel, solvers, stepping
 from .checkpoint import Checkpoints, Interrupted
 from .config import Field, Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
@@ -77,6 +77,13 @@ def _count(text: str) -> int:
     """argparse type: a whole number >= 0."""
     if not text.strip().isdigit():
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 0")
+    return int(text)
+
+
+def _positive(text: str) -> int:
+    """argparse type: a whole number >= 1."""
+    if not (text.strip().isdigit() and int(text) >= 1):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
     return int(text)
 
 
@@ -326,15 +333,17 @@ def _sweep(scenario, args, key: str, values: list) -> int:
 def _cmd_run(args) -> int:
     """``gelsurf run``: with ``--solver``, the scenario's problems take that linear solver (the
     module default :data:`gelsurf.solvers.DEFAULT`), with ``--native-code`` machine-code forms
-    (:data:`gelsurf.native.DEFAULT`); both restored afterwards."""
+    (:data:`gelsurf.native.DEFAULT`), with ``--threads`` that many threads for every step
+    (:data:`gelsurf.stepping.THREADS`); all restored afterwards."""
     parallel.check_launch()
-    defaults = solvers.DEFAULT, native.DEFAULT
+    defaults = solvers.DEFAULT, native.DEFAULT, stepping.THREADS
     solvers.DEFAULT = args.solver or defaults[0]
     native.DEFAULT = args.native_code or defaults[1]
+    stepping.THREADS = args.threads or defaults[2]
     try:
         return _cmd_run_with(args)
     finally:
-        solvers.DEFAULT, native.DEFAULT = defaults
+        solvers.DEFAULT, native.DEFAULT, stepping.THREADS = defaults
 
 
 def _cmd_run_with(args) -> int:
@@ -420,6 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--native-code", action="store_true",
                      help="compile the forms to machine code: assembly about 2x faster, for a compile of ~25 s "
                           "when the run starts (~5 s with ccache installed); needs a C++ compiler")
+    run.add_argument("--threads", type=_positive, metavar="N",
+                     help=f"run every time step on N threads (1: sequential; default: all cores from "
+                          f"{stepping.TASK_MANAGER_MIN_DOFS} DOFs on, sequential below); the results are the same")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
 

@@ -49,12 +49,22 @@ class StepTooLarge(Exception):
 # thread, OpenBLAS's spinning threads made small threaded steps ~0.5 s slower even idle.)
 TASK_MANAGER_MIN_DOFS = 10_000
 
+# Threads for every step whatever its size (1: sequential), or None: by TASK_MANAGER_MIN_DOFS.
+# ``gelsurf run --threads N`` sets it.  The peer's cube on 5^3 boxes (4 425 DOFs), 2 threads:
+# 44 -> 26 s on the idle machine, 38 -> 60 s with a core kept busy (benchmarks/gel2_cube.py).
+THREADS = None
+
 
 def _threads(problem):
-    """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns, else nothing."""
+    """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns (or as
+    :data:`THREADS` says), else nothing.  The results are the same bit for bit."""
     space = getattr(problem, "space", None)
-    ndof = getattr(space, "ndof", 0)
-    return ng.TaskManager() if ndof >= TASK_MANAGER_MIN_DOFS else contextlib.nullcontext()
+    threaded = getattr(space, "ndof", 0) >= TASK_MANAGER_MIN_DOFS if THREADS is None else THREADS > 1
+    if not threaded:
+        return contextlib.nullcontext()
+    if THREADS is not None:
+        ng.SetNumThreads(THREADS)
+    return ng.TaskManager()
 
 
 @dataclass
