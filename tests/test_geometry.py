@@ -1,4 +1,4 @@
-"""Meshes with named boundaries (geometry.py): volumes, face areas and centroids, file reading, checks."""
+"""Meshes with named boundaries (geometry.py): volumes, face areas and centroids, checks."""
 
 import math
 
@@ -154,112 +154,6 @@ def test_invalid_size_is_a_mesh_error():
         geometry.box(1, 1, 1, maxh=0)
     with pytest.raises(MeshError, match="nx must be an integer"):
         geometry.structured_box(1, 1, 1, 0, 1, 1)
-
-
-# --- files ---------------------------------------------------------------------------------
-
-
-def test_gmsh_round_trip_keeps_elements_and_volume(tmp_path):
-    mesh = geometry.box(0.5, 0.25, 1.0, maxh=0.2)
-    path = tmp_path / "box.msh"
-    mesh.ngmesh.Export(str(path), "Gmsh2 Format")
-    back = geometry.read_gmsh(path)
-    assert (back.ne, back.nv) == (mesh.ne, mesh.nv)
-    # Netgen's Gmsh export writes coordinates with six decimals only
-    assert volume(back) == pytest.approx(volume(mesh), rel=1e-5)
-    # it writes no names either: boundary k of the mesh comes back as 'phys<k>'
-    assert sorted(back.GetBoundaries()) == sorted(f"phys{k}" for k in range(1, 7))
-    xmax = mesh.GetBoundaries().index("xmax") + 1
-    assert centroid(back, f"phys{xmax}")[0] == pytest.approx(0.5, rel=1e-5)
-    assert geometry.load_mesh(path).ne == mesh.ne
-
-
-def test_gmsh_physical_names_become_boundary_and_region_names(tmp_path):
-    """A hand-written Gmsh 2 file: one tetrahedron with a named volume and two named faces."""
-    path = tmp_path / "tet.msh"
-    path.write_text("""$MeshFormat
-2.2 0 8
-$EndMeshFormat
-$PhysicalNames
-3
-2 1 "bath"
-2 2 "wall"
-3 10 "gel"
-$EndPhysicalNames
-$Nodes
-4
-1 0 0 0
-2 1 0 0
-3 0 1 0
-4 0 0 1
-$EndNodes
-$Elements
-5
-1 2 2 1 1 1 3 2
-2 2 2 2 2 1 2 4
-3 2 2 2 3 1 4 3
-4 2 2 2 4 2 3 4
-5 4 2 10 1 1 2 3 4
-$EndElements
-
-""")
-    mesh = geometry.read_gmsh(path)
-    assert mesh.GetMaterials() == ("gel",)
-    assert set(mesh.GetBoundaries()) == {"bath", "wall"}
-    assert volume(mesh) == pytest.approx(1 / 6, rel=1e-14)
-    assert area(mesh, "bath") == pytest.approx(0.5, rel=1e-14)
-    assert area(mesh, "wall") == pytest.approx(1.0 + math.sqrt(3) / 2, rel=1e-14)
-
-
-def test_gmsh_format_4_is_refused_with_advice(tmp_path):
-    path = tmp_path / "new.msh"
-    path.write_text("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n")
-    with pytest.raises(MeshError, match=r"new\.msh.*format 4\.1.*ASCII format 2"):
-        geometry.read_gmsh(path)
-
-
-def test_gmsh_surface_mesh_only_is_refused(tmp_path):
-    path = tmp_path / "skin.msh"
-    path.write_text("$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n3\n1 0 0 0\n2 1 0 1\n3 0 1 0\n"
-                    "$EndNodes\n$Elements\n1\n1 2 2 1 1 1 2 3\n$EndElements\n")
-    with pytest.raises(MeshError, match=r"skin\.msh.*no volume elements"):
-        geometry.read_gmsh(path)
-
-
-@pytest.mark.parametrize("text", ["not a mesh\n", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n1\n1 0 0\n"])
-def test_unreadable_gmsh_file_names_the_file(tmp_path, text):
-    path = tmp_path / "broken.msh"
-    path.write_text(text)
-    with pytest.raises(MeshError, match=r"broken\.msh"):
-        geometry.read_gmsh(path)
-
-
-def test_missing_file_names_the_file(tmp_path):
-    for name in ("absent.msh", "absent.vol.gz"):
-        with pytest.raises(MeshError, match=rf"{name.replace('.', '[.]')} does not exist"):
-            geometry.load_mesh(tmp_path / name)
-
-
-def test_netgen_native_round_trip(tmp_path):
-    mesh = geometry.box(1e-3, 2e-3, 1e-3, maxh=5e-4)
-    path = tmp_path / "box.vol.gz"
-    mesh.ngmesh.Save(str(path))
-    back = geometry.load_mesh(path)
-    assert back.ne == mesh.ne
-    assert sorted(back.GetBoundaries()) == sorted(geometry.BOX_FACES)
-    assert volume(back) == pytest.approx(2e-9, rel=1e-12)
-
-
-def test_empty_netgen_file_is_refused(tmp_path):
-    path = tmp_path / "empty.vol"
-    path.write_text("garbage\n")
-    with pytest.raises(MeshError, match=r"empty\.vol contains no elements"):
-        geometry.load_mesh(path)
-
-
-def test_unknown_suffix_names_it_and_the_accepted_ones(tmp_path):
-    with pytest.raises(MeshError, match=r"'\.stl'.*\.msh, \.vol, \.vol\.gz"):
-        geometry.load_mesh(tmp_path / "part.stl")
 
 
 # --- checks ----------------------------------------------------------------------------------

@@ -2,22 +2,16 @@
 
 Every builder returns an ``ngsolve.Mesh``; its boundary names are listed in the
 builder's docstring.  Curved geometry is curved with ``mesh.Curve(order)`` so
-that quadratic elements see the true boundary.  Meshes read from files carry
-the names stored in the file.
+that quadratic elements see the true boundary.  Meshes read from files:
+:mod:`gelsurf.mesh_files`.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
-import tempfile
-from pathlib import Path
 
-import netgen.meshing
 import ngsolve
 from netgen.occ import X, Y, Z, Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane
-from netgen.read_gmsh import ReadGmsh
 from ngsolve.meshes import MakeStructured3DMesh
 
 from . import parallel
@@ -25,13 +19,10 @@ from .errors import MeshError
 
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 BEAM_FACES = ("posterior", "anterior", "side_front", "side_back", "bottom", "top")
-MESH_SUFFIXES = (".msh", ".vol", ".vol.gz")
 
 # NGSolve's structured-mesh boundary names, verified by face centroids in the tests.
 _STRUCTURED_NAMES = {"back": "xmin", "front": "xmax", "left": "ymin", "right": "ymax",
                      "bottom": "zmin", "top": "zmax"}
-# Gmsh 2 element type -> topological dimension (the types netgen.read_gmsh knows).
-_GMSH_DIM = {15: 0, 1: 1, 8: 1, 2: 2, 3: 2, 9: 2, 16: 2, 4: 3, 5: 3, 6: 3, 7: 3, 11: 3, 17: 3, 18: 3, 19: 3}
 
 
 def _require_positive(**values):
@@ -224,116 +215,6 @@ def bar(length, side, *, maxh, refine_end=None, grading=0.3):
         _require_positive(refine_end=refine_end)
         shape.faces.Max(X).maxh = refine_end
     return _occ_mesh(shape, maxh=maxh, grading=grading)
-
-
-# --- meshes from files --------------------------------------------------------------
-
-
-def _section(lines, name, path):
-    """Content lines of the ``$name`` ... ``$Endname`` section, or None if absent."""
-    if f"${name}" not in lines:
-        return None
-    start = lines.index(f"${name}") + 1
-    try:
-        return lines[start:lines.index(f"$End{name}", start)]
-    except ValueError:
-        raise MeshError(f"Gmsh mesh {path}: section ${name} has no $End{name}") from None
-
-
-def _named_gmsh_lines(lines, path):
-    """The lines of a Gmsh 2 ASCII file with a $PhysicalNames section naming every physical group
-    that elements use (an unnamed group N is named 'physN').  Blank lines are dropped."""
-    header = _section(lines, "MeshFormat", path)
-    if not header:
-        raise MeshError(f"{path} is not a Gmsh mesh (no $MeshFormat section)")
-    version, file_type = (header[0].split() + ["?", "?"])[:2]
-    if not version.startswith("2") or file_type != "0":
-        kind = "ASCII" if file_type == "0" else "binary"
-        raise MeshError(f"Gmsh mesh {path} is in {kind} format {version}; gelsurf reads ASCII format 2 "
-                        "(in Gmsh: File > Export, 'Version 2 ASCII', or gmsh -format msh22)")
-    names = {}
-    try:
-        for line in (_section(lines, "PhysicalNames", path) or ["0"])[1:]:
-            dim, tag, name = line.split(maxsplit=2)
-            name = name.strip().strip('"')
-            if not name or any(c.isspace() for c in name):
-                raise MeshError(f"Gmsh mesh {path}: physical name {name!r} must be non-empty without spaces")
-            names[int(dim), int(tag)] = name
-        dims = set()
-        for line in (_section(lines, "Elements", path) or ["0"])[1:]:
-            fields = [int(f) for f in line.split()]
-            dim, tag = _GMSH_DIM.get(fields[1]), fields[3] if fields[2] else 0
-            dims.add(dim)
-            if dim is not None and tag and (dim, tag) not in names:
-                names[dim, tag] = f"phys{tag}"
-        if 3 not in dims:  # ReadGmsh then builds a 2-D mesh and drops z
-            for line in (_section(lines, "Nodes", path) or ["0"])[1:]:
-                if float(line.split()[3]) != 0:
-                    raise MeshError(f"Gmsh mesh {path} has no volume elements but nodes off the plane "
-                                    "z = 0 (a surface mesh only?); mesh it in 3-D")
-    except (ValueError, IndexError) as err:
-        raise MeshError(f"Gmsh mesh {path} is malformed: {line!r}") from err
-    block = ["$PhysicalNames", str(len(names)), *(f'{d} {t} "{n}"' for (d, t), n in names.items()),
-             "$EndPhysicalNames"]
-    body = lines[lines.index("$EndMeshFormat") + 1:]
-    if "$PhysicalNames" in body:
-        start = body.index("$PhysicalNames")
-        del body[start:body.index("$EndPhysicalNames", start) + 1]
-    return ["$MeshFormat", *header, "$EndMeshFormat", *block, *body]
-
-
-def _nonempty(ngmesh, path):
-    if ngmesh.ne == 0:
-        raise MeshError(f"mesh file {path} contains no elements")
-    return ngmesh
-
-
-def read_gmsh(path):
-    """Read an ASCII Gmsh 2 mesh.  Physical names become region and boundary names; an unnamed
-    physical group with tag N (as in Netgen's own Gmsh export) is named 'physN'."""
-    path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"mesh file {path} does not exist")
-    try:
-        lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
-    except (OSError, UnicodeDecodeError) as err:
-        raise MeshError(f"cannot read Gmsh mesh {path}: {err}") from err
-    lines = _named_gmsh_lines(lines, path)
-
-    def read():
-        with tempfile.TemporaryDirectory() as tmp:
-            copy = Path(tmp) / "mesh.msh"
-            copy.write_text("\n".join(lines) + "\n")
-            try:
-                with contextlib.redirect_stdout(io.StringIO()):  # ReadGmsh prints a warning per file
-                    ngmesh = ReadGmsh(str(copy))
-            except Exception as err:  # the reader raises bare Exception/KeyError/IndexError on bad input
-                raise MeshError(f"cannot read Gmsh mesh {path}: {err!r}") from err
-        return _nonempty(ngmesh, path)
-
-    return parallel.mesh(read)
-
-
-def load_mesh(path):
-    """Read a mesh file by its suffix: .msh (Gmsh 2 ASCII, :func:`read_gmsh`), .vol or .vol.gz (Netgen)."""
-    path = Path(path)
-    if path.suffix == ".msh":
-        return read_gmsh(path)
-    if not (path.suffix == ".vol" or path.name.endswith(".vol.gz")):
-        raise MeshError(f"mesh file {path} has unknown suffix {path.suffix!r}; "
-                        f"accepted: {', '.join(MESH_SUFFIXES)}")
-    if not path.is_file():
-        raise MeshError(f"mesh file {path} does not exist")
-
-    def read():
-        ngmesh = netgen.meshing.Mesh()
-        try:
-            ngmesh.Load(str(path))
-        except Exception as err:  # netgen raises NgException for unreadable files
-            raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
-        return _nonempty(ngmesh, path)
-
-    return parallel.mesh(read)
 
 
 # --- checks ------------------------------------------------------------------------------
