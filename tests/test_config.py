@@ -218,3 +218,87 @@ def test_random_overrides_load_or_raise_config_error(overrides):
         assert str(err) and "\n" not in str(err)
     else:
         assert set(config) == {"body", "membrane", "bath", "time", "mesh", "output"}
+
+
+# --- tables the user names, and arrays of tables -------------------------------------------------
+
+MODEL = Schema(
+    [
+        Field("mesh.file", str, doc="mesh file"),
+        Field("materials.*.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus"),
+        Field("materials.*.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter"),
+        Field("bc.*.type", str, choices=("symmetry", "bath"), doc="kind of condition"),
+        Field("bc.*.on", str, doc="boundary names"),
+        Field("bc.*.mu_e", "history", default=None, parse=history_from_config, doc="bath potential"),
+    ],
+    arrays=("bc",),
+)
+
+MODEL_FILE = """
+mesh.file = "gel.msh"
+[materials.gel]
+G = 2e4
+[materials.shell]
+chi = { law = "linear", chi_0 = 0.1, slope = 0.01, T_0 = 298 }
+[[bc]]
+type = "symmetry"
+on = "bottom"
+[[bc]]
+type = "bath"
+on = "top"
+mu_e = -50
+"""
+
+
+def test_named_tables_and_arrays_of_tables_get_their_defaults(tmp_path):
+    raw = load_raw(MODEL, write(tmp_path, MODEL_FILE))
+    assert list(raw["materials"]) == ["gel", "shell"]  # in the file's order
+    assert raw["materials"]["gel"] == {"G": 2e4, "chi": 0.2}
+    assert raw["materials"]["shell"]["G"] == 1e4
+    assert raw["bc"] == [{"type": "symmetry", "on": "bottom", "mu_e": None},
+                         {"type": "bath", "on": "top", "mu_e": -50}]
+    config = MODEL.parse(raw)
+    assert config["materials"]["shell"]["chi"](308.0) == pytest.approx(0.2)
+    assert config["bc"][1]["mu_e"](1e6) == -50.0 and config["bc"][0]["mu_e"] is None
+    assert raw["bc"][1]["mu_e"] == -50  # raw stays plain data
+    assert MODEL.field("materials.shell.G") is MODEL.fields["materials.*.G"]
+    assert MODEL.field("bc.2.on") is MODEL.fields["bc.*.on"] and MODEL.field("bc.x.on") is None
+
+
+def test_none_given_is_an_empty_table_or_array():
+    raw = load_raw(MODEL, None, ["mesh.file=a.msh"])
+    assert raw["materials"] == {} and raw["bc"] == []
+    with pytest.raises(ConfigError, match=r"bc\.1: the configuration has no \[\[bc\]\] tables; a key cannot add one"):
+        load_raw(MODEL, None, ["mesh.file=a.msh", "bc.1.on=top"])
+
+
+def test_overrides_reach_named_and_numbered_tables(tmp_path):
+    path = write(tmp_path, MODEL_FILE)
+    raw = load_raw(MODEL, path, ["materials.gel.G=3e4", "bc.2.on=top|rim", "materials.core.G=5e3"])
+    assert raw["materials"]["gel"]["G"] == 3e4 and raw["bc"][1]["on"] == "top|rim"
+    assert raw["materials"]["core"] == {"G": 5e3, "chi": 0.2}  # a new named table, with defaults
+    with pytest.raises(ConfigError, match=r"bc\.3: the configuration has 2 \[\[bc\]\] tables \(bc\.1 \.\.\. bc\.2\); "
+                                          r"a key cannot add one"):
+        load_raw(MODEL, path, ["bc.3.on=rim"])
+    with pytest.raises(ConfigError, match=r"unknown key 'bc\.0\.on'"):
+        load_raw(MODEL, path, ["bc.0.on=rim"])
+
+
+def test_errors_inside_named_and_numbered_tables_name_the_instance(tmp_path):
+    with pytest.raises(ConfigError, match=r"unknown key 'materials\.gel\.GG'; did you mean 'materials\.gel\.G'\?"):
+        load_raw(MODEL, write(tmp_path, MODEL_FILE.replace("G = 2e4", "GG = 2e4")))
+    with pytest.raises(ConfigError, match=r"materials\.shell\.G = -1\.0 is out of range: must be > 0"):
+        load_raw(MODEL, write(tmp_path, MODEL_FILE), ["materials.shell.G=-1.0"])
+    with pytest.raises(ConfigError, match=r"missing required key 'bc\.2\.type'"):
+        load_raw(MODEL, write(tmp_path, MODEL_FILE.replace('type = "bath"\n', "")))
+    with pytest.raises(ConfigError, match=r"bc\.1\.type = 'clamp' is not allowed: must be one of 'symmetry', 'bath'"):
+        load_raw(MODEL, write(tmp_path, MODEL_FILE.replace('"symmetry"', '"clamp"')))
+    with pytest.raises(ConfigError, match=r"'bc' is an array of tables, each written \[\[bc\]\]"):
+        load_raw(MODEL, write(tmp_path, 'mesh.file = "a.msh"\n[bc]\ntype = "bath"\n'))
+    with pytest.raises(ConfigError, match=r"bc\.2\.mu_e = 'warm' must be a finite number"):
+        MODEL.parse(load_raw(MODEL, write(tmp_path, MODEL_FILE.replace("mu_e = -50", 'mu_e = "warm"'))))
+
+
+def test_describe_lists_the_keys_of_named_tables():
+    text = MODEL.describe()
+    assert "materials.*.G" in text and "bc.*.type" in text

@@ -300,7 +300,7 @@ def _sweep(scenario, args, key: str, values: list) -> int:
     for value in values:
         raw = load_raw(schema, args.config, [*args.set, (key, value)])
         config = schema.parse(raw)
-        checked = schema.fields[key].check(value)
+        checked = schema.field(key).check(value, key)
         label = ("true" if value else "false") if isinstance(value, bool) else str(value)
         name = f"{key}={label}".translate(str.maketrans({"/": "_", "\\": "_", "\0": "_", "'": "", '"': ""}))
         if any(checked == p[0] or name == p[1] for p in plans):

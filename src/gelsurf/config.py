@@ -7,6 +7,12 @@ overrides are parsed with :mod:`tomllib`, checked against the schema (unknown
 keys, types, ranges, choices) and returned as plain nested dicts with the
 defaults filled in.  Every rejection is one :class:`ConfigError` naming the
 key, the value and what is accepted.
+
+A key segment ``*`` stands for tables that the user names (``materials.*.G`` is key ``G`` of
+``[materials.gel]``, ``[materials.shell]``, ...) or, for a table listed in the schema's
+``arrays``, for the tables of a TOML array written ``[[bc]]``, numbered 1, 2, ... in their order
+(``--set bc.2.mu_e=-20``).  Each such table gets the fields' defaults; its required fields it
+must give.
 """
 
 from __future__ import annotations
@@ -137,21 +143,35 @@ class Field:
                           f"expected {_EXPECTED[kind]}{unit}, got {_what(value)}")
 
 
+WILD = "*"  # a key segment that stands for a table the user names, or for one of an array of tables
+_INSTANCE = object()  # marks, in a flat dict, a named or numbered table that the input holds
+
+
 class Schema:
     """The set of fields of one scenario.  ``sections`` optionally documents the
-    tables (``{"body": "the gel body", ...}``) for :meth:`describe`."""
+    tables (``{"body": "the gel body", ...}``) for :meth:`describe`; ``arrays`` names the
+    tables ``T`` whose fields ``T.*.key`` come from a TOML array of tables ``[[T]]``."""
 
-    def __init__(self, fields, sections: dict[str, str] | None = None):
+    def __init__(self, fields, sections: dict[str, str] | None = None, arrays=()):
         fields = list(fields)
         self.fields: dict[str, Field] = {f.name: f for f in fields}
         if len(self.fields) != len(fields):
             raise ValueError("duplicate field names in schema")
+        if deep := [f.name for f in fields if f.name.split(".").count(WILD) > 1 or f.name.endswith(WILD)]:
+            raise ValueError(f"one '*' per key, not at its end: {deep}")
         self._tables = {f.name.rsplit(".", i)[0] for f in fields for i in range(1, f.name.count(".") + 1)}
         if clash := self._tables & set(self.fields):
             raise ValueError(f"names used both as key and as table: {sorted(clash)}")
+        self.arrays = frozenset(arrays)
+        if stray := {a for a in self.arrays if f"{a}.{WILD}" not in self._tables}:
+            raise ValueError(f"arrays without '<name>.*.<key>' fields: {sorted(stray)}")
         self.sections = dict(sections or {})
         if stray := set(self.sections) - self._tables:
             raise ValueError(f"documented sections without fields: {sorted(stray)}")
+
+    def field(self, key: str) -> Field | None:
+        """The field of a concrete key (``materials.gel.G`` -> ``materials.*.G``), or None."""
+        return self.fields.get(self._pattern(key)[0])
 
     def check(self, data: dict) -> dict:
         """Validate a nested dict (as parsed from TOML) and fill defaults; values stay raw
@@ -160,18 +180,22 @@ class Schema:
 
     def parse(self, checked: dict) -> dict:
         """Apply the fields' ``parse`` callables to a dict returned by :meth:`check`."""
-        out: dict = {}
+        out = copy.deepcopy(checked)
         for name, field in self.fields.items():
-            value = _get(checked, name)
-            if field.parse is not None and value is not None:
+            if field.parse is None:
+                continue
+            for key in self._keys_of(name, out):
+                value = _get(out, key)
+                if value is None:
+                    continue
                 try:
-                    value = field.parse(value, name)
+                    value = field.parse(value, key)
                 except (GelsurfError, ValueError) as err:
                     message = str(err)
-                    if not message.startswith(name):
-                        message = f"{name} = {_show(value)} is not valid: {message}"
+                    if not message.startswith(key):
+                        message = f"{key} = {_show(value)} is not valid: {message}"
                     raise ConfigError(message) from None
-            _set(out, name, value)
+                _set(out, key, value)
         return out
 
     def describe(self) -> str:
@@ -193,60 +217,122 @@ class Schema:
 
     # --- internals ---------------------------------------------------------------
 
+    def _pattern(self, key: str) -> tuple[str, int]:
+        """(the schema name that ``key`` is an instance of, how many of its segments matched):
+        ``materials.gel.G`` -> (``materials.*.G``, 3); a segment under an array must be a
+        number >= 1.  An unknown key matches fewer segments than it has."""
+        matched: list[str] = []
+        names = self._tables | set(self.fields)
+        for part in key.split("."):
+            here = ".".join(matched)
+            exact, wild = (f"{here}.{part}", f"{here}.{WILD}") if here else (part, WILD)
+            if exact in names:
+                matched.append(part)
+            elif wild in names and (here not in self.arrays or (part.isdigit() and int(part) >= 1)):
+                matched.append(WILD)
+            else:
+                break
+        return ".".join(matched), len(matched)
+
     def _flatten(self, data: dict, prefix: str = "") -> dict[str, Any]:
         flat: dict[str, Any] = {}
         for k, value in data.items():
             key = f"{prefix}{k}"
-            if key in self.fields:
-                flat[key] = value
-            elif key in self._tables:
-                if not isinstance(value, dict):
-                    raise ConfigError(f"{key} = {_show(value)}: '{key}' is a table, not a value; "
-                                      f"its keys are {', '.join(self._children(key))}")
-                flat.update(self._flatten(value, key + "."))
-            else:
+            pattern, count = self._pattern(key)
+            if count != key.count(".") + 1:
                 raise self._unknown(key)
+            if pattern in self.fields:
+                flat[key] = value
+                continue
+            if pattern in self.arrays:
+                if not (isinstance(value, list) and all(isinstance(v, dict) for v in value)):
+                    raise ConfigError(f"{key} = {_show(value)}: '{key}' is an array of tables, each written "
+                                      f"[[{key}]]; their keys are {', '.join(self._children(pattern + '.' + WILD))}")
+                value = {str(i): item for i, item in enumerate(value, 1)}
+            elif not isinstance(value, dict):
+                raise ConfigError(f"{key} = {_show(value)}: '{key}' is a table, not a value; "
+                                  f"its keys are {', '.join(self._children(pattern))}")
+            if pattern.endswith(WILD):
+                flat[key] = _INSTANCE
+            flat.update(self._flatten(value, key + "."))
         return flat
 
     def _check_flat(self, flat: dict[str, Any]) -> dict:
+        instances: dict[str, dict] = {}  # "materials" -> {"materials.gel": None, ...} in input order
+        for key in flat:
+            pattern = self._pattern(key)[0].split(".")
+            if WILD in pattern:
+                at = pattern.index(WILD)
+                instances.setdefault(".".join(pattern[:at]), {})[".".join(key.split(".")[:at + 1])] = None
+        for table in self.arrays:  # numbered tables come from the input's [[table]]s: an override cannot add one
+            have = sum(1 for p in instances.get(table, ()) if flat.get(p) is _INSTANCE)
+            extra = [p for p in instances.get(table, ()) if flat.get(p) is not _INSTANCE]
+            if extra:
+                which = f"{have} [[{table}]] table{'' if have == 1 else 's'} ({table}.1 ... {table}.{have})" if have \
+                    else f"no [[{table}]] tables"
+                raise ConfigError(f"{extra[0]}: the configuration has {which}; a key cannot add one")
         out: dict = {}
+        for table in {name.split(f".{WILD}.")[0] for name in self.fields if f".{WILD}." in name}:
+            _set(out, table, {})
         for name, field in self.fields.items():
-            if name in flat:
-                value = field.check(flat[name])
-            elif field.default is REQUIRED:
-                raise ConfigError(f"missing required key '{name}'" + (f" ({field.doc})" if field.doc else ""))
-            else:
-                value = copy.deepcopy(field.default)
-            _set(out, name, value)
+            table, wild, tail = name.partition(f".{WILD}.")
+            for key in [f"{p}.{tail}" for p in instances.get(table, ())] if wild else [name]:
+                if key in flat and flat[key] is not _INSTANCE:
+                    value = field.check(flat[key], key)
+                elif field.default is REQUIRED:
+                    raise ConfigError(f"missing required key '{key}'" + (f" ({field.doc})" if field.doc else ""))
+                else:
+                    value = copy.deepcopy(field.default)
+                _set(out, key, value)
+        for table in self.arrays:
+            numbered = _get(out, table)
+            _set(out, table, [numbered[str(n)] for n in range(1, len(numbered) + 1)])
         return out
+
+    def _keys_of(self, name: str, data: dict) -> list[str]:
+        """The concrete keys of schema name ``name`` in checked ``data``."""
+        table, wild, tail = name.partition(f".{WILD}.")
+        if not wild:
+            return [name]
+        container = _get(data, table)
+        labels = range(1, len(container) + 1) if isinstance(container, list) else container
+        return [f"{table}.{label}.{tail}" for label in labels]
 
     def _children(self, table: str) -> list[str]:
         names = [n for n in [*self.fields, *sorted(self._tables)] if n.startswith(table + ".")]
         return [n for n in names if "." not in n[len(table) + 1:]]
 
     def _unknown(self, key: str) -> ConfigError:
-        close = difflib.get_close_matches(key, [*self.fields, *self._tables], n=1)
+        pattern, count = self._pattern(key)
+        parts = key.split(".")
+        instance = dict(zip(pattern.split("."), parts)).get(WILD) if pattern else None
+        wanted = ".".join(filter(None, [pattern, *parts[count:]]))
+        close = difflib.get_close_matches(wanted, [*self.fields, *self._tables], n=1)
         if close:
-            hint = f"did you mean '{close[0]}'?"
+            suggestion = close[0].replace(WILD, instance) if instance else close[0]
+            hint = f"did you mean '{suggestion}'?"
         else:
-            parent = key.rpartition(".")[0]
+            parent = wanted.rpartition(".")[0]
             known = self._children(parent) if parent in self._tables else sorted(
                 n for n in [*self.fields, *self._tables] if "." not in n)
-            hint = "known keys: " + ", ".join(known)
+            hint = "known keys: " + ", ".join(k.replace(WILD, instance) if instance else k for k in known)
         return ConfigError(f"unknown key {key!r}; {hint}")
 
 
 def _get(data: dict, dotted: str) -> Any:
     for part in dotted.split("."):
-        data = data[part]
+        data = data[int(part) - 1] if isinstance(data, list) else data[part]
     return data
 
 
 def _set(data: dict, dotted: str, value: Any) -> None:
     *tables, last = dotted.split(".")
     for part in tables:
-        data = data.setdefault(part, {})
-    data[last] = value
+        data = data[int(part) - 1] if isinstance(data, list) else data.setdefault(part, {})
+    if isinstance(data, list):
+        data[int(last) - 1] = value
+    else:
+        data[last] = value
 
 
 def read_toml(path) -> dict:
@@ -286,7 +372,7 @@ def load_raw(schema: Schema, path=None, overrides=()) -> dict:
     flat = schema._flatten(read_toml(path)) if path is not None else {}
     for item in overrides:
         key, value = parse_override(item) if isinstance(item, str) else item
-        if key not in schema.fields:
+        if schema.field(key) is None or schema._pattern(key)[1] != key.count(".") + 1:
             raise schema._unknown(key)
         flat[key] = value
     return schema._check_flat(flat)
