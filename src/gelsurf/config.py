@@ -80,6 +80,7 @@ class Field:
     choices: tuple | None = None
     doc: str = ""
     parse: Callable[[Any], Any] | None = None
+    path: bool = False  # a file's path: in a configuration file, relative to that file's folder
 
     def __post_init__(self):
         if self.kind not in _EXPECTED and self.parse is None:
@@ -370,6 +371,10 @@ def load_raw(schema: Schema, path=None, overrides=()) -> dict:
     defaults filled, parse-fields still raw: plain data, fit to record in summary.json.
     An override is a ``"KEY=VALUE"`` text or an already parsed ``(key, value)`` pair."""
     flat = schema._flatten(read_toml(path)) if path is not None else {}
+    for key, value in flat.items():
+        field = schema.field(key)
+        if field is not None and field.path and isinstance(value, str) and value:
+            flat[key] = str(Path(path).parent / value)
     for item in overrides:
         key, value = parse_override(item) if isinstance(item, str) else item
         if schema.field(key) is None or schema._pattern(key)[1] != key.count(".") + 1:

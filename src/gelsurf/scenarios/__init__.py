@@ -1,7 +1,7 @@
 """Registered scenarios of ``gelsurf run SCENARIO``: each has ``name``, ``schema`` and
 ``run(config, out, mesh_level) -> summary``."""
 
-from . import bilayer_comparison, crawler, drug_release, free_swelling, spreading
+from . import bilayer_comparison, crawler, drug_release, free_swelling, model, spreading
 
 SCENARIOS = {s.name: s for s in (free_swelling.SCENARIO, drug_release.SCENARIO, bilayer_comparison.SCENARIO,
-                                 crawler.SCENARIO, spreading.SCENARIO)}
+                                 crawler.SCENARIO, spreading.SCENARIO, model.SCENARIO)}

@@ -11,16 +11,31 @@ from ..flory_rehner import R_GAS
 from ..membrane import Membrane
 
 
-def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9):
-    """The ``body.*`` keys (the gel of `eq:flory3d`, `eq:flux3d`) with the given defaults."""
+def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9, table="body"):
+    """The keys of the gel of `eq:flory3d`, `eq:flux3d` in ``table`` (``body.*``, or e.g.
+    ``materials.*`` for a table per region) with the given defaults."""
     return [
-        Field("body.G", default=G, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
-        Field("body.chi", "chi_law", default=chi, parse=chi_law_from_config, doc="mixing parameter chi (or a chi(T) law)"),
-        Field("body.lambda_o", default=lambda_o, low=1, low_open=True, doc="swelling stretch of the reference state"),
-        Field("body.omega", default=omega, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=D, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
-        Field("body.mobility", str, default="reference", choices=MOBILITIES,
+        Field(f"{table}.G", default=G, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
+        Field(f"{table}.chi", "chi_law", default=chi, parse=chi_law_from_config,
+              doc="mixing parameter chi (or a chi(T) law)"),
+        Field(f"{table}.lambda_o", default=lambda_o, low=1, low_open=True, doc="swelling stretch of the reference state"),
+        Field(f"{table}.omega", default=omega, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
+        Field(f"{table}.D", default=D, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        Field(f"{table}.mobility", str, default="reference", choices=MOBILITIES,
               doc="solvent mobility c D/RT in the reference metric (eq:flux3d) or c D/RT C^-1 (current, the peer's)"),
+    ]
+
+
+def membrane_fields(table="membrane"):
+    """The keys of a swelling material surface in ``table`` (``membrane``, or ``membrane.*`` of an
+    array of tables): Gs, chi_s, lambda_so, h, Ds (as :func:`coating` takes them)."""
+    return [
+        Field(f"{table}.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
+        Field(f"{table}.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
+        Field(f"{table}.lambda_so", default=None, low=1, low_open=True,
+              doc="membrane reference stretch (default: in equilibrium with the body's reference bath)"),
+        Field(f"{table}.h", default=1e-5, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
+        Field(f"{table}.Ds", default=1e-9, unit="m^2/s", low=0, doc="membrane solvent diffusivity"),
     ]
 
 
@@ -37,27 +52,30 @@ def time_stepping(cfg):
     return {} if tolerance is None else {"time_scheme": "sdirk2", "time_tolerance": tolerance}
 
 
-def body_material(cfg):
-    """The :class:`BodyMaterial` of a parsed configuration's ``body`` table."""
-    b = cfg["body"]
+def body_material(cfg, table=None):
+    """The :class:`BodyMaterial` of a parsed configuration's ``body`` table (or of ``table``, a
+    parsed table of :func:`body_fields`' keys)."""
+    b = cfg["body"] if table is None else table
     return BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"],
                         mobility=b["mobility"])
 
 
-def coating(cfg, region, mu_e, T):
-    """The :class:`Membrane` of a configuration's ``membrane`` table on ``region``.  Its
+def coating(cfg, region, mu_e, T, table=None, name="membrane", omega=None):
+    """The :class:`Membrane` of a configuration's ``membrane`` table (or of ``table``, whose keys
+    are called ``name``.*) on ``region``, of the body's solvent volume (or ``omega``).  Its
     reference state is in equilibrium with the body's bath ``mu_e`` (SPEC §2.2): without
-    ``membrane.lambda_so`` it is computed, a given one that disagrees is refused."""
-    m = cfg["membrane"]
-    props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=cfg["body"]["omega"], T=T)
+    ``lambda_so`` it is computed, a given one that disagrees is refused."""
+    m = cfg["membrane"] if table is None else table
+    omega = cfg["body"]["omega"] if omega is None else omega
+    props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=omega, T=T)
     lambda_so = m["lambda_so"]
     if lambda_so is None:
         lambda_so = reference_stretch(mu_e, **props)
     elif abs(bath_potential(lambda_so, **props) - mu_e) > 1e-6 * R_GAS * T:
-        raise ConfigError(f"membrane.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
+        raise ConfigError(f"{name}.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
                           f"(mu_e = {mu_e:.6g} J/mol needs lambda_so = {reference_stretch(mu_e, **props):.6g})")
-    return Membrane(region, Gs=m["Gs"], lambda_so=float(lambda_so), h=m["h"], Ds=m["Ds"],
-                    omega=cfg["body"]["omega"], chi_s=m["chi_s"])
+    return Membrane(region, Gs=m["Gs"], lambda_so=float(lambda_so), h=m["h"], Ds=m["Ds"], omega=omega,
+                    chi_s=m["chi_s"])
 
 
 def crawler_beam_fields():

@@ -18,7 +18,6 @@ import numpy as np
 
 from .. import geometry, parallel
 from ..boundary import Bath, Symmetry
-from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential, swelling_stretch
 from ..errors import ConfigError
@@ -27,7 +26,8 @@ from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
-from .common import body_fields, body_material, coating, series_checkpoints, time_stepping, time_tolerance_field
+from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
+                     time_tolerance_field)
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
@@ -39,12 +39,7 @@ SCHEMA = Schema(
         Field("bath.ramp_time", default=None, unit="s", low=0, low_open=True,
               doc="time constant of the bath exchange (default 0.1 L^2/c_v)"),
         Field("membrane.coated", bool, default=False, doc="coat the bath faces with a swelling material surface"),
-        Field("membrane.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
-        Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
-        Field("membrane.lambda_so", default=None, low=1, low_open=True,
-              doc="membrane reference stretch (default: in equilibrium with the reference bath)"),
-        Field("membrane.h", default=1e-5, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
-        Field("membrane.Ds", default=1e-9, unit="m^2/s", low=0, doc="membrane solvent diffusivity"),
+        *membrane_fields(),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("geometry.shape", str, default="cube", choices=("cube", "disk"), doc="body shape"),
         Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),

@@ -36,6 +36,26 @@ def free_swelling(series, tau, target, out, name):
     out.save_figure(fig, name, dpi=120)
 
 
+def model(series, out, name):
+    """A model file's histories: volume ratio and solvent against time (and the membranes' mean
+    thickness stretch)."""
+    if not out.writes:
+        return
+    fig = _figure(figsize=(10, 4))
+    ax, bx = fig.subplots(1, 2)
+    ax.semilogx(series["t_s"], series["volume_ratio"], "o-", ms=3, label="$V/V_0$")
+    if "thickness_stretch_mean" in series:
+        ax.semilogx(series["t_s"], series["thickness_stretch_mean"], "s--", ms=3, label="membrane: mean $\\delta$")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("ratio")
+    ax.legend()
+    bx.semilogx(series["t_s"], series["solvent_mol"], "-", color="C1")
+    bx.set_xlabel("time [s]")
+    bx.set_ylabel("solvent in the gel [mol]")
+    fig.tight_layout()
+    out.save_figure(fig, name, dpi=120)
+
+
 def _vertex_values(problem, cf, faces):
     """(points, triangles, values): ``cf`` interpolated (P1) at the mesh's vertices, with the
     triangles of the axisymmetric mesh itself or, in 3-D, of the boundary ``faces``."""
