@@ -12,7 +12,7 @@ from gelsurf import geometry
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.errors import MeshError
-from gelsurf.history import Constant
+from gelsurf.history import Exponential
 from gelsurf.mesh_files import load_mesh
 from gelsurf.problem import GelProblem
 
@@ -25,6 +25,7 @@ def gmsh_file(path, build, *, dim=3, h=0.5, version=4.1, binary=False, order=1):
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         build(gmsh)
+        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)  # else the OCC points' sizes set a floor
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.model.mesh.generate(dim)
         if order > 1:
@@ -121,9 +122,11 @@ def test_the_same_mesh_in_ascii_and_binary_gives_the_same_swelling(octants):
     for key in ((4.1, False), (4.1, True)):
         p = GelProblem(octants[key], BodyMaterial(G=1e5, lambda_o=1.5, D=1e-9, omega=1e-4, chi=0.3),
                        [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z"),
-                        Bath("surface", Constant(-20.0))])
+                        Bath("surface", Exponential(-64.6, -55.0, 400.0))])  # from its reference bath, -64.6
+        volume = p.volume()
         for _ in range(3):
             p.advance(200.0)
+        assert p.volume() > 1.001 * volume  # it swells
         results.append(p.state.vec.FV().NumPy().copy())
     np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-12 * np.abs(results[0]).max())
 
@@ -131,7 +134,7 @@ def test_the_same_mesh_in_ascii_and_binary_gives_the_same_swelling(octants):
 def test_octant_volume_and_area_converge_at_second_order(tmp_path):
     """Straight-sided elements: the curved face is off by ~h^2, so halving h quarters the errors."""
     errors, sizes = [], []
-    for h in (0.2, 0.1):  # above 0.2 Gmsh's own minimum of points per circle sets the size
+    for h in (0.2, 0.1):
         mesh = load_mesh(gmsh_file(tmp_path / f"octant-{h}.msh", sphere_octant, h=h))
         errors.append((math.pi / 6 - measure(mesh), math.pi / 2 - measure(mesh, ng.BND, "surface")))
         sizes.append(mesh.ne ** (-1 / 3))  # the mean element size, up to a constant
