@@ -128,6 +128,8 @@ def test_rigid_body_freedom_is_named(tmp_path, capsys, cube_mesh, free_swelling)
     (lambda t: t.replace("[materials.default]", "[materials.default]\nGG = 1.0"),
      "unknown key 'materials.default.GG'; did you mean 'materials.default.G'?"),
     (lambda t: t.replace("cube.vol", "absent.vol"), "absent.vol does not exist"),
+    (lambda t: t.replace("[time]", "[probe.far]\npoint = [2e-3, 0, 0]\n[time]"),
+     "probe.far.point = [0.002, 0.0, 0.0]: the point lies outside the mesh"),
 ])
 def test_each_bad_model_file_is_one_clear_error(tmp_path, capsys, cube_mesh, free_swelling, change, expected):
     path = model_file(tmp_path, cube_mesh, free_swelling[0])
@@ -164,13 +166,21 @@ def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated
         f'[mesh]\nfile = "octant.msh"\nunit = "mm"\n[materials.gel]\nG = {G}\nchi = {chi}\nlambda_o = {lambda_o}\n'
         f"omega = {omega}\nD = {D}\n{membrane}{symmetry}"
         f'[[bc]]\ntype = "bath"\non = "surface"\nmu_e = {{ kind = "exponential", start = {mu0!r}, end = {mu1}, '
-        f"tau = {0.1 * tau!r} }}\n[time]\nt_end = {4 * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
+        f"tau = {0.1 * tau!r} }}\n[probe.pole]\npoint = [0, 0, 1]\n[probe.inside]\npoint = [0.3, 0.2, 0.1]\n"
+        f"[time]\nt_end = {4 * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
     code, result = run_model(tmp_path / "ball.toml", tmp_path / "out")
     assert code == 0
     target = swelling_stretch(mu1, G=G, chi=chi, lambda_o=lambda_o, omega=omega, T=T)
     assert target > 1.05  # a real swelling
     assert result["volume_ratio"] ** (1 / 3) == pytest.approx(target, rel=1e-6)
     assert result["mu_e_reference"] == pytest.approx(mu0, rel=1e-12)
+    # the probes: homogeneous swelling u = (lambda - 1) x, mu = mu_e, J = lambda^3 (x in mm, u in m)
+    probes = {k: v[-1] for k, v in read_csv(tmp_path / "out" / "timeseries.csv").items()}
+    for name, point in (("pole", (0, 0, 1)), ("inside", (0.3, 0.2, 0.1))):
+        for axis, x in zip("xyz", point):
+            assert probes[f"{name}_u_{axis}"] == pytest.approx((target - 1) * x * 1e-3, rel=1e-5, abs=1e-12)
+        assert probes[f"{name}_mu"] == pytest.approx(mu1, rel=1e-5)
+        assert probes[f"{name}_J"] == pytest.approx(target**3, rel=1e-5)
     if coated:
         (membrane_result,) = result["membranes"]
         assert membrane_result["on"] == "surface"

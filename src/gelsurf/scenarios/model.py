@@ -37,12 +37,21 @@ CONDITION_KEYS = {"symmetry": ("axis",), "clamp": (), "traction": ("traction", "
                   "flux": ("q",)}
 
 
-def _vector(value, key):
-    """A traction vector: an array of 3 numbers (Pa); in 2-D the third is ignored."""
+def _triple(value, key, what):
     if not (isinstance(value, list) and len(value) == 3
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise ConfigError(f"{key} = {value!r}: expected an array of 3 numbers (Pa), e.g. [0, 0, -1e3]")
+        raise ConfigError(f"{key} = {value!r}: expected an array of 3 numbers ({what})")
     return tuple(float(v) for v in value)
+
+
+def _vector(value, key):
+    """A traction vector: an array of 3 numbers (Pa); in 2-D the third is ignored."""
+    return _triple(value, key, "Pa, e.g. [0, 0, -1e3]")
+
+
+def _point(value, key):
+    """A probe's point: an array of 3 coordinates in the mesh's unit (r, z, 0 in a section)."""
+    return _triple(value, key, "in the mesh's unit, e.g. [0, 0, 1]")
 
 
 SCHEMA = Schema(
@@ -65,6 +74,8 @@ SCHEMA = Schema(
               doc="bath: chemical potential, a number or a history table"),
         Field("bc.*.q", "history", default=None, unit="mol/(m^2 s)", parse=history_from_config,
               doc="flux: solvent inflow per reference area, a number or a history table"),
+        Field("probe.*.point", "point", parse=_point,
+              doc="a point whose u, mu and J go to timeseries.csv as NAME_u_x, ..., NAME_mu, NAME_J (mesh units)"),
         Field("temperature.T", "history", default=298.0, unit="K", parse=history_from_config,
               doc="temperature, a number or a history table"),
         Field("time.t_end", unit="s", low=0, low_open=True, doc="end time"),
@@ -75,7 +86,7 @@ SCHEMA = Schema(
     ],
     sections={"mesh": "the mesh file", "materials": "one table per region of the mesh: [materials.NAME]",
               "membrane": "swelling material surfaces: [[membrane]]", "bc": "boundary conditions: [[bc]]",
-              "temperature": "the temperature", "time": "time span"},
+              "probe": "named points: [probe.NAME]", "temperature": "the temperature", "time": "time span"},
     arrays=("membrane", "bc"),
 )
 
@@ -163,6 +174,24 @@ def _free_motions(problem):
     return [" + ".join(n for n, c in zip(names, vector) if abs(c) > 0.1 * abs(vector).max()) for vector in free]
 
 
+def _probes(cfg, problem):
+    """{column: function(problem) -> value} of the ``[probe.NAME]`` points: the displacement's
+    components (m), mu (J/mol) and J there; a point outside the mesh is refused."""
+    mesh, scale = problem.mesh, UNITS[cfg["mesh"]["unit"]]
+    axes = ("r", "z") if problem.kin.axisymmetric else ("x", "y", "z")
+    columns = {}
+    for name, probe in cfg["probe"].items():
+        xyz = [scale * c for c in probe["point"]][: mesh.dim]
+        if not mesh.Contains(*xyz):
+            raise ConfigError(f"probe.{name}.point = {list(probe['point'])}: the point lies outside the mesh")
+        point = mesh(*xyz)
+        for k, axis in enumerate(axes):
+            columns[f"{name}_u_{axis}"] = lambda p, k=k, point=point: float(p.displacement()(point)[k])
+        columns[f"{name}_mu"] = lambda p, point=point: float(p.chemical_potential()(point))
+        columns[f"{name}_J"] = lambda p, point=point: float(p.volume_ratio()(point))
+    return columns
+
+
 def _reference_bath(materials, T0):
     """The bath potential that every material's reference state is in equilibrium with (`eq:chemeq2`, lambda = 1)."""
     m = next(iter(materials.values()))
@@ -203,7 +232,9 @@ class Model:
         jumps = {float(t) for h in histories for t in getattr(h, "jumps", tuple)()}
         stops = np.geomspace(dt0, t_end, cfg["time"]["outputs"])
         volume0 = problem.volume()
-        columns = ["t_s", "volume_m3", "volume_ratio", "solvent_mol"] + (["thickness_stretch_mean"] if membrane else [])
+        probes = _probes(cfg, problem)
+        columns = (["t_s", "volume_m3", "volume_ratio", "solvent_mol"] + (["thickness_stretch_mean"] if membrane else [])
+                   + list(probes))
         series = {k: [] for k in columns}
         fields = FieldWriter(problem, out.file("fields"))
 
@@ -215,7 +246,8 @@ class Model:
             if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
                 return
             volume = p.volume()
-            row = [p.time, volume, volume / volume0, p.total_solvent()] + ([thickness_mean(p)] if membrane else [])
+            row = ([p.time, volume, volume / volume0, p.total_solvent()] + ([thickness_mean(p)] if membrane else [])
+                   + [value(p) for value in probes.values()])
             for key, value in zip(columns, row):
                 series[key].append(value)
             fields.write(p.time)
