@@ -219,8 +219,7 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
         time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False, growth=1.0):
     """The benchmark: the record written to JSON."""
-    if threads is not None:  # every step on that many threads, whatever its size
-        ng.SetNumThreads(threads)
+    if threads is not None:  # every step on that many threads, whatever its size (gelsurf.stepping sets them)
         stepping.THREADS = threads
     started = time.perf_counter()
     p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,

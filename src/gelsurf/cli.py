@@ -73,18 +73,15 @@ def _number(flag: str):
     return convert
 
 
-def _count(text: str) -> int:
-    """argparse type: a whole number >= 0."""
-    if not text.strip().isdigit():
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 0")
-    return int(text)
+def _whole(least: int):
+    """argparse type: a whole number >= ``least``."""
 
+    def convert(text: str) -> int:
+        if not (text.strip().isdigit() and int(text) >= least):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= {least}")
+        return int(text)
 
-def _positive(text: str) -> int:
-    """argparse type: a whole number >= 1."""
-    if not (text.strip().isdigit() and int(text) >= 1):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
-    return int(text)
+    return convert
 
 
 def _add(parser, *flags, **defaults):
@@ -417,7 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "e.g. --sweep membrane.Ds_over_D=1,10,100 or --sweep geometry.shape='cube','disk'; "
                           "replaces the scenario's default sweep")
     run.add_argument("--force", action="store_true", help="overwrite an existing result")
-    run.add_argument("--checkpoint-every", type=_count, metavar="N",
+    run.add_argument("--checkpoint-every", type=_whole(0), metavar="N",
                      help=f"write a checkpoint (DIR/{checkpoint.LATEST}) every N accepted time steps "
                           f"(default {checkpoint.DEFAULT_EVERY}; 0: only when stopped by SIGINT/SIGTERM)")
     run.add_argument("--resume", metavar="DIR",
@@ -429,7 +426,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--native-code", action="store_true",
                      help="compile the forms to machine code: assembly about 2x faster, for a compile of ~25 s "
                           "when the run starts (~5 s with ccache installed); needs a C++ compiler")
-    run.add_argument("--threads", type=_positive, metavar="N",
+    run.add_argument("--threads", type=_whole(1), metavar="N",
                      help=f"run every time step on N threads (1: sequential; default: all cores from "
                           f"{stepping.TASK_MANAGER_MIN_DOFS} DOFs on, sequential below); the results are the same")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")

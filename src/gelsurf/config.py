@@ -172,7 +172,8 @@ class Schema:
 
     def field(self, key: str) -> Field | None:
         """The field of a concrete key (``materials.gel.G`` -> ``materials.*.G``), or None."""
-        return self.fields.get(self._pattern(key)[0])
+        pattern, count = self._pattern(key)
+        return self.fields.get(pattern) if count == key.count(".") + 1 else None
 
     def check(self, data: dict) -> dict:
         """Validate a nested dict (as parsed from TOML) and fill defaults; values stay raw
@@ -377,7 +378,7 @@ def load_raw(schema: Schema, path=None, overrides=()) -> dict:
             flat[key] = str(Path(path).parent / value)
     for item in overrides:
         key, value = parse_override(item) if isinstance(item, str) else item
-        if schema.field(key) is None or schema._pattern(key)[1] != key.count(".") + 1:
+        if schema.field(key) is None:
             raise schema._unknown(key)
         flat[key] = value
     return schema._check_flat(flat)

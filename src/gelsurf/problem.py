@@ -84,6 +84,20 @@ def _worst(*arrays):
     return (int(bad[0]), False) if bad.size else (int(np.argmin(np.min(arrays, axis=0))), True)
 
 
+def reference_bath(materials, T):
+    """The bath potential that the reference states of ``materials`` ({region: BodyMaterial}) are
+    in equilibrium with at temperature ``T`` (`eq:chemeq2` with lambda = 1); ConfigError unless
+    they agree (to 1e-6 RT)."""
+    from .equilibrium import bath_potential
+
+    baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T)), omega=m.omega, T=T))
+             for name, m in materials.items()}
+    if max(baths.values()) - min(baths.values()) > 1e-6 * fr.R_GAS * T:
+        raise ConfigError(f"the body materials' reference states are not in equilibrium with one bath "
+                          f"(eq:chemeq2 gives mu_e = {baths} J/mol): give mu_initial, or lambda_o that agree")
+    return next(iter(baths.values()))
+
+
 @contextlib.contextmanager
 def symbolic_derivatives(on=True):
     """With ``on``, integrators built meanwhile differentiate their integrands symbolically for the element
@@ -130,8 +144,6 @@ class GelProblem:
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None,
                  time_scheme="euler", time_tolerance=None, native_code=None):
-        from .equilibrium import bath_potential
-
         if time_scheme not in TIME_SCHEMES:
             raise ConfigError(f"time scheme {time_scheme!r} is not one of {', '.join(map(repr, TIME_SCHEMES))}")
         if time_scheme == "sdirk2" and any(isinstance(bc, DirectionalFriction) for bc in bcs):
@@ -160,12 +172,7 @@ class GelProblem:
         if mu_initial is None and self.compressible:  # the peer's: the mixing part alone
             mu_initial = cm.bath_potential(self.body.lambda_o, chi=float(self.body.chi(T0)), T=T0)
         if mu_initial is None:
-            baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T0)), omega=m.omega, T=T0))
-                     for name, m in materials.items()}
-            mu_initial = next(iter(baths.values()))
-            if max(baths.values()) - min(baths.values()) > 1e-6 * self.mu_scale:
-                raise ConfigError(f"the body materials' reference states are not in equilibrium with one bath "
-                                  f"(eq:chemeq2 gives mu_e = {baths} J/mol): give mu_initial, or lambda_o that agree")
+            mu_initial = reference_bath(materials, T0)
         self.mu_initial = float(mu_initial)
 
         fixed = {0: [], 1: [], 2: []}

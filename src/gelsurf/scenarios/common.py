@@ -52,21 +52,17 @@ def time_stepping(cfg):
     return {} if tolerance is None else {"time_scheme": "sdirk2", "time_tolerance": tolerance}
 
 
-def body_material(cfg, table=None):
-    """The :class:`BodyMaterial` of a parsed configuration's ``body`` table (or of ``table``, a
-    parsed table of :func:`body_fields`' keys)."""
-    b = cfg["body"] if table is None else table
+def body_material(b):
+    """The :class:`BodyMaterial` of a parsed table of :func:`body_fields`' keys (``cfg["body"]``)."""
     return BodyMaterial(G=b["G"], lambda_o=b["lambda_o"], D=b["D"], omega=b["omega"], chi=b["chi"],
                         mobility=b["mobility"])
 
 
-def coating(cfg, region, mu_e, T, table=None, name="membrane", omega=None):
-    """The :class:`Membrane` of a configuration's ``membrane`` table (or of ``table``, whose keys
-    are called ``name``.*) on ``region``, of the body's solvent volume (or ``omega``).  Its
-    reference state is in equilibrium with the body's bath ``mu_e`` (SPEC §2.2): without
-    ``lambda_so`` it is computed, a given one that disagrees is refused."""
-    m = cfg["membrane"] if table is None else table
-    omega = cfg["body"]["omega"] if omega is None else omega
+def coating(m, region, mu_e, T, omega, name="membrane"):
+    """The :class:`Membrane` of a parsed table ``m`` of :func:`membrane_fields`' keys (named
+    ``name`` in messages) on ``region``, for the body's solvent volume ``omega``.  Its reference
+    state is in equilibrium with the body's bath ``mu_e`` (SPEC §2.2): without ``lambda_so`` it
+    is computed, a given one that disagrees is refused."""
     props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=omega, T=T)
     lambda_so = m["lambda_so"]
     if lambda_so is None:

@@ -116,9 +116,9 @@ def _problem(cfg, mesh, symmetry, temperature):
     """The coated disk in its bath (mu_e from body.lambda_o, SPEC §2.2), carrying the drug."""
     m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
-    body = body_material(cfg)
+    body = body_material(cfg["body"])
     mu_e = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
-    membrane = coating(cfg, "top|rim", mu_e, T0)
+    membrane = coating(cfg["membrane"], "top|rim", mu_e, T0, body.omega)
     drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"])
     problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,

@@ -86,7 +86,7 @@ class FreeSwelling:
         started = time.perf_counter()
         b, T = cfg["body"], cfg["temperature"]["T"]
         chi0 = float(b["chi"](T))
-        body = body_material(cfg)
+        body = body_material(cfg["body"])
         mesh, sym, bath_faces, length = _mesh_and_bcs(cfg, mesh_level)
         props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
         mu0 = bath_potential(body.lambda_o, **props)
@@ -104,7 +104,8 @@ class FreeSwelling:
         ramp = cfg["bath"]["ramp_time"] or 0.1 * tau
         t_end = cfg["time"]["t_end"] or 4 * tau
         bath = Exponential(mu0, mu1, ramp)
-        membrane = coating(cfg, bath_faces, mu0, T) if cfg["membrane"]["coated"] else None
+        coated = cfg["membrane"]["coated"]
+        membrane = coating(cfg["membrane"], bath_faces, mu0, T, body.omega) if coated else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"],
                              **time_stepping(cfg))

@@ -21,20 +21,19 @@ import numpy as np
 from .. import parallel
 from ..boundary import Bath, Clamp, Flux, Symmetry, Traction
 from ..config import Field, Schema
-from ..equilibrium import bath_potential
 from ..errors import ConfigError
 from ..history import history_from_config
 from ..mesh_files import UNITS, load_mesh
-from ..problem import GelProblem
+from ..problem import GelProblem, reference_bath
 from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .common import body_fields, body_material, coating, membrane_fields, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
 CONDITIONS = ("symmetry", "clamp", "traction", "bath", "flux")
-# the keys each kind of condition takes besides type and on
-CONDITION_KEYS = {"symmetry": ("axis",), "clamp": (), "traction": ("traction", "scale"), "bath": ("mu_e",),
-                  "flux": ("q",)}
+# the keys each kind of condition needs, and may have, besides type and on
+NEEDS = {"symmetry": ("axis",), "clamp": (), "traction": ("traction",), "bath": ("mu_e",), "flux": ("q",)}
+MAY = {"traction": ("scale",)}
 
 
 def _triple(value, key, what):
@@ -101,7 +100,7 @@ def _materials(cfg, mesh):
     if stray := [name for name in given if name not in regions]:
         raise ConfigError(f"materials.{stray[0]}: the mesh has no region {stray[0]!r} (its regions: "
                           f"{', '.join(regions)})")
-    return {name: body_material(cfg, given[name]) for name in regions}
+    return {name: body_material(given[name]) for name in regions}
 
 
 def _conditions(cfg):
@@ -111,10 +110,9 @@ def _conditions(cfg):
     for k, bc in enumerate(cfg["bc"], 1):
         kind, on = bc["type"], bc["on"]
         for key in ("axis", "traction", "scale", "mu_e", "q"):
-            wanted = key in CONDITION_KEYS[kind] and key != "scale"
-            if wanted and bc[key] is None:
+            if key in NEEDS[kind] and bc[key] is None:
                 raise ConfigError(f"bc.{k}: a {kind} condition needs bc.{k}.{key}")
-            if bc[key] is not None and key not in CONDITION_KEYS[kind]:
+            if bc[key] is not None and key not in NEEDS[kind] + MAY.get(kind, ()):
                 raise ConfigError(f"bc.{k}.{key}: a {kind} condition takes no {key}")
         for name in on.split("|"):
             kinds.setdefault(name, []).append((kind, k))
@@ -158,13 +156,13 @@ def _free_motions(problem):
     fixed = ~np.array(problem.space.FreeDofs(), dtype=bool)[: V.ndof]
     dim = 2 if problem.kin.axisymmetric else 3
     size = max(np.ptp(problem.mesh.ngmesh.Coordinates(), axis=0))
-    columns, names = [], []
+    names = [name for name, _ in RIGID[dim]]
+    columns = []
     mode = ng.GridFunction(V)
-    for name, field in RIGID[dim]:
+    for _, field in RIGID[dim]:
         mode.Set(ng.CF(tuple(f / size if isinstance(f, ng.CoefficientFunction) else f for f in field)))
         values = mode.vec.FV().NumPy()
         columns.append(values[fixed] / max(np.linalg.norm(values), 1e-300))
-        names.append(name)
     matrix = np.array(columns).T
     if matrix.shape[0] == 0:
         return names
@@ -192,12 +190,6 @@ def _probes(cfg, problem):
     return columns
 
 
-def _reference_bath(materials, T0):
-    """The bath potential that every material's reference state is in equilibrium with (`eq:chemeq2`, lambda = 1)."""
-    m = next(iter(materials.values()))
-    return float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T0)), omega=m.omega, T=T0))
-
-
 @dataclass(frozen=True)
 class Model:
     name: str = "model"
@@ -216,9 +208,8 @@ class Model:
         membrane = None
         if cfg["membrane"]:
             m = cfg["membrane"][0]
-            omega = next(iter(materials.values())).omega
-            membrane = coating(cfg, m["on"], _reference_bath(materials, T0), T0, table=m, name="membrane.1",
-                               omega=omega)
+            membrane = coating(m, m["on"], reference_bath(materials, T0), T0, next(iter(materials.values())).omega,
+                               name="membrane.1")
         body = materials if len(materials) > 1 else next(iter(materials.values()))
         problem = GelProblem(mesh, body, bcs, axisymmetric=cfg["mesh"]["axisymmetric"], temperature=temperature,
                              membrane=membrane, order=cfg["model"]["order"], **time_stepping(cfg))
@@ -238,9 +229,10 @@ class Model:
         series = {k: [] for k in columns}
         fields = FieldWriter(problem, out.file("fields"))
 
+        area = problem.integrate(1.0, boundary=membrane.region) if membrane else None  # reference area of S
+
         def thickness_mean(p):
-            return p.integrate(p.thickness_stretch(), boundary=membrane.region) / p.integrate(
-                1.0, boundary=membrane.region)
+            return p.integrate(p.thickness_stretch(), boundary=membrane.region) / area
 
         def record(p):
             if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
@@ -257,7 +249,7 @@ class Model:
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {
-            "mu_e_reference": _reference_bath(materials, T0),
+            "mu_e_reference": problem.mu_initial,
             "volume_m3": series["volume_m3"][-1], "volume_ratio": series["volume_ratio"][-1],
             "solvent_mol": series["solvent_mol"][-1],
             "membranes": [{"on": membrane.region, "thickness_stretch_mean": series["thickness_stretch_mean"][-1]}]
