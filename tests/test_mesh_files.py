@@ -319,3 +319,23 @@ def test_elements_in_two_groups_and_hexahedra_are_refused(tmp_path):
 
     with pytest.raises(MeshError, match=r"hex\.msh: Hexahedron 8 elements are not taken; gelsurf takes tetrahedra"):
         load_mesh(gmsh_file(tmp_path / "hex.msh", hexahedra))
+
+
+def test_without_physical_volumes_the_region_is_default_and_an_unnamed_one_is_refused(tmp_path):
+    def plain(gmsh):  # no physical groups: Gmsh saves every element
+        gmsh.model.occ.addBox(0, 0, 0, 1, 1, 1)
+        gmsh.model.occ.synchronize()
+
+    mesh = load_mesh(gmsh_file(tmp_path / "plain.msh", plain))
+    assert mesh.GetMaterials() == ("default",) and measure(mesh) == pytest.approx(1.0, rel=1e-13)
+
+    def half_named(gmsh):  # two boxes, one named; SaveAll keeps the other's elements in the file
+        gmsh.model.occ.addBox(0, 0, 0, 1, 1, 1)
+        gmsh.model.occ.addBox(1, 0, 0, 1, 1, 1)
+        gmsh.model.occ.fragment([(3, 1)], [(3, 2)])
+        gmsh.model.occ.synchronize()
+        gmsh.model.addPhysicalGroup(3, [1], name="gel")
+        gmsh.option.setNumber("Mesh.SaveAll", 1)
+
+    with pytest.raises(MeshError, match=r"half\.msh: the tetrahedra of entity 2 are in no physical group"):
+        load_mesh(gmsh_file(tmp_path / "half.msh", half_named))

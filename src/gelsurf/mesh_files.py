@@ -84,15 +84,14 @@ def _read_gmsh(path, scale, dim):
         number = np.zeros(int(tags.max()) + 1, dtype=np.int64)
         number[tags] = np.arange(len(tags))
         points = coordinates.reshape(-1, 3) * scale
-        parts = {d: _named_parts(gmsh, path, d) for d in range(dim - 2 if dim == 3 else 1, dim + 1)}
-        if dim == 2 and gmsh.model.getDimension() == 3:
+        found = gmsh.model.getDimension()  # of the file's elements
+        if dim == 2 and found == 3:
             raise MeshError(f"mesh file {path} is 3-D; an axisymmetric mesh is 2-D (the r–z section)")
-        if not any(gmsh.model.mesh.getElements(dim, tag)[0] for _, tag in gmsh.model.getEntities(dim)):
-            found = max((d for d in (3, 2, 1) if gmsh.model.getEntities(d)
-                         and any(len(t) for t in gmsh.model.mesh.getElements(d)[1])), default=0)
+        if found < dim:
             raise MeshError(f"mesh file {path} has no {SIMPLEX[dim]} ({'3-D' if dim == 3 else 'axisymmetric'} "
                             f"regions); its elements are {found}-D"
                             + (": for an r–z section set mesh.axisymmetric = true" if found == 2 else ""))
+        parts = {d: _named_parts(gmsh, path, d, top=d == dim) for d in range(dim - 2 if dim == 3 else 1, dim + 1)}
         elements = {d: [(name, _corners(gmsh, path, d, entities, number)) for name, entities in named.items()]
                     for d, named in parts.items()}
     # the points are the corners of the top-dimensional elements (a second-order file's other nodes
@@ -119,9 +118,10 @@ def _read_gmsh(path, scale, dim):
     return ngmesh
 
 
-def _named_parts(gmsh, path, d):
-    """{physical name: entity tags of dimension ``d``}; at the top dimension without physical
-    groups one part "default" of every entity.  An entity in two physical groups is refused."""
+def _named_parts(gmsh, path, d, top=False):
+    """{physical name: entity tags of dimension ``d``}; at the ``top`` dimension without physical
+    groups one part "default" of every entity, and with them an entity in none is refused (its
+    elements would be left out of the body).  An entity in two physical groups is refused."""
     named, owner = {}, {}
     for _, group in gmsh.model.getPhysicalGroups(d):
         name = gmsh.model.getPhysicalName(d, group) or f"phys{group}"
@@ -134,6 +134,13 @@ def _named_parts(gmsh, path, d):
                                 f"can name several: 'a|b')")
             owner[entity] = name
             named.setdefault(name, []).append(int(entity))
+    if top:
+        entities = [int(tag) for _, tag in gmsh.model.getEntities(d)]
+        if not named:
+            return {"default": entities}
+        if unnamed := [tag for tag in entities if tag not in owner]:
+            raise MeshError(f"Gmsh mesh {path}: the {SIMPLEX[d]} of entity {unnamed[0]} are in no physical group; "
+                            f"name every region (in Gmsh: Physical {'Volume' if d == 3 else 'Surface'})")
     return named
 
 
