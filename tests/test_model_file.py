@@ -3,6 +3,7 @@ reproduce a scenario run on the same mesh, units scale, and each bad model file 
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -130,6 +131,17 @@ def test_rigid_body_freedom_is_named(tmp_path, capsys, cube_mesh, free_swelling)
     (lambda t: t.replace("cube.vol", "absent.vol"), "absent.vol does not exist"),
     (lambda t: t.replace("[time]", "[probe.far]\npoint = [2e-3, 0, 0]\n[time]"),
      "probe.far.point = [0.002, 0.0, 0.0]: the point lies outside the mesh"),
+    (lambda t: t + '[solute.drug]\nD = 1e-12\nk = 1e-6\n',
+     "solute.drug: a solute is released through the membranes (eq:drugflux), and the model has no [[membrane]]"),
+    (lambda t: t.replace("[time]", '[[bc]]\ntype = "friction"\non = "front"\naxis = "x"\nforward = 1.0\n[time]'),
+     "bc.5: a friction condition needs bc.5.backward"),
+    (lambda t: t.replace("[time]", '[[bc]]\ntype = "friction"\non = "front"\naxis = "x"\nforward = 1.0\n'
+                                   'backward = -1.0\n[time]'), "bc.5.backward = -1.0: expected a number >= 0 (N/m), or inf"),
+    (lambda t: t.replace("[time]", '[[bc]]\ntype = "edge_support"\non = "front"\naxis = "z"\n[time]'),
+     "EdgeSupport names edge 'front', which the mesh does not have"),
+    (lambda t: t.replace("outputs = 6", "outputs = [100.0, 50.0]"), "time.outputs = [100.0, 50.0]: the times must increase"),
+    (lambda t: t.replace("outputs = 6", "outputs = [100.0, 2000.0]"),
+     "time.outputs: 2000.0 s is after time.t_end = 1500.0 s"),
 ])
 def test_each_bad_model_file_is_one_clear_error(tmp_path, capsys, cube_mesh, free_swelling, change, expected):
     path = model_file(tmp_path, cube_mesh, free_swelling[0])
@@ -188,23 +200,19 @@ def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated
         assert membrane_result["thickness_stretch_mean"] == pytest.approx(target, rel=1e-4)
 
 
-def test_the_sphere_example_is_a_valid_model(tmp_path):
-    """examples/coated-sphere: its mesh has the names its model file uses, every region a material, and no
-    rigid-body freedom (the checks `gelsurf run model` makes before the first step)."""
-    from pathlib import Path
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
-    from gelsurf.mesh_files import load_mesh
-    from gelsurf.problem import GelProblem
+
+@pytest.mark.parametrize("example, volume", [("coated-sphere/sphere.toml", np.pi / 6 * 1e-9),
+                                             ("drug-capsule/capsule.toml", np.pi * (1.5 + 2 / 3) * 1e-9)])
+def test_each_example_is_a_valid_model(example, volume):
+    """examples/: each mesh has the names its model file uses, every region a material, and no
+    rigid-body freedom (the checks `gelsurf run model` makes before the first step); its volume is
+    the shape's (the octant of a 1 mm ball, ...)."""
     from gelsurf.scenarios import model
 
-    path = Path(__file__).resolve().parents[1] / "examples" / "coated-sphere" / "sphere.toml"
-    cfg = load_config(model.SCHEMA, path)
-    mesh = load_mesh(cfg["mesh"]["file"], unit=cfg["mesh"]["unit"])
-    materials = model._materials(cfg, mesh)
-    problem = GelProblem(mesh, materials["gel"], model._conditions(cfg))
-    assert model._free_motions(problem) == []
-    assert cfg["membrane"][0]["on"] in mesh.GetBoundaries()
-    assert problem.volume() == pytest.approx(np.pi / 6 * 1e-9, rel=0.02)  # the octant of a 1 mm ball
+    setup = model.build(load_config(model.SCHEMA, EXAMPLES / example))
+    assert setup.problem.volume() == pytest.approx(volume, rel=0.02)
 
 
 def test_a_flux_condition_brings_in_its_solvent(tmp_path, cube_mesh, free_swelling):
@@ -222,17 +230,25 @@ def test_a_flux_condition_brings_in_its_solvent(tmp_path, cube_mesh, free_swelli
     assert history["volume_ratio"][-1] > history["volume_ratio"][0]  # the solvent swells the cube
 
 
-def test_traction_and_clamp_map_to_the_python_conditions(tmp_path, cube_mesh, free_swelling):
-    from gelsurf.boundary import Clamp, Traction
+@pytest.mark.parametrize("table, expected", [
+    ('type = "traction"\non = "xmax"\ntraction = [1e3, 0, 0]\nscale = { kind = "linear", t = [0, 100], value = [0, 1] }',
+     lambda c: c.boundary == "xmax" and c.vector == (1e3, 0.0, 0.0) and c.scale(50.0) == pytest.approx(0.5)),
+    ('type = "clamp"\non = "zmin"', lambda c: type(c).__name__ == "Clamp" and c.boundary == "zmin"),
+    ('type = "bath"\non = "top"', lambda c: type(c).__name__ == "Bath" and c.mu_e(1e9) == -40.0),
+    ('type = "edge_support"\non = "bottom_edge"\naxis = "z"',
+     lambda c: type(c).__name__ == "EdgeSupport" and (c.edge, c.axis) == ("bottom_edge", "z")),
+    ('type = "friction"\non = "front"\naxis = "x"\nforward = 0.5\nbackward = inf\nviscosity = 2.0',
+     lambda c: type(c).__name__ == "DirectionalFriction" and (c.edge, c.axis, c.forward, c.backward, c.viscosity)
+     == ("front", "x", 0.5, float("inf"), 2.0)),
+    ('type = "edge_bath"\non = "rim"\nmu_e = -10.0', lambda c: type(c).__name__ == "EdgeBath" and c.mu_e(0) == -10.0),
+    ('type = "edge_flux"\non = "rim"\nq = 1e-9', lambda c: type(c).__name__ == "EdgeFlux" and c.q(0) == 1e-9),
+])
+def test_each_condition_maps_to_its_python_condition(tmp_path, cube_mesh, free_swelling, table, expected):
+    """A [[bc]] of each kind becomes its :mod:`gelsurf.boundary` condition; a bath without mu_e
+    holds the reference bath (here given as -40 J/mol)."""
     from gelsurf.scenarios import model
 
-    path = model_file(tmp_path, cube_mesh, free_swelling[0], drop=("zmin",))
-    path.write_text(path.read_text().replace("[time]", '[[bc]]\ntype = "traction"\non = "xmax"\n'
-                                             'traction = [1e3, 0, 0]\n'
-                                             'scale = { kind = "linear", t = [0, 100], value = [0, 1] }\n'
-                                             '[[bc]]\ntype = "clamp"\non = "zmin"\n\n[time]'))
-    conditions = model._conditions(load_config(model.SCHEMA, path))
-    traction = next(c for c in conditions if isinstance(c, Traction))
-    assert traction.boundary == "xmax" and traction.vector == (1e3, 0.0, 0.0)
-    assert traction.scale(50.0) == pytest.approx(0.5)
-    assert any(isinstance(c, Clamp) and c.boundary == "zmin" for c in conditions)
+    path = tmp_path / "bc.toml"
+    path.write_text(f'[mesh]\nfile = "{cube_mesh}"\n[materials.default]\n[[bc]]\n{table}\n[time]\nt_end = 1.0\n')
+    (condition,) = model._conditions(load_config(model.SCHEMA, path), -40.0)
+    assert expected(condition)

@@ -107,22 +107,26 @@ def crawler_reference_stretches(cfg):
                  for G, chi in ((b["G"], b["chi"]), (c["Gs"], c["chi_0"])))
 
 
-def series_checkpoints(out, problem, series, inflow, fields, fields_base):
+def series_checkpoints(out, problem, series, inflow, fields, fields_base, written=None):
     """For a scenario whose state is its problem, its recorded ``series`` (a dict of lists)
     and its accumulated ``inflow`` (a one-element list): resume them from the run's
     checkpoint if it is resumed (else write the t = 0 fields), and return the hook for
-    :func:`gelsurf.stepping.integrate` (None without checkpoints) and whether it resumed."""
+    :func:`gelsurf.stepping.integrate` (None without checkpoints) and whether it resumed.
+    ``written``: the list of the times whose fields the scenario wrote ([0.0] and on), kept
+    in the checkpoints (default: only t = 0 is written before the end)."""
     from ..checkpoint import continue_fields
 
     ck = getattr(out, "checkpoints", None)
     saved = ck.resumed if ck else None
+    written = [0.0] if written is None else written
     if saved:
         problem.restore_state(saved["problem"])
         series.update(saved["series"])
         inflow[0] = saved["inflow"]
-        continue_fields(fields, fields_base, [0.0])
+        written[:] = saved["written"]
+        continue_fields(fields, fields_base, written)
     else:
         fields.write(0.0)
-    hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0]},
-                   resume=saved is not None) if ck else None
+    hook = ck.hook(lambda: {"problem": problem.checkpoint_state(), "series": series, "inflow": inflow[0],
+                            "written": written}, resume=saved is not None) if ck else None
     return hook, saved is not None

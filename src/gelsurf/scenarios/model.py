@@ -14,26 +14,35 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import ngsolve as ng
 import numpy as np
 
 from .. import parallel
-from ..boundary import Bath, Clamp, Flux, Symmetry, Traction
+from ..boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
+                        Traction)
 from ..config import Field, Schema
 from ..errors import ConfigError
-from ..history import history_from_config
+from ..history import Constant, history_from_config
 from ..mesh_files import UNITS, load_mesh
 from ..problem import GelProblem, reference_bath
 from ..stepping import StepControl, integrate, time_split
 from . import plots
-from .common import body_fields, body_material, coating, membrane_fields, time_stepping, time_tolerance_field
+from ..solute import Solute
+from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
+                     time_tolerance_field)
 from .fields import FieldWriter
 
-CONDITIONS = ("symmetry", "clamp", "traction", "bath", "flux")
+# the kinds of condition: on boundaries, then on edges (of the mesh: supports and friction; of a
+# membrane's boundary ∂S: edge_bath and edge_flux)
+CONDITIONS = ("symmetry", "clamp", "traction", "bath", "flux", "edge_support", "friction", "edge_bath", "edge_flux")
+ON_EDGES = ("edge_support", "friction", "edge_bath", "edge_flux")
 # the keys each kind of condition needs, and may have, besides type and on
-NEEDS = {"symmetry": ("axis",), "clamp": (), "traction": ("traction",), "bath": ("mu_e",), "flux": ("q",)}
-MAY = {"traction": ("scale",)}
+NEEDS = {"symmetry": ("axis",), "clamp": (), "traction": ("traction",), "bath": (), "flux": ("q",),
+         "edge_support": ("axis",), "friction": ("axis", "forward", "backward"), "edge_bath": (), "edge_flux": ("q",)}
+MAY = {"traction": ("scale",), "bath": ("mu_e",), "edge_bath": ("mu_e",), "friction": ("viscosity",)}
+KEYS = ("axis", "traction", "scale", "mu_e", "q", "forward", "backward", "viscosity")
 
 
 def _triple(value, key, what):
@@ -48,6 +57,27 @@ def _vector(value, key):
     return _triple(value, key, "Pa, e.g. [0, 0, -1e3]")
 
 
+def _resistance(value, key):
+    """A friction force per edge length (N/m): a number >= 0, or inf (blocked)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ConfigError(f"{key} = {value!r}: expected a number >= 0 (N/m), or inf")
+    return float(value)
+
+
+def _output_times(value, key):
+    """``time.outputs``: a count (spaced geometrically) or an array of times (s), increasing."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if not 2 <= value <= 10000:
+            raise ConfigError(f"{key} = {value!r} is out of range: must be in [2, 10000]")
+        return value
+    if not (isinstance(value, list) and value and all(isinstance(t, (int, float)) and not isinstance(t, bool)
+                                                      and 0 < t < float("inf") for t in value)):
+        raise ConfigError(f"{key} = {value!r}: expected a count in [2, 10000] or an array of times > 0 (s)")
+    if any(b <= a for a, b in zip(value, value[1:])):
+        raise ConfigError(f"{key} = {value!r}: the times must increase")
+    return [float(t) for t in value]
+
+
 def _point(value, key):
     """A probe's point: an array of 3 coordinates in the mesh's unit (r, z, 0 in a section)."""
     return _triple(value, key, "in the mesh's unit, e.g. [0, 0, 1]")
@@ -60,19 +90,35 @@ SCHEMA = Schema(
         Field("mesh.unit", str, default="m", choices=tuple(UNITS), doc="length unit of the mesh file"),
         Field("mesh.axisymmetric", bool, default=False, doc="a 2-D mesh of the r-z section (x = r, y = z)"),
         Field("model.order", int, default=2, low=2, high=5, doc="displacement order, the chemical potential's one lower"),
+        Field("model.solute_order", int, default=None, low=1, high=5, doc="order of the solutes' fields "
+                                                                             "(default model.order)"),
         *body_fields(table="materials.*"),
         Field("membrane.*.on", str, doc="the membrane's boundaries, joined by |"),
         *membrane_fields("membrane.*"),
         Field("bc.*.type", str, choices=CONDITIONS, doc="the kind of condition"),
-        Field("bc.*.on", str, doc="its boundaries, joined by |"),
-        Field("bc.*.axis", str, default=None, choices=("x", "y", "z", "r"), doc="symmetry: the normal axis"),
+        Field("bc.*.on", str, doc="its boundaries (edges for edge_support, friction, edge_bath, edge_flux), joined by |"),
+        Field("bc.*.axis", str, default=None, choices=("x", "y", "z", "r"),
+              doc="symmetry: the normal axis; edge_support: the fixed component; friction: the sliding direction"),
         Field("bc.*.traction", "vector", default=None, unit="Pa", parse=_vector, doc="traction: the dead load t"),
         Field("bc.*.scale", "history", default=None, parse=history_from_config,
               doc="traction: its factor in time (default 1)"),
         Field("bc.*.mu_e", "history", default=None, unit="J/mol", parse=history_from_config,
-              doc="bath: chemical potential, a number or a history table"),
+              doc="bath, edge_bath: chemical potential, a number or a history table (default: the reference bath)"),
         Field("bc.*.q", "history", default=None, unit="mol/(m^2 s)", parse=history_from_config,
-              doc="flux: solvent inflow per reference area, a number or a history table"),
+              doc="flux: solvent inflow per reference area (edge_flux: per reference length of the edge, "
+                  "mol/(m s)), a number or a history table"),
+        Field("bc.*.forward", "resistance", default=None, unit="N/m", parse=_resistance,
+              doc="friction: force per edge length resisting sliding along +axis"),
+        Field("bc.*.backward", "resistance", default=None, unit="N/m", parse=_resistance,
+              doc="friction: force per edge length resisting sliding along -axis (inf: blocked)"),
+        Field("bc.*.viscosity", default=None, unit="N s/m^2", low=0,
+              doc="friction: viscous force per sliding velocity (default 0)"),
+        Field("solute.*.D", unit="m^2/s", low=0, low_open=True, doc="diffusivity of a solute carried by the gel"),
+        Field("solute.*.k", unit="m/s", low=0, doc="its permeability through the membranes at J_s delta = 1 "
+                                                    "(eq:drugflux; e.g. D/h)"),
+        Field("solute.*.n", default=10.0, doc="exponent of J_s delta in eq:drugflux"),
+        Field("solute.*.initial", default=1.0, doc="its uniform initial concentration"),
+        Field("solute.*.c_ext", default=0.0, doc="its concentration outside (0: a perfect sink)"),
         Field("probe.*.point", "point", parse=_point,
               doc="a point whose u, mu and J go to timeseries.csv as NAME_u_x, ..., NAME_mu, NAME_J (mesh units)"),
         Field("temperature.T", "history", default=298.0, unit="K", parse=history_from_config,
@@ -80,12 +126,20 @@ SCHEMA = Schema(
         Field("time.t_end", unit="s", low=0, low_open=True, doc="end time"),
         Field("time.dt_initial", default=None, unit="s", low=0, low_open=True,
               doc="first step and first recorded time (default 1e-4 t_end)"),
-        Field("time.outputs", int, default=40, low=2, high=10000, doc="recorded times, spaced geometrically"),
+        Field("time.dt_max", default=None, unit="s", low=0, low_open=True, doc="largest step (default none)"),
+        Field("time.outputs", "outputs", default=40, parse=_output_times,
+              doc="recorded times: a count, spaced geometrically from dt_initial, or an array of times (s); "
+                  "t_end is always recorded"),
+        Field("time.solute_step", default=None, unit="s", low=0, low_open=True,
+              doc="largest step of the solutes (sub-steps of the gel's; default: the gel's)"),
+        Field("time.solute_scheme", str, default="bdf2", choices=("euler", "bdf2"),
+              doc="the solutes' time stepping: backward Euler or BDF2"),
         time_tolerance_field(),
     ],
     sections={"mesh": "the mesh file", "materials": "one table per region of the mesh: [materials.NAME]",
               "membrane": "swelling material surfaces: [[membrane]]", "bc": "boundary conditions: [[bc]]",
-              "probe": "named points: [probe.NAME]", "temperature": "the temperature", "time": "time span"},
+              "solute": "solutes released through the membranes: [solute.NAME]", "probe": "named points: [probe.NAME]",
+              "temperature": "the temperature", "time": "time span"},
     arrays=("membrane", "bc"),
 )
 
@@ -103,43 +157,54 @@ def _materials(cfg, mesh):
     return {name: body_material(given[name]) for name in regions}
 
 
-def _conditions(cfg):
-    """The boundary conditions of ``[[bc]]``, each checked for its keys; a boundary in two
-    conditions that cannot hold together is refused."""
+def _condition(kind, bc, mu_reference):
+    """The :mod:`gelsurf.boundary` condition of a checked ``[[bc]]`` table; a bath without mu_e
+    holds the reference bath ``mu_reference``."""
+    on, mu_e = bc["on"], Constant(mu_reference) if bc["mu_e"] is None else bc["mu_e"]
+    if kind == "symmetry":
+        return Symmetry(on, bc["axis"])
+    if kind == "clamp":
+        return Clamp(on)
+    if kind == "traction":
+        return Traction(on, bc["traction"], **({"scale": bc["scale"]} if bc["scale"] else {}))
+    if kind == "edge_support":
+        return EdgeSupport(on, bc["axis"])
+    if kind == "friction":
+        return DirectionalFriction(on, bc["forward"], bc["backward"], axis=bc["axis"], viscosity=bc["viscosity"] or 0.0)
+    return {"bath": Bath, "flux": Flux, "edge_bath": EdgeBath, "edge_flux": EdgeFlux}[kind](
+        on, mu_e if kind.endswith("bath") else bc["q"])
+
+
+def _conditions(cfg, mu_reference):
+    """The boundary conditions of ``[[bc]]``, each checked for its keys; a boundary (or an edge)
+    in two conditions that cannot hold together is refused."""
     bcs, kinds = [], {}
     for k, bc in enumerate(cfg["bc"], 1):
-        kind, on = bc["type"], bc["on"]
-        for key in ("axis", "traction", "scale", "mu_e", "q"):
+        kind = bc["type"]
+        for key in KEYS:
             if key in NEEDS[kind] and bc[key] is None:
                 raise ConfigError(f"bc.{k}: a {kind} condition needs bc.{k}.{key}")
             if bc[key] is not None and key not in NEEDS[kind] + MAY.get(kind, ()):
                 raise ConfigError(f"bc.{k}.{key}: a {kind} condition takes no {key}")
-        for name in on.split("|"):
-            kinds.setdefault(name, []).append((kind, k))
-        if kind == "symmetry":
-            bcs.append(Symmetry(on, bc["axis"]))
-        elif kind == "clamp":
-            bcs.append(Clamp(on))
-        elif kind == "traction":
-            bcs.append(Traction(on, bc["traction"], **({"scale": bc["scale"]} if bc["scale"] else {})))
-        elif kind == "bath":
-            bcs.append(Bath(on, bc["mu_e"]))
-        else:
-            bcs.append(Flux(on, bc["q"]))
+        for name in bc["on"].split("|"):
+            kinds.setdefault((kind in ON_EDGES, name), []).append((kind, k))
+        bcs.append(_condition(kind, bc, mu_reference))
     clashes = [({"bath", "flux"}, "a bath fixes mu, a flux its gradient"),
+               ({"edge_bath", "edge_flux"}, "a bath fixes mu_s, a flux its gradient"),
                ({"clamp", "traction"}, "a clamp fixes u, a traction loads it"),
                ({"clamp", "symmetry"}, "a clamp already fixes every component")]
-    for name, held in kinds.items():
+    for (edge, name), held in kinds.items():
         types = [kind for kind, _ in held]
+        place = f"{'edge' if edge else 'boundary'} {name!r}"
         for pair, why in clashes:
             if pair <= set(types):
                 first, second = (k for kind, k in held if kind in pair)
-                raise ConfigError(f"boundary {name!r} is in bc.{first} and bc.{second}: {' and '.join(sorted(pair))} "
+                raise ConfigError(f"{place} is in bc.{first} and bc.{second}: {' and '.join(sorted(pair))} "
                                   f"cannot both hold ({why})")
-        for kind in ("bath", "flux", "traction"):
+        for kind in ("bath", "flux", "traction", "friction", "edge_bath", "edge_flux"):
             if types.count(kind) > 1:
                 first, second = [k for t, k in held if t == kind][:2]
-                raise ConfigError(f"boundary {name!r} is in two {kind} conditions, bc.{first} and bc.{second}")
+                raise ConfigError(f"{place} is in two {kind} conditions, bc.{first} and bc.{second}")
     return bcs
 
 
@@ -151,9 +216,15 @@ RIGID = {3: [("translation along x", (1, 0, 0)), ("translation along y", (0, 1, 
 
 def _free_motions(problem):
     """The rigid-body motions that no displacement condition removes: those that vanish (in the
-    least-squares sense, to 1e-8 of their size) at every fixed displacement DOF."""
+    least-squares sense, to 1e-8 of their size) at every fixed displacement DOF, a friction
+    edge's DOFs of its axis counted as fixed (it sticks unless pushed hard enough)."""
     V = problem.space.components[0]
     fixed = ~np.array(problem.space.FreeDofs(), dtype=bool)[: V.ndof]
+    block = V.ndof // V.mesh.dim  # VectorH1's DOFs: one block per component
+    for bc in problem.bcs:
+        if isinstance(bc, DirectionalFriction):
+            on_edge = np.array(V.components[0].GetDofs(problem.mesh.BBoundaries(bc.edge)), dtype=bool)
+            fixed[AXES[bc.axis] * block:(AXES[bc.axis] + 1) * block] |= on_edge
     dim = 2 if problem.kin.axisymmetric else 3
     size = max(np.ptp(problem.mesh.ngmesh.Coordinates(), axis=0))
     names = [name for name, _ in RIGID[dim]]
@@ -190,75 +261,133 @@ def _probes(cfg, problem):
     return columns
 
 
+def _membranes(cfg, mu_reference, T0, omega):
+    """The :class:`Membrane` of each ``[[membrane]]``, its reference state in the reference bath."""
+    membranes = [coating(m, m["on"], mu_reference, T0, omega, name=f"membrane.{k}")
+                 for k, m in enumerate(cfg["membrane"], 1)]
+    if len(membranes) > 1:
+        raise ConfigError(f"membrane.2: one [[membrane]] per model for now (it may name several boundaries, "
+                          f"joined by |); the file has {len(membranes)}")
+    return membranes
+
+
+def _solutes(cfg, membranes):
+    """{name: Solute} of the ``[solute.NAME]`` tables; they leave through the membranes (eq:drugflux)."""
+    solutes = {name: Solute(D=s["D"], k=s["k"], n=s["n"], initial=s["initial"], c_ext=s["c_ext"])
+               for name, s in cfg["solute"].items()}
+    if solutes and not membranes:
+        raise ConfigError(f"solute.{next(iter(solutes))}: a solute is released through the membranes "
+                          f"(eq:drugflux), and the model has no [[membrane]]")
+    return solutes
+
+
+def _recorded_times(cfg, dt0, t_end):
+    """The times of timeseries.csv and of the VTK fields: ``time.outputs`` (a count spaced
+    geometrically from dt0, or the times given) and t_end."""
+    outputs = cfg["time"]["outputs"]
+    if isinstance(outputs, int):
+        return list(np.geomspace(dt0, t_end, outputs))
+    if outputs[-1] > t_end:
+        raise ConfigError(f"time.outputs: {outputs[-1]!r} s is after time.t_end = {t_end!r} s")
+    return sorted(set(outputs) | {t_end})
+
+
+class Setup(NamedTuple):
+    """A model file's problem, its membranes, its solutes by name and its regions' materials."""
+
+    problem: GelProblem
+    membranes: list
+    solutes: dict
+    materials: dict
+
+
+def build(cfg):
+    """The :class:`Setup` of a parsed model file: mesh, materials, conditions, membranes and
+    solutes checked against each other, and no rigid-body freedom left."""
+    mesh = load_mesh(cfg["mesh"]["file"], unit=cfg["mesh"]["unit"], axisymmetric=cfg["mesh"]["axisymmetric"])
+    materials = _materials(cfg, mesh)
+    temperature = cfg["temperature"]["T"]
+    T0 = float(temperature(0.0))
+    mu_reference = reference_bath(materials, T0)
+    bcs = _conditions(cfg, mu_reference)
+    membranes = _membranes(cfg, mu_reference, T0, next(iter(materials.values())).omega)
+    solutes = _solutes(cfg, membranes)
+    body = materials if len(materials) > 1 else next(iter(materials.values()))
+    t = cfg["time"]
+    problem = GelProblem(mesh, body, bcs, axisymmetric=cfg["mesh"]["axisymmetric"], temperature=temperature,
+                         membrane=membranes[0] if membranes else None, order=cfg["model"]["order"],
+                         solutes=list(solutes.values()), solute_step=t["solute_step"],
+                         solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
+                         **time_stepping(cfg))
+    if free := _free_motions(problem):
+        raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): add symmetry or clamp "
+                          f"conditions that remove it")
+    return Setup(problem, membranes, solutes, materials)
+
+
 @dataclass(frozen=True)
 class Model:
     name: str = "model"
     schema: Schema = SCHEMA
+    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
 
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
-        mesh = load_mesh(cfg["mesh"]["file"], unit=cfg["mesh"]["unit"], axisymmetric=cfg["mesh"]["axisymmetric"])
-        materials = _materials(cfg, mesh)
-        temperature = cfg["temperature"]["T"]
-        T0 = float(temperature(0.0))
-        bcs = _conditions(cfg)
-        if len(cfg["membrane"]) > 1:
-            raise ConfigError(f"membrane.2: one [[membrane]] per model for now (it may name several boundaries, "
-                              f"joined by |); the file has {len(cfg['membrane'])}")
-        membrane = None
-        if cfg["membrane"]:
-            m = cfg["membrane"][0]
-            membrane = coating(m, m["on"], reference_bath(materials, T0), T0, next(iter(materials.values())).omega,
-                               name="membrane.1")
-        body = materials if len(materials) > 1 else next(iter(materials.values()))
-        problem = GelProblem(mesh, body, bcs, axisymmetric=cfg["mesh"]["axisymmetric"], temperature=temperature,
-                             membrane=membrane, order=cfg["model"]["order"], **time_stepping(cfg))
-        if free := _free_motions(problem):
-            raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): add symmetry or clamp "
-                              f"conditions that remove it")
-        t_end = cfg["time"]["t_end"]
-        dt0 = cfg["time"]["dt_initial"] or 1e-4 * t_end
-        histories = [temperature] + [h for bc in cfg["bc"] for h in (bc["mu_e"], bc["q"], bc["scale"]) if h]
-        kinks = {float(t) for h in histories for t in getattr(h, "breakpoints", tuple)()}
-        jumps = {float(t) for h in histories for t in getattr(h, "jumps", tuple)()}
-        stops = np.geomspace(dt0, t_end, cfg["time"]["outputs"])
+        setup = build(cfg)
+        problem, membranes, solutes, t = setup.problem, setup.membranes, setup.solutes, cfg["time"]
+        temperature, mesh = cfg["temperature"]["T"], problem.mesh
+        t_end = t["t_end"]
+        dt0 = t["dt_initial"] or 1e-4 * t_end
+        recorded = _recorded_times(cfg, dt0, t_end)
+        histories = [temperature] + [h for bc in cfg["bc"] for h in (bc["mu_e"], bc["q"], bc["scale"]) if h is not None]
+        # a history's breakpoints and jumps are stepped onto, and the steps start small after them
+        breaks = {float(b) for h in histories for b in (*getattr(h, "breakpoints", tuple)(),
+                                                        *getattr(h, "jumps", tuple)())}
         volume0 = problem.volume()
         probes = _probes(cfg, problem)
-        columns = (["t_s", "volume_m3", "volume_ratio", "solvent_mol"] + (["thickness_stretch_mean"] if membrane else [])
-                   + list(probes))
+        areas = [problem.integrate(1.0, boundary=m.region) for m in membranes]  # reference areas
+        amounts = [s.amount() for s in problem.solutes]  # initial amounts
+        columns = (["t_s", "volume_m3", "volume_ratio", "solvent_mol"]
+                   + [f"membrane_{k}_thickness_stretch_mean" for k in range(1, len(membranes) + 1)]
+                   + [f"{name}_released_percent" for name in solutes] + list(probes))
         series = {k: [] for k in columns}
-        fields = FieldWriter(problem, out.file("fields"))
-
-        area = problem.integrate(1.0, boundary=membrane.region) if membrane else None  # reference area of S
-
-        def thickness_mean(p):
-            return p.integrate(p.thickness_stretch(), boundary=membrane.region) / area
+        fields_base = out.file("fields")
+        fields, written = FieldWriter(problem, fields_base), [0.0]
 
         def record(p):
-            if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
+            if not np.any(np.isclose(p.time, recorded, rtol=1e-9, atol=0)):
                 return
             volume = p.volume()
-            row = ([p.time, volume, volume / volume0, p.total_solvent()] + ([thickness_mean(p)] if membrane else [])
+            row = ([p.time, volume, volume / volume0, p.total_solvent()]
+                   + [p.integrate(p.thickness_stretch(), boundary=m.region) / a for m, a in zip(membranes, areas)]
+                   + [100 * (1 - s.amount() / a) for s, a in zip(p.solutes, amounts)]
                    + [value(p) for value in probes.values()])
             for key, value in zip(columns, row):
                 series[key].append(value)
             fields.write(p.time)
+            written.append(p.time)
 
-        stats = integrate(problem, t_end, StepControl(dt_initial=dt0), stops=sorted(set(stops) | kinks),
-                          restarts=sorted(jumps), on_step=record, progress=sys.stderr)
+        hook, resumed = series_checkpoints(out, problem, series, [0.0], fields, fields_base, written)
+        control = StepControl(dt_initial=dt0, dt_max=t["dt_max"] or float("inf"))
+        stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
+                          on_step=record, progress=sys.stderr, checkpoint=hook)
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {
             "mu_e_reference": problem.mu_initial,
             "volume_m3": series["volume_m3"][-1], "volume_ratio": series["volume_ratio"][-1],
             "solvent_mol": series["solvent_mol"][-1],
-            "membranes": [{"on": membrane.region, "thickness_stretch_mean": series["thickness_stretch_mean"][-1]}]
-            if membrane else [],
-            "mesh": {"file": cfg["mesh"]["file"], **parallel.mesh_size(mesh), "regions": sorted(materials)},
+            "membranes": [{"on": m.region, "thickness_stretch_mean": series[f"membrane_{k}_thickness_stretch_mean"][-1]}
+                          for k, m in enumerate(membranes, 1)],
+            "solutes": {name: {"released_percent": series[f"{name}_released_percent"][-1]} for name in solutes},
+            "mesh": {"file": cfg["mesh"]["file"], **parallel.mesh_size(mesh), "regions": sorted(setup.materials)},
             "dofs": problem.space.ndofglobal, "steps": stats.steps, "rejected_steps": stats.rejected,
             "newton_iterations": stats.newton_iterations, "solve_wall_time_s": time.perf_counter() - started,
         }
-        out.write_json("timings.json", {"time_split_s": time_split(time.perf_counter() - started, stats),
+        # the time split goes to a file of its own: summary.json stays the same, bit for bit, for a
+        # resumed run (only its wall-clock keys differ)
+        wall = None if resumed else time.perf_counter() - started
+        out.write_json("timings.json", {"time_split_s": time_split(wall, stats),
                                         "tangent_assemblies": stats.tangent_assemblies})
         return summary
 

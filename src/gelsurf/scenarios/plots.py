@@ -37,21 +37,29 @@ def free_swelling(series, tau, target, out, name):
 
 
 def model(series, out, name):
-    """A model file's histories: volume ratio and solvent against time (and the membranes' mean
-    thickness stretch)."""
+    """A model file's histories: volume ratio (and the membranes' mean thickness stretch), the
+    solvent, and the solutes' released percent, against time."""
     if not out.writes:
         return
-    fig = _figure(figsize=(10, 4))
-    ax, bx = fig.subplots(1, 2)
+    released = [key for key in series if key.endswith("_released_percent")]
+    fig = _figure(figsize=(15 if released else 10, 4))
+    ax, bx, *cx = fig.subplots(1, 3 if released else 2)
     ax.semilogx(series["t_s"], series["volume_ratio"], "o-", ms=3, label="$V/V_0$")
-    if "thickness_stretch_mean" in series:
-        ax.semilogx(series["t_s"], series["thickness_stretch_mean"], "s--", ms=3, label="membrane: mean $\\delta$")
-    ax.set_xlabel("time [s]")
+    for key in (key for key in series if key.endswith("_thickness_stretch_mean")):
+        ax.semilogx(series["t_s"], series[key], "s--", ms=3, label=f"{key.replace('_', ' ', 1).split('_')[0]}: "
+                                                                     "mean $\\delta$")
     ax.set_ylabel("ratio")
     ax.legend()
     bx.semilogx(series["t_s"], series["solvent_mol"], "-", color="C1")
-    bx.set_xlabel("time [s]")
     bx.set_ylabel("solvent in the gel [mol]")
+    for key in released:
+        cx[0].plot(np.asarray(series["t_s"]) / 3600, series[key], "-", label=key.removesuffix("_released_percent"))
+    if released:
+        cx[0].set_xlabel("time [h]")
+        cx[0].set_ylabel("released [%]")
+        cx[0].legend()
+    for axis in (ax, bx):
+        axis.set_xlabel("time [s]")
     fig.tight_layout()
     out.save_figure(fig, name, dpi=120)
 

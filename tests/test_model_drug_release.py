@@ -1,0 +1,121 @@
+"""The model file (SPEC §7, issue 17) carries solutes: drug-release's disk, written as a model
+file on the scenario's own mesh, releases the scenario's percentages, continuous and on-off."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from gelsurf.cli import main
+from gelsurf.config import load_config
+from gelsurf.output import ResultDir
+from gelsurf.scenarios import SCENARIOS
+from gelsurf.scenarios.drug_release import HOUR, REPORT_HOURS, _mesh_and_symmetry
+
+LEVEL = "coarse"
+
+
+@pytest.fixture(scope="module")
+def drug_release(tmp_path_factory):
+    """drug-release on its coarse mesh: the summary, and the mesh saved as Netgen .vol."""
+    folder = tmp_path_factory.mktemp("drug-release")
+    scenario = SCENARIOS["drug-release"]
+    cfg = load_config(scenario.schema, None, [])
+    with ResultDir(folder / "run") as out:
+        summary = scenario.run(cfg, out, LEVEL)
+        out.complete(summary)
+    mesh, _ = _mesh_and_symmetry(cfg, LEVEL)
+    mesh.ngmesh.Save(str(folder / "disk.vol"))
+    return cfg, summary, folder / "disk.vol"
+
+
+def disk_model(cfg, mesh, temperature):
+    """drug-release's disk as a model file: its materials, coating, drug, bath and steps."""
+    b, m, d, t, o = (cfg[k] for k in ("body", "membrane", "drug", "time", "onoff"))
+    chi_s = m["chi_s"]
+    law = f'{{ law = "tanh", chi_L = {chi_s.chi_L!r}, chi_H = {chi_s.chi_H!r}, T_t = {chi_s.T_t!r}, ' \
+          f'delta_T = {chi_s.delta_T!r} }}'
+    windows = [o["off_at"] - 0.5 * HOUR, o["off_at"], o["on_at"], o["on_at"] + 0.5 * HOUR]
+    outputs = sorted({h * HOUR for h in REPORT_HOURS} | set(windows) - {t["t_end"]})
+    return f'''
+[mesh]
+file = "{mesh}"
+axisymmetric = true
+
+[materials.default]
+G = {b["G"]!r}
+chi = {float(b["chi"](298.0))!r}
+lambda_o = {b["lambda_o"]!r}
+omega = {b["omega"]!r}
+D = {b["D"]!r}
+
+[[membrane]]
+on = "top|rim"
+Gs = {m["Gs"]!r}
+chi_s = {law}
+lambda_so = {m["lambda_so"]!r}
+h = {m["h"]!r}
+Ds = {m["Ds"]!r}
+
+[[bc]]
+type = "symmetry"
+on = "axis"
+axis = "r"
+
+[[bc]]
+type = "symmetry"
+on = "zsym"
+axis = "y"
+
+[[bc]]
+type = "bath"
+on = "top|rim"
+
+[solute.drug]
+D = {d["D"]!r}
+k = {d["D"] / m["h"]!r}
+n = {d["n"]!r}
+
+[model]
+solute_order = 2
+
+[temperature]
+T = {temperature}
+
+[time]
+t_end = {t["t_end"]!r}
+dt_initial = {t["dt_initial"]!r}
+dt_max = {t["dt_max"]!r}
+solute_step = {t["solute_step"]!r}
+solute_scheme = "{t["solute_scheme"]}"
+outputs = {outputs!r}
+'''
+
+
+def onoff_temperature(o):
+    times = [0.0, o["off_at"], o["off_at"] + o["switch_time"], o["on_at"], o["on_at"] + o["switch_time"]]
+    temps = [o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"]]
+    return f'{{ kind = "linear", t = {times!r}, value = {temps!r} }}'
+
+
+@pytest.mark.parametrize("mode", ["continuous", "onoff"])
+def test_the_disk_as_a_model_file_releases_as_drug_release(tmp_path, drug_release, mode):
+    cfg, summary, mesh = drug_release
+    o = cfg["onoff"]
+    temperature = repr(o["T_on"]) if mode == "continuous" else onoff_temperature(o)
+    path = tmp_path / "disk.toml"
+    path.write_text(disk_model(cfg, mesh, temperature))
+    assert main(["run", "model", "--config", str(path), "--out", str(tmp_path / "out")]) == 0
+    result = json.loads((tmp_path / "out" / "summary.json").read_text())
+    with open(tmp_path / "out" / "timeseries.csv", newline="") as fh:
+        rows = {round(float(row["t_s"]) / HOUR, 9): float(row["drug_released_percent"]) for row in csv.DictReader(fh)}
+    expected = summary["released_percent"][mode]
+    for hour in REPORT_HOURS:
+        assert rows[hour] == pytest.approx(expected[str(hour)], rel=1e-6)
+    assert result["solutes"]["drug"]["released_percent"] == pytest.approx(expected["36"], rel=1e-6)
+    assert 5 < expected["6"] < expected["36"] < 99  # a release under way: not a comparison of resting states
+    if mode == "onoff":  # the coating closed while warm: released at less than half the rate before
+        off, on = o["off_at"] / HOUR, o["on_at"] / HOUR
+        assert (rows[on] - rows[off]) / (on - off) < 0.5 * (rows[off] - rows[off - 6]) / 6
+    assert np.isfinite(result["membranes"][0]["thickness_stretch_mean"])
