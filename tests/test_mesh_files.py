@@ -38,8 +38,9 @@ def gmsh_file(path, build, *, dim=3, h=0.5, version=4.1, binary=False, order=1):
     return path
 
 
-def sphere_octant(gmsh, radius=1.0):
-    """The octant of a ball: region gel, the three symmetry planes and the curved surface."""
+def sphere_octant(gmsh, radius=1.0, axes=False):
+    """The octant of a ball: region gel, the three symmetry planes and the curved surface (and with
+    ``axes`` its straight edges, xaxis, yaxis and zaxis)."""
     ball = gmsh.model.occ.addSphere(0, 0, 0, radius)
     box = gmsh.model.occ.addBox(0, 0, 0, 2 * radius, 2 * radius, 2 * radius)
     volume, _ = gmsh.model.occ.intersect([(3, ball)], [(3, box)])
@@ -52,6 +53,13 @@ def sphere_octant(gmsh, radius=1.0):
     for name, faces in names.items():
         gmsh.model.addPhysicalGroup(2, faces, name=name)
     gmsh.model.addPhysicalGroup(3, [volume[0][1]], name="gel")
+    on_axes = {}
+    for _, curve in gmsh.model.getEntities(1) if axes else ():
+        c = gmsh.model.occ.getCenterOfMass(1, curve)
+        if sum(abs(x) < 1e-9 * radius for x in c) == 2:  # on an axis (the z axis also has the pole's seam)
+            on_axes.setdefault("xyz"[int(np.argmax(np.abs(c)))] + "axis", []).append(curve)
+    for name, curves in on_axes.items():
+        gmsh.model.addPhysicalGroup(1, curves, name=name)
 
 
 def section(gmsh):

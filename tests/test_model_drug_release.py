@@ -3,6 +3,7 @@ file on the scenario's own mesh, releases the scenario's percentages, continuous
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,3 +120,23 @@ def test_the_disk_as_a_model_file_releases_as_drug_release(tmp_path, drug_releas
         off, on = o["off_at"] / HOUR, o["on_at"] / HOUR
         assert (rows[on] - rows[off]) / (on - off) < 0.5 * (rows[off] - rows[off - 6]) / 6
     assert np.isfinite(result["membranes"][0]["thickness_stretch_mean"])
+
+
+
+def test_a_model_stopped_by_sigterm_resumes_to_the_uninterrupted_run(tmp_path, monkeypatch):
+    """The capsule example past its switch-off, stopped by SIGTERM after 12 steps and resumed: the
+    gel's results are bit for bit those of the run without a stop, the drug's to round-off (as
+    between two uninterrupted runs, see test_checkpoint.assert_same_results)."""
+    from test_checkpoint import assert_same_results, sigterm_after
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "drug-capsule" / "capsule.toml"
+    argv = ["run", "model", "--config", str(example), "--set", "time.t_end=50000.0", "--set", "time.outputs=6",
+            "--checkpoint-every", "4"]
+    reference, out = tmp_path / "reference", tmp_path / "run"
+    assert main([*argv, "--out", str(reference)]) == 0
+    with monkeypatch.context() as patch:
+        sigterm_after(patch, steps=12)
+        assert main([*argv, "--out", str(out)]) == 143
+    assert json.loads((out / "summary.json").read_text())["status"] == "partial"
+    assert main(["run", "model", "--resume", str(out)]) == 0
+    assert_same_results(out, reference, ["timeseries.csv"], drug={"drug_released_percent", "solutes"})

@@ -158,28 +158,38 @@ def test_the_mesh_file_is_found_beside_the_model_file(tmp_path, capsys, cube_mes
     assert code == 0 and result["mesh"]["file"] == str(tmp_path / "models" / "cube.vol")
 
 
-@pytest.mark.parametrize("coated", [False, True])
-def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated):
+@pytest.mark.parametrize("coated, edges", [(False, False), (True, False), (False, True)])
+def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated, edges):
     """A ball's octant (curved face, Gmsh 4.1) in a new bath ends at `eq:chemeq2`'s stretch, also when
-    coated with a membrane of its own material (which then swells as the body does)."""
+    coated with a membrane of its own material (which then swells as the body does), and also when held
+    by its edges instead of two of its symmetry planes: the x and y axes supported along z, the z axis
+    in friction along x (1e3 N/m, a hundred times G R: it sticks, and homogeneous swelling moves no point
+    of an axis off it).  Held by its edges it settles more slowly than the symmetric ball (its probes were
+    still 1.5e-5 off at 4 consolidation times): it runs for 6."""
+    import functools
+
     from test_mesh_files import gmsh_file, sphere_octant
 
     from gelsurf.equilibrium import bath_potential, swelling_stretch
     from gelsurf.linear_poroelasticity import consolidation_coefficient
 
-    gmsh_file(tmp_path / "octant.msh", sphere_octant, h=0.5)  # radius 1 mm with unit = "mm"
+    gmsh_file(tmp_path / "octant.msh", functools.partial(sphere_octant, axes=edges), h=0.5)  # radius 1 mm: "mm"
     G, chi, lambda_o, omega, D, T = 1e4, 0.2, 1.5, 6e-5, 1e-9, 298.0
     mu0 = float(bath_potential(lambda_o, G=G, chi=chi, omega=omega, T=T))
     mu1 = -50.0
     tau = (1e-3) ** 2 / consolidation_coefficient(G=G, chi=chi, lambda_o=lambda_o, omega=omega, D=D, T=T)
     membrane = (f'[[membrane]]\non = "surface"\nGs = {G}\nchi_s = {chi}\nh = 1e-5\nDs = {D}\n' if coated else "")
-    symmetry = "".join(f'[[bc]]\ntype = "symmetry"\non = "{a}sym"\naxis = "{a}"\n' for a in "xyz")
+    symmetry = "".join(f'[[bc]]\ntype = "symmetry"\non = "{a}sym"\naxis = "{a}"\n' for a in ("y" if edges else "xyz"))
+    if edges:
+        symmetry += "".join(f'[[bc]]\ntype = "edge_support"\non = "{a}axis"\naxis = "z"\n' for a in "xy")
+        symmetry += '[[bc]]\ntype = "friction"\non = "zaxis"\naxis = "x"\nforward = 1e3\nbackward = 1e3\n'
+
     (tmp_path / "ball.toml").write_text(
         f'[mesh]\nfile = "octant.msh"\nunit = "mm"\n[materials.gel]\nG = {G}\nchi = {chi}\nlambda_o = {lambda_o}\n'
         f"omega = {omega}\nD = {D}\n{membrane}{symmetry}"
         f'[[bc]]\ntype = "bath"\non = "surface"\nmu_e = {{ kind = "exponential", start = {mu0!r}, end = {mu1}, '
         f"tau = {0.1 * tau!r} }}\n[probe.pole]\npoint = [0, 0, 1]\n[probe.inside]\npoint = [0.3, 0.2, 0.1]\n"
-        f"[time]\nt_end = {4 * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
+        f"[time]\nt_end = {(6 if edges else 4) * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
     code, result = run_model(tmp_path / "ball.toml", tmp_path / "out")
     assert code == 0
     target = swelling_stretch(mu1, G=G, chi=chi, lambda_o=lambda_o, omega=omega, T=T)
