@@ -153,11 +153,39 @@ def test_octant_volume_and_area_converge_at_second_order(tmp_path):
     assert measure(mesh, ng.BND, "xsym") == pytest.approx(math.pi / 4, rel=3 * a2)
 
 
-def test_second_order_elements_are_read_by_their_corners(tmp_path):
-    linear = load_mesh(gmsh_file(tmp_path / "p1.msh", sphere_octant))
-    quadratic = load_mesh(gmsh_file(tmp_path / "p2.msh", sphere_octant, order=2))
-    assert canonical(quadratic)[1] == canonical(linear)[1]
-    assert measure(quadratic) == pytest.approx(measure(linear), rel=1e-14)
+def quarter_disk(gmsh):
+    """The quarter of the unit disk in the r-z plane: region gel, boundary "arc" (and the axes unnamed)."""
+    disk = gmsh.model.occ.addDisk(0, 0, 0, 1, 1)
+    box = gmsh.model.occ.addRectangle(0, 0, 0, 2, 2)
+    (quarter, *_), _ = gmsh.model.occ.intersect([(2, disk)], [(2, box)])
+    gmsh.model.occ.synchronize()
+    gmsh.model.addPhysicalGroup(2, [quarter[1]], name="gel")
+    arcs = [c for _, c in gmsh.model.getBoundary([quarter], oriented=False)
+            if min(abs(x) for x in gmsh.model.occ.getCenterOfMass(1, c)[:2]) > 1e-9]
+    gmsh.model.addPhysicalGroup(1, arcs, name="arc")
+
+
+def test_second_order_elements_curve_the_mesh(tmp_path):
+    """A second-order file's mid-edge nodes curve its faces: the same vertices and elements as the
+    first-order file, and the octant's volume and area errors fall at order 3 or more (2 straight-sided),
+    50x smaller already on the coarse mesh; a second-order r-z section likewise."""
+    errors, sizes = [], []
+    for h in (0.5, 0.25):
+        linear = load_mesh(gmsh_file(tmp_path / f"p1-{h}.msh", sphere_octant, h=h))
+        curved = load_mesh(gmsh_file(tmp_path / f"p2-{h}.msh", sphere_octant, h=h, order=2))
+        assert canonical(curved)[1] == canonical(linear)[1]
+        np.testing.assert_array_equal(canonical(curved)[0], canonical(linear)[0])
+        straight = (math.pi / 6 - measure(linear), math.pi / 2 - measure(linear, ng.BND, "surface"))
+        errors.append((abs(math.pi / 6 - measure(curved)), abs(math.pi / 2 - measure(curved, ng.BND, "surface"))))
+        assert all(e < s / 50 for e, s in zip(errors[-1], straight))
+        sizes.append(curved.ne ** (-1 / 3))
+    for coarse, fine in zip(*errors):
+        assert math.log(coarse / fine) / math.log(sizes[0] / sizes[1]) > 3
+    sections = [load_mesh(gmsh_file(tmp_path / f"q{order}.msh", quarter_disk, dim=2, h=0.3, order=order),
+                          axisymmetric=True) for order in (1, 2)]
+    straight, curved = (abs(math.pi / 4 - measure(mesh)) for mesh in sections)
+    assert curved < straight / 50
+    assert measure(sections[1], ng.BND, "arc") == pytest.approx(math.pi / 2, rel=straight / 50)
 
 
 def test_unit_scales_the_coordinates(tmp_path):

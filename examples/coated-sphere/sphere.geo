@@ -20,3 +20,4 @@ Physical Surface("zsym") = {zsym[]};
 Physical Surface("surface") = {surface[]};
 
 Mesh.MeshSizeMax = 0.2;
+Mesh.ElementOrder = 2;        // second-order elements: gelsurf curves the ball by their mid-edge nodes

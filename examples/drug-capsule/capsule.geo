@@ -34,3 +34,4 @@ Field[2].DistMax = 0.5;
 Background Field = 2;
 Mesh.MeshSizeFromPoints = 0;
 Mesh.MeshSizeExtendFromBoundary = 0;
+Mesh.ElementOrder = 2;        // second-order elements: gelsurf curves the ends by their mid-edge nodes

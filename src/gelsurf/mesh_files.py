@@ -8,10 +8,13 @@ the physical surfaces are the regions and the physical curves the boundaries.  A
 without physical groups of the top dimension has one region, "default".  Elements of lower
 dimension outside every physical group are left out (they name nothing).
 
-The elements are tetrahedra (triangles in 2-D).  Their geometry is that of their corners:
-a second-order Gmsh element is read as a straight-sided one, so a curved face is as accurate
-as the mesh size allows (the gap to the true face is ~h^2/(8 R) for an element of size h on
-a face of radius R).  ``unit`` is the length unit of the file's coordinates: m, mm or um.
+The elements are tetrahedra (triangles in 2-D).  A second-order Gmsh mesh (``gmsh -order 2``)
+is curved by its mid-edge nodes: the mesh is deformed by the P2 field that moves each straight
+edge's midpoint to its node (``Mesh.SetDeformation``), so a curved face is of second order, its
+volume and area errors falling as h^3 or faster.  Other meshes are straight-sided (first-order
+files; higher orders are read by their corners): the gap to a curved face is ~h^2/(8 R) for
+elements of size h on a face of radius R.  ``unit`` is the length unit of the file's coordinates:
+m, mm or um.
 """
 
 from __future__ import annotations
@@ -42,7 +45,43 @@ def load_mesh(path, *, unit="m", axisymmetric=False):
     if not path.is_file():
         raise MeshError(f"mesh file {path} does not exist")
     read = _read_gmsh if path.suffix == ".msh" else _read_netgen
-    return parallel.mesh(lambda: _checked(read(path, UNITS[unit], 2 if axisymmetric else 3), path, axisymmetric))
+    bent = []  # on the root: the mid-edge nodes' offsets, or None
+
+    def make():
+        ngmesh, offsets = read(path, UNITS[unit], 2 if axisymmetric else 3)
+        bent.append(offsets)
+        return _checked(ngmesh, path, axisymmetric)
+
+    mesh = parallel.mesh(make)
+    offsets = parallel.on_root(lambda: bent[0])
+    if offsets is not None:
+        _curve(mesh, offsets)
+    return mesh
+
+
+def _curve(mesh, offsets):
+    """Deform ``mesh`` by the P2 field that moves the midpoints of its edges by ``offsets``
+    ({straight midpoint: offset}, in the mesh's coordinates as stored: every rank of a
+    distributed mesh finds its own edges)."""
+    import ngsolve as ng
+
+    field = ng.GridFunction(ng.VectorH1(mesh, order=2))
+    scalar = field.space.components[0]
+    values = field.vec.FV().NumPy()
+    block = field.space.ndof // mesh.dim  # VectorH1's DOFs: one block per component
+    bubble = None  # the value of an edge's P2 shape at its midpoint
+    for edge in mesh.edges:
+        ends = [np.array(mesh[v].point) for v in edge.vertices]
+        offset = offsets.get(tuple(0.5 * (ends[0] + ends[1])))
+        if offset is None:
+            continue
+        (dof,) = scalar.GetDofNrs(edge)
+        if bubble is None:
+            shape = ng.GridFunction(scalar)
+            shape.vec[dof] = 1.0
+            bubble = shape(mesh(*(0.5 * (ends[0] + ends[1]))))
+        values[dof + block * np.arange(mesh.dim)] = np.asarray(offset) / bubble
+    mesh.SetDeformation(field)
 
 
 def _read_netgen(path, scale, dim):
@@ -53,7 +92,7 @@ def _read_netgen(path, scale, dim):
         raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
     if scale != 1.0:
         ngmesh.Scale(scale)
-    return ngmesh
+    return ngmesh, None
 
 
 @contextlib.contextmanager
@@ -94,6 +133,7 @@ def _read_gmsh(path, scale, dim):
         parts = {d: _named_parts(gmsh, path, d, top=d == dim) for d in range(dim - 2 if dim == 3 else 1, dim + 1)}
         elements = {d: [(name, _corners(gmsh, path, d, entities, number)) for name, entities in named.items()]
                     for d, named in parts.items()}
+        mid_nodes = _mid_edge_nodes(gmsh, dim, number)
     # the points are the corners of the top-dimensional elements (a second-order file's other nodes
     # would be vertices of no element), numbered anew
     used = np.unique(np.concatenate([corners.ravel() for _, corners in elements[dim]]))
@@ -104,6 +144,9 @@ def _read_gmsh(path, scale, dim):
             if (renumber[corners] < 0).any():
                 raise MeshError(f"Gmsh mesh {path}: elements of {name!r} are not on the {SIMPLEX[dim]}")
             named[k] = (name, renumber[corners])
+    ends = [points[mid_nodes[:, k], :dim] for k in (1, 2)]  # the mid-edge nodes' offsets from the straight edges'
+    midpoints, offsets = 0.5 * (ends[0] + ends[1]), points[mid_nodes[:, 0], :dim] - 0.5 * (ends[0] + ends[1])
+    curved = np.linalg.norm(offsets, axis=1) > 1e-12 * np.ptp(points[used], axis=0).max()
     points = points[used]
     if dim == 2 and np.abs(points[:, 2]).max() > 0:
         raise MeshError(f"axisymmetric mesh {path} does not lie in the plane z = 0 (its x is r, its y is z)")
@@ -115,7 +158,22 @@ def _read_gmsh(path, scale, dim):
         for name, corners in named:
             if len(corners):
                 ngmesh.AddElements(dim=d, index=ngmesh.AddRegion(name, dim=d), data=corners, base=0)
-    return ngmesh
+    bent = {tuple(m): o for m, o in zip(midpoints[curved], offsets[curved])}
+    return ngmesh, bent or None
+
+
+def _mid_edge_nodes(gmsh, dim, number):
+    """Rows (node, end a, end b), in ``number`` 's numbering, of the nodes of the ``dim``-dimensional
+    elements that sit at the midpoints of their edges (second-order elements; none otherwise)."""
+    rows = []
+    for kind, _, nodes in zip(*gmsh.model.mesh.getElements(dim)):
+        _, _, _, count, local, corners = gmsh.model.mesh.getElementProperties(kind)
+        local = np.asarray(local).reshape(count, dim)
+        pairs = [(k, a, b) for k in range(corners, count) for a in range(corners) for b in range(a + 1, corners)
+                 if np.allclose(local[k], 0.5 * (local[a] + local[b]))]
+        nodes = number[np.asarray(nodes, dtype=np.int64).reshape(-1, count)]
+        rows += [nodes[:, list(pair)] for pair in pairs]
+    return np.concatenate(rows) if rows else np.zeros((0, 3), dtype=np.int64)
 
 
 def _named_parts(gmsh, path, d, top=False):
