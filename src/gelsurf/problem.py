@@ -40,6 +40,7 @@ from .boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlu
 from .errors import ConfigError, MeshError
 from .friction import FrictionContacts
 from .history import Constant
+from .membrane import Membrane
 from .newton import NewtonFailure, Tangent, newton, one_blas_thread
 from .solute import SoluteField
 from .stepping import StepTooLarge
@@ -61,6 +62,11 @@ def _set_on_boundary(gf, value, region):
 
 def _union(names):
     return "|".join(sorted(set(names)))
+
+
+def _as_membranes(membrane):
+    """``membrane`` (None, a Membrane or a sequence of them) as a tuple."""
+    return () if membrane is None else (membrane,) if isinstance(membrane, Membrane) else tuple(membrane)
 
 
 def _measure(region):
@@ -121,13 +127,14 @@ class GelProblem:
     :class:`gelsurf.body.BodyRegions`, e.g. a bilayer).  ``temperature`` is a history T(t) (K); the body's chi follows it through its law.
     ``mu_initial`` is the uniform initial chemical potential; by default the bath
     potential of the reference state (`eq:chemeq2` with lambda = 1).  ``membrane`` (a
-    :class:`gelsurf.membrane.Membrane`) adds a swelling material surface on its region S:
-    its thickness stretch delta is a third field on S, its chemical potential is the
-    trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e; EdgeBath and
-    EdgeFlux act on the edge ∂S.  With an interface resistance k > 0 (the paper's Remark
-    after `eq:fluxsurf`) mu_s is a fourth field on S, exchanging q = (mu_s - mu|S)/k with
-    the body; baths and fluxes on S or ∂S then act on mu_s.  ``solutes`` (each a
-    :class:`gelsurf.solute.Solute`) are carried along and released through S, in
+    :class:`gelsurf.membrane.Membrane`, or a sequence of them on boundaries that share no
+    face; ``problem.membranes``) adds a swelling material surface on each region S: its
+    thickness stretch delta is a field of its own on S (`eq:balathick`), its chemical potential
+    is the trace of mu (`eq:contcond`), and a Flux on S is the external supply q_e; EdgeBath
+    and EdgeFlux act on the edge ∂S.  With an interface resistance k > 0 (the paper's Remark
+    after `eq:fluxsurf`) that membrane's mu_s is a field on its S, exchanging q = (mu_s - mu|S)/k
+    with the body; baths and fluxes on its S or ∂S then act on mu_s.  ``solutes`` (each a
+    :class:`gelsurf.solute.Solute`) are carried along and released through every S, in
     sub-steps of at most ``solute_step`` seconds, as fields of order ``solute_order``
     (default ``order``), by ``solute_scheme`` (see :class:`gelsurf.solute.SoluteField`);
     their fields are ``problem.solutes[i].c``.  ``newton_options`` (a dict, default none) are
@@ -153,7 +160,7 @@ class GelProblem:
             raise ConfigError(f"time tolerance {time_tolerance!r}: needs time scheme 'sdirk2' and a number > 0")
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
-        self.mesh, self.bcs, self.membrane = mesh, list(bcs), membrane
+        self.mesh, self.bcs, self.membranes = mesh, list(bcs), _as_membranes(membrane)
         self._newton_options = dict(newton_options or {})  # opt-in keywords of gelsurf.newton.newton
         solvers.check(solvers.DEFAULT if solver is None else solver)
         self.temperature = temperature
@@ -164,7 +171,7 @@ class GelProblem:
         self.native_code = native.DEFAULT if native_code is None else bool(native_code)
         self.step_factor = None  # after an sdirk2 step with a tolerance: the suggested next dt / this dt
         self._settled = None  # the solvent taken up by _settle(), until the first step counts it
-        if self.compressible and (membrane is not None or solutes):
+        if self.compressible and (self.membranes or solutes):
             raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
                               "(body.bulk_modulus = inf)")
         T0 = float(temperature(0.0))
@@ -185,22 +192,22 @@ class GelProblem:
             elif isinstance(bc, Clamp):
                 for k in range(mesh.dim):
                     fixed[k].append(bc.boundary)
-        self.resistive = membrane is not None and membrane.k > 0
+        self._surface = self._surface_layout()
         self._potential = {id(bc): self._potential_field(bc) for bc in self.bcs if isinstance(bc, _BATHS + _FLUXES)}
         baths = {(i, edge): [self._where(bc) for bc in self.bcs if isinstance(bc, _BATHS)
                              and self._potential[id(bc)] == i and _is_edge(bc) == edge]
-                 for i in (1, 3) for edge in (False, True)}
+                 for i in [1] + [s for _, s in self._surface if s is not None] for edge in (False, True)}
         names = "xyz"[: mesh.dim]
         V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)},
                         **{f"dirichlet{n}_bbnd": _union(fixed_edges[k]) for k, n in enumerate(names)})
         Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[1, False]), dirichlet_bbnd=_union(baths[1, True]))
         spaces = [V, Q]
-        if membrane is not None:
-            region = mesh.Boundaries(membrane.region)
+        for m, (_, s) in zip(self.membranes, self._surface):
+            region = mesh.Boundaries(m.region)
             spaces.append(ng.H1(mesh, order=order, definedon=region))
-            if self.resistive:
-                spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[3, False]),
-                                    dirichlet_bbnd=_union(baths[3, True])))
+            if s is not None:
+                spaces.append(ng.H1(mesh, order=order - 1, definedon=region, dirichlet=_union(baths[s, False]),
+                                    dirichlet_bbnd=_union(baths[s, True])))
         if self.compressible:
             self._c = len(spaces)  # index of the concentration field
             spaces.append(ng.H1(mesh, order=order - 1))
@@ -214,7 +221,7 @@ class GelProblem:
         self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
         self._chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
                      mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
-        self._chi_s = ng.Parameter(float(membrane.chi_s(T0)) if membrane else 0.0)
+        self._chi_s = tuple(ng.Parameter(float(m.chi_s(T0))) for m in self.membranes)
         self._dt = ng.Parameter(1.0)
         self._bath_dofs = np.zeros(self.space.ndof, dtype=bool)
         for bc in self.bcs:
@@ -223,8 +230,7 @@ class GelProblem:
         self._params = {id(bc): ng.Parameter(0.0) for bc in self.bcs
                         if isinstance(bc, _BATHS + _FLUXES + (Traction,))}
         self.energy_scale = self.integrate(self.body.G / self.body.lambda_o)
-        if membrane is not None:
-            m = membrane
+        for m in self.membranes:
             self.energy_scale += m.Gs * m.h / m.lambda_so * self.integrate(1.0, boundary=m.region)
         frictions = [bc for bc in self.bcs if isinstance(bc, DirectionalFriction)]
         self.contacts = FrictionContacts(self, frictions) if frictions else None
@@ -243,8 +249,8 @@ class GelProblem:
     # --- set-up ---------------------------------------------------------------------
 
     def _where(self, bc):
-        """The region name(s) a condition (or the membrane) acts on."""
-        if bc is self.membrane:
+        """The region name(s) a condition (or a membrane) acts on."""
+        if isinstance(bc, Membrane):
             return bc.region
         return bc.edge if _is_edge(bc) else bc.boundary
 
@@ -253,9 +259,14 @@ class GelProblem:
         return (self.mesh.BBoundaries if _is_edge(bc) else self.mesh.Boundaries)(self._where(bc))
 
     def _check_boundaries(self):
-        regions = list(self.bcs) + ([self.membrane] if self.membrane is not None else [])
-        for bc in regions:
-            if _is_edge(bc) and self.membrane is None and not isinstance(bc, _SUPPORTS):
+        for i, a in enumerate(self.membranes):
+            for b in self.membranes[i + 1:]:
+                shared = sorted(set(a.region.split("|")) & set(b.region.split("|")))
+                if shared:
+                    raise ConfigError(f"the membranes on {a.region!r} and {b.region!r} share the boundary "
+                                      f"{shared[0]!r}: a face carries at most one membrane")
+        for bc in self.bcs + list(self.membranes):
+            if _is_edge(bc) and not self.membranes and not isinstance(bc, _SUPPORTS):
                 raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} acts on the membrane's edge ∂S, "
                                   f"but the problem has no membrane")
             kind, known = (("edge", self.mesh.GetBBoundaries()) if _is_edge(bc)
@@ -266,17 +277,36 @@ class GelProblem:
                 raise MeshError(f"{type(bc).__name__} names {kind} {missing[0]!r}, which the mesh does not have "
                                 f"(it has: {', '.join(sorted(known)) or 'none named'})")
 
+    def _surface_layout(self):
+        """Per membrane, the indices of its fields in the product space: (delta, mu_s or None
+        with continuity `eq:contcond`), after u (0) and mu (1)."""
+        layout, index = [], 2
+        for m in self.membranes:
+            layout.append((index, index + 1 if m.k > 0 else None))
+            index += 2 if m.k > 0 else 1
+        return tuple(layout)
+
     def _potential_field(self, bc):
-        """Index of the field a bath or flux acts on: mu (1), or mu_s (3) on a resistive S."""
-        if not self.resistive:
+        """Index of the field a bath or flux acts on: mu (1), or the mu_s of the resistive
+        membrane whose S it lies on (or whose ∂S an edge condition lies on)."""
+        resistive = [(m, s) for m, (_, s) in zip(self.membranes, self._surface) if s is not None]
+        if not resistive:
             return 1
         if _is_edge(bc):
-            return 3
-        on_s = [n in self.membrane.region.split("|") for n in bc.boundary.split("|")]
-        if any(on_s) and not all(on_s):
-            raise ConfigError(f"{type(bc).__name__} on {bc.boundary!r} must lie either within the membrane region "
-                              f"{self.membrane.region!r} or outside it when the interface resistance k > 0")
-        return 3 if all(on_s) else 1
+            faces = self.mesh.BBoundaries(bc.edge).Neighbours(ng.BND).Mask()
+            on = [(m, s) for m, s in resistive if (faces & self.mesh.Boundaries(m.region).Mask()).NumSet()]
+            if len(on) > 1:
+                raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} borders the resistive membranes "
+                                  f"{on[0][0].region!r} and {on[1][0].region!r}: give it one membrane's edge")
+            return on[0][1] if on else 1
+        for m, s in resistive:
+            on_s = [n in m.region.split("|") for n in bc.boundary.split("|")]
+            if any(on_s) and not all(on_s):
+                raise ConfigError(f"{type(bc).__name__} on {bc.boundary!r} must lie either within the membrane "
+                                  f"region {m.region!r} or outside it when the interface resistance k > 0")
+            if all(on_s):
+                return s
+        return 1
 
     def _dofs_on(self, index, region):
         """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""
@@ -313,12 +343,12 @@ class GelProblem:
             grad_mu = ng.Inv(F.trans * F) * grad_mu
         mobility = c * b.D / (fr.R_GAS * self._T)
         a += self._compiled(-self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w) * ng.dx
-        if self.membrane is not None:
-            potential, test_s = (trial[3], test[3]) if self.resistive else (mu_hat, nu)
-            self._add_membrane_terms(a, u, potential, trial[2], test_s)
-            if self.resistive:
-                ds = ng.ds(definedon=self.mesh.Boundaries(self.membrane.region))
-                a += -self._dt * mus**2 / self.membrane.k * (mu_hat - potential) * (nu - test_s) * w * ds
+        for i, (m, (d, s)) in enumerate(zip(self.membranes, self._surface)):
+            potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
+            self._add_membrane_terms(a, i, u, potential, trial[d], test_s)
+            if s is not None:
+                ds = ng.ds(definedon=self.mesh.Boundaries(m.region))
+                a += -self._dt * mus**2 / m.k * (mu_hat - potential) * (nu - test_s) * w * ds
         for bc in self.bcs:
             if not isinstance(bc, (Traction,) + _FLUXES):
                 continue
@@ -342,17 +372,18 @@ class GelProblem:
         before = concentration(self.previous)
         return before if self.stage is None else before + self._kappa * (concentration(self.stage) - before)
 
-    def _add_membrane_terms(self, a, u, mu_hat, delta, nu):
-        """Membrane energy (`eq:constsurfstress`-`eq:constmusurf` follow from it by
-        differentiation) and surface transport `eq:fluxsurf`, `eq:localmassbalsurf`."""
-        m, kin, mus = self.membrane, self.kin, self.mu_scale
+    def _add_membrane_terms(self, a, i, u, mu_hat, delta, nu):
+        """Membrane ``i``'s energy (`eq:constsurfstress`-`eq:constmusurf` follow from it by
+        differentiation) and surface transport `eq:fluxsurf`, `eq:localmassbalsurf` on its S."""
+        m, kin, mus = self.membranes[i], self.kin, self.mu_scale
         w = kin.weight
         ds = ng.ds(definedon=self.mesh.Boundaries(m.region))
         Fs = kin.surface_F(u)
         Js = area_stretch(Fs)
-        Ws = fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mus * mu_hat, Gs=m.Gs, chi_s=self._chi_s,
-                                      lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T, c_n=m.c_n)
-        cs_prev = self._history(self.surface_concentration)
+        Ws = fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mus * mu_hat, Gs=m.Gs,
+                                      chi_s=self._chi_s[i], lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T,
+                                      c_n=m.c_n)
+        cs_prev = self._history(lambda gf: self._surface_concentration(i, gf))
         mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
         a += ng.Variation(self._compiled((Ws + cs_prev * mus * mu_hat) * w) * ds)
         a += self._compiled(-self._dt * mus**2 * mobility
@@ -364,11 +395,11 @@ class GelProblem:
         if self.compressible:
             self.state.components[self._c].Set(self.body.omega * cm.initial_concentration(self.body.lambda_o,
                                                                                           self.body.omega))
-        if self.membrane is not None:
-            region = self.mesh.Boundaries(self.membrane.region)
-            self.state.components[2].Set(1.0, ng.BND, definedon=region)
-            if self.resistive:
-                self.state.components[3].Set(self.mu_initial / self.mu_scale, ng.BND, definedon=region)
+        for m, (d, s) in zip(self.membranes, self._surface):
+            region = self.mesh.Boundaries(m.region)
+            self.state.components[d].Set(1.0, ng.BND, definedon=region)
+            if s is not None:
+                self.state.components[s].Set(self.mu_initial / self.mu_scale, ng.BND, definedon=region)
         for bc in self.bcs:
             if isinstance(bc, Clamp) and bc.value is not None:
                 _set_on_boundary(self.state.components[0], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
@@ -388,8 +419,8 @@ class GelProblem:
         self._T.Set(T)
         for param, law in self._chi_laws:
             param.Set(float(law(T)))
-        if self.membrane is not None:
-            self._chi_s.Set(float(self.membrane.chi_s(T)))
+        for m, param in zip(self.membranes, self._chi_s):
+            param.Set(float(m.chi_s(T)))
         for bc in self.bcs:
             if isinstance(bc, _BATHS):
                 value = at(bc.mu_e)
@@ -519,7 +550,7 @@ class GelProblem:
             count = parallel.total(part.stop - part.start, self.mesh)
             if count == 0:
                 continue
-            potential = k == 1 or (self.resistive and k == 3) or (self.membrane is not None and k == 2)
+            potential = k == 1 or any(k in fields for fields in self._surface)
             size = parallel.largest(np.abs(np.concatenate([now[part], before[part]])), self.mesh)
             if potential:
                 size = max(size, 1.0)
@@ -554,8 +585,9 @@ class GelProblem:
         if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
             one = ng.GridFunction(self.space)
             one.components[1].Set(1.0)
-            if self.resistive:
-                one.components[3].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(self.membrane.region))
+            for m, (_, s) in zip(self.membranes, self._surface):
+                if s is not None:
+                    one.components[s].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(m.region))
             self._bath_ones = one.vec.FV().NumPy()[self._bath_dofs].copy()
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
@@ -637,24 +669,49 @@ class GelProblem:
             return (gf or self.state).components[self._c] / self.body.omega
         return fr.concentration(self.volume_ratio(gf), self.body.lambda_o, self.body.omega)
 
+    @property
+    def membrane_region(self):
+        """The union of the membranes' regions S ("a|b"; "" without membranes)."""
+        return "|".join(m.region for m in self.membranes)
+
+    def _on_membranes(self, value):
+        """``value(i)`` on membrane i's region, for every membrane, as one coefficient function."""
+        if len(self.membranes) == 1:
+            return value(0)
+        return self.mesh.BoundaryCF({m.region: value(i) for i, m in enumerate(self.membranes)})
+
     def surface_chemical_potential(self, gf=None):
-        """mu_s: the trace of mu (`eq:contcond`), or its own field on a resistive interface."""
-        return self.mu_scale * (gf or self.state).components[3] if self.resistive else self.chemical_potential(gf)
+        """mu_s on every S: the trace of mu (`eq:contcond`), or its own field on a resistive interface."""
+        return self._on_membranes(lambda i: self._surface_potential(i, gf))
+
+    def _surface_potential(self, i, gf=None):
+        s = self._surface[i][1]
+        return self.mu_scale * (gf or self.state).components[s] if s is not None else self.chemical_potential(gf)
 
     def thickness_stretch(self, gf=None):
-        return (gf or self.state).components[2]
+        """delta on every S (`eq:balathick`)."""
+        return self._on_membranes(lambda i: self._thickness_stretch(i, gf))
+
+    def _thickness_stretch(self, i, gf=None):
+        return (gf or self.state).components[self._surface[i][0]]
 
     def area_stretch(self, gf=None):
         return area_stretch(self.kin.surface_F(self.displacement(gf)))
 
     def surface_concentration(self, gf=None):
-        """c_s from `eq:areaconstraint` (mol per reference area of S)."""
-        m = self.membrane
-        return fr.concentration(self.thickness_stretch(gf) * self.area_stretch(gf), m.lambda_so, m.omega_s)
+        """c_s from `eq:areaconstraint` on every S (mol per reference area)."""
+        return self._on_membranes(lambda i: self._surface_concentration(i, gf))
+
+    def _surface_concentration(self, i, gf=None):
+        m = self.membranes[i]
+        return fr.concentration(self._thickness_stretch(i, gf) * self.area_stretch(gf), m.lambda_so, m.omega_s)
 
     def surface_pressure(self, gf=None):
-        m = self.membrane
-        return fr.membrane_pressure(self.thickness_stretch(gf), self.area_stretch(gf), Gs=m.Gs,
+        return self._on_membranes(lambda i: self._surface_pressure(i, gf))
+
+    def _surface_pressure(self, i, gf=None):
+        m = self.membranes[i]
+        return fr.membrane_pressure(self._thickness_stretch(i, gf), self.area_stretch(gf), Gs=m.Gs,
                                     lambda_so=m.lambda_so, h=m.h, c_n=m.c_n)
 
     def pressure(self, gf=None):
@@ -697,10 +754,10 @@ class GelProblem:
         return float(ng.Integrate(ng.CF(cf) * self.kin.weight, self.mesh, region.VB(), definedon=region))
 
     def total_solvent(self):
-        """Solvent in the body plus, if any, in the membrane (mol)."""
+        """Solvent in the body plus in the membranes (mol)."""
         total = self.integrate(self.concentration())
-        if self.membrane is not None:
-            total += self.integrate(self.surface_concentration(), boundary=self.membrane.region)
+        for i, m in enumerate(self.membranes):
+            total += self.integrate(self._surface_concentration(i), boundary=m.region)
         return total
 
     def volume(self):
@@ -710,19 +767,18 @@ class GelProblem:
         """``int psi - mu_e c``: the free energy of gel + bath, non-increasing while the gel
         relaxes in a bath of fixed ``mu_e`` with no external work."""
         total = self.integrate(self.free_energy_density() - mu_e * self.concentration())
-        m = self.membrane
-        if m is not None:
+        for i, m in enumerate(self.membranes):
             Fs = self.kin.surface_F(self.displacement())
-            psi_s = fr.membrane_energy(ng.InnerProduct(Fs, Fs), self.thickness_stretch(), self.area_stretch(),
-                                       Gs=m.Gs, chi_s=self._chi_s, lambda_so=m.lambda_so, h=m.h, omega=m.omega,
+            psi_s = fr.membrane_energy(ng.InnerProduct(Fs, Fs), self._thickness_stretch(i), self.area_stretch(),
+                                       Gs=m.Gs, chi_s=self._chi_s[i], lambda_so=m.lambda_so, h=m.h, omega=m.omega,
                                        T=self._T)
-            total += self.integrate(psi_s - mu_e * self.surface_concentration(), boundary=m.region)
+            total += self.integrate(psi_s - mu_e * self._surface_concentration(i), boundary=m.region)
         return total
 
     def admissible(self):
         """(ok, why): every quadrature point has a finite J > 0 and c > 0 (xi = Jo J - 1 > 0)
-        and, on the membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
-        the time and the worst point.  On a distributed mesh every rank checks its own
+        and, on every membrane, delta > 0, J_s > 0 and c_s > 0.  ``why`` names the quantity,
+        the time and the worst point (and its membrane).  On a distributed mesh every rank checks its own
         elements and all get the same answer (docs/mpi.md)."""
         if self.mesh.comm.size == 1:
             return self._admissible_here()
@@ -746,20 +802,24 @@ class GelProblem:
                     else f"c <= 0 (Omega c = {xi[k]:.4g})" if self.compressible
                     else f"c <= 0 (J = {J[k]:.4g} <= 1/lambda_o^3 = {J[k] / (xi[k] + 1):.4g})")
             return False, f"inadmissible state in the step from t = {self.time:.6g} s: {what} {self._point(k)}"
-        if self.membrane is None or not self._has_membrane_faces():
+        if not self.membranes or not self._has_membrane_faces():
             return True, ""
         delta = self._at_surface_points(fields["delta"])
         Js = self._at_surface_points(fields["J_s"])
-        xi_s = self.membrane.lambda_so**3 * delta * Js - 1
+        if not hasattr(self, "_jso"):  # lambda_so^3 at the surface points (per membrane)
+            self._jso = self._at_surface_points(self._on_membranes(lambda i: ng.CF(self.membranes[i].lambda_so**3)))
+        xi_s = self._jso * delta * Js - 1
         k, finite = _worst(delta, Js, xi_s)
         d, j = delta[k], Js[k]
         if finite and d > 0 and j > 0 and xi_s[k] > 0:
             return True, ""
         what = (f"delta = {d:.4g}, J_s = {j:.4g} not finite" if not finite else f"delta = {d:.4g} <= 0" if d <= 0
                 else f"J_s = {j:.4g} <= 0" if j <= 0 else
-                f"c_s <= 0 (delta J_s = {d * j:.4g} <= 1/lambda_so^3 = {self.membrane.lambda_so**-3:.4g})")
+                f"c_s <= 0 (delta J_s = {d * j:.4g} <= 1/lambda_so^3 = {1 / self._jso[k]:.4g})")
+        where, face = self._point(k, surface=True), self._surface_region(k)
+        region = next(m.region for m in self.membranes if face in m.region.split("|"))
         return False, (f"inadmissible membrane state in the step from t = {self.time:.6g} s: {what} "
-                       f"{self._point(k, surface=True)}")
+                       f"{where}, of the membrane on {region!r}")
 
     def _admissibility_fields(self):
         """J, Omega c (compressible), delta and J_s of the state, as coefficient functions made
@@ -768,28 +828,34 @@ class GelProblem:
             self._checked_fields = {"J": self.volume_ratio()}
             if self.compressible:
                 self._checked_fields["xi"] = self.body.omega * self.concentration()
-            if self.membrane is not None:
+            if self.membranes:
                 self._checked_fields.update(delta=self.thickness_stretch(), J_s=self.area_stretch())
         return self._checked_fields
 
     def _has_membrane_faces(self):
-        """Whether this process's part of the mesh has faces of the membrane (always, serially)."""
+        """Whether this process's part of the mesh has faces of a membrane (always, serially)."""
         if not hasattr(self, "_membrane_faces"):
             self._membrane_faces = self.mesh.comm.size == 1 or bool(
-                np.count_nonzero(self.mesh.Boundaries(self.membrane.region).Mask()))
+                np.count_nonzero(self.mesh.Boundaries(self.membrane_region).Mask()))
         return self._membrane_faces
 
     def _point(self, k, surface=False):
         """'at (x, y, z) = (...) m in region ...': where quadrature point ``k`` of
         :meth:`_at_quadrature_points` (or of :meth:`_at_surface_points`) lies, for messages."""
-        pts = self._qpoints if not surface else self._spoints[0][np.flatnonzero(self._spoints[1])]
-        point = pts[k:k + 1]
+        point = self._qpoints[k:k + 1] if not surface else self._surface_point(k)
         xyz = np.asarray(ng.CF((ng.x, ng.y, ng.z))(point)).ravel()[: self.mesh.dim]
         names = ("r", "z") if self.kin.axisymmetric else ("x", "y", "z")[: self.mesh.dim]
-        vb = ng.BND if surface else ng.VOL
-        region = self.mesh[ng.ElementId(vb, int(point["nr"][0]))].mat
+        region = self._surface_region(k) if surface else self.mesh[ng.ElementId(ng.VOL, int(point["nr"][0]))].mat
         return (f"at ({', '.join(names)}) = ({', '.join(f'{v:.4g}' for v in xyz)}) m (reference), "
                 f"{'boundary' if surface else 'region'} {region!r}")
+
+    def _surface_point(self, k):
+        """Point ``k`` of :meth:`_at_surface_points`."""
+        return self._spoints[0][np.flatnonzero(self._spoints[1])][k:k + 1]
+
+    def _surface_region(self, k):
+        """The boundary name of point ``k`` of :meth:`_at_surface_points`."""
+        return self.mesh[ng.ElementId(ng.BND, int(self._surface_point(k)["nr"][0]))].mat
 
     def _at_quadrature_points(self, cf):
         if not hasattr(self, "_qpoints"):
@@ -798,32 +864,36 @@ class GelProblem:
         return np.asarray(cf(self._qpoints)).ravel()
 
     def _at_surface_points(self, cf):
-        """Values of ``cf`` at the quadrature points of the membrane's boundary elements."""
+        """Values of ``cf`` at the quadrature points of the membranes' boundary elements."""
         if not hasattr(self, "_spoints"):
             et = ng.ET.TRIG if self.mesh.dim == 3 else ng.ET.SEGM
             pts = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.BND)
-            on_s = self.mesh.BoundaryCF({self.membrane.region: 1.0}, default=0.0)
+            on_s = self.mesh.BoundaryCF({self.membrane_region: 1.0}, default=0.0)
             self._spoints = (pts, np.asarray(on_s(pts)).ravel() > 0.5)
         pts, mask = self._spoints
         return np.asarray(cf(pts)).ravel()[mask]
 
     def surface_fields(self):
-        """Membrane fields on S for VTK output (SI units): `eq:areaconstraint`,
+        """Membrane fields on every S for VTK output (SI units): `eq:areaconstraint`,
         `eq:constsurfpress`, `eq:constmusurf`, `eq:constsurfstress`, `eq:fluxsurf`."""
-        m = self.membrane
         delta, Js = self.thickness_stretch(), self.area_stretch()
         Fs = self.kin.surface_F(self.displacement())
         C = Fs.trans * Fs
-        p_s = self.surface_pressure()
-        # dJ_s/dF^ = F^ (I1 I - C_s)/J_s, the 3x3 form of F^ C_s^*/J_s (F^ m = 0)
-        S_s = m.Gs * m.h / m.lambda_so * Fs - p_s * delta * Fs * (ng.Trace(C) * ng.Id(3) - C) / Js
-        c_s = self.surface_concentration()
-        mu_s = self.surface_chemical_potential()
-        h_s = -c_s * m.Ds / (fr.R_GAS * self._T) * self.mu_scale * self.kin.surface_grad(
-            self.state.components[3 if self.resistive else 1])
-        return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": c_s, "mu_s": mu_s,
-                "p_s": p_s, "S_s": S_s, "h_s": h_s,
-                "on_membrane": self.mesh.BoundaryCF({m.region: 1.0}, default=0.0)}
+
+        def stress(i):  # dJ_s/dF^ = F^ (I1 I - C_s)/J_s, the 3x3 form of F^ C_s^*/J_s (F^ m = 0)
+            m = self.membranes[i]
+            return (m.Gs * m.h / m.lambda_so * Fs
+                    - self._surface_pressure(i) * self._thickness_stretch(i) * Fs * (ng.Trace(C) * ng.Id(3) - C) / Js)
+
+        def flux(i):
+            m, s = self.membranes[i], self._surface[i][1]
+            return -self._surface_concentration(i) * m.Ds / (fr.R_GAS * self._T) * self.mu_scale * self.kin.surface_grad(
+                self.state.components[1 if s is None else s])
+
+        return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": self.surface_concentration(),
+                "mu_s": self.surface_chemical_potential(), "p_s": self.surface_pressure(),
+                "S_s": self._on_membranes(stress), "h_s": self._on_membranes(flux),
+                "on_membrane": self.mesh.BoundaryCF({self.membrane_region: 1.0}, default=0.0)}
 
     def fields(self):
         """Named fields for VTK output (SI units)."""

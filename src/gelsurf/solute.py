@@ -1,7 +1,7 @@
 """A transported solute (a drug) carried by the gel without affecting its swelling (SPEC §2.3).
 
 Its normalised concentration ``c`` diffuses in the reference configuration,
-``c_t = D Lap c``, and leaves through the membrane S by the swelling-dependent release
+``c_t = D Lap c``, and leaves through the membranes (their union S) by the swelling-dependent release
 law `eq:drugflux`: ``-D grad c . m = k (J_s delta)^n (c|S - c_ext)`` (the permeability
 ``k`` is that of the membrane at ``J_s delta = 1``, e.g. ``D/h``).  Elsewhere the body is
 closed to it.  The coupling is one-way (the solute reads the membrane's swelling), so
@@ -74,8 +74,8 @@ class SoluteField:
         if scheme not in self.SCHEMES:
             raise ConfigError(f"solute scheme {scheme!r}: expected one of {', '.join(self.SCHEMES)}")
         self.scheme = scheme
-        if problem.membrane is None:
-            raise ConfigError("a solute is released through the membrane (eq:drugflux): the problem has none")
+        if not problem.membranes:
+            raise ConfigError("a solute is released through the membranes (eq:drugflux): the problem has none")
         self.problem, self.solute, self.max_step = problem, solute, max_step
         mesh, w = problem.mesh, problem.kin.weight
         self.space = ng.H1(mesh, order=order)
@@ -83,7 +83,7 @@ class SoluteField:
         self.c.Set(solute.initial)
         self._older, self._last_step = self.c.vec.CreateVector(), None  # c^{n-1} and k_{n-1} (BDF2)
         c, v = self.space.TnT()
-        ds = ng.ds(definedon=mesh.Boundaries(problem.membrane.region))
+        ds = ng.ds(definedon=mesh.Boundaries(problem.membrane_region))
         self._mass_coefficient = ng.Parameter(1.0)  # 1/dt (Euler) or (1 + 2w)/((1 + w) dt) (BDF2)
         self._mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()
         self._matrix = ng.BilinearForm(self._mass_coefficient * c * v * w * ng.dx
@@ -95,8 +95,8 @@ class SoluteField:
 
     @cached_property
     def permeability(self):
-        """``k (J_s delta)^n`` of `eq:drugflux` on S, at the gel's current state (a coefficient
-        function of the state, made once)."""
+        """``k (J_s delta)^n`` of `eq:drugflux` on every S (each with its own delta), at the gel's
+        current state (a coefficient function of the state, made once)."""
         p = self.problem
         return self.solute.k * (p.area_stretch() * p.thickness_stretch()) ** self.solute.n
 
@@ -181,5 +181,5 @@ class SoluteField:
         """Outflow through S, ``int_S k (J_s delta)^n (c - c_ext)`` (per second, in units of c times volume)."""
         p = self.problem
         flux = self.permeability * (self.c - self.solute.c_ext) * p.kin.weight
-        return float(ng.Integrate(flux, p.mesh, ng.BND, definedon=p.mesh.Boundaries(p.membrane.region),
+        return float(ng.Integrate(flux, p.mesh, ng.BND, definedon=p.mesh.Boundaries(p.membrane_region),
                                   order=2 * self.space.globalorder))  # the rule the step's matrix uses

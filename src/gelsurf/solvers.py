@@ -10,7 +10,7 @@ right-preconditioned: relative tolerance ``rtol`` on the true residual ``|r - K 
 free DOFs, default 1e-10, at most ``maxiter`` = 300 iterations) with a multiplicative block
 preconditioner over the fields of the u–mu(–membrane) tangent ``[[A, B^T], [B, -dt K]]``:
 
-1. the membrane's surface fields (delta, and mu_s on a resistive interface): the exact
+1. the membranes' surface fields (delta, and mu_s on a resistive interface): the exact
    factorisation of their block of the tangent (surface-sized; they are strongly coupled to u
    through J_s, so they are solved first and again last, as in a block LDU);
 2. the displacement: a preconditioner (``u_preconditioner``, NGSolve "bddc" by default) of an
@@ -308,15 +308,14 @@ class Iterative:
         s = ng.BilinearForm(Q, symmetric=True)
         s += (p._dt * mus**2 * mobility * ng.InnerProduct(p.kin.grad(q), p.kin.grad(w))
               + mus**2 / (b.omega * slope) * q * w) * p.kin.weight * ng.dx
-        m = p.membrane
-        if m is not None and not p.resistive:
+        for i, m in enumerate(p.membranes):
             ds = ng.ds(definedon=p.mesh.Boundaries(m.region))
-            cs = p.surface_concentration()
-            s += p._dt * mus**2 * cs * m.Ds / (fr.R_GAS * p._T) * ng.InnerProduct(
-                p.kin.surface_grad(q), p.kin.surface_grad(w)) * p.kin.weight * ds
-        if p.resistive:  # the interface exchange (mu - mu_s)/k: its mu-mu part
-            ds = ng.ds(definedon=p.mesh.Boundaries(m.region))
-            s += p._dt * mus**2 / m.k * q * w * p.kin.weight * ds
+            if m.k > 0:  # the interface exchange (mu - mu_s)/k: its mu-mu part
+                s += p._dt * mus**2 / m.k * q * w * p.kin.weight * ds
+            else:
+                cs = p._surface_concentration(i)
+                s += p._dt * mus**2 * cs * m.Ds / (fr.R_GAS * p._T) * ng.InnerProduct(
+                    p.kin.surface_grad(q), p.kin.surface_grad(w)) * p.kin.weight * ds
         pre = ng.Preconditioner(s, "h1amg" if Q.ndof > 2000 else "direct")
         s.Assemble()
         E = self._embedding(1)

@@ -94,7 +94,7 @@ class Crawler:
         problem, temperature = _problem(cfg, mesh_level)
         beam, cyc = cfg["beam"], cfg["cycle"]
         L, tau = beam["length"], cyc["period"]
-        z_axis = beam["height"] / 2 - (beam["beta"] * beam["height"] if problem.membrane is not None else 0.0)  # mid-height
+        z_axis = beam["height"] / 2 - (beam["beta"] * beam["height"] if problem.membranes else 0.0)  # mid-height
         X = np.linspace(0.0, L, AXIS_SAMPLES)
         central = slice(AXIS_SAMPLES // 4, AXIS_SAMPLES - AXIS_SAMPLES // 4)
         series = {k: [] for k in ("t_s", "t_over_tau", "T_K", "chi_s", "x_p_m", "x_a_m", "Lambda_o", "kappa_per_m")}
@@ -108,7 +108,7 @@ class Crawler:
             stretch, kappa = beam_axis.stretch_and_curvature(X[central], x[central], z[central])
             phase = p.time / tau
             for key, value in (("t_s", p.time), ("t_over_tau", phase), ("T_K", float(p._T.Get())),
-                               ("chi_s", float(p._chi_s.Get())), ("x_p_m", p.contacts.position(EDGES["posterior"])),
+                               ("chi_s", float(p._chi_s[0].Get())), ("x_p_m", p.contacts.position(EDGES["posterior"])),
                                ("x_a_m", p.contacts.position(EDGES["anterior"])), ("Lambda_o", stretch),
                                ("kappa_per_m", kappa)):
                 series[key].append(value)
@@ -221,7 +221,7 @@ def _longitudinal_stretch(problem):
 
 def _side_view(problem, X, beam):
     """Deformed (x, z) and longitudinal stretch on a grid of the symmetry face y = 0."""
-    Z = np.linspace(0.0, (1 - (beam["beta"] if problem.membrane is not None else 0.0)) * beam["height"], 7)
+    Z = np.linspace(0.0, (1 - (beam["beta"] if problem.membranes else 0.0)) * beam["height"], 7)
     points = [(xj, 0.0, zi) for zi in Z for xj in X]
     values = parallel.point_values(problem.mesh, [problem.displacement(), _longitudinal_stretch(problem)], points)
     grid = lambda column: values[:, column].reshape(len(Z), len(X))  # noqa: E731

@@ -1,5 +1,5 @@
 """VTK output of a problem's fields (ParaView), one file per written time: the body's
-fields on the volume mesh and, with a membrane, its fields on the boundary mesh."""
+fields on the volume mesh and, with membranes, their fields on the boundary mesh."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ class FieldWriter:
 
     def __init__(self, problem, base, extra=None):
         self._outputs = [(self._vtk(problem, {**problem.fields(), **(extra or {})}, base), ng.VOL)]
-        if problem.membrane is not None:
+        if problem.membranes:
             self._outputs.append((self._vtk(problem, problem.surface_fields(), f"{base}_surface"), ng.BND))
 
     @staticmethod
