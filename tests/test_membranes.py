@@ -127,6 +127,20 @@ def test_checkpoint_round_trip_with_two_membranes_continues_bit_for_bit():
         assert resumed.total_solvent() == run.total_solvent()
 
 
+def test_iterative_path_with_a_continuous_and_a_resistive_membrane_gives_the_direct_solution():
+    """The block preconditioner over u, mu and both membranes' fields (delta_1; delta_2, mu_s2)."""
+    def run(solver):
+        problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY,
+                             CORNER + [Bath(face, Exponential(MU0, MU0 + 2.0, 5.0)) for face in ("xmax", "ymax")],
+                             membrane=[coating("xmax"), coating("ymax", k=1e6)], solver=solver)
+        return problem, history(problem, {"state": lambda p: p.state.vec.FV().NumPy()})
+
+    (_, direct), (iterative, gmres) = run("direct"), run("iterative")
+    assert_same_history(direct, gmres, rtol=1e-6)
+    linear = iterative.linear_solver
+    assert linear.iterations and linear.fallbacks == 0 and max(linear.iterations) < linear.maxiter
+
+
 def test_two_membranes_on_one_face_are_refused_naming_it():
     with pytest.raises(ConfigError, match=r"'ymax\|xmax' and 'xmax\|zmax' share the boundary 'xmax'"):
         GelProblem(structured_box(L, L, L, 1, 1, 1), BODY, CORNER + [Bath("xmax", Constant(MU0))],
