@@ -158,14 +158,15 @@ def test_the_mesh_file_is_found_beside_the_model_file(tmp_path, capsys, cube_mes
     assert code == 0 and result["mesh"]["file"] == str(tmp_path / "models" / "cube.vol")
 
 
-@pytest.mark.parametrize("coated, edges", [(False, False), (True, False), (False, True)])
+@pytest.mark.parametrize("coated, edges", [(0, False), (1, False), (2, False), (0, True)])
 def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated, edges):
     """A ball's octant (curved face, Gmsh 4.1) in a new bath ends at `eq:chemeq2`'s stretch, also when
-    coated with a membrane of its own material (which then swells as the body does), and also when held
+    coated with a membrane of its own material (which then swells as the body does) or with two (the
+    second, thicker and slower, on the plane z = 0, where it meets the first at an edge), and also when held
     by its edges instead of two of its symmetry planes: the x and y axes supported along z, the z axis
     in friction along x (1e3 N/m, a hundred times G R: it sticks, and homogeneous swelling moves no point
-    of an axis off it).  Held by its edges it settles more slowly than the symmetric ball (its probes were
-    still 1.5e-5 off at 4 consolidation times): it runs for 6."""
+    of an axis off it).  Held by its edges, or with the second membrane, it settles more slowly than the
+    symmetric ball (its probes were still 1.5e-5 off at 4 consolidation times): it runs for 6."""
     import functools
 
     from test_mesh_files import gmsh_file, sphere_octant
@@ -178,7 +179,8 @@ def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated
     mu0 = float(bath_potential(lambda_o, G=G, chi=chi, omega=omega, T=T))
     mu1 = -50.0
     tau = (1e-3) ** 2 / consolidation_coefficient(G=G, chi=chi, lambda_o=lambda_o, omega=omega, D=D, T=T)
-    membrane = (f'[[membrane]]\non = "surface"\nGs = {G}\nchi_s = {chi}\nh = 1e-5\nDs = {D}\n' if coated else "")
+    membrane = "".join(f'[[membrane]]\non = "{on}"\nGs = {G}\nchi_s = {chi}\nh = {h}\nDs = {Ds}\n'
+                       for on, h, Ds in [("surface", 1e-5, D), ("zsym", 3e-5, 0.1 * D)][:coated])
     symmetry = "".join(f'[[bc]]\ntype = "symmetry"\non = "{a}sym"\naxis = "{a}"\n' for a in ("y" if edges else "xyz"))
     if edges:
         symmetry += "".join(f'[[bc]]\ntype = "edge_support"\non = "{a}axis"\naxis = "z"\n' for a in "xy")
@@ -189,7 +191,7 @@ def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated
         f"omega = {omega}\nD = {D}\n{membrane}{symmetry}"
         f'[[bc]]\ntype = "bath"\non = "surface"\nmu_e = {{ kind = "exponential", start = {mu0!r}, end = {mu1}, '
         f"tau = {0.1 * tau!r} }}\n[probe.pole]\npoint = [0, 0, 1]\n[probe.inside]\npoint = [0.3, 0.2, 0.1]\n"
-        f"[time]\nt_end = {(6 if edges else 4) * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
+        f"[time]\nt_end = {(6 if edges or coated == 2 else 4) * tau!r}\ndt_initial = {1e-3 * tau!r}\noutputs = 10\n")
     code, result = run_model(tmp_path / "ball.toml", tmp_path / "out")
     assert code == 0
     target = swelling_stretch(mu1, G=G, chi=chi, lambda_o=lambda_o, omega=omega, T=T)
@@ -203,9 +205,8 @@ def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated
             assert probes[f"{name}_u_{axis}"] == pytest.approx((target - 1) * x * 1e-3, rel=1e-5, abs=1e-12)
         assert probes[f"{name}_mu"] == pytest.approx(mu1, rel=1e-5)
         assert probes[f"{name}_J"] == pytest.approx(target**3, rel=1e-5)
-    if coated:
-        (membrane_result,) = result["membranes"]
-        assert membrane_result["on"] == "surface"
+    assert [m["on"] for m in result["membranes"]] == ["surface", "zsym"][:coated]
+    for membrane_result in result["membranes"]:
         # its thickness follows the body's stretch: the same material, free in the same bath
         assert membrane_result["thickness_stretch_mean"] == pytest.approx(target, rel=1e-4)
 

@@ -1,11 +1,13 @@
 """``gelsurf run model --config FILE.toml``: a user's own gel (SPEC §7).
 
 The file names a mesh (Gmsh ``.msh`` or Netgen ``.vol``, :mod:`gelsurf.mesh_files`), a
-material per region of it, a membrane on named boundaries, boundary conditions by name
-(symmetry, clamp, traction, bath, flux), the temperature's history and the time span; see
-docs/model-file.md.  The body starts in its reference state, in equilibrium with the bath
-potential of `eq:chemeq2` at lambda = 1 (every material's must agree).  Outputs: summary.json
-(``volume_m3``, ``volume_ratio``, ``solvent_mol``, per membrane ``thickness_stretch_mean``),
+material per region of it, membranes on named boundaries, boundary conditions by name (on
+boundaries: symmetry, clamp, traction, bath, flux; on edges: supports, friction, baths and
+fluxes of a membrane's edge), solutes released through the membranes (`eq:drugflux`), the
+temperature's history and the time span; see docs/model-file.md.  The body starts in its
+reference state, in equilibrium with the bath potential of `eq:chemeq2` at lambda = 1 (every
+material's must agree).  Outputs: summary.json (``volume_m3``, ``volume_ratio``,
+``solvent_mol``, per membrane ``thickness_stretch_mean``, per solute ``released_percent``),
 timeseries.csv of the same at the recorded times, VTK fields and a PNG of the histories.
 """
 
@@ -263,12 +265,8 @@ def _probes(cfg, problem):
 
 def _membranes(cfg, mu_reference, T0, omega):
     """The :class:`Membrane` of each ``[[membrane]]``, its reference state in the reference bath."""
-    membranes = [coating(m, m["on"], mu_reference, T0, omega, name=f"membrane.{k}")
-                 for k, m in enumerate(cfg["membrane"], 1)]
-    if len(membranes) > 1:
-        raise ConfigError(f"membrane.2: one [[membrane]] per model for now (it may name several boundaries, "
-                          f"joined by |); the file has {len(membranes)}")
-    return membranes
+    return [coating(m, m["on"], mu_reference, T0, omega, name=f"membrane.{k}")
+            for k, m in enumerate(cfg["membrane"], 1)]
 
 
 def _solutes(cfg, membranes):
@@ -315,7 +313,7 @@ def build(cfg):
     body = materials if len(materials) > 1 else next(iter(materials.values()))
     t = cfg["time"]
     problem = GelProblem(mesh, body, bcs, axisymmetric=cfg["mesh"]["axisymmetric"], temperature=temperature,
-                         membrane=membranes[0] if membranes else None, order=cfg["model"]["order"],
+                         membrane=membranes, order=cfg["model"]["order"],
                          solutes=list(solutes.values()), solute_step=t["solute_step"],
                          solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
                          **time_stepping(cfg))
