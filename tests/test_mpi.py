@@ -80,8 +80,9 @@ SHORT = ["time.t_end=2e3", "time.outputs=10"]
 @pytest.mark.parametrize("scenario, settings", [
     ("free-swelling", ["membrane.coated=true", *SHORT]), ("free-swelling", ["geometry.shape='disk'", *SHORT]),
     ("drug-release", []), ("crawler", []), ("bilayer-comparison", ["comparison.chi_s=[0.2, 0.4]"]),
-    ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"])],
-    ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading"])
+    ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"]),
+    ("model", ["time.t_end=50000.0", "time.outputs=5"])],
+    ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading", "model"])
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
     the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
@@ -90,8 +91,12 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     drug release adds the solute's reductions and the r-z section gathered for the figure; the
     crawler the friction edges' reactions (summed over the ranks: the same stick/slide
     decisions) and the beam axis evaluated where each rank holds it; bilayer-comparison both
-    the membrane and the meshed-layer models; spreading its surface probes (NaN outside)."""
+    the membrane and the meshed-layer models; spreading its surface probes (NaN outside); the model
+    file the drug capsule example past its switch-off: a Gmsh mesh read on rank 0, curved by its
+    second-order nodes on each rank, and the rigid-body check over all ranks' DOFs."""
     sets = _sets(settings)
+    if scenario == "model":
+        sets += ["--config", str(Path(__file__).resolve().parents[1] / "examples" / "drug-capsule" / "capsule.toml")]
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
         proc = _gelsurf("run", scenario, "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)

@@ -66,7 +66,7 @@ def _curve(mesh, offsets):
     import ngsolve as ng
 
     field = ng.GridFunction(ng.VectorH1(mesh, order=2))
-    scalar = field.space.components[0]
+    shape = ng.GridFunction(field.space.components[0])  # made on every rank: spaces and fields are collective
     values = field.vec.FV().NumPy()
     block = field.space.ndof // mesh.dim  # VectorH1's DOFs: one block per component
     bubble = None  # the value of an edge's P2 shape at its midpoint
@@ -75,10 +75,9 @@ def _curve(mesh, offsets):
         offset = offsets.get(tuple(0.5 * (ends[0] + ends[1])))
         if offset is None:
             continue
-        (dof,) = scalar.GetDofNrs(edge)
+        (dof,) = shape.space.GetDofNrs(edge)
         if bubble is None:
-            shape = ng.GridFunction(scalar)
-            shape.vec[dof] = 1.0
+            shape.vec.FV().NumPy()[dof] = 1.0  # (item assignment on a distributed vector is collective)
             bubble = shape(mesh(*(0.5 * (ends[0] + ends[1]))))
         values[dof + block * np.arange(mesh.dim)] = np.asarray(offset) / bubble
     mesh.SetDeformation(field)

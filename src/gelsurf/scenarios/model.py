@@ -228,15 +228,18 @@ def _free_motions(problem):
             on_edge = np.array(V.components[0].GetDofs(problem.mesh.BBoundaries(bc.edge)), dtype=bool)
             fixed[AXES[bc.axis] * block:(AXES[bc.axis] + 1) * block] |= on_edge
     dim = 2 if problem.kin.axisymmetric else 3
-    size = max(np.ptp(problem.mesh.ngmesh.Coordinates(), axis=0))
+    mesh = problem.mesh
+    points = mesh.ngmesh.Coordinates()  # this rank's (none on rank 0 of a distributed mesh)
+    size = max(parallel.largest(points[:, k], mesh) + parallel.largest(-points[:, k], mesh) for k in range(dim))
     names = [name for name, _ in RIGID[dim]]
     columns = []
     mode = ng.GridFunction(V)
     for _, field in RIGID[dim]:
         mode.Set(ng.CF(tuple(f / size if isinstance(f, ng.CoefficientFunction) else f for f in field)))
         values = mode.vec.FV().NumPy()
-        columns.append(values[fixed] / max(np.linalg.norm(values), 1e-300))
-    matrix = np.array(columns).T
+        columns.append(values[fixed] / max(np.sqrt(parallel.total(float(values @ values), mesh)), 1e-300))
+    # every rank's rows (a DOF shared by ranks comes once per rank: the rank is the same)
+    matrix = np.concatenate([np.reshape(part, (-1, len(names))) for part in parallel.gather(np.array(columns).T, mesh)])
     if matrix.shape[0] == 0:
         return names
     _, singular, vt = np.linalg.svd(matrix, full_matrices=True)
