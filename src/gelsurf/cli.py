@@ -372,6 +372,12 @@ def _cmd_run_with(args) -> int:
     return 0
 
 
+def _cmd_design(args) -> int:
+    from . import design
+
+    return design.run(args)
+
+
 def _cmd_status(args) -> int:
     from . import status
 
@@ -431,6 +437,25 @@ def build_parser() -> argparse.ArgumentParser:
                           f"{stepping.TASK_MANAGER_MIN_DOFS} DOFs on, sequential below); the results are the same")
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
+
+    ds = sub.add_parser("design", help="optimise a scenario's keys for an objective (scipy, bounded Powell)",
+                        description="Vary keys of SCENARIO within bounds to minimise an objective of its results; "
+                                    "every evaluation is a result folder under DIR/evaluations/ (reused when found "
+                                    "complete), DIR/design.json the best design and every evaluation.")
+    ds.add_argument("scenario", metavar="SCENARIO")
+    ds.add_argument("--vary", action="append", default=[], metavar="KEY=LOW:HIGH",
+                    help="a number key and its bounds (KEY=log:LOW:HIGH on a log scale); repeat for more keys")
+    ds.add_argument("--objective", metavar="NAME",
+                    help="drug-release: release_profile or released_at (with --target); model: a summary.json key "
+                         "to minimise, or max:KEY")
+    ds.add_argument("--target", metavar="FILE.csv", help="target curve: columns time_h,released_percent")
+    ds.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
+    ds.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one key, as for run")
+    ds.add_argument("--mesh", choices=MESH_LEVELS, help="mesh refinement level (default: default)")
+    ds.add_argument("--out", metavar="DIR", help="design folder (default: SCENARIO-design)")
+    ds.add_argument("--resume", metavar="DIR", help="continue the design in DIR, reusing its complete evaluations")
+    ds.add_argument("--budget", type=_whole(1), default=40, metavar="N", help="at most N evaluations (default 40)")
+    ds.set_defaults(func=_cmd_design)
 
     st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",
                         description="One line per run in DIR and its sub-folders (a sweep's runs): running (its "

@@ -1,0 +1,241 @@
+"""``gelsurf design SCENARIO``: the paper's "effective design tool" (its conclusion; issue 18).
+
+It varies configuration keys within bounds (``--vary KEY=LOW:HIGH``, ``KEY=log:LOW:HIGH``) to
+minimise an objective of a scenario's results, by scipy's bounded Powell method (derivative
+free) on the keys scaled to [0, 1].  Every evaluation is a normal result folder under
+``DIR/evaluations/``, named by the hash of its configuration: a repeated or resumed design
+reuses the runs it finds complete.  A run that fails is a bad point (objective
+:data:`FAILED`), never a crash.  ``DIR/design.json`` holds the best design, every evaluation
+and the optimiser's status; ``DIR/design.png`` the objective against evaluation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import load_raw
+from .errors import ConfigError, GelsurfError
+from .output import write_json
+
+FAILED = 1e30  # the objective of an evaluation whose run failed
+REQUEST = "design_request.json"  # the design's arguments, for --resume
+
+
+@dataclass(frozen=True)
+class Variable:
+    """A varied key between ``low`` and ``high``, on a log scale if ``log``."""
+
+    key: str
+    low: float
+    high: float
+    log: bool = False
+
+    def at(self, u):
+        """The key's value at ``u`` in [0, 1]."""
+        return float(self.low * (self.high / self.low) ** u if self.log else self.low + u * (self.high - self.low))
+
+
+def parse_vary(text, schema):
+    """``"KEY=LOW:HIGH"`` or ``"KEY=log:LOW:HIGH"`` as a :class:`Variable` of a numeric key of ``schema``."""
+    key, sep, rest = text.partition("=")
+    parts = rest.split(":")
+    log = parts[0] == "log"
+    parts = parts[1:] if log else parts
+    try:
+        low, high = (float(p) for p in parts)
+    except ValueError:
+        raise ConfigError(f"--vary {text!r}: expected KEY=LOW:HIGH or KEY=log:LOW:HIGH, e.g. "
+                          f"--vary onoff.off_at=3.6e4:5e4") from None
+    field = schema.field(key.strip()) if sep else None
+    if field is None or field.kind not in (float, "history"):  # a history may be a number
+        raise ConfigError(f"--vary {text!r}: {key.strip()!r} is not a number key of this scenario "
+                          f"(gelsurf run SCENARIO --help-config lists them)")
+    if not low < high or (log and not low > 0):
+        raise ConfigError(f"--vary {text!r}: needs LOW < HIGH" + (" and LOW > 0 on a log scale" if log else ""))
+    for value in (low, high):
+        field.check(value, key.strip())
+    return Variable(key.strip(), low, high, log)
+
+
+def _target(path):
+    """(hours, percent) of a target CSV with the columns ``time_h,released_percent``."""
+    if path is None:
+        raise ConfigError("this objective needs --target FILE.csv (columns time_h,released_percent)")
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        hours, percent = (np.array([float(r[k]) for r in rows]) for k in ("time_h", "released_percent"))
+    except (OSError, KeyError, ValueError, TypeError) as err:
+        raise ConfigError(f"--target {path}: expected a CSV file with the columns time_h,released_percent "
+                          f"({type(err).__name__}: {err})") from None
+    if hours.size == 0:
+        raise ConfigError(f"--target {path}: no rows")
+    return hours, percent
+
+
+def _onoff_misfit(folder, target):
+    """The on-off released percent of the drug-release run in ``folder`` minus the target's, at its hours."""
+    with open(Path(folder) / "release_onoff.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    t, released = (np.array([float(r[k]) for r in rows]) for k in ("t_h", "released_percent"))
+    return np.interp(target[0], t, released) - target[1]
+
+
+def _summary_value(summary, key):
+    """The number at the dotted ``key`` of a summary."""
+    value = summary
+    for part in key.split("."):
+        if not isinstance(value, dict) or part not in value:
+            raise ConfigError(f"--objective {key}: summary.json has no {key!r}")
+        value = value[part]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"--objective {key}: summary.json's {key!r} is not a number")
+    return float(value)
+
+
+def objective(scenario, name, target_path=None):
+    """The function (run folder, summary) -> number to minimise for ``--objective name``:
+    drug-release's ``release_profile`` (the root mean square misfit, in percentage points, of
+    the on-off released percent to the target CSV) and ``released_at`` (its largest misfit at
+    the target's hours); for every scenario any number of summary.json by its dotted key:
+    ``KEY`` minimises it, ``max:KEY`` maximises it, ``KEY=VALUE`` hits VALUE (the squared
+    relative misfit)."""
+    if scenario == "drug-release" and name in ("release_profile", "released_at"):
+        target = _target(target_path)
+        if name == "release_profile":
+            return lambda folder, summary: float(np.sqrt(np.mean(_onoff_misfit(folder, target) ** 2)))
+        return lambda folder, summary: float(np.max(np.abs(_onoff_misfit(folder, target))))
+    key, sep, wanted = name.partition("=")
+    if sep:
+        try:
+            wanted = float(wanted)
+        except ValueError:
+            raise ConfigError(f"--objective {name!r}: KEY=VALUE needs a number VALUE") from None
+        if wanted == 0:
+            raise ConfigError(f"--objective {name!r}: the misfit is relative, VALUE must not be 0")
+        return lambda folder, summary: (_summary_value(summary, key) / wanted - 1) ** 2
+    if key.startswith("max:"):
+        return lambda folder, summary: -_summary_value(summary, key[4:])
+    return lambda folder, summary: _summary_value(summary, key)
+
+
+def _hash(scenario, mesh, raw):
+    text = json.dumps({"scenario": scenario, "mesh": mesh, "parameters": raw}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class Design:
+    """One design: evaluations of ``scenario`` with the ``variables`` set, cached under ``out``."""
+
+    def __init__(self, scenario, variables, measure, request, out):
+        self.scenario, self.variables, self.measure = scenario, variables, measure
+        self.request, self.out = request, Path(out)
+        self.evaluations = []
+
+    def evaluate(self, u):
+        """The objective at the scaled point ``u`` (run, or read from a complete run of the same configuration)."""
+        from .cli import _run_one
+
+        values = {v.key: v.at(min(max(x, 0.0), 1.0)) for v, x in zip(self.variables, u)}
+        raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
+        folder = self.out / "evaluations" / _hash(self.scenario.name, self.request["mesh"], raw)
+        started, status, value = time.perf_counter(), "complete", FAILED
+        summary_path = folder / "summary.json"
+        cached = summary_path.exists() and json.loads(summary_path.read_text()).get("status") == "complete"
+        try:
+            if cached:
+                summary = json.loads(summary_path.read_text())
+            else:
+                args = argparse.Namespace(mesh=self.request["mesh"], force=True, checkpoint_every=0)
+                summary = _run_one(self.scenario, raw, self.scenario.schema.parse(raw), folder, args)
+            value = self.measure(folder, summary)
+        except (GelsurfError, FileNotFoundError) as err:  # a configuration the run refuses, too, is a bad point
+            status = f"failed: {err}"
+        wall = time.perf_counter() - started
+        self.evaluations.append({"parameters": values, "objective": value if status == "complete" else None,
+                                 "status": status, "cached": cached, "wall_time_s": wall,
+                                 "directory": str(folder.relative_to(self.out))})
+        shown = ", ".join(f"{k}={v:.6g}" for k, v in values.items())
+        print(f"gelsurf design: {len(self.evaluations)}: {shown} -> "
+              + (f"{value:.6g}" if status == "complete" else status)
+              + (" (cached)" if cached else f" ({wall:.1f} s)"), flush=True)
+        return value if math.isfinite(value) else FAILED
+
+    def optimise(self, budget):
+        """scipy.optimize.minimize, bounded Powell from the centre of the box, at most ``budget`` evaluations."""
+        from scipy.optimize import minimize
+
+        n = len(self.variables)
+        result = minimize(self.evaluate, np.full(n, 0.5), method="Powell", bounds=[(0.0, 1.0)] * n,
+                          options={"maxfev": budget, "xtol": 1e-4, "ftol": 1e-10})
+        done = [e for e in self.evaluations if e["objective"] is not None]
+        if not done:
+            raise GelsurfError(f"design: every one of the {len(self.evaluations)} evaluations failed "
+                               f"(the first: {self.evaluations[0]['status']})")
+        best = min(done, key=lambda e: e["objective"])
+        return {"best": best["parameters"], "objective": best["objective"], "best_directory": best["directory"],
+                "evaluations": self.evaluations, "evaluation_count": len(self.evaluations),
+                "optimizer": {"method": "Powell (scipy.optimize.minimize, bounded)", "success": bool(result.success),
+                              "message": str(result.message), "budget": budget}}
+
+
+def _plot(result, path):
+    from .output import save_figure
+    from .scenarios.plots import _figure
+
+    fig = _figure(figsize=(6, 4))
+    ax = fig.subplots()
+    k = [i + 1 for i, e in enumerate(result["evaluations"]) if e["objective"] is not None]
+    f = [e["objective"] for e in result["evaluations"] if e["objective"] is not None]
+    ax.plot(k, f, "o", ms=4, label="evaluation")
+    ax.plot(k, np.minimum.accumulate(f), "-", label="best so far")
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("objective")
+    if min(f) > 0:
+        ax.set_yscale("log")
+    ax.legend()
+    fig.tight_layout()
+    save_figure(fig, path, dpi=120)
+
+
+def run(args):
+    """``gelsurf design``: the design asked for by ``args`` (or the one in ``--resume DIR``)."""
+    from .cli import _scenario
+
+    if args.resume is not None:
+        out = Path(args.resume)
+        if not (out / REQUEST).exists():
+            raise ConfigError(f"--resume {out}: no design there ({REQUEST} is missing)")
+        request = json.loads((out / REQUEST).read_text())
+    else:
+        if not args.vary or args.objective is None:
+            raise ConfigError("gelsurf design needs --vary KEY=LOW:HIGH (one or more) and --objective NAME")
+        out = Path(args.out or f"{args.scenario}-design")
+        request = {"scenario": args.scenario, "vary": args.vary, "objective": args.objective,
+                   "target": str(Path(args.target).resolve()) if args.target else None,
+                   "config": str(Path(args.config).resolve()) if args.config else None,
+                   "set": args.set, "mesh": args.mesh or "default", "budget": args.budget}
+    scenario = _scenario(request["scenario"])
+    variables = [parse_vary(text, scenario.schema) for text in request["vary"]]
+    measure = objective(scenario.name, request["objective"], request["target"])
+    load_raw(scenario.schema, request["config"], request["set"])  # a bad configuration: refused before any run
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / REQUEST, request)
+    result = Design(scenario, variables, measure, request, out).optimise(request["budget"])
+    result["vary"], result["objective_name"] = request["vary"], request["objective"]
+    result["best"] = {text: result["best"][v.key] for text, v in zip(request["vary"], variables)}
+    write_json(out / "design.json", result)
+    _plot(result, out / "design.png")
+    print(f"gelsurf design: best {result['best']} -> {result['objective']:.6g} after "
+          f"{result['evaluation_count']} evaluations, results in {out}")
+    return 0
+

@@ -1,0 +1,126 @@
+"""``gelsurf design`` (issue 18): bounded optimisation over a scenario's keys finds a known optimum,
+counts a failed run as a bad point, reuses complete evaluations, and refuses bad requests clearly."""
+
+import json
+from dataclasses import dataclass
+
+import pytest
+
+from gelsurf import geometry
+from gelsurf.cli import main
+from gelsurf.config import Field, Schema
+from gelsurf.errors import GelsurfError
+from gelsurf.scenarios import SCENARIOS
+
+OPTIMUM = {"toy.x": 0.3, "toy.y": 0.02}
+
+
+@dataclass(frozen=True)
+class Toy:
+    """A scenario whose summary's ``misfit`` is a smooth bowl with its minimum at OPTIMUM (y on a log
+    scale); its run fails for x > 0.9."""
+
+    name: str = "toy"
+    schema: Schema = Schema([Field("toy.x", default=0.5), Field("toy.y", default=1.0, low=0, low_open=True)])
+
+    def run(self, cfg, out, mesh_level):
+        import math
+
+        x, y = cfg["toy"]["x"], cfg["toy"]["y"]
+        if x > 0.9:
+            raise GelsurfError(f"toy: no run at x = {x}")
+        return {"misfit": (x - OPTIMUM["toy.x"]) ** 2 + 0.1 * math.log(y / OPTIMUM["toy.y"]) ** 2 + 1.0}
+
+
+@pytest.fixture
+def toy(monkeypatch):
+    monkeypatch.setitem(SCENARIOS, "toy", Toy())
+
+
+def design(folder, *extra):
+    return main(["design", "toy", "--vary", "toy.x=0:1", "--vary", "toy.y=log:1e-3:1", "--objective", "misfit",
+                 "--out", str(folder), *extra])
+
+
+def test_the_design_finds_the_optimum_and_keeps_every_evaluation(tmp_path, toy):
+    assert design(tmp_path / "d") == 0
+    result = json.loads((tmp_path / "d" / "design.json").read_text())
+    best = result["best"]
+    assert best["toy.x=0:1"] == pytest.approx(OPTIMUM["toy.x"], abs=0.01)  # 1 % of the range
+    assert abs(__import__("math").log10(best["toy.y=log:1e-3:1"] / OPTIMUM["toy.y"])) < 0.03  # 1 % of 3 decades
+    assert result["objective"] == pytest.approx(1.0, abs=1e-4)
+    evaluations = result["evaluations"]
+    assert result["evaluation_count"] == len(evaluations) <= 40
+    assert all(e["parameters"]["toy.x"] <= 1 and 1e-3 <= e["parameters"]["toy.y"] <= 1 for e in evaluations)
+    for e in evaluations:  # each a normal result folder
+        summary = json.loads((tmp_path / "d" / e["directory"] / "summary.json").read_text())
+        assert summary["status"] == ("complete" if e["objective"] is not None else "failed")
+    assert (tmp_path / "d" / "design.png").stat().st_size > 0
+
+
+def test_a_failed_run_is_a_bad_point_not_a_crash(tmp_path, toy):
+    """Over x in [0.8, 1] the runs above 0.9 fail: they are recorded as failed, and the best design is the
+    lowest x, the nearest to the bowl's centre."""
+    assert main(["design", "toy", "--vary", "toy.x=0.8:1", "--objective", "misfit", "--out", str(tmp_path / "d")]) == 0
+    result = json.loads((tmp_path / "d" / "design.json").read_text())
+    failed = [e for e in result["evaluations"] if e["objective"] is None]
+    assert failed and all(e["parameters"]["toy.x"] > 0.9 and e["status"] == "failed: toy: no run at x = "
+                          f"{e['parameters']['toy.x']}" for e in failed)
+    assert result["best"]["toy.x=0.8:1"] == pytest.approx(0.8, abs=0.002)
+
+
+def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys):
+    assert design(tmp_path / "d", "--budget", "12") == 0
+    first = json.loads((tmp_path / "d" / "design.json").read_text())
+    capsys.readouterr()
+    assert main(["design", "toy", "--resume", str(tmp_path / "d")]) == 0
+    again = json.loads((tmp_path / "d" / "design.json").read_text())
+    assert again["best"] == first["best"] and again["objective"] == first["objective"]
+    assert all(e["cached"] for e in again["evaluations"] if e["objective"] is not None)
+    assert "(cached)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--vary", "toy.x=1:0", "--objective", "misfit"], "--vary 'toy.x=1:0': needs LOW < HIGH"),
+    (["--vary", "toy.x=0-1", "--objective", "misfit"], "expected KEY=LOW:HIGH or KEY=log:LOW:HIGH"),
+    (["--vary", "toy.z=0:1", "--objective", "misfit"], "'toy.z' is not a number key of this scenario"),
+    (["--vary", "toy.y=log:0:1", "--objective", "misfit"], "needs LOW < HIGH and LOW > 0 on a log scale"),
+    (["--vary", "toy.x=0:1"], "gelsurf design needs --vary KEY=LOW:HIGH (one or more) and --objective NAME"),
+    (["--vary", "toy.x=0:1", "--objective", "misfit=0"], "VALUE must not be 0"),
+])
+def test_a_bad_design_request_is_one_clear_error(tmp_path, toy, capsys, argv, message):
+    assert main(["design", "toy", "--out", str(tmp_path / "d"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_an_objective_the_runs_lack_fails_every_evaluation_clearly(tmp_path, toy, capsys):
+    code = main(["design", "toy", "--vary", "toy.x=0:1", "--objective", "nothing", "--budget", "3",
+                 "--out", str(tmp_path / "d")])
+    assert code == 2
+    assert "every one of the" in capsys.readouterr().err
+
+
+def test_drug_release_objectives_need_a_target(tmp_path, capsys):
+    assert main(["design", "drug-release", "--vary", "onoff.off_at=3.6e4:5e4", "--objective", "release_profile",
+                 "--out", str(tmp_path / "d")]) == 2
+    assert "needs --target FILE.csv" in capsys.readouterr().err
+
+
+def test_a_model_design_recovers_the_flux_that_made_a_volume(tmp_path):
+    """The model file (a coarse cube taking up solvent through a face at a flux q): the flux that
+    swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range."""
+    side = 1e-3
+    geometry.box(side, side, side, maxh=side / 2).ngmesh.Save(str(tmp_path / "cube.vol"))
+    q = 3e-4
+    (tmp_path / "cube.toml").write_text(
+        '[mesh]\nfile = "cube.vol"\n[materials.default]\n'
+        + "".join(f'[[bc]]\ntype = "symmetry"\non = "{a}min"\naxis = "{a}"\n' for a in "xyz")
+        + f'[[bc]]\ntype = "flux"\non = "xmax"\nq = {q}\n[time]\nt_end = 300.0\ndt_initial = 30.0\noutputs = 2\n')
+    assert main(["run", "model", "--config", str(tmp_path / "cube.toml"), "--out", str(tmp_path / "ref")]) == 0
+    ratio = json.loads((tmp_path / "ref" / "summary.json").read_text())["volume_ratio"]
+    assert ratio > 1.005  # it swelled (by Omega q A t / V = 0.54 %)
+    assert main(["design", "model", "--config", str(tmp_path / "cube.toml"), "--vary", "bc.4.q=0:6e-4",
+                 "--objective", f"volume_ratio={ratio!r}", "--budget", "30", "--out", str(tmp_path / "d")]) == 0
+    result = json.loads((tmp_path / "d" / "design.json").read_text())
+    assert result["best"]["bc.4.q=0:6e-4"] == pytest.approx(q, abs=0.01 * 6e-4)
