@@ -12,6 +12,7 @@ and the optimiser's status; ``DIR/design.png`` the objective against evaluation.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import hashlib
 import json
@@ -154,9 +155,12 @@ class Design:
         try:
             if cached:
                 summary = json.loads(summary_path.read_text())
-            else:
+            else:  # its progress lines go to HASH.log beside its folder: one line per evaluation here
                 args = argparse.Namespace(mesh=self.request["mesh"], force=True, checkpoint_every=0)
-                summary = _run_one(self.scenario, raw, self.scenario.schema.parse(raw), folder, args)
+                folder.parent.mkdir(parents=True, exist_ok=True)
+                with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
+                        contextlib.redirect_stderr(log):
+                    summary = _run_one(self.scenario, raw, self.scenario.schema.parse(raw), folder, args)
             value = self.measure(folder, summary)
         except (GelsurfError, FileNotFoundError) as err:  # a configuration the run refuses, too, is a bad point
             status = f"failed: {err}"
