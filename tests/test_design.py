@@ -58,6 +58,18 @@ def test_the_design_finds_the_optimum_and_keeps_every_evaluation(tmp_path, toy):
     assert (tmp_path / "d" / "design.png").stat().st_size > 0
 
 
+def test_two_starting_points_reach_the_same_optimum(tmp_path, toy):
+    bests = []
+    for k, start in enumerate((["toy.x=0.05", "toy.y=0.5"], ["toy.x=0.85", "toy.y=0.002"])):
+        assert design(tmp_path / f"d{k}", *(a for s in start for a in ("--start", s))) == 0
+        result = json.loads((tmp_path / f"d{k}" / "design.json").read_text())
+        assert result["evaluations"][0]["parameters"] == pytest.approx(
+            {key: float(value) for key, value in (s.split("=") for s in start)}, rel=1e-12)
+        bests.append(result["best"])
+    assert bests[0]["toy.x=0:1"] == pytest.approx(bests[1]["toy.x=0:1"], abs=0.01)
+    assert abs(__import__("math").log10(bests[0]["toy.y=log:1e-3:1"] / bests[1]["toy.y=log:1e-3:1"])) < 0.03
+
+
 def test_a_failed_run_is_a_bad_point_not_a_crash(tmp_path, toy):
     """Over x in [0.8, 1] the runs above 0.9 fail: they are recorded as failed, and the best design is the
     lowest x, the nearest to the bowl's centre."""
@@ -87,6 +99,8 @@ def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys)
     (["--vary", "toy.y=log:0:1", "--objective", "misfit"], "needs LOW < HIGH and LOW > 0 on a log scale"),
     (["--vary", "toy.x=0:1"], "gelsurf design needs --vary KEY=LOW:HIGH (one or more) and --objective NAME"),
     (["--vary", "toy.x=0:1", "--objective", "misfit=0"], "VALUE must not be 0"),
+    (["--vary", "toy.x=0:1", "--objective", "misfit", "--start", "toy.x=2"], "--start toy.x=2.0 is outside"),
+    (["--vary", "toy.x=0:1", "--objective", "misfit", "--start", "toy.y=0.5"], "--start toy.y: not a key of --vary"),
 ])
 def test_a_bad_design_request_is_one_clear_error(tmp_path, toy, capsys, argv, message):
     assert main(["design", "toy", "--out", str(tmp_path / "d"), *argv]) == 2

@@ -455,6 +455,8 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--out", metavar="DIR", help="design folder (default: SCENARIO-design)")
     ds.add_argument("--resume", metavar="DIR", help="continue the design in DIR, reusing its complete evaluations")
     ds.add_argument("--budget", type=_whole(1), default=40, metavar="N", help="at most N evaluations (default 40)")
+    ds.add_argument("--start", action="append", default=[], metavar="KEY=VALUE",
+                    help="the starting value of a varied key (default: the middle of its range)")
     ds.set_defaults(func=_cmd_design)
 
     st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",

@@ -44,6 +44,13 @@ class Variable:
         """The key's value at ``u`` in [0, 1]."""
         return float(self.low * (self.high / self.low) ** u if self.log else self.low + u * (self.high - self.low))
 
+    def unit(self, value):
+        """The ``u`` in [0, 1] where the key is ``value`` (inside the bounds)."""
+        if not self.low <= value <= self.high:
+            raise ConfigError(f"--start {self.key}={value!r} is outside --vary's bounds [{self.low:g}, {self.high:g}]")
+        return math.log(value / self.low) / math.log(self.high / self.low) if self.log else \
+            (value - self.low) / (self.high - self.low)
+
 
 def parse_vary(text, schema):
     """``"KEY=LOW:HIGH"`` or ``"KEY=log:LOW:HIGH"`` as a :class:`Variable` of a numeric key of ``schema``."""
@@ -174,12 +181,14 @@ class Design:
               + (" (cached)" if cached else f" ({wall:.1f} s)"), flush=True)
         return value if math.isfinite(value) else FAILED
 
-    def optimise(self, budget):
-        """scipy.optimize.minimize, bounded Powell from the centre of the box, at most ``budget`` evaluations."""
+    def optimise(self, budget, start):
+        """scipy.optimize.minimize, bounded Powell from ``start`` ({key: value}; the centre of the
+        box for the keys it lacks), at most ``budget`` evaluations."""
         from scipy.optimize import minimize
 
         n = len(self.variables)
-        result = minimize(self.evaluate, np.full(n, 0.5), method="Powell", bounds=[(0.0, 1.0)] * n,
+        x0 = [v.unit(start[v.key]) if v.key in start else 0.5 for v in self.variables]
+        result = minimize(self.evaluate, x0, method="Powell", bounds=[(0.0, 1.0)] * n,
                           options={"maxfev": budget, "xtol": 1e-4, "ftol": 1e-10})
         done = [e for e in self.evaluations if e["objective"] is not None]
         if not done:
@@ -211,6 +220,15 @@ def _plot(result, path):
     save_figure(fig, path, dpi=120)
 
 
+def _start(text):
+    """``"KEY=VALUE"`` of ``--start`` as (key, number)."""
+    key, sep, value = text.partition("=")
+    try:
+        return key.strip(), float(value)
+    except ValueError:
+        raise ConfigError(f"--start {text!r}: expected KEY=VALUE with a number VALUE") from None
+
+
 def run(args):
     """``gelsurf design``: the design asked for by ``args`` (or the one in ``--resume DIR``)."""
     from .cli import _scenario
@@ -227,14 +245,20 @@ def run(args):
         request = {"scenario": args.scenario, "vary": args.vary, "objective": args.objective,
                    "target": str(Path(args.target).resolve()) if args.target else None,
                    "config": str(Path(args.config).resolve()) if args.config else None,
-                   "set": args.set, "mesh": args.mesh or "default", "budget": args.budget}
+                   "set": args.set, "mesh": args.mesh or "default", "budget": args.budget,
+                   "start": dict(_start(text) for text in args.start)}
     scenario = _scenario(request["scenario"])
     variables = [parse_vary(text, scenario.schema) for text in request["vary"]]
     measure = objective(scenario.name, request["objective"], request["target"])
+    if stray := sorted(set(request["start"]) - {v.key for v in variables}):
+        raise ConfigError(f"--start {stray[0]}: not a key of --vary")
+    for v in variables:  # a start outside the bounds: refused before the folder is made
+        if v.key in request["start"]:
+            v.unit(request["start"][v.key])
     load_raw(scenario.schema, request["config"], request["set"])  # a bad configuration: refused before any run
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / REQUEST, request)
-    result = Design(scenario, variables, measure, request, out).optimise(request["budget"])
+    result = Design(scenario, variables, measure, request, out).optimise(request["budget"], request["start"])
     result["vary"], result["objective_name"] = request["vary"], request["objective"]
     result["best"] = {text: result["best"][v.key] for text, v in zip(request["vary"], variables)}
     write_json(out / "design.json", result)
