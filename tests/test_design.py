@@ -115,6 +115,14 @@ def test_an_objective_the_runs_lack_fails_every_evaluation_clearly(tmp_path, toy
     assert "every one of the" in capsys.readouterr().err
 
 
+def test_the_crawlers_objectives_maximise_its_advance_per_hour_and_per_cycle():
+    from gelsurf.design import objective
+
+    summary = {"advance_per_cycle_mm": 1.5, "period_s": 7200.0}
+    assert objective("crawler", "speed")(None, summary) == pytest.approx(-0.75)  # mm per hour, negated
+    assert objective("crawler", "advance_per_cycle")(None, summary) == pytest.approx(-1.5)
+
+
 def test_drug_release_objectives_need_a_target(tmp_path, capsys):
     assert main(["design", "drug-release", "--vary", "onoff.off_at=3.6e4:5e4", "--objective", "release_profile",
                  "--out", str(tmp_path / "d")]) == 2

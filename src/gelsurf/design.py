@@ -114,9 +114,16 @@ def objective(scenario, name, target_path=None):
     """The function (run folder, summary) -> number to minimise for ``--objective name``:
     drug-release's ``release_profile`` (the root mean square misfit, in percentage points, of
     the on-off released percent to the target CSV) and ``released_at`` (its largest misfit at
-    the target's hours); for every scenario any number of summary.json by its dotted key:
+    the target's hours); the crawler's ``speed`` (its last cycle's advance per hour, mm/h) and
+    ``advance_per_cycle`` (mm), both maximised (their negatives are the objective); for every
+    scenario any number of summary.json by its dotted key:
     ``KEY`` minimises it, ``max:KEY`` maximises it, ``KEY=VALUE`` hits VALUE (the squared
     relative misfit)."""
+    if scenario == "crawler" and name in ("speed", "advance_per_cycle"):  # maximised: their negatives minimised
+        per_cycle = lambda summary: _summary_value(summary, "advance_per_cycle_mm")  # noqa: E731
+        if name == "speed":
+            return lambda folder, summary: -per_cycle(summary) / (_summary_value(summary, "period_s") / 3600)
+        return lambda folder, summary: -per_cycle(summary)
     if scenario == "drug-release" and name in ("release_profile", "released_at"):
         target = _target(target_path)
         if name == "release_profile":
