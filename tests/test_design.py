@@ -90,6 +90,9 @@ def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys)
     assert again["best"] == first["best"] and again["objective"] == first["objective"]
     assert all(e["cached"] for e in again["evaluations"] if e["objective"] is not None)
     assert "(cached)" in capsys.readouterr().out
+    (tmp_path / "d" / "design_request.json").write_text('{"scenario": "toy"}')
+    assert main(["design", "toy", "--resume", str(tmp_path / "d")]) == 2
+    assert "design_request.json is not a design request (it lacks budget, config" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("argv, message", [

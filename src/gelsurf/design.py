@@ -6,7 +6,8 @@ free) on the keys scaled to [0, 1].  Every evaluation is a normal result folder 
 ``DIR/evaluations/``, named by the hash of its configuration: a repeated or resumed design
 reuses the runs it finds complete.  A run that fails is a bad point (objective
 :data:`FAILED`), never a crash.  ``DIR/design.json`` holds the best design, every evaluation
-and the optimiser's status; ``DIR/design.png`` the objective against evaluation.
+and the optimiser's status; ``DIR/design.png`` the objective against evaluation (and the best
+curve beside the target, or the scan of a single key).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from .output import write_json
 
 FAILED = 1e30  # the objective of an evaluation whose run failed
 REQUEST = "design_request.json"  # the design's arguments, for --resume
+KEYS = {"scenario", "vary", "objective", "target", "config", "set", "mesh", "budget", "start"}  # of a request
 
 
 @dataclass(frozen=True)
@@ -208,14 +210,18 @@ class Design:
                               "message": str(result.message), "budget": budget}}
 
 
-def _plot(result, path):
+def _plot(result, path, variables, curve=None):
+    """design.png: the objective against evaluation; beside it the best run's ``curve`` and the
+    target ((hours, percent) pairs) if given, else for one key the objective against its value."""
     from .output import save_figure
     from .scenarios.plots import _figure
 
-    fig = _figure(figsize=(6, 4))
-    ax = fig.subplots()
+    done = [e for e in result["evaluations"] if e["objective"] is not None]
+    beside = curve is not None or len(variables) == 1
+    fig = _figure(figsize=(11 if beside else 6, 4))
+    ax, *bx = fig.subplots(1, 2 if beside else 1, squeeze=False)[0]
     k = [i + 1 for i, e in enumerate(result["evaluations"]) if e["objective"] is not None]
-    f = [e["objective"] for e in result["evaluations"] if e["objective"] is not None]
+    f = [e["objective"] for e in done]
     ax.plot(k, f, "o", ms=4, label="evaluation")
     ax.plot(k, np.minimum.accumulate(f), "-", label="best so far")
     ax.set_xlabel("evaluation")
@@ -223,8 +229,31 @@ def _plot(result, path):
     if min(f) > 0:
         ax.set_yscale("log")
     ax.legend()
+    if curve is not None:
+        (t, released), (hours, percent) = curve
+        bx[0].plot(t, released, "-", label="best design")
+        bx[0].plot(hours, percent, "o", ms=3, label="target")
+        bx[0].set_xlabel("time [h]")
+        bx[0].set_ylabel("released [%] (on-off)")
+        bx[0].legend()
+    elif beside:
+        (v,) = variables
+        bx[0].plot([e["parameters"][v.key] for e in done], f, "o", ms=4)
+        bx[0].set_xscale("log" if v.log else "linear")
+        bx[0].set_xlabel(v.key)
+        bx[0].set_ylabel("objective")
     fig.tight_layout()
     save_figure(fig, path, dpi=120)
+
+
+def _best_curve(request, out, result):
+    """(the best run's on-off release curve, the target) for drug-release's target objectives, else None."""
+    if request["scenario"] != "drug-release" or request["objective"] not in ("release_profile", "released_at"):
+        return None
+    with open(out / result["best_directory"] / "release_onoff.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    curve = tuple(np.array([float(r[k]) for r in rows]) for k in ("t_h", "released_percent"))
+    return curve, _target(request["target"])
 
 
 def _start(text):
@@ -244,7 +273,12 @@ def run(args):
         out = Path(args.resume)
         if not (out / REQUEST).exists():
             raise ConfigError(f"--resume {out}: no design there ({REQUEST} is missing)")
-        request = json.loads((out / REQUEST).read_text())
+        try:
+            request = json.loads((out / REQUEST).read_text())
+        except (OSError, ValueError) as err:
+            raise ConfigError(f"--resume {out}: cannot read {REQUEST} ({err})") from None
+        if missing := sorted(KEYS - set(request) if isinstance(request, dict) else KEYS):
+            raise ConfigError(f"--resume {out}: {REQUEST} is not a design request (it lacks {', '.join(missing)})")
     else:
         if not args.vary or args.objective is None:
             raise ConfigError("gelsurf design needs --vary KEY=LOW:HIGH (one or more) and --objective NAME")
@@ -269,7 +303,7 @@ def run(args):
     result["vary"], result["objective_name"] = request["vary"], request["objective"]
     result["best"] = {text: result["best"][v.key] for text, v in zip(request["vary"], variables)}
     write_json(out / "design.json", result)
-    _plot(result, out / "design.png")
+    _plot(result, out / "design.png", variables, _best_curve(request, out, result))
     print(f"gelsurf design: best {result['best']} -> {result['objective']:.6g} after "
           f"{result['evaluation_count']} evaluations, results in {out}")
     return 0
