@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
-import hashlib
 import json
 import math
 import time
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .checkpoint import config_hash
 from .config import load_raw
 from .errors import ConfigError, GelsurfError
 from .output import write_json
@@ -76,14 +76,19 @@ def parse_vary(text, schema):
     return Variable(key.strip(), low, high, log)
 
 
+def _columns(path, *keys):
+    """The columns ``keys`` of the CSV file ``path``, as arrays."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return tuple(np.array([float(r[k]) for r in rows]) for k in keys)
+
+
 def _target(path):
     """(hours, percent) of a target CSV with the columns ``time_h,released_percent``."""
     if path is None:
         raise ConfigError("this objective needs --target FILE.csv (columns time_h,released_percent)")
     try:
-        with open(path, newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        hours, percent = (np.array([float(r[k]) for r in rows]) for k in ("time_h", "released_percent"))
+        hours, percent = _columns(path, "time_h", "released_percent")
     except (OSError, KeyError, ValueError, TypeError) as err:
         raise ConfigError(f"--target {path}: expected a CSV file with the columns time_h,released_percent "
                           f"({type(err).__name__}: {err})") from None
@@ -92,12 +97,14 @@ def _target(path):
     return hours, percent
 
 
+def _onoff_curve(folder):
+    """(hours, released percent) of the on-off mode of the drug-release run in ``folder``."""
+    return _columns(Path(folder) / "release_onoff.csv", "t_h", "released_percent")
+
+
 def _onoff_misfit(folder, target):
     """The on-off released percent of the drug-release run in ``folder`` minus the target's, at its hours."""
-    with open(Path(folder) / "release_onoff.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    t, released = (np.array([float(r[k]) for r in rows]) for k in ("t_h", "released_percent"))
-    return np.interp(target[0], t, released) - target[1]
+    return np.interp(target[0], *_onoff_curve(folder)) - target[1]
 
 
 def _summary_value(summary, key):
@@ -145,11 +152,6 @@ def objective(scenario, name, target_path=None):
     return lambda folder, summary: _summary_value(summary, key)
 
 
-def _hash(scenario, mesh, raw):
-    text = json.dumps({"scenario": scenario, "mesh": mesh, "parameters": raw}, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
 class Design:
     """One design: evaluations of ``scenario`` with the ``variables`` set, cached under ``out``."""
 
@@ -164,14 +166,13 @@ class Design:
 
         values = {v.key: v.at(min(max(x, 0.0), 1.0)) for v, x in zip(self.variables, u)}
         raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
-        folder = self.out / "evaluations" / _hash(self.scenario.name, self.request["mesh"], raw)
+        run = {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw}
+        folder = self.out / "evaluations" / config_hash(run)[:16]
         started, status, value = time.perf_counter(), "complete", FAILED
-        summary_path = folder / "summary.json"
-        cached = summary_path.exists() and json.loads(summary_path.read_text()).get("status") == "complete"
+        summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
+        cached = summary.get("status") == "complete"
         try:
-            if cached:
-                summary = json.loads(summary_path.read_text())
-            else:  # its progress lines go to HASH.log beside its folder: one line per evaluation here
+            if not cached:  # its progress lines go to HASH.log beside its folder: one line per evaluation here
                 args = argparse.Namespace(mesh=self.request["mesh"], force=True, checkpoint_every=0)
                 folder.parent.mkdir(parents=True, exist_ok=True)
                 with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
@@ -250,10 +251,7 @@ def _best_curve(request, out, result):
     """(the best run's on-off release curve, the target) for drug-release's target objectives, else None."""
     if request["scenario"] != "drug-release" or request["objective"] not in ("release_profile", "released_at"):
         return None
-    with open(out / result["best_directory"] / "release_onoff.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    curve = tuple(np.array([float(r[k]) for r in rows]) for k in ("t_h", "released_percent"))
-    return curve, _target(request["target"])
+    return _onoff_curve(out / result["best_directory"]), _target(request["target"])
 
 
 def _start(text):

@@ -294,10 +294,9 @@ def _recorded_times(cfg, dt0, t_end):
 
 
 class Setup(NamedTuple):
-    """A model file's problem, its membranes, its solutes by name and its regions' materials."""
+    """A model file's problem, its solutes by name and its regions' materials."""
 
     problem: GelProblem
-    membranes: list
     solutes: dict
     materials: dict
 
@@ -323,7 +322,7 @@ def build(cfg):
     if free := _free_motions(problem):
         raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): add symmetry or clamp "
                           f"conditions that remove it")
-    return Setup(problem, membranes, solutes, materials)
+    return Setup(problem, solutes, materials)
 
 
 @dataclass(frozen=True)
@@ -335,7 +334,8 @@ class Model:
     def run(self, cfg, out, mesh_level):
         started = time.perf_counter()
         setup = build(cfg)
-        problem, membranes, solutes, t = setup.problem, setup.membranes, setup.solutes, cfg["time"]
+        problem, solutes, t = setup.problem, setup.solutes, cfg["time"]
+        membranes = problem.membranes
         temperature, mesh = cfg["temperature"]["T"], problem.mesh
         t_end = t["t_end"]
         dt0 = t["dt_initial"] or 1e-4 * t_end
