@@ -2,8 +2,14 @@
 counts a failed run as a bad point, reuses complete evaluations, and refuses bad requests clearly."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
 from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from gelsurf import geometry
@@ -104,6 +110,7 @@ def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys)
     (["--vary", "toy.x=0:1", "--objective", "misfit=0"], "VALUE must not be 0"),
     (["--vary", "toy.x=0:1", "--objective", "misfit", "--start", "toy.x=2"], "--start toy.x=2.0 is outside"),
     (["--vary", "toy.x=0:1", "--objective", "misfit", "--start", "toy.y=0.5"], "--start toy.y: not a key of --vary"),
+    (["--vary", "toy.x=0:1", "--objective", "misfit", "--method", "least-squares"], "misfit is not a misfit"),
 ])
 def test_a_bad_design_request_is_one_clear_error(tmp_path, toy, capsys, argv, message):
     assert main(["design", "toy", "--out", str(tmp_path / "d"), *argv]) == 2
@@ -122,8 +129,21 @@ def test_the_crawlers_objectives_maximise_its_advance_per_hour_and_per_cycle():
     from gelsurf.design import objective
 
     summary = {"advance_per_cycle_mm": 1.5, "period_s": 7200.0}
-    assert objective("crawler", "speed")(None, summary) == pytest.approx(-0.75)  # mm per hour, negated
-    assert objective("crawler", "advance_per_cycle")(None, summary) == pytest.approx(-1.5)
+    assert objective("crawler", "speed").measure(None, summary) == pytest.approx(-0.75)  # mm per hour, negated
+    assert objective("crawler", "advance_per_cycle").measure(None, summary) == pytest.approx(-1.5)
+
+
+def test_the_bilayers_curvature_objective_is_the_membrane_models_relative_misfit_at_its_chi_s():
+    from gelsurf.design import objective
+
+    rows = [{"chi_s": 0.2, "membrane": {"kappa_per_m": 0.0}}, {"chi_s": 0.5, "membrane": {"kappa_per_m": 44.0}}]
+    goal = objective("bilayer-comparison", "curvature=40@0.5")
+    assert goal.residual and goal.measure(None, {"rows": rows}) == pytest.approx([0.1])
+    with pytest.raises(GelsurfError, match=r"chi_s = 0.45 is not one of comparison.chi_s \(0.2, 0.5\)"):
+        objective("bilayer-comparison", "curvature=40@0.45").measure(None, {"rows": rows})
+    for bad in ("curvature=40", "curvature=x@0.5", "curvature=0@0.5"):
+        with pytest.raises(GelsurfError, match="curvature"):
+            objective("bilayer-comparison", bad)
 
 
 def test_drug_release_objectives_need_a_target(tmp_path, capsys):
@@ -132,9 +152,11 @@ def test_drug_release_objectives_need_a_target(tmp_path, capsys):
     assert "needs --target FILE.csv" in capsys.readouterr().err
 
 
-def test_a_model_design_recovers_the_flux_that_made_a_volume(tmp_path):
+def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_sigterm(tmp_path):
     """The model file (a coarse cube taking up solvent through a face at a flux q): the flux that
-    swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range."""
+    swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range,
+    by least squares.  The same design stopped by SIGTERM after two evaluations, then resumed,
+    reuses them and makes the uninterrupted design's evaluations and finds its flux."""
     side = 1e-3
     geometry.box(side, side, side, maxh=side / 2).ngmesh.Save(str(tmp_path / "cube.vol"))
     q = 3e-4
@@ -145,7 +167,52 @@ def test_a_model_design_recovers_the_flux_that_made_a_volume(tmp_path):
     assert main(["run", "model", "--config", str(tmp_path / "cube.toml"), "--out", str(tmp_path / "ref")]) == 0
     ratio = json.loads((tmp_path / "ref" / "summary.json").read_text())["volume_ratio"]
     assert ratio > 1.005  # it swelled (by Omega q A t / V = 0.54 %)
-    assert main(["design", "model", "--config", str(tmp_path / "cube.toml"), "--vary", "bc.4.q=0:6e-4",
-                 "--objective", f"volume_ratio={ratio!r}", "--budget", "30", "--out", str(tmp_path / "d")]) == 0
+    argv = ["design", "model", "--config", str(tmp_path / "cube.toml"), "--vary", "bc.4.q=0:6e-4",
+            "--objective", f"volume_ratio={ratio!r}", "--budget", "30"]
+    assert main([*argv, "--out", str(tmp_path / "d")]) == 0
     result = json.loads((tmp_path / "d" / "design.json").read_text())
     assert result["best"]["bc.4.q=0:6e-4"] == pytest.approx(q, abs=0.01 * 6e-4)
+    assert result["optimizer"]["method"].startswith("least squares")
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1] / "src"),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-m", "gelsurf", *argv, "--out", str(tmp_path / "s")], env=env,
+                            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for line in proc.stdout:
+        if line.startswith("gelsurf design: 2:"):
+            proc.send_signal(signal.SIGTERM)
+            break
+    _, err = proc.communicate()
+    assert proc.returncode == 143
+    assert "design stopped by SIGTERM after" in err and f"--resume {tmp_path / 's'}" in err
+    assert "Traceback" not in err and err.count("\n") == 1
+    assert not (tmp_path / "s" / "design.json").exists()  # nothing looks complete
+    assert main(["design", "model", "--resume", str(tmp_path / "s")]) == 0
+    resumed = json.loads((tmp_path / "s" / "design.json").read_text())
+    assert all(e["cached"] for e in resumed["evaluations"][:2])
+    flux = lambda design: [e["parameters"]["bc.4.q"] for e in design["evaluations"]]  # noqa: E731
+    assert flux(resumed) == pytest.approx(flux(result), rel=1e-9)
+
+
+def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
+    """drug-release, coarse mesh: the on-off curve of a run switched off at 10 h and on at 20 h is
+    the target; least squares (its differences in two worker processes) finds both times again
+    within 1 % of their ranges, from the centre of the box and from a corner of it."""
+    true = {"onoff.off_at": 10 * 3600.0, "onoff.on_at": 20 * 3600.0}
+    ranges = {"onoff.off_at": (6 * 3600.0, 16 * 3600.0), "onoff.on_at": (18 * 3600.0, 30 * 3600.0)}
+    assert main(["run", "drug-release", "--mesh", "coarse", "--out", str(tmp_path / "truth"),
+                 *(f"--set={k}={v!r}" for k, v in true.items())]) == 0
+    hours, percent = np.loadtxt(tmp_path / "truth" / "release_onoff.csv", delimiter=",", skiprows=1,
+                                usecols=(0, 2), unpack=True)
+    target = np.arange(1.0, 37.0)
+    np.savetxt(tmp_path / "target.csv", np.column_stack([target, np.interp(target, hours, percent)]),
+               delimiter=",", header="time_h,released_percent", comments="")
+    vary = [f"--vary={k}={lo!r}:{hi!r}" for k, (lo, hi) in ranges.items()]
+    for name, start in (("centre", []), ("corner", ["--start=onoff.off_at=54000", "--start=onoff.on_at=68400"])):
+        assert main(["design", "drug-release", "--mesh", "coarse", "--objective", "release_profile", "--target",
+                     str(tmp_path / "target.csv"), "--jobs", "2", *vary, *start, "--out", str(tmp_path / name)]) == 0
+        result = json.loads((tmp_path / name / "design.json").read_text())
+        best = {text.partition("=")[0]: value for text, value in result["best"].items()}
+        for key, (lo, hi) in ranges.items():
+            assert abs(best[key] - true[key]) < 0.01 * (hi - lo), (name, key, best[key])
+        assert result["objective"] < 0.05  # percentage points, root mean square over the 36 hours

@@ -438,7 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--help-config", action="store_true", help="list the scenario's configuration keys")
     run.set_defaults(func=_cmd_run)
 
-    ds = sub.add_parser("design", help="optimise a scenario's keys for an objective (scipy, bounded Powell)",
+    ds = sub.add_parser("design", help="optimise a scenario's keys for an objective (scipy, bounded)",
                         description="Vary keys of SCENARIO within bounds to minimise an objective of its results; "
                                     "every evaluation is a result folder under DIR/evaluations/ (reused when found "
                                     "complete), DIR/design.json the best design and every evaluation.")
@@ -446,8 +446,9 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--vary", action="append", default=[], metavar="KEY=LOW:HIGH",
                     help="a number key and its bounds (KEY=log:LOW:HIGH on a log scale); repeat for more keys")
     ds.add_argument("--objective", metavar="NAME",
-                    help="drug-release: release_profile or released_at (with --target); model: a summary.json key "
-                         "to minimise, or max:KEY")
+                    help="drug-release: release_profile or released_at (with --target); crawler: speed or "
+                         "advance_per_cycle; bilayer-comparison: curvature=KAPPA@CHI_S; every scenario: a "
+                         "summary.json key KEY to minimise, max:KEY, or KEY=VALUE to hit")
     ds.add_argument("--target", metavar="FILE.csv", help="target curve: columns time_h,released_percent")
     ds.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
     ds.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one key, as for run")
@@ -457,6 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--budget", type=_whole(1), default=40, metavar="N", help="at most N evaluations (default 40)")
     ds.add_argument("--start", action="append", default=[], metavar="KEY=VALUE",
                     help="the starting value of a varied key (default: the middle of its range)")
+    ds.add_argument("--method", choices=("least-squares", "powell"),
+                    help="the optimiser (default: least-squares for a misfit to a target, else powell)")
+    ds.add_argument("--jobs", type=_whole(1), metavar="N",
+                    help="least squares: run N evaluations at a time in worker processes (default: one per "
+                         "--vary, up to the cores)")
     ds.set_defaults(func=_cmd_design)
 
     st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",

@@ -1,13 +1,15 @@
 """``gelsurf design SCENARIO``: the paper's "effective design tool" (its conclusion; issue 18).
 
 It varies configuration keys within bounds (``--vary KEY=LOW:HIGH``, ``KEY=log:LOW:HIGH``) to
-minimise an objective of a scenario's results, by scipy's bounded Powell method (derivative
-free) on the keys scaled to [0, 1].  Every evaluation is a normal result folder under
-``DIR/evaluations/``, named by the hash of its configuration: a repeated or resumed design
-reuses the runs it finds complete.  A run that fails is a bad point (objective
-:data:`FAILED`), never a crash.  ``DIR/design.json`` holds the best design, every evaluation
-and the optimiser's status; ``DIR/design.png`` the objective against evaluation (and the best
-curve beside the target, or the scan of a single key).
+minimise an objective of a scenario's results, on the keys scaled to [0, 1]: a misfit to a
+target (a curve, a value) by bounded least squares (scipy's trust-region reflective method,
+its forward differences run side by side in worker processes), any other objective by
+scipy's bounded Powell method (derivative free).  Every evaluation is a normal result folder
+under ``DIR/evaluations/``, named by the hash of its configuration: a repeated or resumed
+design reuses the runs it finds complete.  A run that fails is a bad point, never a crash.
+``DIR/design.json`` holds the best design, every evaluation and the optimiser's status;
+``DIR/design.png`` the objective against evaluation (and the best curve beside the target,
+or the scan of a single key).
 """
 
 from __future__ import annotations
@@ -17,20 +19,26 @@ import contextlib
 import csv
 import json
 import math
+import multiprocessing
+import os
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable, NamedTuple
 
 import numpy as np
 
-from .checkpoint import config_hash
+from .checkpoint import Interrupted, config_hash
 from .config import load_raw
 from .errors import ConfigError, GelsurfError
 from .output import write_json
 
 FAILED = 1e30  # the objective of an evaluation whose run failed
+METHODS = ("least-squares", "powell")
 REQUEST = "design_request.json"  # the design's arguments, for --resume
-KEYS = {"scenario", "vary", "objective", "target", "config", "set", "mesh", "budget", "start"}  # of a request
+KEYS = {"scenario", "vary", "objective", "target", "config", "set", "mesh", "budget", "start", "method",
+        "jobs"}  # of a request
 
 
 @dataclass(frozen=True)
@@ -119,96 +127,225 @@ def _summary_value(summary, key):
     return float(value)
 
 
+def _number(text, name):
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"--objective {name!r}: {text!r} is not a number") from None
+
+
+def _curvature_at(summary, chi_s):
+    """The membrane model's curvature (1/m) at the coating's ``chi_s`` in a bilayer-comparison summary."""
+    for row in summary["rows"]:
+        if abs(row["chi_s"] - chi_s) <= 1e-12:
+            return row["membrane"]["kappa_per_m"]
+    listed = ", ".join(f"{row['chi_s']:g}" for row in summary["rows"])
+    raise ConfigError(f"--objective curvature: chi_s = {chi_s:g} is not one of comparison.chi_s ({listed})")
+
+
+class Objective(NamedTuple):
+    """``measure(folder, summary)``: the number to minimise or, if ``residual``, the misfits
+    whose root mean square is minimised (by least squares)."""
+
+    measure: Callable
+    residual: bool = False
+
+    def value(self, measured):
+        return float(np.sqrt(np.mean(np.square(measured)))) if self.residual else float(measured)
+
+
 def objective(scenario, name, target_path=None):
-    """The function (run folder, summary) -> number to minimise for ``--objective name``:
-    drug-release's ``release_profile`` (the root mean square misfit, in percentage points, of
-    the on-off released percent to the target CSV) and ``released_at`` (its largest misfit at
-    the target's hours); the crawler's ``speed`` (its last cycle's advance per hour, mm/h) and
-    ``advance_per_cycle`` (mm), both maximised (their negatives are the objective); for every
-    scenario any number of summary.json by its dotted key:
-    ``KEY`` minimises it, ``max:KEY`` maximises it, ``KEY=VALUE`` hits VALUE (the squared
-    relative misfit)."""
+    """The :class:`Objective` of ``--objective name``: drug-release's ``release_profile`` (the
+    misfits, in percentage points, of the on-off released percent to the target CSV at its
+    hours) and ``released_at`` (their largest magnitude); the crawler's ``speed`` (its last
+    cycle's advance per hour, mm/h) and ``advance_per_cycle`` (mm), both maximised (their
+    negatives are the objective); bilayer-comparison's ``curvature=KAPPA@CHI_S`` (the membrane
+    model's kappa at chi_s relative to KAPPA, minus 1); for every scenario any number of
+    summary.json by its dotted key: ``KEY`` minimises it, ``max:KEY`` maximises it,
+    ``KEY=VALUE`` hits VALUE (the relative misfit)."""
     if scenario == "crawler" and name in ("speed", "advance_per_cycle"):  # maximised: their negatives minimised
         per_cycle = lambda summary: _summary_value(summary, "advance_per_cycle_mm")  # noqa: E731
         if name == "speed":
-            return lambda folder, summary: -per_cycle(summary) / (_summary_value(summary, "period_s") / 3600)
-        return lambda folder, summary: -per_cycle(summary)
+            return Objective(lambda folder, summary: -per_cycle(summary) / (_summary_value(summary, "period_s") / 3600))
+        return Objective(lambda folder, summary: -per_cycle(summary))
     if scenario == "drug-release" and name in ("release_profile", "released_at"):
         target = _target(target_path)
         if name == "release_profile":
-            return lambda folder, summary: float(np.sqrt(np.mean(_onoff_misfit(folder, target) ** 2)))
-        return lambda folder, summary: float(np.max(np.abs(_onoff_misfit(folder, target))))
+            return Objective(lambda folder, summary: _onoff_misfit(folder, target), residual=True)
+        return Objective(lambda folder, summary: float(np.max(np.abs(_onoff_misfit(folder, target)))))
     key, sep, wanted = name.partition("=")
+    if scenario == "bilayer-comparison" and key == "curvature":
+        kappa, at, chi_s = wanted.partition("@")
+        if not (sep and at):
+            raise ConfigError(f"--objective {name!r}: expected curvature=KAPPA@CHI_S, e.g. curvature=40@0.5")
+        kappa, chi_s = _number(kappa, name), _number(chi_s, name)
+        if kappa == 0:
+            raise ConfigError(f"--objective {name!r}: the misfit is relative, KAPPA must not be 0")
+        return Objective(lambda folder, summary: np.array([_curvature_at(summary, chi_s) / kappa - 1]), residual=True)
     if sep:
-        try:
-            wanted = float(wanted)
-        except ValueError:
-            raise ConfigError(f"--objective {name!r}: KEY=VALUE needs a number VALUE") from None
+        wanted = _number(wanted, name)
         if wanted == 0:
             raise ConfigError(f"--objective {name!r}: the misfit is relative, VALUE must not be 0")
-        return lambda folder, summary: (_summary_value(summary, key) / wanted - 1) ** 2
+        return Objective(lambda folder, summary: np.array([_summary_value(summary, key) / wanted - 1]), residual=True)
     if key.startswith("max:"):
-        return lambda folder, summary: -_summary_value(summary, key[4:])
-    return lambda folder, summary: _summary_value(summary, key)
+        return Objective(lambda folder, summary: -_summary_value(summary, key[4:]))
+    return Objective(lambda folder, summary: _summary_value(summary, key))
+
+
+def _evaluate_run(scenario_name, mesh, raw, folder):
+    """Run one evaluation of ``scenario_name`` into ``folder``, its progress into ``folder``.log
+    (in this process or a worker): (its summary, None), or (None, why it failed)."""
+    from .cli import _run_one, _scenario
+
+    scenario, folder = _scenario(scenario_name), Path(folder)
+    args = argparse.Namespace(mesh=mesh, force=True, checkpoint_every=0)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
+            contextlib.redirect_stderr(log):
+        try:
+            return _run_one(scenario, raw, scenario.schema.parse(raw), folder, args), None
+        except GelsurfError as err:  # a configuration the run refuses, too, is a bad point
+            return None, str(err)
+
+
+class _Budget(Exception):
+    """The design has made its ``--budget`` evaluations."""
+
+
+STEP = 0.01  # forward-difference step of least squares, in the keys scaled to [0, 1]
 
 
 class Design:
-    """One design: evaluations of ``scenario`` with the ``variables`` set, cached under ``out``."""
+    """One design: evaluations of ``scenario`` with the ``variables`` set, cached under ``out``,
+    ``jobs`` of them at a time (in worker processes if ``jobs`` > 1)."""
 
-    def __init__(self, scenario, variables, measure, request, out):
-        self.scenario, self.variables, self.measure = scenario, variables, measure
-        self.request, self.out = request, Path(out)
-        self.evaluations = []
+    def __init__(self, scenario, variables, objective, request, out, jobs=1):
+        self.scenario, self.variables, self.objective = scenario, variables, objective
+        self.request, self.out, self.jobs = request, Path(out), jobs
+        self.evaluations, self.seen, self.pool = [], {}, None
 
-    def evaluate(self, u):
-        """The objective at the scaled point ``u`` (run, or read from a complete run of the same configuration)."""
-        from .cli import _run_one
+    def evaluate(self, points):
+        """(objective, measured) at each scaled point (run, or read from a complete run of
+        the same configuration), the new runs ``jobs`` at a time."""
+        points = [tuple(float(min(max(x, 0.0), 1.0)) for x in u) for u in points]
+        new = list(dict.fromkeys(u for u in points if u not in self.seen))
+        if len(self.evaluations) + len(new) > self.request["budget"]:
+            raise _Budget
+        todo = []
+        for u in new:
+            values = {v.key: v.at(x) for v, x in zip(self.variables, u)}
+            raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
+            folder = self.out / "evaluations" / config_hash(
+                {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw})[:16]
+            summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
+            todo.append((u, values, raw, folder, summary if summary.get("status") == "complete" else None))
+        started = time.perf_counter()
+        runs = [(self.scenario.name, self.request["mesh"], raw, folder) for _, _, raw, folder, done in todo if not done]
+        if self.jobs > 1 and len(runs) > 1:
+            if self.pool is None:
+                self.pool = multiprocessing.get_context("spawn").Pool(self.jobs)
+            ran = iter(self.pool.starmap(_evaluate_run, runs, chunksize=1))
+        else:
+            ran = (_evaluate_run(*run) for run in runs)
+        for u, values, raw, folder, done in todo:
+            summary, error = (done, None) if done else next(ran)
+            self._record(u, values, folder, summary, error, done is not None, time.perf_counter() - started)
+        return [self.seen[u] for u in points]
 
-        values = {v.key: v.at(min(max(x, 0.0), 1.0)) for v, x in zip(self.variables, u)}
-        raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
-        run = {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw}
-        folder = self.out / "evaluations" / config_hash(run)[:16]
-        started, status, value = time.perf_counter(), "complete", FAILED
-        summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
-        cached = summary.get("status") == "complete"
-        try:
-            if not cached:  # its progress lines go to HASH.log beside its folder: one line per evaluation here
-                args = argparse.Namespace(mesh=self.request["mesh"], force=True, checkpoint_every=0)
-                folder.parent.mkdir(parents=True, exist_ok=True)
-                with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
-                        contextlib.redirect_stderr(log):
-                    summary = _run_one(self.scenario, raw, self.scenario.schema.parse(raw), folder, args)
-            value = self.measure(folder, summary)
-        except (GelsurfError, FileNotFoundError) as err:  # a configuration the run refuses, too, is a bad point
-            status = f"failed: {err}"
-        wall = time.perf_counter() - started
-        self.evaluations.append({"parameters": values, "objective": value if status == "complete" else None,
-                                 "status": status, "cached": cached, "wall_time_s": wall,
+    def _record(self, u, values, folder, summary, error, cached, wall):
+        value, measured = FAILED, None
+        if error is None:
+            try:
+                measured = self.objective.measure(folder, summary)
+                value = self.objective.value(measured)
+            except (GelsurfError, FileNotFoundError) as err:
+                error = str(err)
+        status = "complete" if error is None else f"failed: {error}"
+        self.evaluations.append({"parameters": values, "objective": None if error else value, "status": status,
+                                 "cached": cached, "wall_time_s": wall,
                                  "directory": str(folder.relative_to(self.out))})
         shown = ", ".join(f"{k}={v:.6g}" for k, v in values.items())
-        print(f"gelsurf design: {len(self.evaluations)}: {shown} -> "
-              + (f"{value:.6g}" if status == "complete" else status)
+        print(f"gelsurf design: {len(self.evaluations)}: {shown} -> " + (f"{value:.6g}" if error is None else status)
               + (" (cached)" if cached else f" ({wall:.1f} s)"), flush=True)
-        return value if math.isfinite(value) else FAILED
+        self.seen[u] = (value if math.isfinite(value) else FAILED, measured)
 
-    def optimise(self, budget, start):
-        """scipy.optimize.minimize, bounded Powell from ``start`` ({key: value}; the centre of the
-        box for the keys it lacks), at most ``budget`` evaluations."""
+    def _powell(self, x0):
         from scipy.optimize import minimize
 
-        n = len(self.variables)
-        x0 = [v.unit(start[v.key]) if v.key in start else 0.5 for v in self.variables]
-        result = minimize(self.evaluate, x0, method="Powell", bounds=[(0.0, 1.0)] * n,
-                          options={"maxfev": budget, "xtol": 1e-4, "ftol": 1e-10})
+        return minimize(lambda u: self.evaluate([u])[0][0], x0, method="Powell", bounds=[(0.0, 1.0)] * len(x0),
+                        options={"maxfev": self.request["budget"], "xtol": 1e-4, "ftol": 1e-10})
+
+    def _least_squares(self, x0):
+        """scipy's trust-region reflective least squares; each Jacobian by forward differences of
+        :data:`STEP` (backward at the upper bound), its points evaluated side by side."""
+        from scipy.optimize import least_squares
+
+        first = self.evaluate([x0])[0][1]
+        if first is None:
+            raise GelsurfError(f"design: the starting point's run failed ({self.evaluations[-1]['status']}); "
+                               "give another --start")
+        bad = np.full(np.shape(first), 1e15)  # the misfits of a point whose run failed
+
+        def fun(u):
+            measured = self.evaluate([u])[0][1]
+            return bad if measured is None else measured
+
+        def jac(u):
+            f = fun(u)  # evaluated already
+            steps = [STEP if x + STEP <= 1 else -STEP for x in u]
+            points = [np.array(u) + np.eye(len(u))[i] * h for i, h in enumerate(steps)]
+            columns = [(m - f) / h if m is not None else np.zeros_like(f)  # a failed point: no slope that way
+                       for h, (_, m) in zip(steps, self.evaluate(points))]
+            return np.column_stack(columns)
+
+        return least_squares(fun, x0, jac=jac, bounds=(0.0, 1.0), method="trf", xtol=1e-3, ftol=1e-10, gtol=1e-10)
+
+    def optimise(self, method, start):
+        """The optimisation by ``method`` ("least-squares" or "powell") from ``start`` ({key: value};
+        the centre of the box for the keys it lacks), within the request's budget."""
+        x0 = np.array([v.unit(start[v.key]) if v.key in start else 0.5 for v in self.variables])
+        try:
+            result = (self._least_squares if method == "least-squares" else self._powell)(x0)
+            success, message = bool(result.success), str(result.message)
+        except _Budget:
+            success, message = False, f"the budget of {self.request['budget']} evaluations is spent"
+        except Interrupted as stop:
+            if self.pool is not None:
+                self.pool.terminate()
+            name = signal.Signals(stop.signum).name
+            raise Interrupted(stop.signum, f"design stopped by {name} after {len(self.evaluations)} evaluations; "
+                                           f"continue with: gelsurf design {self.scenario.name} --resume {self.out}",
+                              {}) from None
+        finally:
+            if self.pool is not None:
+                self.pool.close()
+                self.pool.join()
         done = [e for e in self.evaluations if e["objective"] is not None]
         if not done:
             raise GelsurfError(f"design: every one of the {len(self.evaluations)} evaluations failed "
                                f"(the first: {self.evaluations[0]['status']})")
         best = min(done, key=lambda e: e["objective"])
+        described = (f"least squares (scipy.optimize.least_squares, trf, bounded; forward differences of {STEP} "
+                     f"of each range, {self.jobs} at a time)" if method == "least-squares"
+                     else "Powell (scipy.optimize.minimize, bounded)")
         return {"best": best["parameters"], "objective": best["objective"], "best_directory": best["directory"],
                 "evaluations": self.evaluations, "evaluation_count": len(self.evaluations),
-                "optimizer": {"method": "Powell (scipy.optimize.minimize, bounded)", "success": bool(result.success),
-                              "message": str(result.message), "budget": budget}}
+                "optimizer": {"method": described, "success": success, "message": message,
+                              "budget": self.request["budget"], "jobs": self.jobs}}
+
+
+@contextlib.contextmanager
+def _stopped_by_signals():
+    """Within: SIGINT/SIGTERM between runs stop the design at once (a run stops after its step)."""
+    def handler(signum, frame):
+        raise Interrupted(signum, signal.Signals(signum).name, {})
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def _plot(result, path, variables, curve=None):
@@ -285,10 +422,15 @@ def run(args):
                    "target": str(Path(args.target).resolve()) if args.target else None,
                    "config": str(Path(args.config).resolve()) if args.config else None,
                    "set": args.set, "mesh": args.mesh or "default", "budget": args.budget,
-                   "start": dict(_start(text) for text in args.start)}
+                   "start": dict(_start(text) for text in args.start), "method": args.method, "jobs": args.jobs}
     scenario = _scenario(request["scenario"])
     variables = [parse_vary(text, scenario.schema) for text in request["vary"]]
-    measure = objective(scenario.name, request["objective"], request["target"])
+    goal = objective(scenario.name, request["objective"], request["target"])
+    method = request["method"] or ("least-squares" if goal.residual else "powell")
+    if method == "least-squares" and not goal.residual:
+        raise ConfigError(f"--method least-squares: --objective {request['objective']} is not a misfit "
+                          f"(release_profile, curvature=KAPPA@CHI_S or KEY=VALUE are)")
+    jobs = 1 if method == "powell" else request["jobs"] or min(len(variables), os.cpu_count() or 1)
     if stray := sorted(set(request["start"]) - {v.key for v in variables}):
         raise ConfigError(f"--start {stray[0]}: not a key of --vary")
     for v in variables:  # a start outside the bounds: refused before the folder is made
@@ -297,7 +439,8 @@ def run(args):
     load_raw(scenario.schema, request["config"], request["set"])  # a bad configuration: refused before any run
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / REQUEST, request)
-    result = Design(scenario, variables, measure, request, out).optimise(request["budget"], request["start"])
+    with _stopped_by_signals():
+        result = Design(scenario, variables, goal, request, out, jobs).optimise(method, request["start"])
     result["vary"], result["objective_name"] = request["vary"], request["objective"]
     result["best"] = {text: result["best"][v.key] for text, v in zip(request["vary"], variables)}
     write_json(out / "design.json", result)
