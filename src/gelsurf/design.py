@@ -24,6 +24,8 @@ import os
 import signal
 import time
 from dataclasses import dataclass
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -194,18 +196,29 @@ def objective(scenario, name, target_path=None):
 
 def _evaluate_run(scenario_name, mesh, raw, folder):
     """Run one evaluation of ``scenario_name`` into ``folder``, its progress into ``folder``.log
-    (in this process or a worker): (its summary, None), or (None, why it failed)."""
+    (in this process or a worker): (its summary or None, None or why it failed, its wall time)."""
     from .cli import _run_one, _scenario
 
-    scenario, folder = _scenario(scenario_name), Path(folder)
+    started, scenario, folder = time.perf_counter(), _scenario(scenario_name), Path(folder)
     args = argparse.Namespace(mesh=mesh, force=True, checkpoint_every=0)
     folder.parent.mkdir(parents=True, exist_ok=True)
     with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
             contextlib.redirect_stderr(log):
         try:
-            return _run_one(scenario, raw, scenario.schema.parse(raw), folder, args), None
+            summary, error = _run_one(scenario, raw, scenario.schema.parse(raw), folder, args), None
         except GelsurfError as err:  # a configuration the run refuses, too, is a bad point
-            return None, str(err)
+            summary, error = None, str(err)
+        except Interrupted as stop:
+            if multiprocessing.parent_process() is None:
+                raise  # in the design's own process: the design stops
+            log.flush()  # a worker that the stopped design terminated: its run is partial, it ends quietly
+            os._exit(128 + stop.signum)
+    return summary, error, time.perf_counter() - started
+
+
+def _worker_started():
+    """A worker ignores Ctrl-C: the design stops its workers with SIGTERM."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class _Budget(Exception):
@@ -239,20 +252,35 @@ class Design:
                 {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw})[:16]
             summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
             todo.append((u, values, raw, folder, summary if summary.get("status") == "complete" else None))
-        started = time.perf_counter()
         runs = [(self.scenario.name, self.request["mesh"], raw, folder) for _, _, raw, folder, done in todo if not done]
         if self.jobs > 1 and len(runs) > 1:
-            if self.pool is None:
-                self.pool = multiprocessing.get_context("spawn").Pool(self.jobs)
-            ran = iter(self.pool.starmap(_evaluate_run, runs, chunksize=1))
+            if self.pool is None:  # spawned: a forked NGSolve process deadlocks (measured)
+                self.pool = ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=_worker_started)
+            ran = iter([self._result(future) for future in [self.pool.submit(_evaluate_run, *run) for run in runs]])
         else:
             ran = (_evaluate_run(*run) for run in runs)
         for u, values, raw, folder, done in todo:
-            summary, error = (done, None) if done else next(ran)
-            self._record(u, values, folder, summary, error, done is not None, time.perf_counter() - started)
+            self._record(u, values, folder, *((done, None, 0.0) if done else next(ran)), cached=done is not None)
         return [self.seen[u] for u in points]
 
-    def _record(self, u, values, folder, summary, error, cached, wall):
+    def _result(self, future):
+        """What a worker's run gave; a worker that died makes its run a failed one."""
+        try:
+            return future.result()
+        except BrokenProcessPool as err:
+            self.pool = None  # a new one for the next points
+            return None, f"its worker process died ({err})", None
+
+    def _stop_workers(self):
+        """Terminate the worker processes: their runs stop after their current step."""
+        if self.pool is not None:
+            for process in self.pool._processes.values():  # Python 3.14's terminate_workers()
+                process.terminate()
+            self.pool.shutdown(cancel_futures=True)
+            self.pool = None
+
+    def _record(self, u, values, folder, summary, error, wall, cached):
         value, measured = FAILED, None
         if error is None:
             try:
@@ -266,7 +294,7 @@ class Design:
                                  "directory": str(folder.relative_to(self.out))})
         shown = ", ".join(f"{k}={v:.6g}" for k, v in values.items())
         print(f"gelsurf design: {len(self.evaluations)}: {shown} -> " + (f"{value:.6g}" if error is None else status)
-              + (" (cached)" if cached else f" ({wall:.1f} s)"), flush=True)
+              + (" (cached)" if cached else f" ({wall:.1f} s)" if wall is not None else ""), flush=True)
         self.seen[u] = (value if math.isfinite(value) else FAILED, measured)
 
     def _powell(self, x0):
@@ -310,16 +338,15 @@ class Design:
         except _Budget:
             success, message = False, f"the budget of {self.request['budget']} evaluations is spent"
         except Interrupted as stop:
-            if self.pool is not None:
-                self.pool.terminate()
+            self._stop_workers()
             name = signal.Signals(stop.signum).name
-            raise Interrupted(stop.signum, f"design stopped by {name} after {len(self.evaluations)} evaluations; "
+            raise Interrupted(stop.signum, f"design stopped by {name} after {len(self.evaluations)} "
+                                           f"evaluation{'' if len(self.evaluations) == 1 else 's'}; "
                                            f"continue with: gelsurf design {self.scenario.name} --resume {self.out}",
                               {}) from None
         finally:
             if self.pool is not None:
-                self.pool.close()
-                self.pool.join()
+                self.pool.shutdown()
         done = [e for e in self.evaluations if e["objective"] is not None]
         if not done:
             raise GelsurfError(f"design: every one of the {len(self.evaluations)} evaluations failed "
