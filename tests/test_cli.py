@@ -268,7 +268,7 @@ def test_sweep_runs_each_value_into_its_own_result(fake, tmp_path, capsys):
     assert sweep["sweep"] == {"key": "body.G", "values": [1.0, 2.5]}
     assert [(r["value"], r["directory"], r["headline"], r["dofs"]) for r in sweep["runs"]] == [
         (1.0, "body.G=1", 2.0, 42), (2.5, "body.G=2.5", 5.0, 42)]
-    assert all("parameters" not in r and "status" not in r and r["files"] == ["timeseries.csv"]
+    assert all("parameters" not in r and r["status"] == "complete" and r["files"] == ["timeseries.csv"]
                for r in sweep["runs"])
     stdout = capsys.readouterr().out
     assert str(out / "body.G=2.5") in stdout and "sweep over body.G complete (2 runs)" in stdout
@@ -365,7 +365,9 @@ def test_bad_default_sweep_value_exit_2_nothing_run(fake, tmp_path, monkeypatch,
     (ConvergenceError("time step 3 did not converge"), "time step 3 did not converge"),
     (RuntimeError("internal"), "RuntimeError: internal"),
 ])
-def test_sweep_stops_at_failing_run_and_is_marked_failed(fake, tmp_path, capsys, error, reason):
+def test_a_failing_run_of_a_sweep_is_listed_and_a_bug_stops_it(fake, tmp_path, capsys, error, reason):
+    """A run that fails for a reason of its own (a GelsurfError) is listed as failed and the
+    sweep goes on, then ends failed naming it; a bug stops the sweep at that run."""
     plain_run = fake.run
 
     def run(config, out, mesh):
@@ -378,18 +380,25 @@ def test_sweep_stops_at_failing_run_and_is_marked_failed(fake, tmp_path, capsys,
     argv = ["run", "fake", "--sweep", "body.G=1,2,3", "--out", str(out)]
     if isinstance(error, ConvergenceError):
         assert main(argv) == 2
-        captured = capsys.readouterr()
-        assert captured.err == "gelsurf: error: time step 3 did not converge\n"
-        assert "body.G=1" in captured.out and "body.G=2" not in captured.out  # progress of the done run
+        err = capsys.readouterr().err.splitlines()
+        assert err[0] == "gelsurf: run body.G=2 failed: time step 3 did not converge"
+        assert err[1].startswith("gelsurf: error: sweep over body.G: 1 of 3 runs failed (body.G=2;") and len(err) == 2
+        sweep = summary(out)
+        assert sweep["status"] == "failed" and sweep["reason"] == "1 of 3 runs failed: body.G=2"
+        assert [(r["value"], r["status"]) for r in sweep["runs"]] == [(1.0, "complete"), (2.0, "failed"),
+                                                                       (3.0, "complete")]
+        assert sweep["runs"][1]["reason"] == reason
+        assert summary(out / "body.G=3")["status"] == "complete"
+        assert [c["body"]["G"] for c, _ in fake.calls] == [1.0, 3.0]
     else:
         with pytest.raises(RuntimeError, match="internal"):
             main(argv)
-    sweep = summary(out)
-    assert sweep["status"] == "failed" and sweep["reason"] == f"run body.G=2 failed: {reason}"
-    assert [r["value"] for r in sweep["runs"]] == [1.0]
+        sweep = summary(out)
+        assert sweep["status"] == "failed" and sweep["reason"] == f"run body.G=2 failed: {reason}"
+        assert [r["value"] for r in sweep["runs"]] == [1.0]
+        assert not (out / "body.G=3").exists() and [c["body"]["G"] for c, _ in fake.calls] == [1.0]
     assert summary(out / "body.G=1")["status"] == "complete"
     assert summary(out / "body.G=2")["status"] == "failed" and summary(out / "body.G=2")["reason"] == reason
-    assert not (out / "body.G=3").exists() and [c["body"]["G"] for c, _ in fake.calls] == [1.0]
 
 
 def test_sweep_existing_result_needs_force(fake, tmp_path, capsys):

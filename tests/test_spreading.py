@@ -147,3 +147,29 @@ def test_sigterm_then_resume_reproduces_the_run(sweep, tmp_path, monkeypatch, ca
     got, (_, runs) = summary(tmp_path / "run"), sweep
     for key in ("uptake_over_V", "membrane_share", "J_max", "front_radius_um"):
         assert got[key] == pytest.approx(runs[100][key], rel=1e-8), key
+
+
+def test_a_supply_the_gel_cannot_take_up_ends_with_one_clear_error_and_keeps_its_results(tmp_path, capsys):
+    """The paper's V/8 in 1 s: accepted, then the run stops with one error line saying the supply
+    outruns absorption, when and at which J_max; the results up to the stop stay, mass-balanced,
+    and the summary is failed with those numbers."""
+    from gelsurf.cli import main
+
+    out = tmp_path / "eighth"
+    assert main(["run", "spreading", "--mesh", "coarse", "--set", "model.axisymmetric=true", "--set",
+                 "supply.uptake_fraction=0.125", "--set", "membrane.Ds_over_D=1", "--out", str(out)]) == 2
+    stderr = capsys.readouterr().err
+    assert "Traceback" not in stderr and stderr.count("gelsurf: error:") == 1
+    err = stderr.splitlines()[-1]  # after the run's progress lines
+    assert err.startswith("gelsurf: error: spreading: the supply outruns absorption: supply.uptake_fraction = "
+                          "0.125 of V in supply.duration = 1 s")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["reason"] in err
+    assert 0 < summary["stopped_at_s"] < 1 and summary["J_max"] > 1.5
+    assert f"t = {summary['stopped_at_s']:.3g} s with J_max = {summary['J_max']:.3g}" in err
+    t, supplied, uptake = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1, usecols=(0, 1, 2), unpack=True,
+                                     ndmin=2)
+    assert t[-1] == pytest.approx(summary["stopped_at_s"], rel=1e-12)
+    assert supplied[-1] == pytest.approx(0.125 * t[-1], rel=1e-9)  # the supply ran until the stop
+    assert uptake == pytest.approx(supplied, rel=1e-6)  # and all of it was taken up until then
+    assert any(p.name.startswith("fields") for p in out.iterdir())

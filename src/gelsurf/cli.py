@@ -289,9 +289,12 @@ def _sweep_values(text: str) -> tuple[str, list]:
 def _sweep(scenario, args, key: str, values: list) -> int:
     """Run ``scenario`` once per value of ``key`` (applied after the ``--set`` overrides), each
     into its own ResultDir ``DIR/KEY=VALUE/``.  ``DIR`` is a ResultDir too: its summary.json holds
-    ``"sweep"`` and ``"runs"`` (each run's summary without "parameters" and "status") and whatever
-    ``scenario.combine(runs, out)`` returns.  Every value is checked before anything runs; the
-    first failing run stops the sweep, marks it failed naming the value, and propagates."""
+    ``"sweep"`` and ``"runs"`` (each run's status and its summary without "parameters") and whatever
+    ``scenario.combine(runs, out)`` returns.  Every value is checked before anything runs.  A run
+    that fails for a reason of its own (a GelsurfError: it does not converge, its supply is not
+    taken up) is listed with status "failed" and its reason, and the others still run; the sweep
+    is then failed, names those runs, and is not combined.  Anything else (a bug, an interrupt)
+    stops the sweep at once, marks it failed naming the value, and propagates."""
     schema: Schema = scenario.schema
     plans = []  # (checked value, folder name, raw, config)
     for value in values:
@@ -313,13 +316,22 @@ def _sweep(scenario, args, key: str, values: list) -> int:
         for value, name, raw, config in plans:
             try:
                 summary = _run_one(scenario, raw, config, out_dir / name, args)
+            except GelsurfError as err:
+                runs.append({"value": value, "directory": name, "status": "failed", "reason": str(err)})
+                if parallel.is_root():
+                    print(f"gelsurf: run {name} failed: {err}", file=sys.stderr)
+                continue
             except BaseException as err:
-                reason = (str(err) if isinstance(err, (GelsurfError, Interrupted)) else "interrupted"
+                reason = (str(err) if isinstance(err, Interrupted) else "interrupted"
                           if isinstance(err, KeyboardInterrupt) else f"{type(err).__name__}: {err}")
                 out.fail(f"run {name} failed: {reason}")
                 raise
-            runs.append({"value": value, "directory": name, **{
+            runs.append({"value": value, "directory": name, "status": "complete", **{
                 k: v for k, v in summary.items() if k not in ("parameters", "status", "value", "directory")}})
+        if failed := [r["directory"] for r in runs if r["status"] == "failed"]:
+            out.fail(f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}")
+            raise GelsurfError(f"sweep over {key}: {len(failed)} of {len(runs)} runs failed ({', '.join(failed)}; "
+                               f"each one's reason is in its summary.json), results in {out.path}")
         combine = getattr(scenario, "combine", None)
         out.complete(dict((combine(runs, out) if combine else None) or {}))
     if parallel.is_root():

@@ -21,6 +21,15 @@ class ConvergenceError(GelsurfError):
     """A time step could not be made to converge within the allowed step cuts."""
 
 
+class RunStopped(GelsurfError):
+    """A run that cannot go on for a reason of its physics (e.g. a supply the gel cannot take
+    up); ``details`` go into its failed summary.json beside the reason."""
+
+    def __init__(self, message: str, details: dict):
+        super().__init__(message)
+        self.details = details
+
+
 def require_bounds(obj, section, bounds):
     """ConfigError unless every ``getattr(obj, name)`` is finite and above its bound:
     ``bounds`` maps name -> (low, strict); ``low = None`` only asks for finiteness."""

@@ -298,7 +298,7 @@ class ResultDir:
             elif isinstance(exc, KeyboardInterrupt):
                 self.fail("interrupted")
             elif isinstance(exc, GelsurfError):
-                self.fail(str(exc))
+                self._finish("failed", {"reason": str(exc), **getattr(exc, "details", {})})
             else:
                 self.fail(f"{type(exc).__name__}: {exc}")
         return False

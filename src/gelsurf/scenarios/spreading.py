@@ -6,7 +6,7 @@ A layer L x L x L/8 (quarter by symmetry, or its axisymmetric equal-area section
 a rigid impermeable substrate, lateral faces traction-free and impermeable, coated on top by
 a swelling material surface of thickness h.  A uniform solvent supply q_e on the disc
 r < a of the surface for t < tau, sized so that the layer takes up ``supply.uptake_fraction``
-of its reference volume V (the paper's V/8 by default).  Reference state: equilibrium with
+of its reference volume V (0.2 % by default, SPEC §2.6).  Reference state: equilibrium with
 a pure-solvent bath (mu_e = 0), so lambda_o and lambda_so are computed (SPEC §2.2).
 
 Outputs per run: J on the top surface (radially, along y = 0) and through the thickness (on
@@ -14,10 +14,10 @@ the axis) at t = tau; the split of the taken-up solvent between membrane and bod
 the radius the surface front reaches (where the membrane's excess solvent c_s - c_so falls
 to ``output.front_level`` of its value on the axis); J_max.
 
-**Attainability.**  With the paper's parameters the spec'd supply drives the gel far beyond
-what the solver follows: Newton stalls once the swelling under the disc reaches J of about
-2.4-4.5 (see docs/spreading.md for the numbers).  ``supply.uptake_fraction`` is therefore a
-key: the default is the spec's 1/8, smaller values run to t = tau.
+**Attainability.**  The paper's V/8 in 1 s drives the gel far beyond what it can absorb:
+Newton stalls once the swelling under the disc reaches J of about 2.4-4.5 (docs/spreading.md).
+Such a supply is accepted; the run then stops with one clear error (:class:`RunStopped`), its
+results up to the stop kept and its summary "failed" with the time and J_max there.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from ..boundary import Clamp, Flux, Symmetry
 from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import reference_stretch
-from ..errors import ConfigError
+from ..errors import ConfigError, ConvergenceError, RunStopped
 from ..history import Constant, Steps
 from ..membrane import Membrane
 from ..problem import GelProblem
@@ -61,7 +61,7 @@ SCHEMA = Schema(
         Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
         Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
         Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, doc="surface diffusivity Ds in units of D"),
-        Field("supply.uptake_fraction", default=0.125, low=0, low_open=True,
+        Field("supply.uptake_fraction", default=0.002, low=0, low_open=True,
               doc="solvent volume supplied over tau, in units of the layer's reference volume V (spec: 1/8)"),
         Field("supply.radius", default=10e-6, unit="m", low=0, low_open=True, doc="radius a of the supply disc"),
         Field("supply.duration", default=1.0, unit="s", low=0, low_open=True, doc="supply time tau"),
@@ -138,6 +138,18 @@ def front_radius(r, excess, level):
     return float(r[k] + (r[k + 1] - r[k]) * e0 / (e0 - e1))
 
 
+def _outrun(cfg, series, out, err):
+    """The :class:`RunStopped` of a supply that the gel does not take up (Newton stalled)."""
+    sup = cfg["supply"]
+    t, J, uptake = series["t"][-1], series["J_max"][-1], series["uptake_over_V"][-1]
+    return RunStopped(
+        f"spreading: the supply outruns absorption: supply.uptake_fraction = {sup['uptake_fraction']:g} of V in "
+        f"supply.duration = {sup['duration']:g} s is more than this gel takes up. The run stopped at "
+        f"t = {t:.3g} s with J_max = {J:.3g} (uptake {uptake:.3g} of V so far); its results up to then are in "
+        f"{out.path}. In 1 s, fractions up to 0.002 are taken up (docs/spreading.md)",
+        {"stopped_at_s": t, "J_max": J, "uptake_over_V": uptake, "stall": str(err)})
+
+
 @dataclass(frozen=True)
 class Spreading:
     name: str = "spreading"
@@ -180,8 +192,10 @@ class Spreading:
 
         def record(p):
             inflow[0] += p.last_inflow
-            if not np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
-                return
+            if np.any(np.isclose(p.time, stops, rtol=1e-9, atol=0)):
+                sample(p)
+
+        def sample(p):
             m_ex, b_ex = membrane_excess(), body_excess()
             series["t"].append(p.time)
             series["supplied_over_V"].append(body.omega * inflow[0] / volume)
@@ -198,7 +212,15 @@ class Spreading:
         # (a resumed run: the excesses above are measured from the initial state, computed before this)
         hook, saved = series_checkpoints(out, problem, series, inflow, fields, fields_base)
         control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"])
-        stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr, checkpoint=hook)
+        try:
+            stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr,
+                              checkpoint=hook)
+        except ConvergenceError as err:  # the state is the last converged one: keep it, say why
+            if not series["t"] or series["t"][-1] < problem.time:
+                sample(problem)
+            out.write_csv("timeseries.csv", series)
+            fields.write(problem.time)
+            raise _outrun(cfg, series, out, err) from None
         fields.write(problem.time)
 
         # profiles at t = tau: J on the top surface along y = 0 and through the thickness on the axis
