@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 HOUR = 3600.0
 TRUE = {"onoff.off_at": 10 * HOUR, "onoff.on_at": 20 * HOUR}
 VARY = {"onoff.off_at": (6 * HOUR, 16 * HOUR), "onoff.on_at": (18 * HOUR, 30 * HOUR)}
@@ -43,8 +45,6 @@ def target(folder):
             *(f"--set={k}={v!r}" for k, v in TRUE.items()), folder=folder)
     with open(folder / "truth" / "release_onoff.csv", newline="") as fh:
         rows = [(float(r["t_h"]), float(r["released_percent"])) for r in csv.DictReader(fh)]
-    import numpy as np
-
     t, p = np.array(rows).T
     hours = np.arange(1.0, 37.0)
     with open(folder / "target.csv", "w") as fh:

@@ -329,9 +329,10 @@ def _sweep(scenario, args, key: str, values: list) -> int:
             runs.append({"value": value, "directory": name, "status": "complete", **{
                 k: v for k, v in summary.items() if k not in ("parameters", "status", "value", "directory")}})
         if failed := [r["directory"] for r in runs if r["status"] == "failed"]:
-            out.fail(f"{len(failed)} of {len(runs)} runs failed: {', '.join(failed)}")
-            raise GelsurfError(f"sweep over {key}: {len(failed)} of {len(runs)} runs failed ({', '.join(failed)}; "
-                               f"each one's reason is in its summary.json), results in {out.path}")
+            which = f"{len(failed)} of {len(runs)} runs failed"
+            out.fail(f"{which}: {', '.join(failed)}")
+            raise GelsurfError(f"sweep over {key}: {which} ({', '.join(failed)}; each one's reason is in its "
+                               f"summary.json), results in {out.path}")
         combine = getattr(scenario, "combine", None)
         out.complete(dict((combine(runs, out) if combine else None) or {}))
     if parallel.is_root():

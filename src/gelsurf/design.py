@@ -37,7 +37,6 @@ from .errors import ConfigError, GelsurfError
 from .output import write_json
 
 FAILED = 1e30  # the objective of an evaluation whose run failed
-METHODS = ("least-squares", "powell")
 REQUEST = "design_request.json"  # the design's arguments, for --resume
 KEYS = {"scenario", "vary", "objective", "target", "config", "set", "mesh", "budget", "start", "method",
         "jobs"}  # of a request
@@ -156,6 +155,13 @@ class Objective(NamedTuple):
         return float(np.sqrt(np.mean(np.square(measured)))) if self.residual else float(measured)
 
 
+def _hit(value_of, wanted, name, label):
+    """The :class:`Objective` of ``value_of(summary)`` hitting ``wanted``: its relative misfit."""
+    if wanted == 0:
+        raise ConfigError(f"--objective {name!r}: the misfit is relative, {label} must not be 0")
+    return Objective(lambda folder, summary: np.array([value_of(summary) / wanted - 1]), residual=True)
+
+
 def objective(scenario, name, target_path=None):
     """The :class:`Objective` of ``--objective name``: drug-release's ``release_profile`` (the
     misfits, in percentage points, of the on-off released percent to the target CSV at its
@@ -180,15 +186,10 @@ def objective(scenario, name, target_path=None):
         kappa, at, chi_s = wanted.partition("@")
         if not (sep and at):
             raise ConfigError(f"--objective {name!r}: expected curvature=KAPPA@CHI_S, e.g. curvature=40@0.5")
-        kappa, chi_s = _number(kappa, name), _number(chi_s, name)
-        if kappa == 0:
-            raise ConfigError(f"--objective {name!r}: the misfit is relative, KAPPA must not be 0")
-        return Objective(lambda folder, summary: np.array([_curvature_at(summary, chi_s) / kappa - 1]), residual=True)
+        chi_s = _number(chi_s, name)
+        return _hit(lambda summary: _curvature_at(summary, chi_s), _number(kappa, name), name, "KAPPA")
     if sep:
-        wanted = _number(wanted, name)
-        if wanted == 0:
-            raise ConfigError(f"--objective {name!r}: the misfit is relative, VALUE must not be 0")
-        return Objective(lambda folder, summary: np.array([_summary_value(summary, key) / wanted - 1]), residual=True)
+        return _hit(lambda summary: _summary_value(summary, key), _number(wanted, name), name, "VALUE")
     if key.startswith("max:"):
         return Objective(lambda folder, summary: -_summary_value(summary, key[4:]))
     return Objective(lambda folder, summary: _summary_value(summary, key))

@@ -267,9 +267,9 @@ class ResultDir:
         """Write the final summary with status "complete" and release the folder."""
         self._finish("complete", summary)
 
-    def fail(self, reason: str) -> None:
-        """Write status "failed" with ``reason`` and release the folder."""
-        self._finish("failed", {"reason": reason})
+    def fail(self, reason: str, **items) -> None:
+        """Write status "failed" with ``reason`` (and ``items``) and release the folder."""
+        self._finish("failed", {"reason": reason, **items})
 
     def partial(self, reason: str, last_converged_time_s: float, **items) -> None:
         """Write status "partial" (stopped early, its last converged state kept, e.g. in a
@@ -298,7 +298,7 @@ class ResultDir:
             elif isinstance(exc, KeyboardInterrupt):
                 self.fail("interrupted")
             elif isinstance(exc, GelsurfError):
-                self._finish("failed", {"reason": str(exc), **getattr(exc, "details", {})})
+                self.fail(str(exc), **getattr(exc, "details", {}))
             else:
                 self.fail(f"{type(exc).__name__}: {exc}")
         return False
