@@ -154,8 +154,8 @@ def test_drug_release_objectives_need_a_target(tmp_path, capsys):
 
 def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_sigterm(tmp_path):
     """The model file (a coarse cube taking up solvent through a face at a flux q): the flux that
-    swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range,
-    by least squares.  The same design stopped by SIGTERM after two evaluations, then resumed,
+    swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range
+    (whose centre is not the answer), by least squares.  The same design stopped by SIGTERM after two evaluations, then resumed,
     reuses them and makes the uninterrupted design's evaluations and finds its flux."""
     side = 1e-3
     geometry.box(side, side, side, maxh=side / 2).ngmesh.Save(str(tmp_path / "cube.vol"))
@@ -167,12 +167,13 @@ def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_s
     assert main(["run", "model", "--config", str(tmp_path / "cube.toml"), "--out", str(tmp_path / "ref")]) == 0
     ratio = json.loads((tmp_path / "ref" / "summary.json").read_text())["volume_ratio"]
     assert ratio > 1.005  # it swelled (by Omega q A t / V = 0.54 %)
-    argv = ["design", "model", "--config", str(tmp_path / "cube.toml"), "--vary", "bc.4.q=0:6e-4",
+    argv = ["design", "model", "--config", str(tmp_path / "cube.toml"), "--vary", "bc.4.q=0:8e-4",
             "--objective", f"volume_ratio={ratio!r}", "--budget", "30"]
     assert main([*argv, "--out", str(tmp_path / "d")]) == 0
     result = json.loads((tmp_path / "d" / "design.json").read_text())
-    assert result["best"]["bc.4.q=0:6e-4"] == pytest.approx(q, abs=0.01 * 6e-4)
+    assert result["best"]["bc.4.q=0:8e-4"] == pytest.approx(q, abs=0.01 * 8e-4)
     assert result["optimizer"]["method"].startswith("least squares")
+    assert result["evaluation_count"] > 3  # so that the SIGTERM below comes while the design still runs
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1] / "src"),
                                                        os.environ.get("PYTHONPATH", "")]))
