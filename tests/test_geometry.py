@@ -3,7 +3,10 @@
 import math
 
 import ngsolve as ng
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gelsurf import geometry
 from gelsurf.errors import MeshError
@@ -225,3 +228,46 @@ def test_layer_quarter_has_the_supply_disc_and_named_faces():
     assert ng.Integrate(1, mesh) == pytest.approx(side**2 * thick, rel=1e-9)
     with pytest.raises(MeshError, match="disc_radius"):
         geometry.layer_quarter(side, thick, 2 * side, maxh=6e-6)
+
+
+@given(length=st.floats(1e-6, 1e-3), where=st.floats(0.1, 0.9), fine=st.floats(1e-3, 0.01),
+       growth=st.floats(1.05, 1.5))
+@settings(max_examples=40, deadline=None)
+def test_graded_nodes_hold_their_anchor_and_grow_gently(length, where, fine, growth):
+    anchor, h = where * length, fine * length
+    maxh = 0.2 * length
+    x = geometry.graded_nodes(length, [(anchor, h)], growth=growth, maxh=maxh)
+    dx = np.diff(x)
+    assert x[0] == 0 and x[-1] == length and np.all(dx > 0)
+    k = np.flatnonzero(x == anchor)
+    assert len(k) == 1  # the anchor is a node
+    for side in (dx[k[0] - 1], dx[k[0]]):  # its neighbours are about h
+        assert h / growth < side < growth * h
+    ratio = dx[1:] / dx[:-1]
+    # within an interval by at most growth; at the anchor, where the two intervals' rounding of
+    # their element counts (here at least 4 elements each) meet, by up to 5/4
+    bound = max(growth, 1.25) * (1 + 1e-3)
+    assert np.all(ratio < bound) and np.all(1 / ratio < bound)
+    inner = np.delete(ratio, [k[0] - 1])
+    assert np.all(inner < growth * (1 + 1e-3)) and np.all(1 / inner < growth * (1 + 1e-3))
+    assert dx.max() <= maxh * (1 + 1e-9)
+
+
+def test_graded_layer_section_names_its_boundaries_and_area():
+    radius, thick, a = 50e-6, 12.5e-6, 10e-6
+    r = geometry.graded_nodes(radius, [(a, 0.2e-6)], growth=1.2, maxh=4e-6)
+    z = geometry.graded_nodes(thick, [(thick, 0.1e-6)], growth=1.2, maxh=3e-6)
+    mesh = geometry.graded_layer_section(radius, thick, a, r_nodes=r, z_nodes=z)
+    assert volume(mesh) == pytest.approx(radius * thick, rel=1e-12)
+    assert mesh.ne == 2 * (len(r) - 1) * (len(z) - 1)
+    for name, length, middle in (("supply", a, (a / 2, thick)), ("top", radius - a, ((radius + a) / 2, thick)),
+                                 ("axis", thick, (0, thick / 2)), ("rim", thick, (radius, thick / 2)),
+                                 ("bottom", radius, (radius / 2, 0))):
+        assert area(mesh, name) == pytest.approx(length, rel=1e-12), name
+        assert centroid(mesh, name) == pytest.approx(middle, rel=1e-9, abs=1e-18), name
+    with pytest.raises(MeshError, match="disc_radius"):
+        geometry.graded_layer_section(radius, thick, 1.01 * a, r_nodes=r, z_nodes=z)
+    with pytest.raises(MeshError, match="z_nodes"):
+        geometry.graded_layer_section(radius, 2 * thick, a, r_nodes=r, z_nodes=z)
+    with pytest.raises(MeshError, match="growth"):
+        geometry.graded_nodes(radius, [(a, 1e-7)], growth=1.0, maxh=1e-6)

@@ -69,7 +69,10 @@ def test_two_membranes_on_opposite_faces_are_one_membrane_on_their_union(k):
     assert two.energy_scale == pytest.approx(one.energy_scale, rel=1e-14)
     a, b = history(one, GEL), history(two, GEL)
     assert a["solvent"][-1, 0] / a["solvent"][0, 0] - 1 > 1e-6  # solvent does enter
-    assert_same_history(a, b)
+    # the same equations in two forms: they differ by round-off of the direct solves, which
+    # reaches 1.3e-10 of the largest u with the resistive interface on some CPUs (also with
+    # Newton run to 1e-12), so 1e-9; a form that differed would differ by far more
+    assert_same_history(a, b, rtol=1e-9)
 
 
 def test_two_body_material_membranes_meeting_at_an_edge_swell_freely_to_chemeq2():

@@ -28,7 +28,7 @@ def _run(tmp_path, name, *sets, level="coarse"):
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("spreading")
-    return tmp, {ds: _run(tmp, f"Ds={ds}", f"membrane.Ds_over_D={ds}") for ds in (1, 100, 1000)}
+    return tmp, {ds: _run(tmp, f"Ds={ds}", f"membrane.Ds_over_D={ds}") for ds in (1, 10, 100, 1000)}
 
 
 def test_uptake_equals_the_supply_to_solver_tolerance(sweep):
@@ -45,14 +45,36 @@ def test_larger_surface_diffusivity_spreads_further_and_more_uniformly(sweep):
     fronts = [runs[d]["front_radius_um"] for d in ds]
     peaks = [runs[d]["J_max"] for d in ds]
     uniform = [runs[d]["in_plane_uniformity"] for d in ds]
+    shares = [runs[d]["membrane_share"] for d in ds]
     assert all(b > a for a, b in zip(fronts, fronts[1:])), fronts
-    assert fronts[-1] > 1.3 * fronts[0]  # measured 11.5 -> 17.1 um
+    assert fronts[-1] > 1.8 * fronts[0]  # measured 10.4 -> 22.3 um
     assert all(b < a for a, b in zip(peaks, peaks[1:])), peaks
+    assert all(b < a for a, b in zip(shares, shares[1:])), shares
     assert all(b > a for a, b in zip(uniform, uniform[1:])), uniform
     # the front starts at the disc's edge (10 um) and the liquid stays near the surface
     assert fronts[0] > 10.0
     for d in ds:
         assert runs[d]["J_bottom_axis"] < 1 + 0.01 * (runs[d]["J_top_axis"] - 1)
+
+
+def _wiggle(folder, a=10e-6):
+    """Total variation of J along the top surface over r < 0.9 a, less its net fall there."""
+    top = np.genfromtxt(folder / "profile_top.csv", delimiter=",", names=True)
+    J = top["J"][top["r_m"] < 0.9 * a]
+    return np.sum(np.abs(np.diff(J))) - abs(J[-1] - J[0])
+
+
+def test_without_surface_tension_the_compressed_membrane_wrinkles(sweep, tmp_path):
+    """The paper's membrane has no bending stiffness: compressed by its swelling (N < 0) on the
+    gel, it is unstable at wavelengths below pi |N| / G, so J wrinkles at the element size.  A
+    surface tension larger than |N| (the default, water's) keeps it flat."""
+    tmp, runs = sweep
+    smooth = runs[1]
+    assert 0 < smooth["membrane_compression_N_m"] < smooth["surface_tension_N_m"]  # measured 0.016 < 0.072
+    assert _wiggle(tmp / "Ds=1") < 0.2  # measured 0.04: the jumps of J between elements
+    bare = _run(tmp_path, "gamma=0", "membrane.Ds_over_D=1", "membrane.surface_tension=0")
+    assert bare["surface_tension_N_m"] == 0 < bare["membrane_compression_N_m"]
+    assert _wiggle(tmp_path / "gamma=0") > 2.0  # measured 13: J swings between 0.9 and 1.9 every ~2 um
 
 
 def test_outputs_written(sweep):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import ngsolve
 from netgen.occ import X, Y, Z, Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane
 from ngsolve.meshes import MakeStructured3DMesh
@@ -215,6 +216,80 @@ def bar(length, side, *, maxh, refine_end=None, grading=0.3):
         _require_positive(refine_end=refine_end)
         shape.faces.Max(X).maxh = refine_end
     return _occ_mesh(shape, maxh=maxh, grading=grading)
+
+
+def graded_nodes(length, sizes, *, growth, maxh):
+    """Nodes ``0 = x_0 < ... < x_n = length`` whose spacing is about ``h`` at each anchor
+    ``(x, h)`` of ``sizes`` (a node), grows away from it by at most the factor ``growth`` per
+    element (at an anchor, where two intervals of four or more elements meet, by up to 5/4)
+    and stays at most ``maxh``: the nodes equidistribute the element density 1/size(x)
+    of the size field ``min(maxh, h + ln(growth) |x - x_anchor|)`` between the anchors (an
+    interval that holds only a few elements may change size faster at its ends)."""
+    _require_positive(length=length, maxh=maxh)
+    if not growth > 1:
+        raise MeshError(f"growth must be larger than 1, got {growth!r}")
+    for x, h in sizes:
+        _require_positive(size=h)
+        if not 0 <= x <= length:
+            raise MeshError(f"the size anchor at {x!r} lies outside [0, {length!r}]")
+
+    def size(x):
+        return np.min([np.full_like(x, maxh)] + [h + math.log(growth) * np.abs(x - xa) for xa, h in sizes], axis=0)
+
+    cuts = sorted({0.0, float(length), *(float(x) for x, _ in sizes)})
+    nodes = [0.0]
+    for x0, x1 in zip(cuts, cuts[1:]):
+        x = np.linspace(x0, x1, 4001)
+        density = 1 / size(x)
+        elements = np.concatenate([[0.0], np.cumsum(np.diff(x) * (density[1:] + density[:-1]) / 2)])
+        n = math.ceil(elements[-1] - 1e-9)
+        nodes.extend(np.interp(np.arange(1, n + 1) * elements[-1] / n, elements, x))
+        nodes[-1] = x1
+    return np.array(nodes)
+
+
+def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
+    """The section of :func:`layer_section` (same boundary names) as a tensor grid of triangles
+    on the nodes ``r_nodes`` x ``z_nodes`` (from :func:`graded_nodes`): elements as thin as one
+    likes under the top surface and as narrow as one likes at the disc's edge, which Netgen's
+    isotropic meshes cannot give.  ``disc_radius`` must be one of ``r_nodes``."""
+    r, z = np.asarray(r_nodes, float), np.asarray(z_nodes, float)
+    for name, nodes, end in (("r_nodes", r, radius), ("z_nodes", z, thickness)):
+        if not (nodes[0] == 0 and nodes[-1] == end and np.all(np.diff(nodes) > 0)):
+            raise MeshError(f"{name} must rise from 0 to {end!r}")
+    edge = np.flatnonzero(np.isclose(r, disc_radius, rtol=0, atol=1e-12 * radius))
+    if len(edge) != 1 or not 0 < edge[0] < len(r) - 1:
+        raise MeshError(f"disc_radius ({disc_radius!r}) must be an inner node of r_nodes")
+
+    def make():
+        from netgen.meshing import Element1D, Element2D, Mesh, MeshPoint
+        from netgen.meshing import Pnt as MeshPnt
+
+        ngmesh = Mesh(dim=2)
+        nr = len(r)
+        ids = [ngmesh.Add(MeshPoint(MeshPnt(ri, zj, 0))) for zj in z for ri in r]
+
+        def at(i, j):
+            return ids[j * nr + i]
+
+        gel = ngmesh.AddRegion("gel", dim=2)
+        for j in range(len(z) - 1):
+            for i in range(nr - 1):
+                ngmesh.Add(Element2D(gel, [at(i, j), at(i + 1, j), at(i + 1, j + 1)]))
+                ngmesh.Add(Element2D(gel, [at(i, j), at(i + 1, j + 1), at(i, j + 1)]))
+        top = len(z) - 1
+        sides = {"bottom": [(at(i, 0), at(i + 1, 0)) for i in range(nr - 1)],
+                 "rim": [(at(nr - 1, j), at(nr - 1, j + 1)) for j in range(top)],
+                 "top": [(at(i + 1, top), at(i, top)) for i in range(edge[0], nr - 1)],
+                 "supply": [(at(i + 1, top), at(i, top)) for i in range(edge[0])],
+                 "axis": [(at(0, j + 1), at(0, j)) for j in range(top)]}
+        for name, segments in sides.items():
+            index = ngmesh.AddRegion(name, dim=1)
+            for segment in segments:
+                ngmesh.Add(Element1D(list(segment), index=index))
+        return ngmesh
+
+    return parallel.mesh(make)
 
 
 # --- checks ------------------------------------------------------------------------------

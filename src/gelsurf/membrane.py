@@ -25,7 +25,8 @@ class Membrane:
     `eq:fluxsurf`), ``omega`` (solvent molar volume; Omega_s = Omega/h), ``c_n`` (normal
     thickness load of `eq:balathick`, N/m^2), ``k`` (interface resistance of the paper's
     Remark after `eq:fluxsurf`, (mu|S - mu_s) = k h.m, in J s m^2/mol^2; 0 = continuity
-    `eq:contcond`)."""
+    `eq:contcond`), ``surface_tension`` (gamma of the membrane's outer face, N/m: the energy
+    gamma J_s per reference area; not in the paper, 0 by default)."""
 
     region: str
     Gs: float
@@ -36,13 +37,14 @@ class Membrane:
     chi_s: Callable = field(default=ConstantChi(0.2))
     c_n: float = 0.0
     k: float = 0.0
+    surface_tension: float = 0.0
 
     def __post_init__(self):
         if not callable(self.chi_s):
             object.__setattr__(self, "chi_s", ConstantChi(float(self.chi_s)))
         require_bounds(self, "membrane", {"Gs": (0.0, True), "h": (0.0, True), "omega": (0.0, True),
                                           "lambda_so": (1.0, True), "Ds": (0.0, False), "k": (0.0, False),
-                                          "c_n": (None, False)})
+                                          "c_n": (None, False), "surface_tension": (0.0, False)})
 
     @property
     def omega_s(self):

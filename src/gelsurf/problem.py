@@ -382,7 +382,7 @@ class GelProblem:
         Js = area_stretch(Fs)
         Ws = fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mus * mu_hat, Gs=m.Gs,
                                       chi_s=self._chi_s[i], lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self._T,
-                                      c_n=m.c_n)
+                                      c_n=m.c_n) + m.surface_tension * (Js - ng.Trace(Fs) + 1)
         cs_prev = self._history(lambda gf: self._surface_concentration(i, gf))
         mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
         a += ng.Variation(self._compiled((Ws + cs_prev * mus * mu_hat) * w) * ds)
@@ -862,6 +862,21 @@ class GelProblem:
             et = ng.ET.TET if self.mesh.dim == 3 else ng.ET.TRIG
             self._qpoints = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.VOL)
         return np.asarray(cf(self._qpoints)).ravel()
+
+    def element_node_values(self, cf):
+        """Values of ``cf`` at every element's vertices and edge midpoints, taken 1e-9 of the
+        element inside it: each element's own value of a field that jumps between elements (J),
+        finite on the axis of a section (u_r/r).  The largest J on the boundary is among them."""
+        if not hasattr(self, "_npoints"):
+            d = self.mesh.dim
+            vertices = np.vstack([np.eye(d), np.zeros(d)])
+            edges = [(a + b) / 2 for k, a in enumerate(vertices) for b in vertices[k + 1:]]
+            nodes = np.vstack([vertices, edges])
+            centroid = vertices.mean(axis=0)
+            nodes = centroid + (1 - 1e-9) * (nodes - centroid)
+            rule = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
+            self._npoints = self.mesh.MapToAllElements(rule, ng.VOL)
+        return np.asarray(cf(self._npoints)).ravel()
 
     def _at_surface_points(self, cf):
         """Values of ``cf`` at the quadrature points of the membranes' boundary elements."""

@@ -48,6 +48,8 @@ from .fields import FieldWriter
 
 # mesh level -> (maxh / thickness, disc_maxh / disc radius)
 MESH_SIZES = {"coarse": (1 / 2, 1 / 5), "default": (1 / 3, 1 / 10), "fine": (1 / 4, 1 / 20)}
+# axisymmetric: mesh level -> (skin / thickness, edge / disc radius), see docs/spreading.md
+SECTION_SIZES = {"coarse": (0.02, 0.05), "default": (0.01, 0.02), "fine": (0.005, 0.01)}
 SURFACE = "top|supply"
 
 SCHEMA = Schema(
@@ -60,6 +62,9 @@ SCHEMA = Schema(
         Field("membrane.Gs", default=4e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
         Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
         Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
+        Field("membrane.surface_tension", default=0.072, unit="N/m", low=0,
+              doc="tension gamma of the coating's outer face (water's; not in the paper, whose 0 lets the "
+                  "compressed membrane wrinkle at the element size: docs/spreading.md)"),
         Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, doc="surface diffusivity Ds in units of D"),
         Field("supply.uptake_fraction", default=0.002, low=0, low_open=True,
               doc="solvent volume supplied over tau, in units of the layer's reference volume V (spec: 1/8)"),
@@ -69,9 +74,16 @@ SCHEMA = Schema(
         Field("geometry.thickness", default=12.5e-6, unit="m", low=0, low_open=True, doc="layer thickness (L/8)"),
         Field("model.axisymmetric", bool, default=True,
               doc="solve the axisymmetric section of equal area (radius L/sqrt(pi)); false: the 3-D quarter"),
+        Field("mesh.skin", default=None, unit="m", low=0, low_open=True,
+              doc="axisymmetric: element height at the top surface (default by --mesh, SECTION_SIZES)"),
+        Field("mesh.edge", default=None, unit="m", low=0, low_open=True,
+              doc="axisymmetric: element width at the disc's edge r = a (default by --mesh, SECTION_SIZES)"),
+        Field("mesh.growth", default=1.2, low=1, high=2,
+              doc="axisymmetric: largest ratio of neighbouring element sizes away from the skin and the edge"),
         Field("mesh.disc_maxh", default=None, unit="m", low=0, low_open=True,
-              doc="element size on the supply disc (default by --mesh: a/5, a/10, a/20)"),
-        Field("mesh.grading", default=0.3, low=0, low_open=True, high=1, doc="Netgen grading away from the disc"),
+              doc="3-D quarter: Netgen's element size on the supply disc (default by --mesh: a/5, a/10, a/20)"),
+        Field("mesh.grading", default=0.3, low=0, low_open=True, high=1,
+              doc="3-D quarter: Netgen grading away from the disc"),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
         time_tolerance_field(),
@@ -87,6 +99,34 @@ SCHEMA = Schema(
 )
 
 
+def section_sizes(cfg, level):
+    """(skin, edge, growth) of the axisymmetric graded section: the configured ones, else by level."""
+    m, a = cfg["mesh"], cfg["supply"]["radius"]
+    skin, edge = SECTION_SIZES[level]
+    return m["skin"] or skin * cfg["geometry"]["thickness"], m["edge"] or edge * a, m["growth"]
+
+
+def _section(cfg, level):
+    """The axisymmetric section of equal area, graded towards the top surface (the swollen skin)
+    and towards the disc's edge (the jump of the supply)."""
+    g, a = cfg["geometry"], cfg["supply"]["radius"]
+    H, radius = g["thickness"], g["L"] / math.sqrt(math.pi)
+    skin, edge, growth = section_sizes(cfg, level)
+    if not edge < a:
+        raise ConfigError(f"mesh.edge = {edge!r} must be smaller than supply.radius = {a!r}")
+    if not skin < H:
+        raise ConfigError(f"mesh.skin = {skin!r} must be smaller than geometry.thickness = {H!r}")
+    r = geometry.graded_nodes(radius, [(0.0, 10 * edge), (a, edge)], growth=growth, maxh=H / 3)
+    z = geometry.graded_nodes(H, [(H, skin)], growth=growth, maxh=H / 4)
+    return geometry.graded_layer_section(radius, H, a, r_nodes=r, z_nodes=z)
+
+
+def _mesh_sizes(cfg, level):
+    if cfg["model"]["axisymmetric"]:
+        return dict(zip(("skin_m", "edge_m", "growth"), section_sizes(cfg, level)))
+    return {"disc_maxh_m": cfg["mesh"]["disc_maxh"] or MESH_SIZES[level][1] * cfg["supply"]["radius"]}
+
+
 def _mesh(cfg, level):
     g, a = cfg["geometry"], cfg["supply"]["radius"]
     H, L = g["thickness"], g["L"]
@@ -94,9 +134,7 @@ def _mesh(cfg, level):
     disc_h = cfg["mesh"]["disc_maxh"] or fine * a
     maxh = max(coarse * H, disc_h)
     if cfg["model"]["axisymmetric"]:
-        mesh = geometry.layer_section(L / math.sqrt(math.pi), H, a, maxh=maxh, disc_maxh=disc_h,
-                                      grading=cfg["mesh"]["grading"])
-        return mesh, [Symmetry("axis", "r"), Clamp("bottom")]
+        return _section(cfg, level), [Symmetry("axis", "r"), Clamp("bottom")]
     mesh = geometry.layer_quarter(L / 2, H, a, maxh=maxh, disc_maxh=disc_h, grading=cfg["mesh"]["grading"])
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Clamp("bottom")]
 
@@ -109,7 +147,7 @@ def _materials(cfg):
     lso = reference_stretch(mu_e, G=m["Gs"], chi=chi_s, omega=b["omega"], T=T)
     body = BodyMaterial(G=b["G"], lambda_o=float(lo), D=b["D"], omega=b["omega"], chi=b["chi"])
     membrane = Membrane(SURFACE, Gs=m["Gs"], lambda_so=float(lso), h=m["h"], Ds=m["Ds_over_D"] * b["D"],
-                        omega=b["omega"], chi_s=m["chi_s"])
+                        omega=b["omega"], chi_s=m["chi_s"], surface_tension=m["surface_tension"])
     return body, membrane, mu_e
 
 
@@ -203,7 +241,7 @@ class Spreading:
             series["membrane_over_V"].append(body.omega * m_ex / volume)
             series["body_over_V"].append(body.omega * b_ex / volume)
             series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
-            series["J_max"].append(parallel.largest(p._at_quadrature_points(p.volume_ratio()), p.mesh))
+            series["J_max"].append(parallel.largest(p.element_node_values(p.volume_ratio()), p.mesh))
             series["Js_delta_max"].append(parallel.largest(p._at_surface_points(p.thickness_stretch() * p.area_stretch()),
                                                            p.mesh))
 
@@ -211,7 +249,8 @@ class Spreading:
         fields = FieldWriter(problem, fields_base)
         # (a resumed run: the excesses above are measured from the initial state, computed before this)
         hook, saved = series_checkpoints(out, problem, series, inflow, fields, fields_base)
-        control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"])
+        # a step that must fall below 1e-6 tau to converge: the skin's swelling runs away (`_outrun`)
+        control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"], dt_min=1e-6 * tau)
         try:
             stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr,
                               checkpoint=hook)
@@ -247,6 +286,9 @@ class Spreading:
 
         J_max = series["J_max"][-1]
         uptake = series["uptake_over_V"][-1]
+        S_s = problem.surface_fields()["S_s"]  # in-plane: rr and hoop (axisymmetric), xx and yy (3-D)
+        in_plane = (S_s[0, 0], S_s[2, 2]) if axisym else (S_s[0, 0], S_s[1, 1])
+        compression = max(parallel.largest(-problem._at_surface_points(N), mesh) for N in in_plane)
         summary = {
             "Ds_over_D": cfg["membrane"]["Ds_over_D"],
             "model": "axisymmetric" if axisym else "3-D quarter",
@@ -262,12 +304,15 @@ class Spreading:
             "membrane_share": series["membrane_share"][-1],
             "J_max": J_max,
             "Js_delta_max": series["Js_delta_max"][-1],
+            # a bending-free membrane wrinkles at the element size where compressed more than
+            # gamma pulls (docs/spreading.md): stable while surface_tension > membrane_compression
+            "membrane_compression_N_m": compression,
+            "surface_tension_N_m": membrane.surface_tension,
             "J_top_axis": float(J_top[0]),
             "J_bottom_axis": float(J_axis[0]),
             "in_plane_uniformity": float((np.nanmean(J_top[r <= 2 * a]) - 1) / (J_top[0] - 1)) if J_top[0] > 1 else 1.0,
             "front_radius_um": front * 1e6,
-            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh),
-                     "disc_maxh_m": cfg["mesh"]["disc_maxh"] or MESH_SIZES[mesh_level][1] * a},
+            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh), **_mesh_sizes(cfg, mesh_level)},
             "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
