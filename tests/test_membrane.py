@@ -160,3 +160,23 @@ def test_small_interface_resistance_recovers_continuity():
     _, resistive, _ = _uptake_with_resistance(1e-3, 2 * TAU, 0.2 * TAU)
     _, continuous, _ = _uptake_with_resistance(0.0, 2 * TAU, 0.2 * TAU)
     np.testing.assert_allclose(resistive, continuous, rtol=1e-3)
+
+
+def test_surface_tension_leaves_the_reference_state_in_equilibrium():
+    """gamma (J_s - tr F^ + 1): a tension gamma held at the edges of S by the surface beyond,
+    so the reference state stays an equilibrium (u stays 0 in its own bath); with a swelling
+    bath the tension, pulling the coated faces' edges in, changes the volume, but little:
+    gamma / (G L) = 0.05 here."""
+    def coated(gamma, mu):
+        membrane = Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI, surface_tension=gamma)
+        problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY, CORNER + [Bath("xmax|ymax|zmax", mu)],
+                             membrane=membrane)
+        relax(problem, 2 * TAU)
+        return problem
+
+    still = coated(0.05 * G * L, Constant(MU0))
+    assert np.max(np.abs(still.displacement().vec.FV().NumPy())) < 1e-9 * L
+    swell = [coated(gamma, Exponential(MU0, MU0 / 2, 0.1 * TAU)).volume() for gamma in (0.0, 0.05 * G * L)]
+    assert 3e-5 < 1 - swell[1] / swell[0] < 0.05  # measured 1.4e-4 (and u of the first 2e-13 L)
+    with pytest.raises(ConfigError, match="surface_tension"):
+        Membrane("zmax", Gs=G, lambda_so=LO, h=1e-5, Ds=D, surface_tension=-1.0)
