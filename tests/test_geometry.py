@@ -215,19 +215,30 @@ def test_disk_meshes_refine_towards_the_coated_faces():
         geometry.disk_section(5e-3, 1e-3, maxh=1e-4, surface_maxh=2e-4)
 
 
-def test_layer_quarter_has_the_supply_disc_and_named_faces():
-    """The spreading layer (SPEC §2.6): quarter of 100 um x 100 um x 12.5 um with a 10 um
-    supply disc at the corner; areas of the curved mesh match the geometry (disc 1e-3)."""
-    side, thick, r = 50e-6, 12.5e-6, 10e-6
-    mesh = geometry.layer_quarter(side, thick, r, maxh=6e-6, disc_maxh=2e-6)
-    area = lambda name: ng.Integrate(1, mesh, ng.BND, definedon=mesh.Boundaries(name))  # noqa: E731
-    assert {"xsym", "ysym", "xmax", "ymax", "bottom", "top", "supply"} <= set(mesh.GetBoundaries())
-    assert area("supply") == pytest.approx(math.pi * r**2 / 4, rel=1e-3)
-    assert area("supply") + area("top") == pytest.approx(side**2, rel=1e-9)
-    assert area("bottom") == pytest.approx(side**2, rel=1e-9)
-    assert ng.Integrate(1, mesh) == pytest.approx(side**2 * thick, rel=1e-9)
+@pytest.mark.parametrize("sectors", [2, 8])
+def test_graded_layer_quarter_has_the_disc_the_faces_and_outward_normals(sectors):
+    """The spreading layer's quarter (SPEC §2.6): 50 um x 50 um x 12.5 um, a 10 um supply disc
+    at the corner of exactly the disc's area, every face flat with its outward normal."""
+    side, thick, a = 50e-6, 12.5e-6, 10e-6
+    r = geometry.graded_nodes(side, [(0, 1e-6), (a, 0.2e-6)], growth=1.3, maxh=5e-6)
+    z = geometry.graded_nodes(thick, [(thick, 0.2e-6)], growth=1.3, maxh=4e-6)
+    mesh = geometry.graded_layer_quarter(side, thick, a, r_nodes=r, z_nodes=z, arc_elements=sectors)
+    assert mesh.ne == sectors * (2 * len(r) - 3) * (len(z) - 1)
+    assert volume(mesh) == pytest.approx(side**2 * thick, rel=1e-12)
+    assert area(mesh, "supply") == pytest.approx(math.pi * a**2 / 4, rel=1e-12)
+    normal = ng.specialcf.normal(3)
+    for name, size, outward in (("top", side**2 - math.pi * a**2 / 4, (0, 0, 1)), ("supply", None, (0, 0, 1)),
+                                ("bottom", side**2, (0, 0, -1)), ("xsym", side * thick, (-1, 0, 0)),
+                                ("ysym", side * thick, (0, -1, 0)), ("xmax", side * thick, (1, 0, 0)),
+                                ("ymax", side * thick, (0, 1, 0))):
+        if size is not None:
+            assert area(mesh, name) == pytest.approx(size, rel=1e-12), name
+        flux = [ng.Integrate(normal[k], mesh, ng.BND, definedon=mesh.Boundaries(name)) for k in range(3)]
+        assert np.array(flux) / area(mesh, name) == pytest.approx(outward, abs=1e-12), name
     with pytest.raises(MeshError, match="disc_radius"):
-        geometry.layer_quarter(side, thick, 2 * side, maxh=6e-6)
+        geometry.graded_layer_quarter(side, thick, 1.01 * a, r_nodes=r, z_nodes=z, arc_elements=sectors)
+    with pytest.raises(MeshError, match="arc_elements"):
+        geometry.graded_layer_quarter(side, thick, a, r_nodes=r, z_nodes=z, arc_elements=3)
 
 
 @given(length=st.floats(1e-6, 1e-3), where=st.floats(0.1, 0.9), fine=st.floats(1e-3, 0.01),

@@ -104,7 +104,11 @@ def test_sweep_figure(sweep, tmp_path):
 
     rows = [{"directory": f"Ds={d}", **s} for d, s in runs.items()]
     combined = SCENARIO.combine(rows, Out())
-    assert (tmp_path / "spreading_sweep.png").stat().st_size > 10_000
+    for name in ("spreading.png", "spreading_sweep.png"):
+        assert (tmp_path / name).stat().st_size > 10_000, name
+    views = json.loads((tmp / "Ds=1" / "J_tau.json").read_text())
+    for key in ("top_field", "section_field"):  # the paper's fig:spread: the top surface, the r-z section
+        assert len(views[key]["values"]) == len(views[key]["x"]) > 100 and views[key]["triangles"], key
     assert combined["front_radius_um_by_Ds"]["1000.0"] > combined["front_radius_um_by_Ds"]["1.0"]
 
 
@@ -115,19 +119,6 @@ def test_front_radius_interpolates_the_crossing():
     assert front_radius(r, [0.0, 0.0, 0.0, 0.0], 0.3) == 0.0
 
 
-def test_layer_section_names_and_areas():
-    import ngsolve as ng
-
-    mesh = geometry.layer_section(50e-6, 12.5e-6, 10e-6, maxh=4e-6, disc_maxh=1e-6)
-    length = {b: ng.Integrate(1, mesh, ng.BND, definedon=mesh.Boundaries(b)) for b in
-              ("axis", "rim", "bottom", "supply", "top")}
-    assert length["supply"] == pytest.approx(10e-6, rel=1e-12)
-    assert length["top"] == pytest.approx(40e-6, rel=1e-12)
-    assert length["axis"] == pytest.approx(12.5e-6, rel=1e-12)
-    with pytest.raises(Exception):
-        geometry.layer_section(10e-6, 12.5e-6, 10e-6, maxh=4e-6)
-
-
 def test_newton_options_default_is_unchanged(tmp_path):
     """Without newton_options a run is bit-identical to one passing them empty."""
     from gelsurf.body import BodyMaterial
@@ -136,7 +127,9 @@ def test_newton_options_default_is_unchanged(tmp_path):
     from gelsurf.problem import GelProblem
 
     def state(options):
-        mesh = geometry.layer_section(30e-6, 10e-6, 5e-6, maxh=5e-6, disc_maxh=2e-6)
+        r = geometry.graded_nodes(30e-6, [(5e-6, 1e-6)], growth=1.3, maxh=5e-6)
+        z = geometry.graded_nodes(10e-6, [(10e-6, 1e-6)], growth=1.3, maxh=5e-6)
+        mesh = geometry.graded_layer_section(30e-6, 10e-6, 5e-6, r_nodes=r, z_nodes=z)
         body = BodyMaterial(G=4e4, lambda_o=3.17, D=1e-10, omega=6e-5, chi=0.2)
         kw = {} if options is None else {"newton_options": options}
         p = GelProblem(mesh, body, [Symmetry("axis", "r"), Clamp("bottom"), Flux("supply", Constant(1e-3))],

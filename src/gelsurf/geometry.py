@@ -127,42 +127,6 @@ def disk_section(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, g
     return mesh
 
 
-def layer_quarter(side, thickness, disc_radius, *, maxh, disc_maxh=None, grading=0.3, curve_order=2):
-    """Quarter ``[0,side]^2 x [0,thickness]`` of a layer whose top carries a supply disc of
-    radius ``disc_radius`` centred on the corner x = y = 0; boundaries xsym (x=0), ysym (y=0),
-    xmax, ymax, bottom (z=0), top (z=thickness outside the disc) and supply (the quarter disc).
-    ``disc_maxh`` meshes the disc finer, the size growing away at Netgen's ``grading``."""
-    _require_positive(side=side, thickness=thickness, disc_radius=disc_radius, maxh=maxh)
-    _require_count(curve_order=curve_order)
-    if not disc_radius < side:
-        raise MeshError(f"disc_radius ({disc_radius!r}) must be smaller than the side ({side!r})")
-    options = _surface_size(disc_maxh, maxh, grading)
-    box = Box(Pnt(0, 0, 0), Pnt(side, side, thickness))
-    core = Cylinder(Pnt(0, 0, 0), Z, r=disc_radius, h=thickness) * box
-    parts = [box - core, core]
-    for part in parts:
-        part.mat("gel")
-    shape = Glue(parts)
-
-    def on(value, target):
-        return abs(value - target) <= 1e-9 * side
-
-    for face in shape.faces:
-        c = face.center
-        if on(c.z, thickness):
-            face.name = "supply" if math.hypot(c.x, c.y) < disc_radius else "top"
-            if face.name == "supply" and disc_maxh is not None:
-                face.maxh = disc_maxh
-        else:
-            face.name = next((name for name, value, target in (("xsym", c.x, 0.0), ("ysym", c.y, 0.0),
-                                                                ("bottom", c.z, 0.0), ("xmax", c.x, side),
-                                                                ("ymax", c.y, side)) if on(value, target)),
-                             "core")  # the cylinder between the two parts: interior
-    mesh = _occ_mesh(shape, maxh=maxh, **options)
-    mesh.Curve(curve_order)
-    return mesh
-
-
 def _name_contact_edges(shape, length):
     """Name the bottom edges across the beam: contact_posterior (x = 0, z = 0) and
     contact_anterior (x = length, z = 0), where a beam touches a substrate."""
@@ -249,10 +213,13 @@ def graded_nodes(length, sizes, *, growth, maxh):
 
 
 def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
-    """The section of :func:`layer_section` (same boundary names) as a tensor grid of triangles
-    on the nodes ``r_nodes`` x ``z_nodes`` (from :func:`graded_nodes`): elements as thin as one
-    likes under the top surface and as narrow as one likes at the disc's edge, which Netgen's
-    isotropic meshes cannot give.  ``disc_radius`` must be one of ``r_nodes``."""
+    """2-D axisymmetric section ``[0,radius] x [0,thickness]`` of a layer (mesh x = r, y = z)
+    whose top carries a supply disc of radius ``disc_radius`` on the axis, as a tensor grid of
+    triangles on the nodes ``r_nodes`` x ``z_nodes`` (from :func:`graded_nodes`; ``disc_radius``
+    one of ``r_nodes``): elements as thin as one likes under the top surface and as narrow as
+    one likes at the disc's edge, which Netgen's isotropic meshes cannot give.  Boundaries axis
+    (r=0), rim (r=radius), bottom (z=0), supply (z=thickness, r < disc_radius) and top
+    (z=thickness, r > disc_radius)."""
     r, z = np.asarray(r_nodes, float), np.asarray(z_nodes, float)
     for name, nodes, end in (("r_nodes", r, radius), ("z_nodes", z, thickness)):
         if not (nodes[0] == 0 and nodes[-1] == end and np.all(np.diff(nodes) > 0)):
@@ -292,6 +259,81 @@ def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
     return parallel.mesh(make)
 
 
+def graded_layer_quarter(side, thickness, disc_radius, *, r_nodes, z_nodes, arc_elements):
+    """Quarter ``[0,side]^2 x [0,thickness]`` of a layer whose top carries a supply disc of
+    radius ``disc_radius`` centred on the corner x = y = 0, as prisms; boundaries xsym (x=0),
+    ysym (y=0), xmax, ymax, bottom (z=0), top (z=thickness outside the disc) and supply (the
+    quarter disc).  The top is a polar grid of triangles on the radii ``r_nodes`` (rising from 0 to ``side``; the
+    disc's rim ``disc_radius`` one of them) and ``arc_elements`` (even) sectors, whose outer
+    rings bend over from circles to the square's sides; it is extruded on the heights ``z_nodes``.
+    Elements are thin under the top and narrow at the rim, as in :func:`graded_layer_section`.
+    The rings inside the bend are stretched by the factor that gives the polygon of the rim the
+    disc's area, so the supply is exact."""
+    r, z = np.asarray(r_nodes, float), np.asarray(z_nodes, float)
+    for name, nodes, end in (("r_nodes", r, side), ("z_nodes", z, thickness)):
+        if not (nodes[0] == 0 and nodes[-1] == end and np.all(np.diff(nodes) > 0)):
+            raise MeshError(f"{name} must rise from 0 to {end!r}")
+    rim = np.flatnonzero(np.isclose(r, disc_radius, rtol=0, atol=1e-12 * side))
+    if len(rim) != 1 or not 0 < rim[0] < len(r) - 1:
+        raise MeshError(f"disc_radius ({disc_radius!r}) must be an inner node of r_nodes")
+    if not (isinstance(arc_elements, int) and arc_elements >= 2 and arc_elements % 2 == 0):
+        raise MeshError(f"arc_elements must be an even integer >= 2, got {arc_elements!r}")
+    n = arc_elements
+    half_angle = math.pi / (4 * n)  # half a sector's angle
+    area_factor = math.sqrt(half_angle / math.sin(half_angle) / math.cos(half_angle))
+    bend = (disc_radius + side) / 2  # the rings beyond turn from circles to the square
+    theta = np.linspace(0.0, math.pi / 2, n + 1)
+    to_square = side / np.maximum(np.cos(theta), np.sin(theta))  # the square's side at angle theta
+    blend = np.clip((r - bend) / (side - bend), 0.0, 1.0)[:, None]
+    radius = r[:, None] * ((1 - blend) * area_factor + blend * to_square[None, :] / side)
+    plane = np.vstack([[0.0, 0.0], np.column_stack([(radius * np.cos(theta)).ravel(),
+                                                    (radius * np.sin(theta)).ravel()])[n + 1:]])
+
+    def ring(k, m):  # in-plane node of ring k (>= 1) and angle m
+        return 1 + (k - 1) * (n + 1) + m
+
+    triangles = [(0, ring(1, m), ring(1, m + 1)) for m in range(n)]
+    triangles += [t for k in range(1, len(r) - 1) for m in range(n)
+                  for t in ((ring(k, m), ring(k + 1, m), ring(k + 1, m + 1)),
+                            (ring(k, m), ring(k + 1, m + 1), ring(k, m + 1)))]
+    disc_triangles = n * (2 * rim[0] - 1)  # the first rings' triangles: the ones inside the rim
+    # lateral quads (outward: counter-clockwise seen from outside) as in-plane segments
+    sides = {"ysym": [(0, ring(1, 0))] + [(ring(k, 0), ring(k + 1, 0)) for k in range(1, len(r) - 1)],
+             "xsym": [(ring(k + 1, n), ring(k, n)) for k in range(1, len(r) - 1)] + [(ring(1, n), 0)],
+             "xmax": [(ring(len(r) - 1, m), ring(len(r) - 1, m + 1)) for m in range(n // 2)],
+             "ymax": [(ring(len(r) - 1, m), ring(len(r) - 1, m + 1)) for m in range(n // 2, n)]}
+
+    def make():
+        from netgen.meshing import Element2D, Element3D, FaceDescriptor, Mesh, MeshPoint
+        from netgen.meshing import Pnt as MeshPnt
+
+        ngmesh = Mesh(dim=3)
+        layer = len(plane)
+        ids = [ngmesh.Add(MeshPoint(MeshPnt(x, y, zj))) for zj in z for x, y in plane]
+
+        def at(p, j):
+            return ids[j * layer + p]
+
+        ngmesh.SetMaterial(1, "gel")
+        for j in range(len(z) - 1):
+            for a, b, c in triangles:
+                ngmesh.Add(Element3D(1, [at(a, j), at(b, j), at(c, j), at(a, j + 1), at(b, j + 1), at(c, j + 1)]))
+        top = len(z) - 1
+        faces = {"bottom": [[at(c, 0), at(b, 0), at(a, 0)] for a, b, c in triangles],
+                 "supply": [[at(p, top) for p in t] for t in triangles[:disc_triangles]],
+                 "top": [[at(p, top) for p in t] for t in triangles[disc_triangles:]]}
+        for name, segments in sides.items():
+            faces[name] = [[at(p, j), at(q, j), at(q, j + 1), at(p, j + 1)] for p, q in segments for j in range(top)]
+        for index, (name, elements) in enumerate(faces.items(), start=1):
+            ngmesh.Add(FaceDescriptor(surfnr=index, domin=1, domout=0, bc=index))
+            ngmesh.SetBCName(index - 1, name)
+            for vertices in elements:
+                ngmesh.Add(Element2D(index, vertices))
+        return ngmesh
+
+    return parallel.mesh(make)
+
+
 # --- checks ------------------------------------------------------------------------------
 
 
@@ -317,24 +359,3 @@ def require_nonempty(mesh, region_name):
     union = "|".join(_split_names(region_name))
     if next(iter(mesh.Boundaries(union).Elements()), None) is None:
         raise MeshError(f"boundary {region_name!r} of the mesh has no surface elements")
-
-
-def layer_section(radius, thickness, disc_radius, *, maxh, disc_maxh=None, grading=0.3):
-    """2-D axisymmetric section ``[0,radius] x [0,thickness]`` of a layer (mesh x = r, y = z)
-    whose top carries a supply disc of radius ``disc_radius`` on the axis; boundaries axis
-    (r=0), rim (r=radius), bottom (z=0), supply (z=thickness, r < disc_radius) and top
-    (z=thickness, r > disc_radius).  ``disc_maxh`` meshes the supply edge finer, the size
-    growing away at Netgen's ``grading``.  The axisymmetric counterpart of :func:`layer_quarter`."""
-    _require_positive(radius=radius, thickness=thickness, disc_radius=disc_radius, maxh=maxh)
-    if not disc_radius < radius:
-        raise MeshError(f"disc_radius ({disc_radius!r}) must be smaller than the radius ({radius!r})")
-    options = _surface_size(disc_maxh, maxh, grading)
-    wp = WorkPlane()
-    wp.MoveTo(0, 0).LineTo(radius, 0, "bottom").LineTo(radius, thickness, "rim")
-    wp.LineTo(disc_radius, thickness, "top").LineTo(0, thickness, "supply").LineTo(0, 0, "axis")
-    face = wp.Face()
-    if disc_maxh is not None:
-        for edge in face.edges:
-            if edge.name == "supply":
-                edge.maxh = disc_maxh
-    return _occ_mesh(face, maxh=maxh, dim=2, **options)

@@ -77,6 +77,8 @@ def _measure(region):
 
 
 _SUPPORTS = (EdgeSupport, DirectionalFriction)  # edge conditions of the body, not of ∂S
+# the element types of each dimension whose points are sampled (a rule for each, used or not)
+_ELEMENT_TYPES = {1: (ng.ET.SEGM,), 2: (ng.ET.TRIG, ng.ET.QUAD), 3: (ng.ET.TET, ng.ET.PRISM, ng.ET.HEX)}
 
 
 def _is_edge(bc):
@@ -859,30 +861,31 @@ class GelProblem:
 
     def _at_quadrature_points(self, cf):
         if not hasattr(self, "_qpoints"):
-            et = ng.ET.TET if self.mesh.dim == 3 else ng.ET.TRIG
-            self._qpoints = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.VOL)
+            rules = {et: ng.IntegrationRule(et, 4) for et in _ELEMENT_TYPES[self.mesh.dim]}
+            self._qpoints = self.mesh.MapToAllElements(rules, ng.VOL)
         return np.asarray(cf(self._qpoints)).ravel()
 
     def element_node_values(self, cf):
-        """Values of ``cf`` at every element's vertices and edge midpoints, taken 1e-9 of the
-        element inside it: each element's own value of a field that jumps between elements (J),
-        finite on the axis of a section (u_r/r).  The largest J on the boundary is among them."""
+        """Values of ``cf`` at every element's vertices and the midpoints between any two of
+        them (its edges' among them), taken 1e-9 of the element inside it: each element's own
+        value of a field that jumps between elements (J), finite on the axis of a section
+        (u_r/r).  The largest J on the boundary is among them."""
         if not hasattr(self, "_npoints"):
-            d = self.mesh.dim
-            vertices = np.vstack([np.eye(d), np.zeros(d)])
-            edges = [(a + b) / 2 for k, a in enumerate(vertices) for b in vertices[k + 1:]]
-            nodes = np.vstack([vertices, edges])
-            centroid = vertices.mean(axis=0)
-            nodes = centroid + (1 - 1e-9) * (nodes - centroid)
-            rule = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
-            self._npoints = self.mesh.MapToAllElements(rule, ng.VOL)
+            rules = {}
+            for et in _ELEMENT_TYPES[self.mesh.dim]:
+                vertices = np.array(ng.fem.ElementTopology(et).vertices)
+                pairs = [(a + b) / 2 for k, a in enumerate(vertices) for b in vertices[k + 1:]]
+                centroid = vertices.mean(axis=0)
+                nodes = centroid + (1 - 1e-9) * (np.vstack([vertices, pairs]) - centroid)
+                rules[et] = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
+            self._npoints = self.mesh.MapToAllElements(rules, ng.VOL)
         return np.asarray(cf(self._npoints)).ravel()
 
     def _at_surface_points(self, cf):
         """Values of ``cf`` at the quadrature points of the membranes' boundary elements."""
         if not hasattr(self, "_spoints"):
-            et = ng.ET.TRIG if self.mesh.dim == 3 else ng.ET.SEGM
-            pts = self.mesh.MapToAllElements(ng.IntegrationRule(et, 4), ng.BND)
+            rules = {et: ng.IntegrationRule(et, 4) for et in _ELEMENT_TYPES[self.mesh.dim - 1]}
+            pts = self.mesh.MapToAllElements(rules, ng.BND)
             on_s = self.mesh.BoundaryCF({self.membrane_region: 1.0}, default=0.0)
             self._spoints = (pts, np.asarray(on_s(pts)).ravel() > 0.5)
         pts, mask = self._spoints

@@ -66,7 +66,8 @@ def model(series, out, name):
 
 def _vertex_values(problem, cf, faces):
     """(points, triangles, values): ``cf`` interpolated (P1) at the mesh's vertices, with the
-    triangles of the axisymmetric mesh itself or, in 3-D, of the boundary ``faces``."""
+    triangles of the axisymmetric mesh itself or, in 3-D, of the boundary ``faces`` (a
+    quadrilateral as two)."""
     import ngsolve as ng
 
     mesh = problem.mesh
@@ -75,7 +76,8 @@ def _vertex_values(problem, cf, faces):
     points = np.array([v.point for v in mesh.vertices]).reshape(-1, mesh.dim)
     elements = mesh.Elements(ng.VOL) if problem.kin.axisymmetric else (
         el for el in mesh.Elements(ng.BND) if el.mat in faces)
-    triangles = [[v.nr for v in el.vertices] for el in elements]
+    polygons = [[v.nr for v in el.vertices] for el in elements]
+    triangles = [[p[0], a, b] for p in polygons for a, b in zip(p[1:-1], p[2:])]
     parts = parallel.gather((points, triangles, vertex_field.vec.FV().NumPy()[: mesh.nv].copy()), mesh)
     # under MPI each rank's part, in its own vertex numbering (shared vertices appear once per rank)
     offsets = np.cumsum([0] + [len(part[0]) for part in parts])
@@ -193,18 +195,37 @@ def crawler(series, snapshots, length, out, name):
 # --- spreading (SPEC §2.6) -------------------------------------------------------------
 
 
-def section_or_top_values(problem, cf):
-    """``{"x", "y", "triangles", "values", "axes"}`` of ``cf`` (JSON-able lists): on the top
-    surface (supply disc and the rest, z = thickness) of the 3-D quarter layer, on the r–z
-    section in the axisymmetric mode."""
-    points, triangles, values = _vertex_values(problem, cf, ("top", "supply"))
-    axes = ("r", "z") if problem.kin.axisymmetric else ("x", "y")
-    x, y = points[:, 0], points[:, 1]
-    bad, good = ~np.isfinite(values), np.isfinite(values)
-    for k in np.flatnonzero(bad):  # e.g. the hoop stretch u_r/r = 0/0 on the axis: the nearest vertex's value
-        near = np.argmin(np.where(good, np.hypot(x - x[k], y - y[k]), np.inf))
-        values[k] = values[near]
-    return {"x": x.tolist(), "y": y.tolist(), "triangles": triangles, "values": values.tolist(), "axes": list(axes)}
+def _snapshot(x, y, triangles, values, axes):
+    """``{"x", "y", "triangles", "values", "axes"}`` (JSON-able lists) of the vertices the
+    triangles use, a value that is not finite (e.g. the hoop stretch u_r/r = 0/0 on the axis)
+    replaced by the nearest vertex's."""
+    used, triangles = np.unique(np.asarray(triangles), return_inverse=True)
+    x, y, values = np.asarray(x)[used], np.asarray(y)[used], np.asarray(values)[used]
+    good = np.isfinite(values)
+    for k in np.flatnonzero(~good):
+        values[k] = values[np.argmin(np.where(good, np.hypot(x - x[k], y - y[k]), np.inf))]
+    return {"x": x.tolist(), "y": y.tolist(), "triangles": triangles.reshape(-1, 3).tolist(),
+            "values": values.tolist(), "axes": list(axes)}
+
+
+def spreading_views(problem, cf, r, top_values, angles=19):
+    """The two views of the paper's Figure fig:spread, ``{"top_field", "section_field"}`` (see
+    :func:`_snapshot`): ``cf`` on the vertical section through the axis (the r–z mesh in the
+    axisymmetric mode, the face y = 0 of the 3-D quarter) and on the top surface (the faces top
+    and supply in 3-D; in the axisymmetric mode ``top_values``, its values at the radii ``r``, revolved
+    onto the quarter disc, a polar grid of ``angles`` rays)."""
+    axisym = problem.kin.axisymmetric
+    section = _snapshot(*section_values(problem, cf), ("r", "z") if axisym else ("x", "z"))
+    if axisym:  # vertex i * angles + j at the radius r[i] and the angle theta[j]
+        radius, theta = np.repeat(r, angles), np.tile(np.linspace(0, np.pi / 2, angles), len(r))
+        k = (np.arange(len(r) - 1)[:, None] * angles + np.arange(angles - 1)).ravel()  # the cells' first corners
+        cells = np.stack([k, k + angles, k + angles + 1, k, k + angles + 1, k + 1], axis=1).reshape(-1, 3)
+        top = _snapshot(radius * np.cos(theta), radius * np.sin(theta), cells, np.repeat(top_values, angles),
+                        ("x", "y"))
+    else:
+        points, triangles, values = _vertex_values(problem, cf, ("top", "supply"))
+        top = _snapshot(points[:, 0], points[:, 1], triangles, values, ("x", "y"))
+    return {"top_field": top, "section_field": section}
 
 
 def _spreading_field(ax, snapshot, title, vmin=None, vmax=None):
@@ -220,15 +241,40 @@ def _spreading_field(ax, snapshot, title, vmin=None, vmax=None):
     return shade
 
 
-def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
-    """One spreading run: J at t = tau over the quarter (top surface), J along the surface and
-    through the thickness, and the uptake split (membrane / body) against time."""
+SECTION_HEIGHT = 0.35  # of the vertical section's panel, the top view's being 1
+
+
+def _ds(ds_over_d):
+    """The label of Ds = ``ds_over_d`` D: "Ds = D", "Ds = 10 D", ..."""
+    return "$D_s$ = D" if ds_over_d == 1 else f"$D_s$ = {ds_over_d:g} D"
+
+
+def _spreading_views(fig, top_cell, section_cell, views, label, vmin=None, vmax=None):
+    """J of one run on the top surface above the vertical section through the axis (one r axis),
+    the section's upper quarter, where the liquid is, stretched in z.  The cells' heights are in
+    the ratio 1 : SECTION_HEIGHT."""
+    ax = fig.add_subplot(top_cell)
+    shade = _spreading_field(ax, views["top_field"], f"J at t = τ, {label}: top surface", vmin, vmax)
+    bx = fig.add_subplot(section_cell, sharex=ax)
+    _spreading_field(bx, views["section_field"], "vertical section, upper quarter", vmin, vmax)
+    top = 1e6 * max(views["section_field"]["y"])
+    bx.set_aspect("auto")
+    bx.set_box_aspect(SECTION_HEIGHT)  # as wide as the top view
+    bx.set_ylim(0.75 * top, top)
+    return shade, [ax, bx]
+
+
+def spreading_run(views, series, r, J_top, z, J_axis, ds_over_d, out, name):
+    """One spreading run: J at t = tau on the top surface and the vertical section (the views
+    of the paper's fig:spread), J along the surface and through the thickness on the axis, and
+    the uptake split (membrane / body) against time."""
     if not out.writes:
         return
-    fig = _figure(figsize=(15, 4.2))
-    ax, bx, cx = fig.subplots(1, 3)
-    shade = _spreading_field(ax, snapshot, f"J at t = τ, Ds = {ds_over_d:g} D")
-    fig.colorbar(shade, ax=ax, label="J")
+    fig = _figure(figsize=(15, 5), layout="constrained")
+    grid = fig.add_gridspec(2, 3, height_ratios=(1, SECTION_HEIGHT))
+    shade, axes = _spreading_views(fig, grid[0, 0], grid[1, 0], views, _ds(ds_over_d))
+    fig.colorbar(shade, ax=axes, label="J")
+    bx, cx = fig.add_subplot(grid[:, 1]), fig.add_subplot(grid[:, 2])
     bx.plot(np.asarray(r) * 1e6, J_top, label="top surface (vs r)")
     bx.plot(np.asarray(z) * 1e6, J_axis, label="through the thickness on the axis (vs z)")
     bx.set_xlabel("r or z [µm]")
@@ -241,43 +287,58 @@ def spreading_run(snapshot, series, r, J_top, z, J_axis, ds_over_d, out, name):
     cx.set_xlabel("t [s]")
     cx.set_ylabel("solvent taken up / V")
     cx.legend(fontsize=8)
-    fig.tight_layout()
     out.save_figure(fig, name, dpi=110)
 
 
-def spreading_sweep(runs, out, name):
-    """The sweep over Ds: J at tau for the smallest and the largest Ds (the paper's fig:spread,
-    on one colour scale), and the membrane's share of the uptake against time for every Ds."""
+def spreading(runs, out, name):
+    """The paper's Figure fig:spread: J at t = tau on the top surface and the vertical section
+    for the smallest and the largest Ds of the sweep (one colour scale), and the uptake split
+    (membrane solid, body dashed) against time for every Ds."""
     if not out.writes:
         return
     import csv
     import json
 
-    if not runs:
-        return
-    data = []
-    for run in runs:
-        folder = out.path / run["directory"]
-        with open(folder / "J_tau.json") as fh:
-            snap = json.load(fh)["top_field"]
-        with open(folder / "timeseries.csv") as fh:
+    runs = sorted(runs, key=lambda run: run["Ds_over_D"])
+    ends = [runs[0]] + runs[1:][-1:]  # the smallest and the largest Ds
+    views = [json.loads((out.path / run["directory"] / "J_tau.json").read_text()) for run in ends]
+    values = [v for view in views for key in ("top_field", "section_field") for v in view[key]["values"]]
+    fig = _figure(figsize=(4.5 * len(ends) + 5, 5.5), layout="constrained")
+    grid = fig.add_gridspec(2, len(ends) + 1, height_ratios=(1, SECTION_HEIGHT), width_ratios=(*[1] * len(ends), 1.1))
+    axes = []
+    for col, (run, view) in enumerate(zip(ends, views)):
+        shade, pair = _spreading_views(fig, grid[0, col], grid[1, col], view, _ds(run["Ds_over_D"]),
+                                       min(values), max(values))
+        axes += pair
+    fig.colorbar(shade, ax=axes, label="J at t = τ")
+    cx = fig.add_subplot(grid[:, -1])
+    for k, run in enumerate(runs):
+        with open(out.path / run["directory"] / "timeseries.csv") as fh:
             rows = list(csv.DictReader(fh))
-        data.append((run["Ds_over_D"], snap, [float(r["t"]) for r in rows],
-                     [float(r["membrane_share"]) for r in rows]))
-    data.sort(key=lambda d: d[0])
-    ends = [data[0], data[-1]] if len(data) > 1 else [data[0]]
-    vmax = max(max(d[1]["values"]) for d in ends)
-    vmin = min(min(d[1]["values"]) for d in ends)
-    fig = _figure(figsize=(5 * (len(ends) + 1), 4.2))
-    axes = fig.subplots(1, len(ends) + 1)
-    for ax, (ds, snap, _, _) in zip(axes, ends):
-        shade = _spreading_field(ax, snap, f"J at t = τ, Ds = {ds:g} D", vmin, vmax)
-    fig.colorbar(shade, ax=list(axes[:len(ends)]), label="J")
-    cx = axes[-1]
-    for ds, _, t, share in data:
-        cx.plot(t, share, label=f"Ds = {ds:g} D")
+        t = [float(row["t"]) for row in rows]
+        for key, style, label in (("membrane_over_V", "-", _ds(run["Ds_over_D"])), ("body_over_V", "--", None)):
+            cx.plot(t, [100 * float(row[key]) for row in rows], style, color=f"C{k}", label=label)
+    cx.plot([], [], "k-", label="membrane")
+    cx.plot([], [], "k--", label="body")
     cx.set_xlabel("t [s]")
-    cx.set_ylabel("membrane share of the uptake")
-    cx.set_ylim(0, 1)
+    cx.set_ylabel("solvent taken up [% of V]")
+    cx.set_title("uptake split")
     cx.legend(fontsize=8)
+    out.save_figure(fig, name, dpi=110)
+
+
+def spreading_sweep(runs, out, name):
+    """The sweep over Ds (the trend of the paper's fig:spread): J_max, the surface front's radius
+    and the membrane's share of the uptake at t = tau against Ds / D."""
+    if not out.writes:
+        return
+    runs = sorted(runs, key=lambda run: run["Ds_over_D"])
+    ds = [run["Ds_over_D"] for run in runs]
+    fig = _figure(figsize=(12, 3.5), layout="constrained")
+    for ax, key, label in zip(fig.subplots(1, 3), ("J_max", "front_radius_um", "membrane_share"),
+                              ("largest J at t = τ", "front radius [µm]", "membrane's share of the uptake")):
+        ax.semilogx(ds, [run[key] for run in runs], "o-")
+        ax.set_xlabel("$D_s$ / D")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
     out.save_figure(fig, name, dpi=110)

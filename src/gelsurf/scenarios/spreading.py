@@ -46,10 +46,8 @@ from . import plots
 from .common import series_checkpoints, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
-# mesh level -> (maxh / thickness, disc_maxh / disc radius)
-MESH_SIZES = {"coarse": (1 / 2, 1 / 5), "default": (1 / 3, 1 / 10), "fine": (1 / 4, 1 / 20)}
-# axisymmetric: mesh level -> (skin / thickness, edge / disc radius), see docs/spreading.md
-SECTION_SIZES = {"coarse": (0.02, 0.05), "default": (0.01, 0.02), "fine": (0.005, 0.01)}
+# mesh level -> (skin / thickness, edge / disc radius, sectors of the 3-D quarter), docs/spreading.md
+MESH_SIZES = {"coarse": (0.02, 0.05, 4), "default": (0.01, 0.02, 6), "fine": (0.005, 0.01, 8)}
 SURFACE = "top|supply"
 
 SCHEMA = Schema(
@@ -75,15 +73,13 @@ SCHEMA = Schema(
         Field("model.axisymmetric", bool, default=True,
               doc="solve the axisymmetric section of equal area (radius L/sqrt(pi)); false: the 3-D quarter"),
         Field("mesh.skin", default=None, unit="m", low=0, low_open=True,
-              doc="axisymmetric: element height at the top surface (default by --mesh, SECTION_SIZES)"),
+              doc="element height at the top surface (default by --mesh: H/50, H/100, H/200)"),
         Field("mesh.edge", default=None, unit="m", low=0, low_open=True,
-              doc="axisymmetric: element width at the disc's edge r = a (default by --mesh, SECTION_SIZES)"),
-        Field("mesh.growth", default=1.2, low=1, high=2,
-              doc="axisymmetric: largest ratio of neighbouring element sizes away from the skin and the edge"),
-        Field("mesh.disc_maxh", default=None, unit="m", low=0, low_open=True,
-              doc="3-D quarter: Netgen's element size on the supply disc (default by --mesh: a/5, a/10, a/20)"),
-        Field("mesh.grading", default=0.3, low=0, low_open=True, high=1,
-              doc="3-D quarter: Netgen grading away from the disc"),
+              doc="element width at the disc's edge r = a (default by --mesh: a/20, a/50, a/100)"),
+        Field("mesh.growth", default=1.2, low=1, low_open=True, high=2,
+              doc="largest ratio of neighbouring element sizes away from the skin and the edge"),
+        Field("mesh.sectors", int, default=None, low=2,
+              doc="3-D quarter: elements around the quarter (even; default by --mesh: 4, 6, 8)"),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
         time_tolerance_field(),
@@ -99,43 +95,34 @@ SCHEMA = Schema(
 )
 
 
-def section_sizes(cfg, level):
-    """(skin, edge, growth) of the axisymmetric graded section: the configured ones, else by level."""
+def mesh_sizes(cfg, level):
+    """(skin, edge, growth, sectors) of the graded mesh: the configured ones, else by level."""
     m, a = cfg["mesh"], cfg["supply"]["radius"]
-    skin, edge = SECTION_SIZES[level]
-    return m["skin"] or skin * cfg["geometry"]["thickness"], m["edge"] or edge * a, m["growth"]
+    skin, edge, sectors = MESH_SIZES[level]
+    return (m["skin"] or skin * cfg["geometry"]["thickness"], m["edge"] or edge * a, m["growth"],
+            m["sectors"] or sectors)
 
 
-def _section(cfg, level):
-    """The axisymmetric section of equal area, graded towards the top surface (the swollen skin)
-    and towards the disc's edge (the jump of the supply)."""
+def _mesh(cfg, level):
+    """The axisymmetric section of equal area or the 3-D quarter, graded towards the top surface
+    (the swollen skin) and towards the disc's edge (the jump of the supply), and its supports."""
     g, a = cfg["geometry"], cfg["supply"]["radius"]
-    H, radius = g["thickness"], g["L"] / math.sqrt(math.pi)
-    skin, edge, growth = section_sizes(cfg, level)
+    H = g["thickness"]
+    skin, edge, growth, sectors = mesh_sizes(cfg, level)
     if not edge < a:
         raise ConfigError(f"mesh.edge = {edge!r} must be smaller than supply.radius = {a!r}")
     if not skin < H:
         raise ConfigError(f"mesh.skin = {skin!r} must be smaller than geometry.thickness = {H!r}")
-    r = geometry.graded_nodes(radius, [(0.0, 10 * edge), (a, edge)], growth=growth, maxh=H / 3)
+    if sectors % 2:
+        raise ConfigError(f"mesh.sectors = {sectors!r} must be even")
     z = geometry.graded_nodes(H, [(H, skin)], growth=growth, maxh=H / 4)
-    return geometry.graded_layer_section(radius, H, a, r_nodes=r, z_nodes=z)
-
-
-def _mesh_sizes(cfg, level):
     if cfg["model"]["axisymmetric"]:
-        return dict(zip(("skin_m", "edge_m", "growth"), section_sizes(cfg, level)))
-    return {"disc_maxh_m": cfg["mesh"]["disc_maxh"] or MESH_SIZES[level][1] * cfg["supply"]["radius"]}
-
-
-def _mesh(cfg, level):
-    g, a = cfg["geometry"], cfg["supply"]["radius"]
-    H, L = g["thickness"], g["L"]
-    coarse, fine = MESH_SIZES[level]
-    disc_h = cfg["mesh"]["disc_maxh"] or fine * a
-    maxh = max(coarse * H, disc_h)
-    if cfg["model"]["axisymmetric"]:
-        return _section(cfg, level), [Symmetry("axis", "r"), Clamp("bottom")]
-    mesh = geometry.layer_quarter(L / 2, H, a, maxh=maxh, disc_maxh=disc_h, grading=cfg["mesh"]["grading"])
+        radius = g["L"] / math.sqrt(math.pi)
+        r = geometry.graded_nodes(radius, [(0.0, 10 * edge), (a, edge)], growth=growth, maxh=H / 3)
+        return (geometry.graded_layer_section(radius, H, a, r_nodes=r, z_nodes=z),
+                [Symmetry("axis", "r"), Clamp("bottom")])
+    r = geometry.graded_nodes(g["L"] / 2, [(0.0, 10 * edge), (a, edge)], growth=growth, maxh=H / 3)
+    mesh = geometry.graded_layer_quarter(g["L"] / 2, H, a, r_nodes=r, z_nodes=z, arc_elements=sectors)
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Clamp("bottom")]
 
 
@@ -278,11 +265,10 @@ class Spreading:
         out.write_csv("timeseries.csv", series)
         out.write_csv("profile_top.csv", {"r_m": list(r), "J": list(J_top), "cs_excess_mol_m2": list(excess_s)})
         out.write_csv("profile_thickness.csv", {"z_m": list(z), "J": list(J_axis)})
-        snapshot = plots.section_or_top_values(problem, J)
+        views = plots.spreading_views(problem, J, r, J_top)
         out.write_json("J_tau.json", {"r_m": list(r), "J_top": list(J_top), "z_m": list(z), "J_axis": list(J_axis),
-                                      "top_field": snapshot})
-        plots.spreading_run(snapshot, series, r, J_top, z, J_axis, cfg["membrane"]["Ds_over_D"], out,
-                            "spreading.png")
+                                      **views})
+        plots.spreading_run(views, series, r, J_top, z, J_axis, cfg["membrane"]["Ds_over_D"], out, "spreading.png")
 
         J_max = series["J_max"][-1]
         uptake = series["uptake_over_V"][-1]
@@ -312,7 +298,8 @@ class Spreading:
             "J_bottom_axis": float(J_axis[0]),
             "in_plane_uniformity": float((np.nanmean(J_top[r <= 2 * a]) - 1) / (J_top[0] - 1)) if J_top[0] > 1 else 1.0,
             "front_radius_um": front * 1e6,
-            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh), **_mesh_sizes(cfg, mesh_level)},
+            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh),
+                     **dict(zip(("skin_m", "edge_m", "growth", "sectors"), mesh_sizes(cfg, mesh_level)))},
             "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
@@ -324,7 +311,9 @@ class Spreading:
         return summary
 
     def combine(self, runs, out):
-        """The sweep's figure: J at tau for the smallest and largest Ds, uptake split against time."""
+        """The sweep's figures: the paper's fig:spread (spreading.png) and J_max, the front's radius
+        and the membrane's share against Ds (spreading_sweep.png)."""
+        plots.spreading(runs, out, "spreading.png")
         plots.spreading_sweep(runs, out, "spreading_sweep.png")
         return {"J_max_by_Ds": {str(r["Ds_over_D"]): r["J_max"] for r in runs},
                 "front_radius_um_by_Ds": {str(r["Ds_over_D"]): r["front_radius_um"] for r in runs}}
