@@ -1,12 +1,13 @@
 """Mesh and time-step convergence of the spreading sweep (docs/spreading.md, issue 16):
 
-    python benchmarks/spreading_convergence.py [--out docs/spreading_convergence.json] [--model axisymmetric]
+    python benchmarks/spreading_convergence.py [--model axisymmetric|3d] [--out FILE]
 
 Runs the default sweep (Ds/D = 1, 10, 100, 1000; ``gelsurf run spreading``) on the meshes
 coarse, default and fine, on two finer ones (the skin and the edge halved again; then the
 steps halved too), one after the other on a quiet machine, and records per run J_max, the
 front radius, the membrane share, the uptake, the DOFs, the steps and the run's wall time.
-``--model 3d`` does the same for the 3-D quarter (``model.axisymmetric = false``).
+``--model 3d`` does the same for the 3-D quarter (``model.axisymmetric = false``) on the meshes
+coarse and default.  It writes docs/spreading_convergence.json (docs/spreading_convergence_3d.json).
 """
 
 from __future__ import annotations
@@ -47,9 +48,10 @@ def sweep(folder, level, sets, model):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="docs/spreading_convergence.json")
     parser.add_argument("--model", choices=sorted(SETTINGS), default="axisymmetric")
+    parser.add_argument("--out")
     args = parser.parse_args()
+    args.out = args.out or f"docs/spreading_convergence{'_3d' if args.model == '3d' else ''}.json"
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, (name, level, sets) in enumerate(SETTINGS[args.model]):

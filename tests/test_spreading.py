@@ -3,6 +3,7 @@ trend with the surface diffusivity, the opt-in Newton options.  Coarse axisymmet
 (equal-area section of the quarter layer) with an attainable supply, see docs/spreading.md."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,10 @@ from gelsurf import geometry
 from gelsurf.cli import parse_override
 from gelsurf.config import load_raw
 from gelsurf.output import ResultDir
-from gelsurf.scenarios.spreading import SCENARIO, front_radius
+from gelsurf.scenarios.spreading import ABSORBED_ON_MAP, SCENARIO, absorbed_on_map, front_radius
 
-UPTAKE = 0.002  # attainable: the spec's 1/8 stalls Newton near t = 0.08 s (docs/spreading.md)
+UPTAKE = 0.002  # the default, taken up in 1 s; the spec's 1/8 stalls Newton near t = 0.09 s (docs/spreading.md)
+DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 
 def _run(tmp_path, name, *sets, level="coarse"):
@@ -178,8 +180,10 @@ def test_a_supply_the_gel_cannot_take_up_ends_with_one_clear_error_and_keeps_its
     err = stderr.splitlines()[-1]  # after the run's progress lines
     assert err.startswith("gelsurf: error: spreading: the supply outruns absorption: supply.uptake_fraction = "
                           "0.125 of V in supply.duration = 1 s")
+    assert err.endswith(f"fractions up to {ABSORBED_ON_MAP[1.0]:g} are taken up in 1 s")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["reason"] in err
+    assert summary["absorbed_on_map"] == {"supply_duration_s": 1.0, "uptake_fraction": ABSORBED_ON_MAP[1.0]}
     assert 0 < summary["stopped_at_s"] < 1 and summary["J_max"] > 1.5
     assert f"t = {summary['stopped_at_s']:.3g} s with J_max = {summary['J_max']:.3g}" in err
     t, supplied, uptake = np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1, usecols=(0, 1, 2), unpack=True,
@@ -188,3 +192,18 @@ def test_a_supply_the_gel_cannot_take_up_ends_with_one_clear_error_and_keeps_its
     assert supplied[-1] == pytest.approx(0.125 * t[-1], rel=1e-9)  # the supply ran until the stop
     assert uptake == pytest.approx(supplied, rel=1e-6)  # and all of it was taken up until then
     assert any(p.name.startswith("fields") for p in out.iterdir())
+
+
+def test_the_admissible_fractions_are_the_committed_maps():
+    """The error's admissible fraction for a supply time is the largest fraction that ran to
+    that time on the map in docs/spreading_map.json, and a longer supply time takes the longest
+    mapped time below it."""
+    data = json.loads((DOCS / "spreading_map.json").read_text())
+    largest = {}
+    for sweep in data["sweeps"]:
+        ran = [p["uptake_fraction"] for p in sweep["points"] if p["outcome"] == "runs"]
+        largest[sweep["points"][0]["tau_s"]] = max(ran)
+    assert largest == ABSORBED_ON_MAP
+    taus = sorted(largest)
+    assert absorbed_on_map(taus[1] * 3) == (taus[1], largest[taus[1]])
+    assert absorbed_on_map(taus[0] / 10) == (taus[0], largest[taus[0]])

@@ -163,16 +163,31 @@ def front_radius(r, excess, level):
     return float(r[k] + (r[k + 1] - r[k]) * e0 / (e0 - e1))
 
 
+# The map of what the default layer takes up (Ds = D, default mesh; benchmarks/spreading_map.py,
+# docs/spreading_map.json): supply time tau [s] -> the largest mapped uptake fraction that runs to tau
+ABSORBED_ON_MAP = {0.1: 0.04, 1.0: 0.04, 10.0: 0.04, 100.0: 0.01, 1000.0: 0.125, 10000.0: 0.125}
+
+
+def absorbed_on_map(tau):
+    """(tau_map, f) of :data:`ABSORBED_ON_MAP` for the longest mapped supply time tau_map <= tau
+    (the shortest one below the map): the largest fraction of the map taken up in tau_map."""
+    tau_map = max((t for t in ABSORBED_ON_MAP if t <= tau), default=min(ABSORBED_ON_MAP))
+    return tau_map, ABSORBED_ON_MAP[tau_map]
+
+
 def _outrun(cfg, series, out, err):
     """The :class:`RunStopped` of a supply that the gel does not take up (Newton stalled)."""
     sup = cfg["supply"]
     t, J, uptake = series["t"][-1], series["J_max"][-1], series["uptake_over_V"][-1]
+    tau_map, f_map = absorbed_on_map(sup["duration"])
     return RunStopped(
         f"spreading: the supply outruns absorption: supply.uptake_fraction = {sup['uptake_fraction']:g} of V in "
         f"supply.duration = {sup['duration']:g} s is more than this gel takes up. The run stopped at "
         f"t = {t:.3g} s with J_max = {J:.3g} (uptake {uptake:.3g} of V so far); its results up to then are in "
-        f"{out.path}. In 1 s, fractions up to 0.002 are taken up (docs/spreading.md)",
-        {"stopped_at_s": t, "J_max": J, "uptake_over_V": uptake, "stall": str(err)})
+        f"{out.path}. On the map of the default layer (Ds = D, docs/spreading.md), fractions up to {f_map:g} "
+        f"are taken up in {tau_map:g} s",
+        {"stopped_at_s": t, "J_max": J, "uptake_over_V": uptake, "stall": str(err),
+         "absorbed_on_map": {"supply_duration_s": tau_map, "uptake_fraction": f_map}})
 
 
 @dataclass(frozen=True)
