@@ -207,3 +207,20 @@ def test_the_admissible_fractions_are_the_committed_maps():
     taus = sorted(largest)
     assert absorbed_on_map(taus[1] * 3) == (taus[1], largest[taus[1]])
     assert absorbed_on_map(taus[0] / 10) == (taus[0], largest[taus[0]])
+
+
+def test_the_axisymmetric_section_agrees_with_the_3d_quarter_on_a_coarse_case(tmp_path):
+    """The same coarse graded grid (skin 0.5 um, edge 1 um) as the section and as the quarter
+    (4 sectors; its square of side L/2 against the section's disc of equal area): the uptake is
+    the supply in both, and J_max and the membrane share agree within 1 %, the front radius
+    (interpolated between the 1 um elements at the rim) within 2 %.  Measured: 0.4 %, 0.3 %
+    and 1.7 %; on the default meshes 1.1 %, 0.02 % and 0.6 % (docs/spreading.md)."""
+    coarse = ("membrane.Ds_over_D=1", "mesh.skin=5e-7", "mesh.edge=1e-6", "time.outputs=10")
+    section = _run(tmp_path, "section", *coarse)
+    quarter = _run(tmp_path, "quarter", *coarse, "model.axisymmetric=false", "mesh.sectors=4")
+    assert quarter["model"] == "3-D quarter" and section["model"] == "axisymmetric"
+    for s in (section, quarter):
+        assert s["uptake_over_V"] == pytest.approx(UPTAKE, rel=1e-8)
+    assert quarter["J_max"] == pytest.approx(section["J_max"], rel=0.01)
+    assert quarter["membrane_share"] == pytest.approx(section["membrane_share"], rel=0.01)
+    assert quarter["front_radius_um"] == pytest.approx(section["front_radius_um"], rel=0.02)
