@@ -15,9 +15,14 @@ the radius the surface front reaches (where the membrane's excess solvent c_s - 
 to ``output.front_level`` of its value on the axis); J_max.
 
 **Attainability.**  The paper's V/8 in 1 s drives the gel far beyond what it can absorb:
-Newton stalls once the swelling under the disc reaches J of about 2.4-4.5 (docs/spreading.md).
-Such a supply is accepted; the run then stops with one clear error (:class:`RunStopped`), its
-results up to the stop kept and its summary "failed" with the time and J_max there.
+Newton stalls at t = 0.09 s with J_max = 14 under the disc (docs/spreading.md, its map of f
+against tau).  Such a supply is accepted; the run then stops with one clear error
+(:class:`RunStopped`) that names the map's admissible fraction for its tau, its results up to
+the stop kept and its summary "failed" with the time and J_max there.
+
+**Not the paper's model in one respect:** the coating carries a surface tension
+(``membrane.surface_tension``, water's 0.072 N/m by default), without which the compressed,
+bending-free membrane wrinkles at the element size (docs/spreading.md); 0 gives the paper's model.
 """
 
 from __future__ import annotations
