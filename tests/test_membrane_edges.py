@@ -203,7 +203,10 @@ def test_without_surface_diffusion_the_supply_stays_where_it_falls(Ds):
     half_time = problem._at_surface_points(excess)
     integrate(problem, t, control)
     supplied = q * t * width * length / 2
-    assert problem.integrate(excess, boundary=region) == pytest.approx(supplied, rel=1e-9, abs=0)
+    # to round-off in the membrane's whole content, of which the excess is 7e-7 (measured
+    # 8e-16 of it: 1.2e-9 of the supply on one CPU, below 1e-9 on another)
+    content = problem.integrate(problem.surface_concentration(), boundary=region)
+    assert problem.integrate(excess, boundary=region) == pytest.approx(supplied, rel=0, abs=1e-14 * content)
     far = problem.integrate(excess, boundary="far_b") / supplied
     shape_change = np.max(np.abs(problem._at_surface_points(excess) - 2 * half_time)) / (q * t)
     if Ds == 0:

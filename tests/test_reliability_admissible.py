@@ -131,8 +131,10 @@ def assert_names_a_bound_and_a_place_in_the_body(reason):
         assert kind == "region" and place == "default", reason
 
 
-@pytest.mark.parametrize("mu_e, dt, Gs, h", [(-300.0, 1.0, 1e3, 1e-6), (-3000.0, 100.0, 1e5, 1e-6),
-                                             (-30000.0, 1.0, 1e3, 1e-6), (-3000.0, 1.0, 1e5, 1e-4)])
+# (mu_e = -300 J/mol in 1 s, Gs = 1e3 Pa, was here: on one CPU Newton stopped after 25 iterations
+# before it left the admissible states; which of the two comes first is round-off's choice there)
+@pytest.mark.parametrize("mu_e, dt, Gs, h", [(-3000.0, 100.0, 1e5, 1e-6), (-30000.0, 1.0, 1e3, 1e-6),
+                                             (-3000.0, 1.0, 1e5, 1e-4)])
 def test_too_large_step_into_an_extreme_bath_fails_naming_time_quantity_and_place(tmp_path, mu_e, dt, Gs, h):
     """One step of dt into a bath of mu_e, no cuts allowed: Newton ends in an inadmissible
     state, and the failed summary's reason says which, when and where."""
