@@ -224,3 +224,17 @@ def test_the_axisymmetric_section_agrees_with_the_3d_quarter_on_a_coarse_case(tm
     assert quarter["J_max"] == pytest.approx(section["J_max"], rel=0.01)
     assert quarter["membrane_share"] == pytest.approx(section["membrane_share"], rel=0.01)
     assert quarter["front_radius_um"] == pytest.approx(section["front_radius_um"], rel=0.02)
+
+
+def test_bad_mesh_keys_are_refused_before_any_run(tmp_path, capsys):
+    from gelsurf.cli import main
+
+    for setting, message in (("mesh.sectors=3", "mesh.sectors = 3 must be even"),
+                             ("mesh.edge=2e-5", "mesh.edge = 2e-05 must be smaller than supply.radius"),
+                             ("mesh.skin=2e-5", "mesh.skin = 2e-05 must be smaller than geometry.thickness")):
+        out = tmp_path / setting
+        assert main(["run", "spreading", "--set", "model.axisymmetric=false", "--set", "membrane.Ds_over_D=1",
+                     "--set", setting, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("gelsurf: error:") == 1 and message in err and "Traceback" not in err, err
+    assert not (tmp_path / "mesh.sectors=3").exists()  # refused while the configuration was read

@@ -55,6 +55,14 @@ from .fields import FieldWriter
 MESH_SIZES = {"coarse": (0.02, 0.05, 4), "default": (0.01, 0.02, 6), "fine": (0.005, 0.01, 8)}
 SURFACE = "top|supply"
 
+
+def _even(n, key):
+    """``n``, if it is even (the square's corner is then a node of the quarter's outer ring)."""
+    if n % 2:
+        raise ConfigError(f"{key} = {n!r} must be even")
+    return n
+
+
 SCHEMA = Schema(
     [
         Field("body.G", default=4e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
@@ -83,7 +91,7 @@ SCHEMA = Schema(
               doc="element width at the disc's edge r = a (default by --mesh: a/20, a/50, a/100)"),
         Field("mesh.growth", default=1.2, low=1, low_open=True, high=2,
               doc="largest ratio of neighbouring element sizes away from the skin and the edge"),
-        Field("mesh.sectors", int, default=None, low=2,
+        Field("mesh.sectors", int, default=None, low=2, parse=_even,
               doc="3-D quarter: elements around the quarter (even; default by --mesh: 4, 6, 8)"),
         Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
@@ -118,8 +126,6 @@ def _mesh(cfg, level):
         raise ConfigError(f"mesh.edge = {edge!r} must be smaller than supply.radius = {a!r}")
     if not skin < H:
         raise ConfigError(f"mesh.skin = {skin!r} must be smaller than geometry.thickness = {H!r}")
-    if sectors % 2:
-        raise ConfigError(f"mesh.sectors = {sectors!r} must be even")
     z = geometry.graded_nodes(H, [(H, skin)], growth=growth, maxh=H / 4)
     if cfg["model"]["axisymmetric"]:
         radius = g["L"] / math.sqrt(math.pi)
