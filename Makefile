@@ -9,8 +9,16 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LATEST := .venv-latest
 PINS   := constraints.txt
+# The PETSc route (docs/mpi.md): Debian's PETSc (MUMPS, hypre) and Open MPI under Debian's Python,
+# with the pip packages beside them; ngsPETSc without its dependencies, which would build petsc4py.
+PETSC_VENV  := .venv-petsc
+PETSC_STAMP := $(PETSC_VENV)/.installed
+DEBIAN_PETSC := python3-petsc4py python3-mpi4py
+NGSPETSC    := ngspetsc==0.3.0
+# Open MPI refuses root and more ranks than cores unless told (CI runs as root on 2 cores).
+OPEN_MPI_ENV := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
 
-.PHONY: demo test test-latest pins bench clean
+.PHONY: demo test test-petsc test-latest pins bench clean
 
 $(STAMP): pyproject.toml $(PINS)
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +33,23 @@ demo: $(STAMP)
 # the suite on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadscope
+
+# The MPI tests on the PETSc route: distributed MUMPS, no rank gathering the tangent (apt needs root).
+$(PETSC_STAMP): pyproject.toml $(PINS)
+	dpkg -s $(DEBIAN_PETSC) >/dev/null 2>&1 || { apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PETSC) >/dev/null; }
+	rm -rf $(PETSC_VENV)
+	/usr/bin/python3 -m venv --system-site-packages $(PETSC_VENV)
+	ls -d /usr/lib/petscdir/petsc*/*-real/lib/python3/dist-packages | head -n 1 \
+	  > "$$($(PETSC_VENV)/bin/python -c 'import site; print(site.getsitepackages()[0])')/debian-petsc4py.pth"
+	$(PETSC_VENV)/bin/pip install --quiet --constraint $(PINS) --upgrade pip
+	$(PETSC_VENV)/bin/pip install --quiet --constraint $(PINS) -e ".[test,mumps]"
+	$(PETSC_VENV)/bin/pip install --quiet --no-deps $(NGSPETSC)
+	$(PETSC_VENV)/bin/python -c "import petsc4py, ngsPETSc"
+	touch $@
+
+test-petsc: $(PETSC_STAMP)
+	$(OPEN_MPI_ENV) $(PETSC_VENV)/bin/python -m pytest -q -n auto --dist loadscope tests/test_mpi.py tests/test_petsc.py
 
 # The newest releases that pyproject.toml admits, in an environment of their own.
 test-latest:
@@ -44,4 +69,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) $(LATEST) demo-output .pytest_cache
+	rm -rf $(VENV) $(LATEST) $(PETSC_VENV) demo-output .pytest_cache

@@ -14,9 +14,10 @@ then the same mesh is generated again and distributed with ``ngmesh.Distribute(c
 (NGSolve keeps no elements on rank 0: with 2 ranks rank 1 holds the whole mesh, the
 distributed code paths run all the same; a real split needs 3 or more ranks).
 
-GelProblem is used unchanged (its ``admissible()`` reduces over the ranks; Newton's UMFPACK
-factorisation of the parallel matrix gathers it to rank 0, as "masterinverse" does; MUMPS
-is not in the wheels).  After
+GelProblem is used unchanged (its ``admissible()`` reduces over the ranks); the serial
+reference factorises with MUMPS or UMFPACK ("direct"), the distributed run takes the solver
+that "auto" picks under MPI: MUMPS through PETSc where PETSc is installed, else UMFPACK on
+the parallel matrix gathered to rank 0, as "masterinverse" does.  After
 the steps the last tangent is also solved by GMRes with a BDDC preconditioner and
 compared with the direct solve.
 
@@ -62,7 +63,7 @@ def cube_geometry():
     return OCCGeometry(shape, dim=3)
 
 
-def make_problem(mesh, coated, mu0, mu1, ramp):
+def make_problem(mesh, coated, mu0, mu1, ramp, solver=None):
     body = BodyMaterial(**BODY)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath(BATH, Exponential(mu0, mu1, ramp))]
@@ -70,7 +71,7 @@ def make_problem(mesh, coated, mu0, mu1, ramp):
     if coated:
         lambda_so = float(reference_stretch(mu0, G=1e4, chi=0.2, omega=BODY["omega"], T=T))
         membrane = Membrane(BATH, Gs=1e4, lambda_so=lambda_so, h=1e-5, Ds=1e-9, omega=BODY["omega"], chi_s=0.2)
-    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane)  # UMFPACK: gathered to rank 0
+    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver)
 
 
 def run_steps(problem, steps, dt):
@@ -140,7 +141,7 @@ def main():
     serial = None
     if rank == 0:
         mesh = ng.Mesh(geo.GenerateMesh(maxh=maxh, comm=MPI.COMM_SELF))
-        problem = make_problem(mesh, args.coated, mu0, mu1, ramp)
+        problem = make_problem(mesh, args.coated, mu0, mu1, ramp, solver="direct")  # PETSc stays untouched
         started = time.perf_counter()
         serial = summary(problem, run_steps(problem, args.steps, dt), time.perf_counter() - started)
         serial["elements"] = mesh.ne
@@ -180,6 +181,8 @@ def main():
           f"ngsolve {ng.__version__}, {MPI.Get_library_version().splitlines()[0].strip()}")
     print(f"ranks: {size}; elements per rank {local} (serial mesh {serial['elements']} elements); "
           f"global DOFs serial {serial['ndof']}, distributed {distributed['ndof']}")
+    print(f"linear solver: serial {type(serial_problem.linear_solver).__name__}, "
+          f"distributed {type(problem.linear_solver).__name__}")
     print(f"Newton iterations per step: serial {serial['iterations']}, distributed {distributed['iterations']}")
     print(f"wall time of the steps: serial {serial['seconds']:.2f} s, distributed {distributed['seconds']:.2f} s")
     rows = [

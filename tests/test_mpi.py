@@ -6,6 +6,7 @@ Then ``mpiexec gelsurf run`` end to end against the serial run (free swelling, d
 and stopped by SIGTERM and resumed.  Needs the ``mpi`` extra
 (mpi4py and the MPICH wheel, installed by ``make test``); skipped without it."""
 
+import importlib.util
 import json
 import os
 import re
@@ -26,6 +27,17 @@ MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shut
 
 pytest.importorskip("mpi4py")
 pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install gelsurf[mpi])")
+# Under mpiexec "auto" factorises with MUMPS through PETSc where PETSc is installed (make test-petsc:
+# Debian's PETSc and Open MPI), else with UMFPACK on the matrix gathered to rank 0 (gelsurf[mpi]: MPICH).
+PETSC = all(importlib.util.find_spec(name) for name in ("petsc4py", "ngsPETSc"))
+OPEN_MPI = MPIEXEC is not None and "Open" in subprocess.run([MPIEXEC, "--version"], capture_output=True,
+                                                             text=True).stdout
+
+
+def _own_lines(stderr):
+    """The lines of ``stderr`` that the ranks wrote: Open MPI's mpiexec adds its own notes on a
+    non-zero exit, after them, in boxes of dashes."""
+    return stderr.split("-" * 20)[0].strip().splitlines()
 
 
 def _mpiexec_env():
@@ -47,6 +59,7 @@ def test_three_ranks_give_the_serial_steps(coated):
     differences = dict(re.findall(r"^  (\S.*?\S)\s+relative difference (\S+)", out, re.M))
     assert {"volume", "total solvent", "inflow from the bath", "u at vertices", "mu at vertices"} <= set(differences)
     assert max(float(v) for v in differences.values()) <= 1e-8
+    assert f"distributed {'PetscMumps' if PETSC else 'Direct'}" in out
     local = re.search(r"elements per rank (\[[^\]]*\])", out).group(1)
     assert local.startswith("[0,") and local.count(",") == 2  # rank 0 empty, two workers hold the mesh
 
@@ -77,6 +90,27 @@ WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s", *PROCES
 SHORT = ["time.t_end=2e3", "time.outputs=10"]
 
 
+def _assert_agree(a, b, folder_a, folder_b, ignore=WALL_CLOCK):
+    """The flat summaries ``a``, ``b`` and the CSV files of two runs agree: counts (steps, Newton
+    iterations, elements, DOFs), names and file lists exactly, every other number to 1e-10 and every
+    CSV value to 1e-9 of its column's size."""
+    assert a.keys() == b.keys()
+    for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in ignore):
+        if isinstance(a[key], float):  # abs: round-off quantities (balance errors, a straight beam's curvature)
+            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-12), key
+        else:
+            assert b[key] == a[key], key
+    csvs = [name for name in a["files"] if name.endswith(".csv")]
+    assert csvs
+    for name in csvs:
+        ta, tb = (np.genfromtxt(f / name, delimiter=",", names=True) for f in (folder_a, folder_b))
+        assert ta.dtype.names == tb.dtype.names and ta.shape == tb.shape, name
+        for column in ta.dtype.names:
+            x, y = ta[column], tb[column]
+            assert np.array_equal(np.isnan(x), np.isnan(y)), (name, column)  # curvature is NaN near the ends
+            assert np.all(np.abs(y - x)[~np.isnan(x)] <= 1e-9 * np.nanmax(np.abs(x))), (name, column)
+
+
 @pytest.mark.parametrize("scenario, settings", [
     ("free-swelling", ["membrane.coated=true", *SHORT]), ("free-swelling", ["geometry.shape='disk'", *SHORT]),
     ("drug-release", []), ("crawler", []), ("bilayer-comparison", ["comparison.chi_s=[0.2, 0.4]"]),
@@ -104,21 +138,8 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     assert proc.stdout.count(f"{scenario} complete") == 1  # rank 0 alone reports
     a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))
     assert b.pop("mpi_ranks") == 3 and b["status"] == "complete"
-    assert a.keys() == b.keys()
-    for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in WALL_CLOCK):
-        if isinstance(a[key], float):  # abs: round-off quantities (balance errors, a straight beam's curvature)
-            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-12), key
-        else:  # counts (steps, Newton iterations, elements, vertices, DOFs), names, file lists
-            assert b[key] == a[key], key
-    csvs = [name for name in a["files"] if name.endswith(".csv")]
-    assert csvs
-    for name in csvs:
-        ta, tb = (np.genfromtxt(f / name, delimiter=",", names=True) for f in (serial, distributed))
-        assert ta.dtype.names == tb.dtype.names and ta.shape == tb.shape, name
-        for column in ta.dtype.names:
-            x, y = ta[column], tb[column]
-            assert np.array_equal(np.isnan(x), np.isnan(y)), (name, column)  # curvature is NaN near the ends
-            assert np.all(np.abs(y - x)[~np.isnan(x)] <= 1e-9 * np.nanmax(np.abs(x))), (name, column)
+    assert b.pop("mpi_linear_solver") == ("petsc-mumps" if PETSC else "direct")
+    _assert_agree(a, b, serial, distributed)
     if (distributed / "timings.json").exists():  # the time split of every rank: rank 0 assembles nothing
         by_rank = json.loads((distributed / "timings.json").read_text())["time_split_s"]["by_rank"]
         workers = min(r["assembly"] for r in by_rank[1:])
@@ -131,17 +152,22 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
     proc = _gelsurf("run", "free-swelling", "--set", "body.G=-1", "--out", str(tmp_path / "bad"), ranks=3,
                     timeout=120)
     assert proc.returncode == 2
-    assert proc.stderr.strip().splitlines() == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
+    assert _own_lines(proc.stderr) == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
 
 
-def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
+@pytest.mark.parametrize("solver", ["direct", "petsc-mumps"] if PETSC else ["direct"])
+def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path, solver):
     """SIGTERM to mpiexec (which passes it to every rank): the ranks agree to stop after the
     same step, each writes its part of the checkpoint, and ``mpiexec -n 3 gelsurf run --resume``
-    then reproduces the uninterrupted 3-rank run bit for bit.  The checkpoint is refused with
-    another number of ranks."""
+    then reproduces the uninterrupted 3-rank run: bit for bit with UMFPACK on the gathered matrix
+    ("direct"); to round-off with distributed MUMPS ("petsc-mumps"), whose sums of contribution
+    blocks follow the order in which the ranks' messages arrive, so that two uninterrupted runs
+    differ in their last bits too (the steps and Newton iterations are the same, every number
+    agrees to 1e-10).  The checkpoint is refused with another number of ranks."""
     from gelsurf.checkpoint import LATEST, CheckpointError, read
 
-    argv = ["run", "free-swelling", "--mesh", "coarse", *_sets(["membrane.coated=true", *SHORT]), "--checkpoint-every", "3"]
+    argv = ["run", "free-swelling", "--mesh", "coarse", *_sets(["membrane.coated=true", *SHORT]), "--checkpoint-every", "3",
+            "--solver", solver]
     reference, stopped = tmp_path / "reference", tmp_path / "stopped"
     assert _gelsurf(*argv, "--out", str(reference), ranks=3).returncode == 0
     proc = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "gelsurf", *argv, "--out", str(stopped)],
@@ -156,7 +182,7 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 143, stderr
+    assert proc.returncode == (1 if OPEN_MPI else 143), stderr  # Open MPI's mpiexec reports a signalled job as 1
     assert stderr.count("interrupted by SIGTERM") == 1
     assert f"mpiexec -n 3 gelsurf run free-swelling --resume {stopped}" in stderr
     assert json.loads((stopped / "summary.json").read_text())["status"] == "partial"
@@ -165,10 +191,14 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path):
     for ranks, hint in ((None, "resume it with mpiexec -n 3"), (2, "resume it with mpiexec -n 3")):
         proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), ranks=ranks, timeout=300)
         assert proc.returncode == 2 and hint in proc.stderr, proc.stderr
-    proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), ranks=3)
+    proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), "--solver", solver, ranks=3)
     assert proc.returncode == 0, proc.stderr
-    assert (stopped / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
     a, b = (json.loads((f / "summary.json").read_text()) for f in (reference, stopped))
-    timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "resumed_from", "files", *PROCESS_KEYS}
-    assert {k: v for k, v in b.items() if k not in timing} == {k: v for k, v in a.items() if k not in timing}
+    assert b.pop("resumed_from") and a["mpi_linear_solver"] == b["mpi_linear_solver"] == solver
+    if solver == "direct":
+        assert (stopped / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+        timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "files", *PROCESS_KEYS}
+        assert {k: v for k, v in b.items() if k not in timing} == {k: v for k, v in a.items() if k not in timing}
+    else:
+        _assert_agree(_flat(a), _flat(b), reference, stopped)
     assert not any(p.name.startswith("checkpoint") for p in stopped.iterdir())  # removed once complete

@@ -196,3 +196,14 @@ def test_cli_flag_sets_the_default_for_the_run_only(monkeypatch):
     assert main(["run", "free-swelling"]) == 0
     assert seen == ["iterative", "auto"]
     assert solvers.DEFAULT == "auto"
+
+
+def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(solvers, "_petsc", lambda: None)
+    with pytest.raises(ConfigError, match="solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc"):
+        solvers.choose("petsc-mumps", 10)
+    out = tmp_path / "run"
+    assert main(["run", "free-swelling", "--solver", "petsc-mumps", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("gelsurf: error:") == 1 and "docs/mpi.md" in err and "Traceback" not in err
+    assert not out.exists()

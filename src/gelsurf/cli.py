@@ -185,6 +185,7 @@ def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
     info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
     if parallel.ranks() > 1:
         info["mpi_ranks"] = parallel.ranks()
+        info["mpi_linear_solver"] = solvers.choose(None, 0)
     resumable = getattr(scenario, "resumable", False)
     every = checkpoint.DEFAULT_EVERY if args.checkpoint_every is None else args.checkpoint_every
     with ResultDir(path, force=args.force, resume=saved is not None,
@@ -368,8 +369,8 @@ def _cmd_run_with(args) -> int:
         if default:
             print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
-    if parallel.ranks() > 1 and args.solver == "iterative":
-        solvers.choose(args.solver, 0)  # refused before the result folder is made
+    if args.solver or parallel.ranks() > 1:  # refused before the result folder is made; PETSc, if
+        solvers.choose(args.solver, 0)      # chosen, is initialised on every rank at once
     if args.resume is not None:
         return _resume(scenario, args)
     args.mesh = args.mesh or "default"
@@ -440,8 +441,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="continue the interrupted run in DIR from its last checkpoint, with the "
                           "configuration recorded there")
     run.add_argument("--solver", choices=solvers.SOLVERS,
-                     help="linear solver of the Newton tangent: direct (UMFPACK), iterative (GMRES with a block "
-                          f"preconditioner) or auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D)")
+                     help="linear solver of the Newton tangent: direct (MUMPS, or UMFPACK), iterative (GMRES with a "
+                          "block preconditioner), petsc-mumps (MUMPS through PETSc, distributed under mpiexec) or "
+                          f"auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D; under mpiexec "
+                          "petsc-mumps where PETSc is installed, else direct)")
     run.add_argument("--native-code", action="store_true",
                      help="compile the forms to machine code: assembly about 2x faster, for a compile of ~25 s "
                           "when the run starts (~5 s with ccache installed); needs a C++ compiler")

@@ -32,6 +32,7 @@ factorised directly instead (counted in ``fallbacks``), so Newton's convergence 
 from __future__ import annotations
 
 import time
+import warnings
 
 import ngsolve as ng
 import numpy as np
@@ -40,7 +41,7 @@ from . import flory_rehner as fr
 from . import parallel
 from .errors import ConfigError
 
-SOLVERS = ("auto", "direct", "iterative")
+SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
 
 # The solver of problems that are not given one: the CLI's ``--solver`` sets it.
 DEFAULT = "auto"
@@ -67,17 +68,33 @@ def check(name):
 
 
 def choose(name, ndof, dim=3):
-    """"direct" or "iterative" for a problem of ``ndof`` unknowns on a ``dim``-D mesh.  Under
-    MPI always "direct" (UMFPACK on the matrix gathered to rank 0): the iterative path's
-    preconditioner works on serial matrices only (docs/mpi.md)."""
+    """"direct", "iterative" or "petsc-mumps" for a problem of ``ndof`` unknowns on a ``dim``-D
+    mesh.  Under MPI "auto" is "petsc-mumps" where PETSc is installed (the tangent factorised
+    in parallel, docs/mpi.md), else "direct" (UMFPACK on the matrix gathered to rank 0); the
+    iterative path's preconditioner works on serial matrices only."""
     name = check(DEFAULT if name is None else name)
+    if name == "petsc-mumps" and _petsc() is None:
+        raise ConfigError("solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc "
+                          "(docs/mpi.md: make test-petsc, or the site's PETSc on a cluster)")
     if parallel.world() is not None:
         if name == "iterative":
-            raise ConfigError("solver 'iterative' runs on one MPI rank only; under mpiexec use 'direct' or 'auto'")
-        return "direct"
+            raise ConfigError("solver 'iterative' runs on one MPI rank only; under mpiexec use 'direct', "
+                              "'petsc-mumps' or 'auto'")
+        return ("petsc-mumps" if _petsc() else "direct") if name == "auto" else name
     if name == "auto":
         return "iterative" if dim == 3 and ndof >= AUTO_MIN_DOFS else "direct"
     return name
+
+
+def _petsc():
+    """ngsPETSc (NGSolve's bridge to PETSc, with petsc4py), or None where it is not installed."""
+    try:
+        with warnings.catch_warnings():  # it warns that SLEPc, which gelsurf does not use, is missing
+            warnings.simplefilter("ignore")
+            import ngsPETSc
+    except ImportError:
+        return None
+    return ngsPETSc
 
 
 def _mumps():
@@ -340,6 +357,62 @@ class Iterative:
         return _Solve(self, mat, pre, freedofs)
 
 
+class PetscMumps:
+    """MUMPS through PETSc: each rank hands its part of the tangent to PETSc (ngsPETSc's
+    ``Matrix``), which assembles one distributed AIJ matrix over the free DOFs that MUMPS
+    factorises in parallel, so that no rank holds the whole matrix (serially, PETSc's
+    sequential MUMPS).  A factorisation destroys the one before, on every rank at once
+    (destroying PETSc objects is collective); an operator returned earlier then refuses to solve."""
+
+    name = "petsc-mumps"
+
+    def __init__(self):
+        self.factorisations = 0
+        self.factor_MB = 0  # the largest memory MUMPS allocated on this rank for a factorisation (its INFO(16))
+        self._current = None  # the PETSc objects of the last factorisation: KSP, matrix, vectors, scatter
+
+    def factor(self, mat, freedofs):
+        from petsc4py import PETSc
+
+        bridge = _petsc()
+        if self._current is not None:
+            for obj in self._current:
+                obj.destroy()
+        self.factorisations += 1
+        dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
+        A = bridge.Matrix(mat, (dofs, freedofs, None)).mat
+        ksp = PETSc.KSP().create(comm=A.getComm())
+        ksp.setOperators(A)
+        ksp.setType("preonly")
+        ksp.getPC().setType("lu")
+        ksp.getPC().setFactorSolverType("mumps")
+        ksp.setUp()  # the factorisation
+        self.factor_MB = max(self.factor_MB, ksp.getPC().getFactorMatrix().getMumpsInfo(16))
+        x, b = A.createVecs()
+        mapping = bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
+        self._current = (ksp, A, x, b, mapping.sVec, mapping.pVec, mapping.ngsToPETScScat)
+        return _PetscSolve(self, mat, mapping)
+
+
+class _PetscSolve(_ShapedLikeK):
+    """``K^-1`` by the PETSc factorisation of ``owner`` (a :class:`PetscMumps`), zero on the fixed
+    DOFs, until it factorises the next tangent."""
+
+    def __init__(self, owner, K, mapping):
+        super().__init__()
+        self.owner, self.K, self.mapping, self.current = owner, K, mapping, owner._current
+
+    def Mult(self, r, x):
+        if self.owner._current is not self.current:
+            raise RuntimeError("this factorisation was replaced by a later one of the same solver")
+        ksp, _, px, pb = self.current[:4]
+        self.mapping.petscVec(r, pb)
+        ksp.solve(pb, px)
+        self.mapping.ngsVec(px, x)
+        if hasattr(x, "SetParallelStatus"):
+            x.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
+
+
 def make(name, problem):
     """The linear solver object for ``problem`` by ``name`` (see :func:`choose`); a compressible
     body (whose concentration field the block preconditioner does not know) is solved directly."""
@@ -349,4 +422,4 @@ def make(name, problem):
             raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; "
                               "a compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
         kind = "direct"
-    return Direct() if kind == "direct" else Iterative(problem)
+    return {"direct": Direct, "petsc-mumps": PetscMumps}[kind]() if kind != "iterative" else Iterative(problem)

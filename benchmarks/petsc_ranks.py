@@ -1,0 +1,98 @@
+"""Memory and time per rank of the distributed direct solve (issue 20): the coated cube of
+benchmarks/mpi_smoke.py (1/8 cube, membrane on the bath faces) with ``--divisions`` elements
+along an edge, a few backward-Euler steps, factorised by MUMPS through PETSc
+(``solver="petsc-mumps"``), on 1, 2, 3, ... ranks.
+
+    python benchmarks/petsc_ranks.py [--divisions 14] [--steps 2] [--ranks 1 2 3] [--out FILE]
+
+Needs the PETSc route (docs/mpi.md, ``make test-petsc`` builds it: Debian's PETSc and Open MPI).
+Each rank count runs in its own ``mpiexec -n N`` (1: no launcher), so that peak memory is that
+run's own.  Recorded per rank: peak resident memory (max RSS, MiB), the largest memory MUMPS
+allocated for one factorisation (its INFO(16), MB), the elements it holds, and the time split of
+the steps (assembly, factorisation, back-substitution, residual).  Rank 0 generates the mesh
+and distributes it (NGSolve keeps no elements on rank 0), so its peak holds the whole mesh
+once; MUMPS uses every rank of the communicator for the factorisation, rank 0 included.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import ngsolve as ng
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import mpi_smoke  # noqa: E402  (the coated cube: geometry and problem)
+
+from gelsurf import parallel  # noqa: E402
+from gelsurf.equilibrium import bath_potential  # noqa: E402
+from gelsurf.linear_poroelasticity import consolidation_coefficient  # noqa: E402
+from gelsurf.output import write_json  # noqa: E402
+
+OUT = Path(__file__).resolve().parents[1] / "docs" / "petsc_ranks.json"
+
+
+def one_run(divisions, steps):
+    """This process's part of one run (under mpiexec, or alone): a dict per rank, on rank 0."""
+    started = time.perf_counter()
+    mesh = parallel.mesh(lambda: mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
+    props = dict(G=mpi_smoke.BODY["G"], chi=mpi_smoke.BODY["chi"], omega=mpi_smoke.BODY["omega"], T=mpi_smoke.T)
+    mu0 = bath_potential(mpi_smoke.BODY["lambda_o"], **props)
+    tau = mpi_smoke.L**2 / consolidation_coefficient(lambda_o=mpi_smoke.BODY["lambda_o"], D=mpi_smoke.BODY["D"], **props)
+    problem = mpi_smoke.make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
+    setup = time.perf_counter() - started
+    iterations = [problem.advance(1e-3 * tau * 2**k) for k in range(steps)]  # one thread per rank
+    wall = time.perf_counter() - started
+    mine = {"elements": mesh.ne, "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "mumps_factor_MB": problem.linear_solver.factor_MB, "setup_s": setup, "wall_s": wall,
+            "time_split_s": dict(problem._tangent.seconds)}
+    every = parallel.gather(mine)
+    return {"ranks": parallel.ranks(), "dofs": problem.space.ndofglobal, "newton_iterations": iterations,
+            "factorisations": problem.linear_solver.factorisations, "volume_m3": problem.volume(),
+            "by_rank": every}
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--divisions", type=int, default=14, help="elements along an edge: maxh = L / divisions")
+    parser.add_argument("--steps", type=int, default=2, help="backward-Euler steps of dt, 2 dt, ...")
+    parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # a run of its own (internal)
+    args = parser.parse_args(argv)
+    if args.one:
+        result = one_run(args.divisions, args.steps)
+        if parallel.is_root():
+            print("RESULT " + json.dumps(result), flush=True)
+        return 0
+    runs = []
+    for ranks in args.ranks:
+        command = [sys.executable, __file__, "--one", "--divisions", str(args.divisions), "--steps", str(args.steps)]
+        launcher = ["mpiexec", "-n", str(ranks)] if ranks > 1 else []
+        started = time.perf_counter()
+        proc = subprocess.run(launcher + command, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+        if proc.returncode != 0:
+            sys.exit(f"petsc_ranks: the run on {ranks} ranks failed:\n{proc.stderr[-3000:]}")
+        line = next(l for l in proc.stdout.splitlines() if l.startswith("RESULT "))
+        runs.append(dict(json.loads(line[7:]), command_wall_s=time.perf_counter() - started))
+        print(json.dumps({k: v for k, v in runs[-1].items() if k != "by_rank"}), flush=True)
+        for k, rank in enumerate(runs[-1]["by_rank"]):
+            print(f"  rank {k}: {rank['elements']} elements, peak {rank['peak_memory_MiB']:.0f} MiB, "
+                  f"MUMPS factor {rank['mumps_factor_MB']} MB, split {rank['time_split_s']}", flush=True)
+    write_json(args.out, {"case": "coated cube (benchmarks/mpi_smoke.py), petsc-mumps", "divisions": args.divisions,
+                          "steps": args.steps, "machine": f"{platform.machine()} {os.cpu_count()} cores, "
+                          f"Python {platform.python_version()}, NGSolve {ng.__version__}", "runs": runs,
+                          "command": ["python", "benchmarks/petsc_ranks.py", "--divisions", str(args.divisions),
+                                      "--steps", str(args.steps), "--ranks", *map(str, args.ranks)]})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

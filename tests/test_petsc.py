@@ -1,0 +1,53 @@
+"""MUMPS through PETSc (gelsurf.solvers.PetscMumps, issue 20) on one process: it solves the
+coated cube's tangent as gelsurf's own MUMPS does, an operator replaced by a later factorisation
+refuses to solve, and a run with it gives the run with the default solver.  The distributed runs
+are tests/test_mpi.py (on the PETSc route, "auto" is petsc-mumps under mpiexec).  Run by
+``make test-petsc``; skipped without petsc4py and ngsPETSc."""
+
+import json
+
+import numpy as np
+import pytest
+
+from gelsurf import solvers
+from gelsurf.cli import main
+
+pytestmark = pytest.mark.skipif(solvers._petsc() is None, reason="no PETSc (make test-petsc builds it)")
+
+
+def test_petsc_mumps_solves_the_tangent_as_direct_and_a_replaced_factorisation_refuses():
+    from test_solvers import cube, relative_residual, run, tangent_of_the_next_step
+
+    problem = cube("petsc-mumps", membrane=True)
+    assert isinstance(problem.linear_solver, solvers.PetscMumps)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    mask = np.array(free, dtype=bool)
+    petsc = solvers.PetscMumps()
+    first = petsc.factor(K, free)
+    x, y = r.CreateVector(), r.CreateVector()
+    x.data = first * r
+    y.data = solvers.Direct().factor(K, free) * r
+    assert relative_residual(K, x, r, free) <= 1e-12
+    a, b = x.FV().NumPy(), y.FV().NumPy()
+    assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    assert petsc.factor_MB > 0  # MUMPS's own count of the memory of its factorisation
+    second = petsc.factor(K, free)
+    x.data = second * r
+    assert relative_residual(K, x, r, free) <= 1e-12
+    with pytest.raises(RuntimeError, match="replaced by a later one"):
+        x.data = first * r
+
+
+def test_a_run_with_petsc_mumps_gives_the_run_with_the_default_solver(tmp_path):
+    """The coarse coated cube's first 2 000 s: the same steps and Newton iterations, every
+    top-level number of the summary to 1e-10."""
+    argv = ["run", "free-swelling", "--mesh", "coarse", "--set", "membrane.coated=true", "--set", "time.t_end=2e3",
+            "--set", "time.outputs=5"]
+    for name, extra in (("default", []), ("petsc", ["--solver", "petsc-mumps"])):
+        assert main([*argv, *extra, "--out", str(tmp_path / name)]) == 0
+    a, b = (json.loads((tmp_path / name / "summary.json").read_text()) for name in ("default", "petsc"))
+    assert (a["steps"], a["newton_iterations"]) == (b["steps"], b["newton_iterations"])
+    for key, value in a.items():
+        if isinstance(value, float) and key not in ("wall_time_s", "solve_wall_time_s"):
+            assert b[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
