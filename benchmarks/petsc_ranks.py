@@ -1,6 +1,6 @@
 """Memory and time per rank of the distributed direct solve (issue 20): the coated cube of
 benchmarks/mpi_smoke.py (1/8 cube, membrane on the bath faces) with ``--divisions`` elements
-along an edge, a few backward-Euler steps, factorised by MUMPS through PETSc
+along an edge, ``--steps`` backward-Euler steps of 1e-3 tau (cut where Newton fails), factorised by MUMPS through PETSc
 (``solver="petsc-mumps"``), on 1, 2, 3, ... ranks.
 
     python benchmarks/petsc_ranks.py [--divisions 14] [--steps 2] [--ranks 1 2 3] [--out FILE]
@@ -35,6 +35,7 @@ from gelsurf import parallel  # noqa: E402
 from gelsurf.equilibrium import bath_potential  # noqa: E402
 from gelsurf.linear_poroelasticity import consolidation_coefficient  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
+from gelsurf.stepping import RunStats, StepControl, integrate, time_split  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "petsc_ranks.json"
 
@@ -48,13 +49,15 @@ def one_run(divisions, steps):
     tau = mpi_smoke.L**2 / consolidation_coefficient(lambda_o=mpi_smoke.BODY["lambda_o"], D=mpi_smoke.BODY["D"], **props)
     problem = mpi_smoke.make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
     setup = time.perf_counter() - started
-    iterations = [problem.advance(1e-3 * tau * 2**k) for k in range(steps)]  # one thread per rank
+    stats = RunStats()  # one thread per rank; steps cut where Newton fails (the bath's first jump)
+    integrate(problem, steps * 1e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0), stats=stats)
     wall = time.perf_counter() - started
     mine = {"elements": mesh.ne, "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "mumps_factor_MB": problem.linear_solver.factor_MB, "setup_s": setup, "wall_s": wall,
-            "time_split_s": dict(problem._tangent.seconds)}
+            "time_split_s": {k: v for k, v in time_split(wall, stats).items() if k != "by_rank"}}
     every = parallel.gather(mine)
-    return {"ranks": parallel.ranks(), "dofs": problem.space.ndofglobal, "newton_iterations": iterations,
+    return {"ranks": parallel.ranks(), "dofs": problem.space.ndofglobal, "steps": stats.steps,
+            "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
             "factorisations": problem.linear_solver.factorisations, "volume_m3": problem.volume(),
             "by_rank": every}
 
@@ -62,7 +65,7 @@ def one_run(divisions, steps):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--divisions", type=int, default=14, help="elements along an edge: maxh = L / divisions")
-    parser.add_argument("--steps", type=int, default=2, help="backward-Euler steps of dt, 2 dt, ...")
+    parser.add_argument("--steps", type=int, default=2, help="backward-Euler steps of 1e-3 tau")
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # a run of its own (internal)
