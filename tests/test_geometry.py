@@ -5,7 +5,7 @@ import math
 import ngsolve as ng
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gelsurf import geometry
@@ -243,6 +243,7 @@ def test_graded_layer_quarter_has_the_disc_the_faces_and_outward_normals(sectors
 
 @given(length=st.floats(1e-6, 1e-3), where=st.floats(0.1, 0.9), fine=st.floats(1e-3, 0.01),
        growth=st.floats(1.05, 1.5))
+@example(length=0.0009890622485211574, where=0.1015625, fine=0.009765625, growth=1.0625)  # 8 elements: 0.92 h
 @settings(max_examples=40, deadline=None)
 def test_graded_nodes_hold_their_anchor_and_grow_gently(length, where, fine, growth):
     anchor, h = where * length, fine * length
@@ -252,12 +253,12 @@ def test_graded_nodes_hold_their_anchor_and_grow_gently(length, where, fine, gro
     assert x[0] == 0 and x[-1] == length and np.all(dx > 0)
     k = np.flatnonzero(x == anchor)
     assert len(k) == 1  # the anchor is a node
-    for side in (dx[k[0] - 1], dx[k[0]]):  # its neighbours are about h
-        assert h / growth < side < growth * h
-    ratio = dx[1:] / dx[:-1]
     # within an interval by at most growth; at the anchor, where the two intervals' rounding of
     # their element counts (here at least 4 elements each) meet, by up to 5/4
     bound = max(growth, 1.25) * (1 + 1e-3)
+    for side in (dx[k[0] - 1], dx[k[0]]):  # its neighbours: h (g - 1)/ln g, shrunk by that rounding
+        assert h / bound < side < growth * h
+    ratio = dx[1:] / dx[:-1]
     assert np.all(ratio < bound) and np.all(1 / ratio < bound)
     inner = np.delete(ratio, [k[0] - 1])
     assert np.all(inner < growth * (1 + 1e-3)) and np.all(1 / inner < growth * (1 + 1e-3))
