@@ -74,6 +74,32 @@ def make_problem(mesh, coated, mu0, mu1, ramp, solver=None):
     return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver)
 
 
+def bath_and_time():
+    """(mu0, tau): the bath's initial potential, that of the reference state (`eq:chemeq2`), and the
+    consolidation time L^2 / c_v."""
+    props = dict(G=BODY["G"], chi=BODY["chi"], omega=BODY["omega"], T=T)
+    return (bath_potential(BODY["lambda_o"], **props),
+            L**2 / consolidation_coefficient(lambda_o=BODY["lambda_o"], D=BODY["D"], **props))
+
+
+def coated_cube(mesh, solver=None):
+    """(problem, tau): the coated cube on ``mesh``, its bath ramped from mu0 to -50 J/mol over 0.1 tau."""
+    mu0, tau = bath_and_time()
+    return make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver=solver), tau
+
+
+def next_tangent(problem, dt):
+    """Assemble the tangent of the first Newton iteration of a step of ``dt`` from the current
+    state into ``problem.form.mat``; returns the residual there."""
+    problem.previous.vec.data = problem.state.vec
+    problem._dt.Set(dt)
+    problem.set_time(problem.time + dt, dt)
+    problem.form.AssembleLinearization(problem.state.vec)
+    r = problem.state.vec.CreateVector()
+    problem.form.Apply(problem.state.vec, r)
+    return r
+
+
 def run_steps(problem, steps, dt):
     """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping)."""
     iterations, inflow = [], 0.0
@@ -131,9 +157,7 @@ def main():
     args = parser.parse_args()
     rank, size = COMM.rank, COMM.size
     geo = cube_geometry()
-    props = dict(G=BODY["G"], chi=BODY["chi"], omega=BODY["omega"], T=T)
-    mu0, mu1 = bath_potential(BODY["lambda_o"], **props), -50.0
-    tau = L**2 / consolidation_coefficient(lambda_o=BODY["lambda_o"], D=BODY["D"], **props)
+    (mu0, tau), mu1 = bath_and_time(), -50.0
     ramp, dt = 0.1 * tau, 1e-3 * tau
     maxh = L / args.divisions
 

@@ -27,8 +27,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mpi_smoke  # noqa: E402
 
-from gelsurf.equilibrium import bath_potential  # noqa: E402
-from gelsurf.linear_poroelasticity import consolidation_coefficient  # noqa: E402
 from gelsurf.newton import one_blas_thread  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
 from gelsurf.solvers import PetscMumps  # noqa: E402
@@ -38,15 +36,8 @@ OUT = Path(__file__).resolve().parents[1] / "docs" / "mumps_growth.json"
 
 def one_mesh(divisions):
     mesh = ng.Mesh(mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
-    props = dict(G=mpi_smoke.BODY["G"], chi=mpi_smoke.BODY["chi"], omega=mpi_smoke.BODY["omega"], T=mpi_smoke.T)
-    mu0 = bath_potential(mpi_smoke.BODY["lambda_o"], **props)
-    tau = mpi_smoke.L**2 / consolidation_coefficient(lambda_o=mpi_smoke.BODY["lambda_o"], D=mpi_smoke.BODY["D"], **props)
-    p = mpi_smoke.make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
-    dt = 1e-3 * tau
-    p.previous.vec.data = p.state.vec
-    p._dt.Set(dt)
-    p.set_time(dt, dt)
-    p.form.AssembleLinearization(p.state.vec)
+    p, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
+    mpi_smoke.next_tangent(p, 1e-3 * tau)
     solver = PetscMumps()
     with one_blas_thread():
         started = time.perf_counter()

@@ -33,8 +33,6 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mpi_smoke  # noqa: E402
 
-from gelsurf.equilibrium import bath_potential  # noqa: E402
-from gelsurf.linear_poroelasticity import consolidation_coefficient  # noqa: E402
 from gelsurf.newton import one_blas_thread  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
 from gelsurf.solvers import _petsc  # noqa: E402
@@ -49,19 +47,10 @@ def swelling_tangent(divisions, swelling=True):
     """(problem, tangent, residual, free DOFs) of the coated cube in its swelling transient (or,
     ``swelling=False``, at the reference state)."""
     mesh = ng.Mesh(mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
-    props = dict(G=mpi_smoke.BODY["G"], chi=mpi_smoke.BODY["chi"], omega=mpi_smoke.BODY["omega"], T=mpi_smoke.T)
-    mu0 = bath_potential(mpi_smoke.BODY["lambda_o"], **props)
-    tau = mpi_smoke.L**2 / consolidation_coefficient(lambda_o=mpi_smoke.BODY["lambda_o"], D=mpi_smoke.BODY["D"], **props)
-    p = mpi_smoke.make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
+    p, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
     if swelling:
         integrate(p, 2e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0))
-    dt = 1e-3 * tau
-    p.previous.vec.data = p.state.vec
-    p._dt.Set(dt)
-    p.set_time(p.time + dt, dt)
-    p.form.AssembleLinearization(p.state.vec)
-    r = p.state.vec.CreateVector()
-    p.form.Apply(p.state.vec, r)
+    r = mpi_smoke.next_tangent(p, 1e-3 * tau)
     return p, p.form.mat, r, p._freedofs()
 
 

@@ -32,8 +32,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mpi_smoke  # noqa: E402  (the coated cube: geometry and problem)
 
 from gelsurf import parallel  # noqa: E402
-from gelsurf.equilibrium import bath_potential  # noqa: E402
-from gelsurf.linear_poroelasticity import consolidation_coefficient  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
 from gelsurf.stepping import RunStats, StepControl, integrate, time_split  # noqa: E402
 
@@ -44,10 +42,7 @@ def one_run(divisions, steps):
     """This process's part of one run (under mpiexec, or alone): a dict per rank, on rank 0."""
     started = time.perf_counter()
     mesh = parallel.mesh(lambda: mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
-    props = dict(G=mpi_smoke.BODY["G"], chi=mpi_smoke.BODY["chi"], omega=mpi_smoke.BODY["omega"], T=mpi_smoke.T)
-    mu0 = bath_potential(mpi_smoke.BODY["lambda_o"], **props)
-    tau = mpi_smoke.L**2 / consolidation_coefficient(lambda_o=mpi_smoke.BODY["lambda_o"], D=mpi_smoke.BODY["D"], **props)
-    problem = mpi_smoke.make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
+    problem, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
     setup = time.perf_counter() - started
     stats = RunStats()  # one thread per rank; steps cut where Newton fails (the bath's first jump)
     integrate(problem, steps * 1e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0), stats=stats)

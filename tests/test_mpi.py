@@ -90,12 +90,12 @@ WALL_CLOCK = {"started", "finished", "wall_time_s", "solve_wall_time_s", *PROCES
 SHORT = ["time.t_end=2e3", "time.outputs=10"]
 
 
-def _assert_agree(a, b, folder_a, folder_b, ignore=WALL_CLOCK):
+def _assert_agree(a, b, folder_a, folder_b):
     """The flat summaries ``a``, ``b`` and the CSV files of two runs agree: counts (steps, Newton
     iterations, elements, DOFs), names and file lists exactly, every other number to 1e-10 and every
     CSV value to 1e-9 of its column's size."""
     assert a.keys() == b.keys()
-    for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in ignore):
+    for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in WALL_CLOCK):
         if isinstance(a[key], float):  # abs: round-off quantities (balance errors, a straight beam's curvature)
             assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-12), key
         else:

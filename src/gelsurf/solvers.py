@@ -422,4 +422,6 @@ def make(name, problem):
             raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; "
                               "a compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
         kind = "direct"
-    return {"direct": Direct, "petsc-mumps": PetscMumps}[kind]() if kind != "iterative" else Iterative(problem)
+    if kind == "iterative":
+        return Iterative(problem)
+    return PetscMumps() if kind == "petsc-mumps" else Direct()
