@@ -20,7 +20,9 @@ error it judges (``reference_ok``).  ``--space-from`` takes the sequence's histo
 ``--reference-from`` the whole reference, from an earlier output (they are gelsurf's
 converged solution, not timings).  Every run is a separate process,
 timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
-beforehand by a small run (its cache), which is not counted.
+beforehand by a small run (its cache), which is not counted, and so are gelsurf's native forms
+where a spec asks for them (kept by ccache where it is installed, ``apt-get install ccache``;
+without it every native run compiles its forms, about 25 s).
 
 Writes the JSON (reference: times_h, volume_ratio, corner_stretch, how, error estimates;
 runs: code, settings, command, wall_s, max_rel_error) and a log-log PNG beside it.
@@ -257,6 +259,8 @@ def main(argv=None):
     runs = []
     if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
         run_peer(2, 3600.0, args.peer_repo)
+    if any(_gelsurf_spec(text).get("native") for text in args.gelsurf):  # the same for gelsurf's native code,
+        run_gelsurf(1, 3600.0, scheme="euler", native=True)  # kept by ccache where it is installed
     for boxes, dt in _specs(args.peer, (int, float)):
         record, history = run_peer(boxes, dt, args.peer_repo)
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})

@@ -1,5 +1,6 @@
 """Forms compiled to machine code (gelsurf.native) are the interpreted forms: a coated gel's
-residual and tangent agree to round-off, and so do three steps of swelling.  The compile
+residual and tangent, and a compressible gel's (the open peer's equations), agree to round-off,
+and so do three steps of swelling of the coated gel.  The compile
 needs a C++ compiler; without one the option is refused with a clear message."""
 
 import shutil
@@ -7,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from gelsurf import native
+from gelsurf import compressible, native
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential
@@ -34,12 +35,20 @@ def coated_cube(native_code):
                       membrane=coat, native_code=native_code)
 
 
-@pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
-def test_native_forms_are_the_interpreted_forms():
-    interpreted, compiled = coated_cube(False), coated_cube(True)
+def compressible_cube(native_code):
+    """The open peer's equations (:mod:`gelsurf.compressible`, mobility in the current metric):
+    every compiled integrand of a compressible body, on 2 x 2 x 2 boxes."""
+    body = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI, mobility="current", bulk_modulus=1e3 * G)
+    mu0 = compressible.bath_potential(LO, chi=CHI, T=T)
+    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"), Bath(FACES, Exponential(mu0, 0.0, 5.0))]
+    return GelProblem(structured_box(L, L, L, 2, 2, 2), body, bcs, native_code=native_code)
+
+
+def assert_same_residual_and_tangent(interpreted, compiled, size):
+    """Residual and tangent of the two problems agree to round-off at one state off equilibrium:
+    the initial one plus the same random perturbation (``size`` times a standard normal) on every DOF."""
     assert compiled.native_code and not interpreted.native_code
-    rng = np.random.default_rng(0)
-    perturbation = 1e-3 * rng.standard_normal(interpreted.space.ndof)
+    perturbation = size * np.random.default_rng(0).standard_normal(interpreted.space.ndof)
     residuals, tangents = [], []
     for p in (interpreted, compiled):
         p._dt.Set(1.0)
@@ -49,14 +58,26 @@ def test_native_forms_are_the_interpreted_forms():
         p.form.AssembleLinearization(p.state.vec)
         residuals.append(r.FV().NumPy().copy())
         tangents.append(p.form.mat.AsVector().FV().NumPy().copy())
-    for a, b in (residuals, tangents):
-        assert np.abs(a).max() > 0
-        assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
-    for p in (interpreted, compiled):  # back to the initial state, and three steps of swelling
         p.state.vec.FV().NumPy()[:] -= perturbation
+    for a, b in (residuals, tangents):
+        assert np.all(np.isfinite(a)) and np.abs(a).max() > 0
+        assert np.abs(a - b).max() <= 1e-12 * np.abs(a).max()
+
+
+@pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
+def test_native_forms_are_the_interpreted_forms():
+    interpreted, compiled = coated_cube(False), coated_cube(True)
+    assert_same_residual_and_tangent(interpreted, compiled, 1e-3)
+    for p in (interpreted, compiled):  # from the initial state, three steps of swelling
         integrate(p, 15.0, StepControl(dt_initial=5.0, dt_max=5.0))
     a, b = (p.state.vec.FV().NumPy() for p in (interpreted, compiled))
     assert np.abs(a - b).max() <= 1e-9 * np.abs(a).max()
+
+
+@pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
+def test_native_forms_of_a_compressible_body_are_the_interpreted_forms():
+    """Its potential excess and its transport are compiled to first derivatives only (maxderiv=1)."""
+    assert_same_residual_and_tangent(compressible_cube(False), compressible_cube(True), 1e-6)
 
 
 def test_without_a_compiler_native_code_is_a_clear_error(monkeypatch):

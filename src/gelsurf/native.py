@@ -34,10 +34,12 @@ def _compiler_ready():
         raise ConfigError("native code needs a C++ compiler (g++, c++ or clang++ on PATH); run without it")
 
 
-def compiled(integrand, native):
+def compiled(integrand, native, maxderiv=2):
     """``integrand`` (a coefficient function) compiled: interpreted, or with ``native`` as
-    machine code, its sources written in a temporary folder of this process's own (NGSolve
-    would leave them in the system's), removed once the code is loaded."""
+    machine code for its derivatives up to ``maxderiv`` (2 for an energy, whose residual and
+    tangent are its first and second; 1 for a form linear in the test function), its sources
+    written in a temporary folder of this process's own (NGSolve would leave them in the
+    system's), removed once the code is loaded."""
     if not native:
         return integrand.Compile()
     _compiler_ready()
@@ -45,7 +47,7 @@ def compiled(integrand, native):
     with tempfile.TemporaryDirectory(prefix="gelsurf-native-") as folder:
         os.environ["TMPDIR"] = folder
         try:
-            return integrand.Compile(realcompile=True, wait=True)
+            return integrand.Compile(realcompile=True, maxderiv=maxderiv, wait=True)
         finally:
             if previous is None:
                 del os.environ["TMPDIR"]

@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from contextlib import contextmanager
 
 import ngsolve as ng
 import numpy as np
-from threadpoolctl import ThreadpoolController
-
 from . import parallel
-from .solvers import Direct
-
-
-@functools.cache
-def _blas():
-    """The ThreadpoolController, made once: its scan of the loaded libraries costs ~2 ms."""
-    return ThreadpoolController()
+from .solvers import Direct, blas_threads
 
 
 def one_blas_thread():
     """A ``with`` context in which BLAS runs on one thread."""
-    return _blas().limit(limits=1, user_api="blas")
+    return blas_threads(1)
 
 
 class NewtonFailure(Exception):

@@ -334,7 +334,7 @@ class GelProblem:
                  + cm.volumetric_energy(J, c, K=b.bulk_modulus, omega=b.omega) - mus * mu_hat * c)
             # the peer's potential is the energy's less potential_excess (per xi = Omega c: / Omega)
             excess = cm.potential_excess(J, c, K=b.bulk_modulus, omega=b.omega)
-            a += self._compiled(-excess / b.omega * test[self._c] * w) * ng.dx
+            a += self._compiled(-excess / b.omega * test[self._c] * w, maxderiv=1) * ng.dx
         else:
             c = fr.concentration(J, b.lambda_o, b.omega)
             W = fr.body_grand_energy(ng.InnerProduct(F, F), J, mus * mu_hat, G=b.G, chi=self._chi,
@@ -344,7 +344,8 @@ class GelProblem:
         if b.mobility == "current":  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
             grad_mu = ng.Inv(F.trans * F) * grad_mu
         mobility = c * b.D / (fr.R_GAS * self._T)
-        a += self._compiled(-self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w) * ng.dx
+        a += self._compiled(-self._dt * mus**2 * mobility * ng.InnerProduct(grad_mu, kin.grad(nu)) * w,
+                            maxderiv=1) * ng.dx
         for i, (m, (d, s)) in enumerate(zip(self.membranes, self._surface)):
             potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
             self._add_membrane_terms(a, i, u, potential, trial[d], test_s)
@@ -364,9 +365,10 @@ class GelProblem:
             self.contacts.add_terms(a, u, self.displacement(self.previous), self._dt, w, _measure)
         self.form = a
 
-    def _compiled(self, integrand):
-        """``integrand`` compiled, as machine code if the problem's ``native_code`` (:mod:`gelsurf.native`)."""
-        return native.compiled(integrand, self.native_code)
+    def _compiled(self, integrand, maxderiv=2):
+        """``integrand`` compiled, as machine code if the problem's ``native_code`` (:mod:`gelsurf.native`),
+        with ``maxderiv=1`` for a form linear in the test function (2: an energy)."""
+        return native.compiled(integrand, self.native_code, maxderiv)
 
     def _history(self, concentration):
         """What a step's solvent balance starts from: ``c(previous)``, plus in sdirk2's second
@@ -389,7 +391,7 @@ class GelProblem:
         mobility = fr.concentration(delta * Js, m.lambda_so, m.omega_s) * m.Ds / (fr.R_GAS * self._T)
         a += ng.Variation(self._compiled((Ws + cs_prev * mus * mu_hat) * w) * ds)
         a += self._compiled(-self._dt * mus**2 * mobility
-                            * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w) * ds
+                            * ng.InnerProduct(kin.surface_grad(mu_hat), kin.surface_grad(nu)) * w, maxderiv=1) * ds
 
     def _set_initial_state(self):
         self.state.vec[:] = 0

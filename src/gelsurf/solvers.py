@@ -31,11 +31,13 @@ factorised directly instead (counted in ``fallbacks``), so Newton's convergence 
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
 
 import ngsolve as ng
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 from . import flory_rehner as fr
 from . import parallel
@@ -54,6 +56,17 @@ DEFAULT = "auto"
 # near 2.5e5 DOFs, so "auto" is direct below that and iterative from there on.  Every test
 # problem is far smaller.
 AUTO_MIN_DOFS = 250_000
+
+
+@functools.cache
+def _blas():
+    """The ThreadpoolController, made once: its scan of the loaded libraries costs ~2 ms."""
+    return ThreadpoolController()
+
+
+def blas_threads(n):
+    """A ``with`` context in which BLAS runs on ``n`` threads."""
+    return _blas().limit(limits=n, user_api="blas")
 
 
 class LinearSolverFailure(Exception):
@@ -113,7 +126,11 @@ class Direct:
     ``inverse="mumps"`` (the default where python-mumps is installed): MUMPS with METIS
     ordering, on the free rows and columns.  Its analysis (ordering and symbolic
     factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
-    new tangent costs the numerical factorisation alone.  Measured on the peer's cube with one
+    new tangent costs the numerical factorisation alone.  Inside NGSolve's TaskManager (the
+    steps of problems from 10 000 DOFs on, or ``--threads N``) its BLAS runs on the
+    TaskManager's threads, which wait meanwhile: on the peer's cube of 10^3 boxes (28 791 free
+    DOFs, 43 GFlop) a factorisation took 1.59-1.73 s on 2 threads against 1.96-2.06 s on one
+    (min and median of 5, idle machine); its BLAS runs on one thread outside (Newton's rule).  Measured on the peer's cube with one
     BLAS thread (BENCHMARKS.md, docs/direct_solvers_gel2_5.json): 4 425 DOFs, 0.11 s against the
     equilibrated UMFPACK's 0.21 s, a solve 0.004 s against 0.021 s; 30 445 DOFs (a scratch
     measurement), 3.5 s against 16 s.
@@ -168,7 +185,8 @@ class Direct:
             context = _mumps().Context()
             context.analyze(A, ordering="metis")
             self._analysis = kept = (context, free, i, j)
-        kept[0].factor(A, reuse_analysis=True)
+        with blas_threads(ng.GetNumThreads()):  # the TaskManager's threads, idle meanwhile
+            kept[0].factor(A, reuse_analysis=True)
         return _Factorisation(self, mat, kept[0], free)
 
 
