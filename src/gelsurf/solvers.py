@@ -69,6 +69,14 @@ def blas_threads(n):
     return _blas().limit(limits=n, user_api="blas")
 
 
+# MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on.  Measured
+# on the peer's cube, 2 threads against 1 (min and median of 5, idle machine): 10^3 boxes (28 791
+# free DOFs, 43 GFlop) 1.59-1.73 s against 1.96-2.06 s per factorisation; 5^3 boxes (4 425 DOFs)
+# lose: OpenBLAS's second thread spins for a while after each factorisation, and the whole run's
+# residuals took 8.1 s instead of 3.4 s (benchmarks/gel2_cube.py --threads 2).
+BLAS_THREADS_MIN_DOFS = 20_000
+
+
 class LinearSolverFailure(Exception):
     """A linear solve that did not converge."""
 
@@ -126,11 +134,9 @@ class Direct:
     ``inverse="mumps"`` (the default where python-mumps is installed): MUMPS with METIS
     ordering, on the free rows and columns.  Its analysis (ordering and symbolic
     factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
-    new tangent costs the numerical factorisation alone.  Inside NGSolve's TaskManager (the
-    steps of problems from 10 000 DOFs on, or ``--threads N``) its BLAS runs on the
-    TaskManager's threads, which wait meanwhile: on the peer's cube of 10^3 boxes (28 791 free
-    DOFs, 43 GFlop) a factorisation took 1.59-1.73 s on 2 threads against 1.96-2.06 s on one
-    (min and median of 5, idle machine); its BLAS runs on one thread outside (Newton's rule).  Measured on the peer's cube with one
+    new tangent costs the numerical factorisation alone.  From :data:`BLAS_THREADS_MIN_DOFS`
+    free DOFs on, inside NGSolve's TaskManager, its BLAS runs on the TaskManager's threads,
+    which wait meanwhile; else on one thread (Newton's rule).  Measured on the peer's cube with one
     BLAS thread (BENCHMARKS.md, docs/direct_solvers_gel2_5.json): 4 425 DOFs, 0.11 s against the
     equilibrated UMFPACK's 0.21 s, a solve 0.004 s against 0.021 s; 30 445 DOFs (a scratch
     measurement), 3.5 s against 16 s.
@@ -185,7 +191,7 @@ class Direct:
             context = _mumps().Context()
             context.analyze(A, ordering="metis")
             self._analysis = kept = (context, free, i, j)
-        with blas_threads(ng.GetNumThreads()):  # the TaskManager's threads, idle meanwhile
+        with blas_threads(ng.GetNumThreads() if n >= BLAS_THREADS_MIN_DOFS else 1):
             kept[0].factor(A, reuse_analysis=True)
         return _Factorisation(self, mat, kept[0], free)
 
