@@ -1,6 +1,6 @@
 """The linear solvers of Newton's tangent (gelsurf.solvers): MUMPS and UMFPACK solve a tangent
-alike, the iterative path agrees with the direct one, "auto" chooses by size, a bad name is
-refused."""
+alike, MUMPS factorises on the TaskManager's threads from a size on, the iterative path agrees with
+the direct one, "auto" chooses by size, a bad name is refused."""
 
 import ngsolve as ng
 import numpy as np
@@ -207,3 +207,43 @@ def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch
     err = capsys.readouterr().err
     assert err.count("gelsurf: error:") == 1 and "docs/mpi.md" in err and "Traceback" not in err
     assert not out.exists()
+
+
+@pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps is not installed")
+def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(monkeypatch):
+    """The BLAS threads MUMPS factorises on: the TaskManager's from BLAS_THREADS_MIN_DOFS free DOFs on,
+    one below it and outside a TaskManager (Newton's rule)."""
+    def blas():
+        return max(lib["num_threads"] for lib in solvers._blas().info() if lib["user_api"] == "blas")
+
+    with solvers.blas_threads(2):
+        if blas() < 2:
+            pytest.skip("BLAS runs on one thread only here (one core, or OPENBLAS_NUM_THREADS=1)")
+    seen = []
+
+    class Context:  # records the BLAS threads at the factorisation
+        def analyze(self, A, ordering):
+            pass
+
+        def factor(self, A, reuse_analysis):
+            seen.append(blas())
+
+    monkeypatch.setattr(solvers, "_mumps", lambda: type("mumps", (), {"Context": Context}))
+
+    def factor(n):
+        diagonal = ng.la.SparseMatrixd.CreateFromCOO(list(range(n)), list(range(n)), [1.0] * n, n, n)
+        free = ng.BitArray(n)
+        free.Set()
+        solvers.Direct("mumps").factor(diagonal, free)
+
+    threads = ng.GetNumThreads()
+    ng.SetNumThreads(2)
+    try:
+        with solvers.blas_threads(1):  # as inside Newton
+            with ng.TaskManager():
+                factor(solvers.BLAS_THREADS_MIN_DOFS)
+                factor(solvers.BLAS_THREADS_MIN_DOFS - 1)
+            factor(solvers.BLAS_THREADS_MIN_DOFS)
+    finally:
+        ng.SetNumThreads(threads)
+    assert seen == [2, 1, 1]

@@ -8,6 +8,7 @@ from contextlib import contextmanager
 
 import ngsolve as ng
 import numpy as np
+
 from . import parallel
 from .solvers import Direct, blas_threads
 
