@@ -88,18 +88,6 @@ def coated_cube(mesh, solver=None):
     return make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver=solver), tau
 
 
-def next_tangent(problem, dt):
-    """Assemble the tangent of the first Newton iteration of a step of ``dt`` from the current
-    state into ``problem.form.mat``; returns the residual there."""
-    problem.previous.vec.data = problem.state.vec
-    problem._dt.Set(dt)
-    problem.set_time(problem.time + dt, dt)
-    problem.form.AssembleLinearization(problem.state.vec)
-    r = problem.state.vec.CreateVector()
-    problem.form.Apply(problem.state.vec, r)
-    return r
-
-
 def run_steps(problem, steps, dt):
     """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping)."""
     iterations, inflow = [], 0.0

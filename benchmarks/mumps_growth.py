@@ -37,7 +37,7 @@ OUT = Path(__file__).resolve().parents[1] / "docs" / "mumps_growth.json"
 def one_mesh(divisions):
     mesh = ng.Mesh(mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
     p, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
-    mpi_smoke.next_tangent(p, 1e-3 * tau)
+    p.linearise_step(1e-3 * tau)
     solver = PetscMumps()
     with one_blas_thread():
         started = time.perf_counter()

@@ -50,7 +50,7 @@ def swelling_tangent(divisions, swelling=True):
     p, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
     if swelling:
         integrate(p, 2e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0))
-    r = mpi_smoke.next_tangent(p, 1e-3 * tau)
+    r = p.linearise_step(1e-3 * tau)
     return p, p.form.mat, r, p._freedofs()
 
 

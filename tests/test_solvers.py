@@ -63,13 +63,7 @@ def test_iterative_path_gives_the_direct_solution(membrane, k):
 def tangent_of_the_next_step(problem):
     """The coated cube's tangent, residual and free DOFs at the first Newton iteration of the
     step after the ones taken."""
-    dt = 2e-2 * TAU
-    problem.previous.vec.data = problem.state.vec
-    problem._dt.Set(dt)
-    problem.set_time(problem.time + dt, dt)
-    problem.form.AssembleLinearization(problem.state.vec)
-    r = problem.state.vec.CreateVector()
-    problem.form.Apply(problem.state.vec, r)
+    r = problem.linearise_step(2e-2 * TAU)
     return problem.form.mat, r, problem.space.FreeDofs()
 
 

@@ -498,6 +498,18 @@ class GelProblem:
         self.time += dt
         return iterations
 
+    def linearise_step(self, dt):
+        """The residual (returned) and the tangent (in ``form.mat``) of the first Newton iteration of
+        a backward-Euler step of ``dt`` from the current state: the step's history and data are set,
+        but it is not taken (for measuring linear solvers on a real tangent)."""
+        self.previous.vec.data = self.state.vec
+        self._dt.Set(dt)
+        self.set_time(self.time + dt, dt)
+        self.form.AssembleLinearization(self.state.vec)
+        r = self.state.vec.CreateVector()
+        self.form.Apply(self.state.vec, r)
+        return r
+
     def _settle(self):
         """The instantaneous response at the current time: a solve with no time for transport
         (dt_eff = 0), so that c stays and u, mu (and a compressible body's pressure) satisfy
