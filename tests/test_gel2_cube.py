@@ -9,7 +9,10 @@ import importlib.util
 from pathlib import Path
 
 import ngsolve as ng
+import numpy as np
 import pytest
+
+from gelsurf import newton
 
 _spec = importlib.util.spec_from_file_location(
     "gel2_cube", Path(__file__).resolve().parents[1] / "benchmarks" / "gel2_cube.py")
@@ -56,3 +59,24 @@ def test_long_time_limit_is_free_swelling_in_pure_solvent():
     stretch = gel2.equilibrium_volume_ratio() ** (1 / 3)
     assert history["volume_ratio"][-1] == pytest.approx(stretch**3, rel=1e-8)
     assert history["corner_stretch"][-1] == pytest.approx(stretch, rel=1e-8)
+
+
+def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_histories(monkeypatch):
+    """The peer's cube (benchmarks/gel2_cube.py, its equations) on 3^3 boxes over 3 h: in the
+    smooth late phase a refresh gives the chord's |du.r| to 5 %, step after step.  Kept
+    chords there take fewer factorisations (measured 77 against 83) for the same histories:
+    both runs stop within Newton's tolerance (1e-4 in strain) of one discrete solution
+    (measured: V/L^3 and the corner stretch agree to 7.5e-7)."""
+    def run():
+        p = gel2.problem(boxes=3, tolerance=1e-4, peer_model=True)
+        _, history = gel2.swell(p)
+        return p, gel2.at_report_times(history)
+
+    p, history = run()
+    streak = newton.FUTILE_STREAK
+    monkeypatch.setattr(newton, "FUTILE_STREAK", 10**9)  # the strict rule alone
+    strict, strict_history = run()
+    assert strict._tangent.futile_refreshes >= streak  # its last refreshes were futile
+    assert p.linear_solver.factorisations < strict.linear_solver.factorisations
+    for key in ("volume_ratio", "corner_stretch"):
+        assert np.allclose(history[key], strict_history[key], rtol=1e-5, atol=0)

@@ -37,16 +37,51 @@ class Tangent:
     step whose state hardly changes (a gel at rest, a slow transient) costs a residual and
     a back-substitution instead of an assembly and a factorisation.  ``seconds`` sums the
     wall time of the Newton solves that used it: tangent assembly, factorisation,
-    back-substitution ("solve") and residual evaluation."""
+    back-substitution ("solve") and residual evaluation.  ``futile_refreshes`` counts the
+    refreshes in a row that gave the |du.r| of the chord they replaced (see
+    :func:`keeps_tangent`)."""
 
     def __init__(self):
         self.solver = None
         self.assemblies = 0
+        self.futile_refreshes = 0
         self.seconds = dict.fromkeys(("assembly", "factorisation", "solve", "residual"), 0.0)
 
 
 # A reused tangent is kept while each iteration shrinks |du.r| at least this much.
 REUSE_CONTRACTION = 1e-2
+# A refresh is futile when the fresh tangent's |du.r| is within this fraction of the chord's it
+# replaced: the nonlinear remainder of the step, not the tangent's age, set that iteration.
+FUTILE = 0.05
+# After this many futile refreshes in a row, a chord is kept at a rate down to CHORD_CONTRACTION
+# if the iterations it then needs cost less than a refresh: an assembly and a factorisation
+# cost about REFRESH_COST iterations with a reused tangent (a back-substitution and a
+# residual), 22 on the peer's 10^3 cube (2.7 s against 0.12 s, 30 445 DOFs, MUMPS) and 11 on its
+# 5^3 cube (0.17 s against 0.015 s, 4 425 DOFs).
+FUTILE_STREAK = 3
+CHORD_CONTRACTION = 0.1
+REFRESH_COST = 10
+# A Newton solve gives up when a fresh tangent's |du.r| exceeds the last fresh one's this much.
+DIVERGENCE = 2.0
+
+
+def keeps_tangent(energy, previous, tolerance, futile_refreshes=0):
+    """Whether an iteration with a reused tangent, whose correction has ``|du.r| = energy``
+    after ``previous`` (None at the solve's first iteration), is taken rather than redone
+    with a fresh tangent: if it shrank ``|du.r|`` by :data:`REUSE_CONTRACTION`; or, after
+    :data:`FUTILE_STREAK` futile refreshes, by :data:`CHORD_CONTRACTION` and the iterations
+    that this rate needs to reach ``tolerance`` (a chord converges linearly) cost less than a
+    refresh and the one iteration after it."""
+    if not math.isfinite(energy):
+        return False
+    if previous is None:
+        return True
+    rate = energy / previous
+    if rate <= REUSE_CONTRACTION:
+        return True
+    if futile_refreshes < FUTILE_STREAK or rate > CHORD_CONTRACTION:
+        return False
+    return energy <= tolerance or math.log(tolerance / energy) / math.log(rate) <= REFRESH_COST + 1
 
 
 def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25,
@@ -108,9 +143,10 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     residual is not finite (``admissible`` checks the vertices; a log of J or c can still
     fail at a quadrature point), is halved (a few times) before giving up.  The factorised
     ``tangent`` (from an earlier iteration or solve) is reused while each iteration with it
-    shrinks ``|du . r|`` by ``REUSE_CONTRACTION`` and stays admissible (a chord method); an
-    iteration whose reused tangent does not is redone, from the same state, with a fresh
-    tangent."""
+    shrinks ``|du . r|`` enough (:func:`keeps_tangent`) and stays admissible (a chord
+    method); an iteration whose reused tangent does not is redone, from the same state, with
+    a fresh tangent.  A fresh tangent whose ``|du . r|`` rises above :data:`DIVERGENCE` times
+    the last fresh one's gives up: the step is too large for Newton from its start."""
     r = state.vec.CreateVector()
     r_next = state.vec.CreateVector()  # the residual at the updated state
     du = state.vec.CreateVector()
@@ -147,17 +183,21 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         value = abs(ng.InnerProduct(trial, r_next))
         return math.isfinite(value) and (value < energy or value <= tolerance)
 
-    previous = last_fresh = None
+    previous = last_fresh = last_full = None  # |du.r| of the last iteration, fresh tangent, full fresh step
     with timed(tangent.seconds, "residual"):
         form.Apply(state.vec, r)
     for iteration in range(1, max_iterations + 1):
         fresh = tangent.solver is None
         energy = correction(fresh)
-        if not fresh and not (math.isfinite(energy) and (previous is None or energy <= REUSE_CONTRACTION * previous)):
-            fresh = True
+        if not fresh and not keeps_tangent(energy, previous, tolerance, tangent.futile_refreshes):
+            chord, fresh = energy, True
             energy = correction(fresh)
+            futile = math.isfinite(chord) and abs(energy - chord) <= FUTILE * chord
+            tangent.futile_refreshes = tangent.futile_refreshes + 1 if futile else 0
         if not math.isfinite(energy):
             fail("non-finite residual")
+        if fresh and last_fresh is not None and energy > DIVERGENCE * last_fresh:
+            fail(f"diverging: |du.r| of a fresh tangent rose from {last_fresh:.3g} to {energy:.3g} J")
         x0.data = state.vec
         alpha = 1.0
         converged = energy <= tolerance
@@ -187,8 +227,10 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance, state.space.mesh):
             return iteration
         if stall_factor is not None and alpha == 1.0 and fresh:
-            if energy <= stall_factor * tolerance and last_fresh is not None and energy >= 0.5 * last_fresh:
+            if energy <= stall_factor * tolerance and last_full is not None and energy >= 0.5 * last_full:
                 return iteration
+            last_full = energy
+        if fresh:
             last_fresh = energy
         previous = energy
         r, r_next = r_next, r

@@ -626,6 +626,7 @@ class GelProblem:
         tangent = None if self._tangent.solver is None else vector(self.form.mat.AsVector())
         return {"time": self.time, "last_dt": self._last_dt, "state": vector(self.state.vec),
                 "previous": vector(self.previous.vec), "tangent": tangent,
+                "futile_refreshes": self._tangent.futile_refreshes,
                 "solutes": [s.checkpoint_state() for s in self.solutes],
                 "contacts": self.contacts.states if self.contacts else []}
 
@@ -652,6 +653,7 @@ class GelProblem:
         self._inflow = None
         assembled = self._tangent.solver is not None  # form.mat exists, with the tangent's structure
         self._tangent = Tangent()
+        self._tangent.futile_refreshes = int(saved.get("futile_refreshes", 0))
         if saved["tangent"] is not None:
             with one_blas_thread():  # as newton() factorises
                 if not assembled:
