@@ -80,3 +80,31 @@ def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_hist
     assert p.linear_solver.factorisations < strict.linear_solver.factorisations
     for key in ("volume_ratio", "corner_stretch"):
         assert np.allclose(history[key], strict_history[key], rtol=1e-5, atol=0)
+
+
+def test_a_step_that_fails_from_a_reused_tangent_is_the_step_from_a_fresh_one(monkeypatch):
+    """GelProblem._solve: the first attempt from a reused tangent fails here after one iteration
+    (a stand-in for a divergence); the step solved again from its start with a fresh tangent
+    is, bit for bit, the step of a problem that had no tangent to reuse."""
+    from gelsurf import problem as problem_module
+
+    def step(drop_tangent):
+        p = gel2.problem(boxes=2, tolerance=1e-4, peer_model=True)
+        p.advance(50.0)
+        if drop_tangent:
+            p._tangent.solver = None
+        p.advance(50.0)
+        return p.state.vec.FV().NumPy().copy()
+
+    fresh = step(drop_tangent=True)
+    real = problem_module.newton
+    attempts = []
+
+    def first_attempt_fails(*args, divergence=None, **kwargs):
+        attempts.append(divergence)
+        return real(*args, divergence=divergence, **kwargs, **({"max_iterations": 1} if divergence else {}))
+
+    monkeypatch.setattr(problem_module, "newton", first_attempt_fails)
+    retried = step(drop_tangent=False)
+    assert attempts[-2:] == [newton.DIVERGENCE, None]
+    assert np.array_equal(retried, fresh)

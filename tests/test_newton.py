@@ -1,17 +1,15 @@
-"""Newton's choice between a reused and a fresh tangent, and its test for divergence
-(gelsurf.newton), on arctan(u) = b over a square, whose Newton iteration is the scalar one
-for a constant u (every row of the tangent is the residual's row times 1/(1 + u^2)): it
-converges from |u0 - tan b| small and diverges from |u0| > 1.39 at b = 0."""
+"""Newton's choice between a reused and a fresh tangent (gelsurf.newton), on arctan(u) = b
+over a square, whose Newton iteration is the scalar one for a constant u (every row of the
+tangent is the residual's row times 1/(1 + u^2)): at b = 0 it converges from |u0| < 1.39."""
 
 import math
 
 import ngsolve as ng
-import numpy as np
 import pytest
 from netgen.geom2d import unit_square
 
 from gelsurf import newton
-from gelsurf.newton import NewtonFailure, Tangent, keeps_tangent
+from gelsurf.newton import Tangent, keeps_tangent
 
 
 @pytest.fixture(scope="module")
@@ -32,16 +30,6 @@ def arctan_problem(mesh, b):
 def solve(form, state, tangent, tolerance=1e-24):
     return newton.newton(form, state, state.space.FreeDofs(), admissible=lambda: (True, ""),
                          tolerance=tolerance, tangent=tangent)
-
-
-def test_a_diverging_solve_gives_up_at_the_first_fresh_rise_and_restores_its_start(mesh):
-    form, state, _ = arctan_problem(mesh, 0.0)
-    state.Set(1.6)  # scalar Newton: 1.6, -2.00, 3.55, -20.6, ...; |du.r| 3.6, 6.2, 22.9, ...
-    start, tangent = state.vec.FV().NumPy().copy(), Tangent()
-    with pytest.raises(NewtonFailure, match="diverging"):
-        solve(form, state, tangent)
-    assert tangent.assemblies == 3  # of 25 iterations allowed: it rose 1.7x, then 3.7x
-    assert np.array_equal(state.vec.FV().NumPy(), start)
 
 
 def test_a_converging_solve_reaches_the_root(mesh):
@@ -78,3 +66,14 @@ def test_a_chord_is_kept_by_its_rate_and_after_futile_refreshes_by_what_it_still
     # 20x per iteration from 1 J to 1e-30 J takes 23 iterations, more than a refresh costs
     assert not keeps_tangent(1.0, 20.0, 1e-30, streak)
     assert keeps_tangent(1.0, 20.0, 20.0 ** -newton.REFRESH_COST, streak)
+
+
+def test_with_divergence_a_solve_gives_up_at_the_first_fresh_rise_and_restores_its_start(mesh):
+    form, state, _ = arctan_problem(mesh, 0.0)
+    state.Set(1.6)  # scalar Newton: 1.6, -2.00, 3.55, -20.6, ...; |du.r| 3.6, 6.2, 22.9, ...
+    start, tangent = state.vec.FV().NumPy().copy(), Tangent()
+    with pytest.raises(newton.NewtonFailure, match="diverging"):
+        newton.newton(form, state, state.space.FreeDofs(), admissible=lambda: (True, ""), tolerance=1e-24,
+                      tangent=tangent, divergence=2.0)
+    assert tangent.assemblies == 3  # of 25 iterations allowed: it rose 1.7x, then 3.7x
+    assert (state.vec.FV().NumPy() == start).all()

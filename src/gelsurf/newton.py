@@ -61,7 +61,8 @@ FUTILE = 0.05
 FUTILE_STREAK = 3
 CHORD_CONTRACTION = 0.1
 REFRESH_COST = 10
-# A Newton solve gives up when a fresh tangent's |du.r| exceeds the last fresh one's this much.
+# With ``divergence`` (see newton), a solve gives up when a fresh tangent's |du.r| exceeds the last
+# fresh one's this much: GelProblem then solves the step again from a fresh tangent.
 DIVERGENCE = 2.0
 
 
@@ -85,7 +86,7 @@ def keeps_tangent(energy, previous, tolerance, futile_refreshes=0):
 
 
 def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25,
-           update_tolerance=None, line_search=False, stall_factor=None, linear=None):
+           update_tolerance=None, line_search=False, stall_factor=None, divergence=None, linear=None):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
     2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured).
@@ -101,7 +102,9 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
     backtracking); at 1/64 of the step any admissible state is taken.  ``stall_factor`` (e.g.
     1e4) accepts a full fresh-tangent step whose ``|du.r|`` is below ``stall_factor * tolerance``
     when it no longer contracts (at least half the previous fresh-tangent value): Newton has
-    reached the floor set by round-off in the residual and the linear solve.
+    reached the floor set by round-off in the residual and the linear solve.  ``divergence``
+    (e.g. :data:`DIVERGENCE`) gives up as soon as a fresh tangent's ``|du.r|`` exceeds the last
+    fresh one's that many times.
 
     ``linear`` (a :mod:`gelsurf.solvers` object with ``factor(mat, freedofs)``) solves with the
     tangent; by default ``solvers.Direct()``, UMFPACK's factorisation of the assembled matrix."""
@@ -109,7 +112,7 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
                        tangent=tangent or Tangent(), max_iterations=max_iterations,
                        linear=linear or Direct(), update_tolerance=update_tolerance,
-                       line_search=line_search, stall_factor=stall_factor)
+                       line_search=line_search, stall_factor=stall_factor, divergence=divergence)
 
 
 def _blocks(state, freedofs):
@@ -134,7 +137,7 @@ def _small_update(du, x, blocks, rtol, mesh):
 
 
 def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterations, linear,
-            update_tolerance=None, line_search=False, stall_factor=None):
+            update_tolerance=None, line_search=False, stall_factor=None, divergence=None):
     """Newton on ``form(state) = 0`` over ``freedofs``; returns the number of iterations.
 
     Convergence is measured in the energy norm ``|du . r|`` (joules: the u- and
@@ -145,8 +148,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     ``tangent`` (from an earlier iteration or solve) is reused while each iteration with it
     shrinks ``|du . r|`` enough (:func:`keeps_tangent`) and stays admissible (a chord
     method); an iteration whose reused tangent does not is redone, from the same state, with
-    a fresh tangent.  A fresh tangent whose ``|du . r|`` rises above :data:`DIVERGENCE` times
-    the last fresh one's gives up: the step is too large for Newton from its start."""
+    a fresh tangent."""
     r = state.vec.CreateVector()
     r_next = state.vec.CreateVector()  # the residual at the updated state
     du = state.vec.CreateVector()
@@ -183,7 +185,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
         value = abs(ng.InnerProduct(trial, r_next))
         return math.isfinite(value) and (value < energy or value <= tolerance)
 
-    previous = last_fresh = last_full = None  # |du.r| of the last iteration, fresh tangent, full fresh step
+    previous = last_fresh = last_full = None  # |du.r|: the last iteration's, fresh tangent's, full fresh step's
     with timed(tangent.seconds, "residual"):
         form.Apply(state.vec, r)
     for iteration in range(1, max_iterations + 1):
@@ -196,8 +198,8 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             tangent.futile_refreshes = tangent.futile_refreshes + 1 if futile else 0
         if not math.isfinite(energy):
             fail("non-finite residual")
-        if fresh and last_fresh is not None and energy > DIVERGENCE * last_fresh:
-            fail(f"diverging: |du.r| of a fresh tangent rose from {last_fresh:.3g} to {energy:.3g} J")
+        if fresh and divergence is not None and last_fresh is not None and energy > divergence * last_fresh:
+            fail(f"diverging: a fresh tangent's |du.r| rose from {last_fresh:.3g} to {energy:.3g} J")
         x0.data = state.vec
         alpha = 1.0
         converged = energy <= tolerance

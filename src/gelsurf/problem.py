@@ -41,7 +41,7 @@ from .errors import ConfigError, MeshError
 from .friction import FrictionContacts
 from .history import Constant
 from .membrane import Membrane
-from .newton import NewtonFailure, Tangent, newton, one_blas_thread
+from .newton import DIVERGENCE, NewtonFailure, Tangent, newton, one_blas_thread
 from .solute import SoluteField
 from .stepping import StepTooLarge
 
@@ -543,11 +543,27 @@ class GelProblem:
         return False
 
     def _solve(self):
-        def solve(freedofs):
+        """Newton on the current stage.  Without friction edges, a solve that starts from a reused
+        tangent gives up as soon as a fresh tangent's |du.r| rises :data:`gelsurf.newton.DIVERGENCE`-fold,
+        and any failure of it is solved again from the same start with a fresh tangent: a reused
+        tangent's first corrections can lead Newton out of its basin where a fresh one's do not
+        (the peer's 10^3 cube from 2 000 and 2 400 s, BENCHMARKS.md), and a rise there is cheaper to
+        restart from than to iterate through.  (A friction step finds its stick/slide states along
+        its Newton passes; started again, it can settle in other states.)"""
+        def solve(freedofs, divergence=None):
             return newton(self.form, self.state, freedofs, admissible=self.admissible, tolerance=self.tolerance,
-                          tangent=self._tangent, linear=self.linear_solver, **self._newton_options)
+                          tangent=self._tangent, linear=self.linear_solver, divergence=divergence,
+                          **self._newton_options)
 
-        return self.contacts.solve(solve) if self.contacts else solve(self._freedofs())
+        if self.contacts:
+            return self.contacts.solve(solve)
+        if self._tangent.solver is None:
+            return solve(self._freedofs())
+        try:
+            return solve(self._freedofs(), DIVERGENCE)  # a failure restores the start
+        except NewtonFailure:
+            self._tangent.solver = None
+            return solve(self._freedofs())
 
     def _check_time_error(self, dt):
         """sdirk2's step error over ``time_tolerance``: the largest over the fields of the
