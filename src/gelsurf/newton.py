@@ -57,7 +57,7 @@ FUTILE = 0.05
 # if the iterations it then needs cost less than a refresh: an assembly and a factorisation
 # cost about REFRESH_COST iterations with a reused tangent (a back-substitution and a
 # residual), 22 on the peer's 10^3 cube (2.7 s against 0.12 s, 30 445 DOFs, MUMPS) and 11 on its
-# 5^3 cube (0.17 s against 0.015 s, 4 425 DOFs).
+# 5^3 cube (0.17 s against 0.015 s, 4 425 DOFs; BENCHMARKS.md, session 16).
 FUTILE_STREAK = 3
 CHORD_CONTRACTION = 0.1
 REFRESH_COST = 10
@@ -91,7 +91,7 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
     a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
     2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured).
 
-    Opt-in robustness (both off by default; off, the iteration is the same as without them):
+    Opt-in robustness (all off by default; off, the iteration is the same as without them):
     ``update_tolerance`` (e.g. 1e-10) also accepts a full fresh-tangent step whose correction
     is below ``update_tolerance`` times the size of its unknowns in every field of the
     product space (``max|du_k| <= update_tolerance max|x_k|`` over the free DOFs of each
