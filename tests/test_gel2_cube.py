@@ -64,9 +64,9 @@ def test_long_time_limit_is_free_swelling_in_pure_solvent():
 def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_histories(monkeypatch):
     """The peer's cube (benchmarks/gel2_cube.py, its equations) on 3^3 boxes over 3 h: in the
     smooth late phase a refresh gives the chord's |du.r| to 5 %, step after step.  Kept
-    chords there take fewer factorisations (measured 77 against 83) for the same histories:
+    chords there take fewer factorisations (measured 80 against 88) for the same histories:
     both runs stop within Newton's tolerance (1e-4 in strain) of one discrete solution
-    (measured: V/L^3 and the corner stretch agree to 7.5e-7)."""
+    (measured: V/L^3 and the corner stretch agree to 7.6e-7)."""
     def run():
         p = gel2.problem(boxes=3, tolerance=1e-4, peer_model=True)
         _, history = gel2.swell(p)

@@ -27,9 +27,9 @@ def arctan_problem(mesh, b):
     return form, state, target
 
 
-def solve(form, state, tangent, tolerance=1e-24):
+def solve(form, state, tangent, **options):
     return newton.newton(form, state, state.space.FreeDofs(), admissible=lambda: (True, ""),
-                         tolerance=tolerance, tangent=tangent)
+                         tolerance=1e-24, tangent=tangent, **options)
 
 
 def test_a_converging_solve_reaches_the_root(mesh):
@@ -73,7 +73,6 @@ def test_with_divergence_a_solve_gives_up_at_the_first_fresh_rise_and_restores_i
     state.Set(1.6)  # scalar Newton: 1.6, -2.00, 3.55, -20.6, ...; |du.r| 3.6, 6.2, 22.9, ...
     start, tangent = state.vec.FV().NumPy().copy(), Tangent()
     with pytest.raises(newton.NewtonFailure, match="diverging"):
-        newton.newton(form, state, state.space.FreeDofs(), admissible=lambda: (True, ""), tolerance=1e-24,
-                      tangent=tangent, divergence=2.0)
+        solve(form, state, tangent, divergence=2.0)
     assert tangent.assemblies == 3  # of 25 iterations allowed: it rose 1.7x, then 3.7x
     assert (state.vec.FV().NumPy() == start).all()
