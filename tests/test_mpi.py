@@ -93,11 +93,15 @@ SHORT = ["time.t_end=2e3", "time.outputs=10"]
 def _assert_agree(a, b, folder_a, folder_b):
     """The flat summaries ``a``, ``b`` and the CSV files of two runs agree: counts (steps, Newton
     iterations, elements, DOFs), names and file lists exactly, every other number to 1e-10 and every
-    CSV value to 1e-9 of its column's size."""
+    CSV value to 1e-9 of its column's size.  A relative error |x/y - 1| (a key ending in ``_error``)
+    agrees to 1e-10 absolute: that is x/y to 1e-10.  A balance error is round-off of the size of
+    its difference, so relative agreement says nothing of it (distributed MUMPS moved the spreading
+    drop's 1.5e-9 by up to 1.4e-12 from the serial run)."""
     assert a.keys() == b.keys()
     for key in sorted(k for k in a if k.rsplit(".", 1)[-1] not in WALL_CLOCK):
-        if isinstance(a[key], float):  # abs: round-off quantities (balance errors, a straight beam's curvature)
-            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=1e-12), key
+        if isinstance(a[key], float):  # abs 1e-12: other round-off quantities (a straight beam's curvature)
+            absolute = 1e-10 if key.endswith("_error") else 1e-12
+            assert b[key] == pytest.approx(a[key], rel=1e-10, abs=absolute), key
         else:
             assert b[key] == a[key], key
     csvs = [name for name in a["files"] if name.endswith(".csv")]
