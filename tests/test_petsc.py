@@ -51,3 +51,32 @@ def test_a_run_with_petsc_mumps_gives_the_run_with_the_default_solver(tmp_path):
     for key, value in a.items():
         if isinstance(value, float) and key not in ("wall_time_s", "solve_wall_time_s"):
             assert b[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
+
+
+def test_petsc_options_reach_the_factorisation():
+    """PETSc's options database (as PETSC_OPTIONS fills it) chooses the factor package:
+    SuperLU_dist then solves the tangent as MUMPS does, MUMPS's memory count stays unset, and
+    once released the factorisation refuses to solve."""
+    from petsc4py import PETSc
+    from test_solvers import cube, relative_residual, run, tangent_of_the_next_step
+
+    problem = cube("petsc-mumps", membrane=True)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    options = PETSc.Options()
+    options["pc_factor_mat_solver_type"] = "superlu_dist"
+    try:
+        solver = solvers.PetscMumps()
+        inverse = solver.factor(K, free)
+        assert solver._current[0].getPC().getFactorSolverType() == "superlu_dist"
+    finally:
+        options.delValue("pc_factor_mat_solver_type")
+    x, y = r.CreateVector(), r.CreateVector()
+    x.data = inverse * r
+    y.data = solvers.Direct().factor(K, free) * r
+    assert relative_residual(K, x, r, free) <= 1e-12 and solver.factor_MB == 0
+    a, b = x.FV().NumPy(), y.FV().NumPy()
+    assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    solver.release()
+    with pytest.raises(RuntimeError, match="released"):
+        x.data = inverse * r

@@ -223,7 +223,7 @@ class _Factorisation(_ShapedLikeK):
 
     def Mult(self, r, x):
         if self.owner.factorisations != self.number:
-            raise RuntimeError("this factorisation was replaced by a later one of the same solver")
+            raise RuntimeError("this factorisation was released or replaced by a later one of the same solver")
         solution = x.FV().NumPy()
         solution[:] = 0
         solution[self.free] = self.context.solve(r.FV().NumPy()[self.free])
@@ -399,9 +399,7 @@ class PetscMumps:
         from petsc4py import PETSc
 
         bridge = _petsc()
-        if self._current is not None:
-            for obj in self._current:
-                obj.destroy()
+        self.release()
         self.factorisations += 1
         dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
         A = bridge.Matrix(mat, (dofs, freedofs, None)).mat
@@ -410,17 +408,25 @@ class PetscMumps:
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
         ksp.getPC().setFactorSolverType("mumps")
+        ksp.setFromOptions()  # PETSc's options database (PETSC_OPTIONS): MUMPS's ICNTL, or another package
         ksp.setUp()  # the factorisation
-        self.factor_MB = max(self.factor_MB, ksp.getPC().getFactorMatrix().getMumpsInfo(16))
+        if ksp.getPC().getFactorSolverType() == "mumps":
+            self.factor_MB = max(self.factor_MB, ksp.getPC().getFactorMatrix().getMumpsInfo(16))
         x, b = A.createVecs()
         mapping = bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
         self._current = (ksp, A, x, b, mapping.sVec, mapping.pVec, mapping.ngsToPETScScat)
         return _PetscSolve(self, mat, mapping)
 
+    def release(self):
+        """Destroy the PETSc objects of the last factorisation (on every rank at once: collective)."""
+        for obj in self._current or ():
+            obj.destroy()
+        self._current = None
+
 
 class _PetscSolve(_ShapedLikeK):
     """``K^-1`` by the PETSc factorisation of ``owner`` (a :class:`PetscMumps`), zero on the fixed
-    DOFs, until it factorises the next tangent."""
+    DOFs, until it factorises the next tangent or is released."""
 
     def __init__(self, owner, K, mapping):
         super().__init__()
@@ -428,7 +434,7 @@ class _PetscSolve(_ShapedLikeK):
 
     def Mult(self, r, x):
         if self.owner._current is not self.current:
-            raise RuntimeError("this factorisation was replaced by a later one of the same solver")
+            raise RuntimeError("this factorisation was released or replaced by a later one of the same solver")
         ksp, _, px, pb = self.current[:4]
         self.mapping.petscVec(r, pb)
         ksp.solve(pb, px)
