@@ -43,11 +43,12 @@ U_PRECONDITIONERS = {"boomeramg": {"pc_type": "hypre", "pc_hypre_type": "boomera
                      "gamg": {"pc_type": "gamg"}, "lu": {"pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}}
 
 
-def swelling_tangent(divisions, swelling=True):
-    """(problem, tangent, residual, free DOFs) of the coated cube in its swelling transient (or,
-    ``swelling=False``, at the reference state)."""
+def swelling_tangent(divisions, swelling=True, coated=True):
+    """(problem, tangent, residual, free DOFs) of the coated (or bare) cube in its swelling
+    transient (or, ``swelling=False``, at the reference state)."""
     mesh = ng.Mesh(mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
-    p, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
+    mu0, tau = mpi_smoke.bath_and_time()
+    p = mpi_smoke.make_problem(mesh, coated, mu0, -50.0, 0.1 * tau, solver="petsc-mumps")
     if swelling:
         integrate(p, 2e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0))
     r = p.linearise_step(1e-3 * tau)

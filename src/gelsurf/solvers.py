@@ -323,30 +323,37 @@ class Iterative:
         slope = fr.R_GAS * p._T * jo * curvature + b.omega * b.G / b.lambda_o
         return b.G / b.lambda_o, slope / b.omega, slope
 
+    def auxiliary_elasticity(self, symmetric=True):
+        """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled."""
+        p = self.problem
+        V = p.space.components[0]
+        shear, longitudinal, _ = self._moduli()
+        u, v = V.TnT()
+        eps = lambda w: 0.5 * ((p.kin.F(w) - ng.Id(3)) + (p.kin.F(w) - ng.Id(3)).trans)  # noqa: E731
+        a = ng.BilinearForm(V, symmetric=symmetric)
+        a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
+              * ng.Trace(eps(v))) * p.kin.weight * ng.dx
+        return a
+
     def _u_block(self):
         if self._u is None:
-            p = self.problem
-            V = p.space.components[0]
-            shear, longitudinal, _ = self._moduli()
-            u, v = V.TnT()
-            eps = lambda w: 0.5 * ((p.kin.F(w) - ng.Id(3)) + (p.kin.F(w) - ng.Id(3)).trans)  # noqa: E731
-            a = ng.BilinearForm(V, symmetric=True)
-            a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
-                  * ng.Trace(eps(v))) * p.kin.weight * ng.dx
+            a = self.auxiliary_elasticity()
             pre = ng.Preconditioner(a, self.u_preconditioner)
             a.Assemble()
             self._u = (a, pre, self._embedding(0))
         a, pre, E = self._u
         return E @ pre @ E.T
 
-    def _mu_block(self):
+    def schur_approximation(self, symmetric=True):
+        """The form dt K + beta M that stands for minus the Schur complement (item 3 above), not
+        assembled."""
         p = self.problem
         Q = p.space.components[1]
         _, _, slope = self._moduli()
         b, mus = p.body, p.mu_scale
         q, w = Q.TnT()
         mobility = fr.concentration(p.volume_ratio(), b.lambda_o, b.omega) * b.D / (fr.R_GAS * p._T)
-        s = ng.BilinearForm(Q, symmetric=True)
+        s = ng.BilinearForm(Q, symmetric=symmetric)
         s += (p._dt * mus**2 * mobility * ng.InnerProduct(p.kin.grad(q), p.kin.grad(w))
               + mus**2 / (b.omega * slope) * q * w) * p.kin.weight * ng.dx
         for i, m in enumerate(p.membranes):
@@ -357,7 +364,11 @@ class Iterative:
                 cs = p._surface_concentration(i)
                 s += p._dt * mus**2 * cs * m.Ds / (fr.R_GAS * p._T) * ng.InnerProduct(
                     p.kin.surface_grad(q), p.kin.surface_grad(w)) * p.kin.weight * ds
-        pre = ng.Preconditioner(s, "h1amg" if Q.ndof > 2000 else "direct")
+        return s
+
+    def _mu_block(self):
+        s = self.schur_approximation()
+        pre = ng.Preconditioner(s, "h1amg" if self.problem.space.components[1].ndof > 2000 else "direct")
         s.Assemble()
         E = self._embedding(1)
         return E @ (-1 * pre) @ E.T, (s, pre)
