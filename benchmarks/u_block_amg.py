@@ -44,14 +44,14 @@ import mpi_smoke  # noqa: E402  (the cube and the default body)
 import petsc_iterative  # noqa: E402  (the coupled tangents)
 
 from gelsurf.output import write_json  # noqa: E402
-from gelsurf.solvers import Direct, Iterative, _petsc  # noqa: E402
+from gelsurf.solvers import Direct, Iterative, _petsc, _ShapedLikeK  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "u_block_amg.json"
 SYMMETRY = {"dirichletx": "xmin", "dirichlety": "ymin", "dirichletz": "zmin"}
 RIGID_MODES = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-ng.y, ng.x, 0), (0, -ng.z, ng.y), (ng.z, 0, -ng.x)]
 
 
-class PetscPC(ng.BaseMatrix):
+class PetscPC(_ShapedLikeK):
     """One application of a PETSc preconditioner (``options``) built on the NGSolve matrix ``mat``
     over ``free``, with ``modes`` (NGSolve vectors) as its near-null space."""
 
@@ -60,7 +60,7 @@ class PetscPC(ng.BaseMatrix):
 
         super().__init__()
         bridge = _petsc()
-        self.mat, self.mapping = mat, bridge.VectorMapping((None, free, {"bsize": [1]}))
+        self.K, self.mapping = mat, bridge.VectorMapping((None, free, {"bsize": [1]}))
         A = bridge.Matrix(mat, (None, free, None)).mat
         if modes:
             vectors = [self.mapping.petscVec(m) for m in modes]
@@ -80,51 +80,27 @@ class PetscPC(ng.BaseMatrix):
         self.pc.setUp()
         self.x, self.y = A.createVecs()
 
-    def Height(self):
-        return self.mat.height
-
-    def Width(self):
-        return self.mat.width
-
-    def CreateColVector(self):
-        return self.mat.CreateColVector()
-
-    def CreateRowVector(self):
-        return self.mat.CreateRowVector()
-
     def Mult(self, r, x):
         self.mapping.petscVec(r, self.x)
         self.pc.apply(self.x, self.y)
         self.mapping.ngsVec(self.y, x)
 
 
-class TwoLevel(ng.BaseMatrix):
+class TwoLevel(_ShapedLikeK):
     """A symmetric two-level cycle for the P2 matrix ``A``: ``sweeps`` Gauss–Seidel sweeps, the
     coarse correction ``P coarse P^T`` (``P`` the P1 -> P2 interpolation), ``sweeps`` backward sweeps."""
 
     def __init__(self, A, free, P, coarse, sweeps):
         super().__init__()
-        self.A, self.P, self.coarse, self.sweeps = A, P, coarse, sweeps
+        self.K, self.P, self.coarse, self.sweeps = A, P, coarse, sweeps
         self.smoother, self.project = A.CreateSmoother(free), ng.Projector(free, True)
         self.res, self.correction = A.CreateColVector(), A.CreateColVector()
-
-    def Height(self):
-        return self.A.height
-
-    def Width(self):
-        return self.A.width
-
-    def CreateColVector(self):
-        return self.A.CreateColVector()
-
-    def CreateRowVector(self):
-        return self.A.CreateRowVector()
 
     def Mult(self, r, x):
         x[:] = 0
         for _ in range(self.sweeps):
             self.smoother.Smooth(x, r)
-        self.res.data = self.project * (r - self.A * x)
+        self.res.data = self.project * (r - self.K * x)
         self.correction.data = self.P @ self.coarse @ self.P.T * self.res
         x.data += self.project * self.correction
         for _ in range(self.sweeps):
