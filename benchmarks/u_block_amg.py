@@ -11,7 +11,8 @@ residual 1e-8, random right-hand side, at most 500 iterations), preconditioned b
 
 - ``gamg-p2``: one V-cycle of PETSc's GAMG on the P2 matrix (NGSolve's hierarchical basis), given the
   six rigid-body modes;
-- ``two-level``: a P2 -> P1 two-level cycle: ``sweeps`` Gauss–Seidel sweeps on the P2 matrix, the P1
+- ``two-level``: a P2 -> P1 two-level cycle: ``sweeps`` Gauss–Seidel sweeps on the P2 matrix (point-wise,
+  or one block sweep over vertex patches: a vertex's DOFs with those of its edges), the P1
   matrix solved on the vertex DOFs (exactly, by one V-cycle of GAMG with the rigid-body modes, or
   by one of hypre's BoomerAMG), and ``sweeps`` backward sweeps;
 
@@ -87,13 +88,15 @@ class PetscPC(_ShapedLikeK):
 
 
 class TwoLevel(_ShapedLikeK):
-    """A symmetric two-level cycle for the P2 matrix ``A``: ``sweeps`` Gauss–Seidel sweeps, the
-    coarse correction ``P coarse P^T`` (``P`` the P1 -> P2 interpolation), ``sweeps`` backward sweeps."""
+    """A symmetric two-level cycle for the P2 matrix ``A``: ``sweeps`` Gauss–Seidel sweeps (point-wise, or
+    over ``blocks`` of DOFs), the coarse correction ``P coarse P^T`` (``P`` the P1 -> P2 interpolation),
+    ``sweeps`` backward sweeps."""
 
-    def __init__(self, A, free, P, coarse, sweeps):
+    def __init__(self, A, free, P, coarse, sweeps, blocks=None):
         super().__init__()
         self.K, self.P, self.coarse, self.sweeps = A, P, coarse, sweeps
-        self.smoother, self.project = A.CreateSmoother(free), ng.Projector(free, True)
+        self.smoother = A.CreateSmoother(free) if blocks is None else A.CreateBlockSmoother(blocks)
+        self.project = ng.Projector(free, True)
         self.res, self.correction = A.CreateColVector(), A.CreateColVector()
 
     def Mult(self, r, x):
@@ -115,6 +118,16 @@ def rigid_modes(space):
         g.Set(ng.CoefficientFunction(mode))
         modes.append(g.vec)
     return modes
+
+
+def vertex_patches(space):
+    """The free DOFs of each vertex and of its edges: the blocks of a vertex-patch smoother."""
+    free = space.FreeDofs()
+    blocks = []
+    for vertex in space.mesh.vertices:
+        dofs = set(space.GetDofNrs(vertex)).union(*(space.GetDofNrs(edge) for edge in vertex.edges))
+        blocks.append(sorted(i for i in dofs if free[i]))
+    return blocks
 
 
 def elasticity(space, ratio):
@@ -151,6 +164,8 @@ def iterations(divisions, ratio):
     for name, inverse in coarse.items():
         for sweeps in (1, 3):
             preconditioners[f"two-level, P1 {name}, {sweeps} sweeps"] = TwoLevel(a2.mat, V.FreeDofs(), P, inverse, sweeps)
+        preconditioners[f"two-level, P1 {name}, 1 vertex-patch sweep"] = TwoLevel(
+            a2.mat, V.FreeDofs(), P, inverse, 1, vertex_patches(V))
     rhs = a2.mat.CreateColVector()
     rhs.SetRandom()
     rhs.data = ng.Projector(V.FreeDofs(), True) * rhs
@@ -163,26 +178,36 @@ def iterations(divisions, ratio):
 
 
 class AmgBlocks(Iterative):
-    """``Iterative`` with its u block one V-cycle of GAMG (given the rigid-body modes) if ``u_amg``,
-    and its mu block one V-cycle of BoomerAMG if ``mu_amg``."""
+    """``Iterative`` with its u block ``u_block`` ("bddc" as it is, "gamg": one V-cycle of GAMG
+    given the rigid-body modes, "two-level": the P2 -> P1 cycle with one vertex-patch sweep and
+    GAMG on P1) and its mu block ``mu_block`` ("h1amg" as it is, "boomeramg": one V-cycle)."""
 
-    def __init__(self, problem, u_amg, mu_amg):
+    def __init__(self, problem, u_block, mu_block):
         super().__init__(problem)
-        self.u_amg, self.mu_amg = u_amg, mu_amg
+        self.u_choice, self.mu_choice = u_block, mu_block
 
     def _u_block(self):
-        if not self.u_amg:
+        if self.u_choice == "bddc":
             return super()._u_block()
         if self._u is None:
             V = self.problem.space.components[0]
             a = self.auxiliary_elasticity(symmetric=False)  # PETSc takes the whole matrix
             a.Assemble()
-            self._u = (a, PetscPC(a.mat, V.FreeDofs(), {"pc_type": "gamg"}, rigid_modes(V)), self._embedding(0))
+            if self.u_choice == "gamg":
+                pre = PetscPC(a.mat, V.FreeDofs(), {"pc_type": "gamg"}, rigid_modes(V))
+            else:
+                V1 = ng.VectorH1(self.problem.mesh, order=1, **SYMMETRY)
+                a1 = self.auxiliary_elasticity(symmetric=False, space=V1)
+                a1.Assemble()
+                coarse = PetscPC(a1.mat, V1.FreeDofs(), {"pc_type": "gamg"}, rigid_modes(V1))
+                pre = TwoLevel(a.mat, V.FreeDofs(), ng.ConvertOperator(V1, V), coarse, 1, vertex_patches(V))
+                pre.keep = (a1, coarse)
+            self._u = (a, pre, self._embedding(0))
         a, pre, E = self._u
         return E @ pre @ E.T
 
     def _mu_block(self):
-        if not self.mu_amg:
+        if self.mu_choice == "h1amg":
             return super()._mu_block()
         s = self.schur_approximation(symmetric=False)
         s.Assemble()
@@ -197,14 +222,14 @@ def coupled(divisions, coated, swelling):
     exact = r.CreateVector()
     exact.data = Direct().factor(K, free) * r
     rows = []
-    for u_amg, mu_amg in ((False, False), (False, True), (True, True)):
-        solver = AmgBlocks(p, u_amg, mu_amg)
+    for u_block, mu_block in (("bddc", "h1amg"), ("bddc", "boomeramg"), ("gamg", "boomeramg"), ("two-level", "boomeramg")):
+        solver = AmgBlocks(p, u_block, mu_block)
         x = r.CreateVector()
         x.data = solver.factor(K, free) * r
         error = x - exact
         rows.append({"case": "coated" if coated else "bare", "state": "swelling" if swelling else "reference",
-                     "divisions": divisions, "dofs": p.space.ndof, "u_block": "gamg" if u_amg else "bddc",
-                     "mu_block": "boomeramg" if mu_amg else "h1amg", "gmres_iterations": solver.iterations[0],
+                     "divisions": divisions, "dofs": p.space.ndof, "u_block": u_block,
+                     "mu_block": mu_block, "gmres_iterations": solver.iterations[0],
                      "converged": not solver.fallbacks,  # else Iterative fell back on a direct solve
                      "relative_error": None if solver.fallbacks else ng.Norm(error) / ng.Norm(exact)})
     return rows
@@ -212,8 +237,8 @@ def coupled(divisions, coated, swelling):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--divisions", type=int, nargs="+", default=[4, 8, 12])
-    parser.add_argument("--coupled-divisions", type=int, nargs="+", default=[4, 6, 8])
+    parser.add_argument("--divisions", type=int, nargs="*", default=[4, 8, 12])
+    parser.add_argument("--coupled-divisions", type=int, nargs="*", default=[4, 6, 8])
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args(argv)
     ng.SetNumThreads(1)
@@ -227,7 +252,7 @@ def main(argv=None):
         for d in args.coupled_divisions:
             for swelling in (False, True):
                 coupled_rows += coupled(d, coated, swelling)
-                for row in coupled_rows[-3:]:
+                for row in coupled_rows[-4:]:
                     print(row, flush=True)
     write_json(args.out, {"case": "auxiliary elasticity of the displacement block, 1/8 cube, P2", "rows": rows,
                           "max_iterations": 500, "rtol": 1e-8, "coupled": coupled_rows,

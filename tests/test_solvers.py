@@ -150,6 +150,26 @@ def test_iterative_solve_of_one_tangent_matches_the_factorisation():
     assert iterative.fallbacks == 0 and 0 < iterative.iterations[0] < iterative.maxiter
 
 
+def test_auxiliary_elasticity_on_p1_is_its_p2_form_on_the_vertex_functions():
+    """NGSolve's hierarchical P2 basis holds the P1 hat functions as its vertex functions, so the
+    iterative path's auxiliary elasticity assembled on P1 equals P^T A P, A on the displacement's P2
+    space and P the P1 -> P2 interpolation, to round-off: a P1 coarse problem of it (as in
+    benchmarks/u_block_amg.py) is the Galerkin one."""
+    problem = cube("direct")
+    iterative = solvers.Iterative(problem)
+    V1 = ng.VectorH1(problem.mesh, order=1)
+    fine, coarse = iterative.auxiliary_elasticity(symmetric=False), iterative.auxiliary_elasticity(space=V1)
+    fine.Assemble()
+    coarse.Assemble()
+    P = ng.ConvertOperator(V1, problem.space.components[0])
+    x, galerkin, direct = coarse.mat.CreateColVector(), coarse.mat.CreateColVector(), coarse.mat.CreateColVector()
+    x.FV().NumPy()[:] = np.random.default_rng(0).standard_normal(V1.ndof)
+    galerkin.data = P.T @ fine.mat @ P * x
+    direct.data = coarse.mat * x
+    a, b = galerkin.FV().NumPy(), direct.FV().NumPy()
+    assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max() and np.abs(b).max() > 0
+
+
 def test_auto_chooses_by_size_and_dimension():
     n = solvers.AUTO_MIN_DOFS
     assert solvers.choose("auto", n - 1) == "direct"

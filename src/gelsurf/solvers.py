@@ -323,10 +323,11 @@ class Iterative:
         slope = fr.R_GAS * p._T * jo * curvature + b.omega * b.G / b.lambda_o
         return b.G / b.lambda_o, slope / b.omega, slope
 
-    def auxiliary_elasticity(self, symmetric=True):
-        """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled."""
+    def auxiliary_elasticity(self, symmetric=True, space=None):
+        """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled,
+        on the displacement's space (or on ``space``, a VectorH1 on the same mesh)."""
         p = self.problem
-        V = p.space.components[0]
+        V = p.space.components[0] if space is None else space
         shear, longitudinal, _ = self._moduli()
         u, v = V.TnT()
         eps = lambda w: 0.5 * ((p.kin.F(w) - ng.Id(3)) + (p.kin.F(w) - ng.Id(3)).trans)  # noqa: E731
