@@ -223,7 +223,7 @@ class _Factorisation(_ShapedLikeK):
 
     def Mult(self, r, x):
         if self.owner.factorisations != self.number:
-            raise RuntimeError("this factorisation was released or replaced by a later one of the same solver")
+            raise RuntimeError("this factorisation was replaced by a later one of the same solver")
         solution = x.FV().NumPy()
         solution[:] = 0
         solution[self.free] = self.context.solve(r.FV().NumPy()[self.free])
