@@ -21,10 +21,11 @@ at the ratio (lambda + 2 mu)/mu of 3 (compressible) and of the gel.  Recorded: C
 Part 2: the tangent of the bare and the coated cube (benchmarks/petsc_iterative.py's, at the
 reference state and in the swelling transient) solved by ``Iterative``'s GMRES (1e-10, at most
 300 iterations) with its block preconditioner as it is (u: BDDC, mu: NGSolve's h1amg), and with
-the u block one V-cycle of GAMG (rigid-body modes) and/or the mu block one V-cycle of BoomerAMG,
-the pieces that work on distributed matrices.  Recorded: GMRES iterations (300 = not converged)
-and the largest error relative to the direct solve.  Needs the PETSc route (docs/mpi.md); one
-process.
+the u block one V-cycle of GAMG (rigid-body modes) or a two-level cycle, and the mu block one
+V-cycle of BoomerAMG, the pieces that work on distributed matrices; and, to tell the blocks'
+errors apart, with the tangent's own u block factorised in place of the auxiliary elasticity.
+Recorded: GMRES iterations (300 = not converged) and the largest error relative to the direct
+solve.  Needs the PETSc route (docs/mpi.md); one process.
 
     python benchmarks/u_block_amg.py [--divisions 4 8 12] [--coupled-divisions 4 6 8] [--out docs/u_block_amg.json]
 """
@@ -180,15 +181,23 @@ def iterations(divisions, ratio):
 class AmgBlocks(Iterative):
     """``Iterative`` with its u block ``u_block`` ("bddc" as it is, "gamg": one V-cycle of GAMG
     given the rigid-body modes, "two-level": the P2 -> P1 cycle with one vertex-patch sweep and
-    GAMG on P1) and its mu block ``mu_block`` ("h1amg" as it is, "boomeramg": one V-cycle)."""
+    GAMG on P1, "exact": the tangent's own u block factorised, in place of the auxiliary
+    elasticity) and its mu block ``mu_block`` ("h1amg" as it is, "boomeramg": one V-cycle)."""
 
     def __init__(self, problem, u_block, mu_block):
         super().__init__(problem)
         self.u_choice, self.mu_choice = u_block, mu_block
 
+    def factor(self, mat, freedofs):
+        self._tangent = (mat, freedofs)
+        return super().factor(mat, freedofs)
+
     def _u_block(self):
         if self.u_choice == "bddc":
             return super()._u_block()
+        if self.u_choice == "exact":
+            mat, freedofs = self._tangent
+            return Direct().factor(mat, self._mask(freedofs, [0]))
         if self._u is None:
             V = self.problem.space.components[0]
             a = self.auxiliary_elasticity(symmetric=False)  # PETSc takes the whole matrix
@@ -222,7 +231,8 @@ def coupled(divisions, coated, swelling):
     exact = r.CreateVector()
     exact.data = Direct().factor(K, free) * r
     rows = []
-    for u_block, mu_block in (("bddc", "h1amg"), ("bddc", "boomeramg"), ("gamg", "boomeramg"), ("two-level", "boomeramg")):
+    for u_block, mu_block in (("bddc", "h1amg"), ("bddc", "boomeramg"), ("gamg", "boomeramg"), ("two-level", "boomeramg"),
+                              ("exact", "h1amg")):
         solver = AmgBlocks(p, u_block, mu_block)
         x = r.CreateVector()
         x.data = solver.factor(K, free) * r
@@ -252,7 +262,7 @@ def main(argv=None):
         for d in args.coupled_divisions:
             for swelling in (False, True):
                 coupled_rows += coupled(d, coated, swelling)
-                for row in coupled_rows[-4:]:
+                for row in coupled_rows[-5:]:
                     print(row, flush=True)
     write_json(args.out, {"case": "auxiliary elasticity of the displacement block, 1/8 cube, P2", "rows": rows,
                           "max_iterations": 500, "rtol": 1e-8, "coupled": coupled_rows,
