@@ -39,6 +39,8 @@ from gelsurf.solvers import _petsc  # noqa: E402
 from gelsurf.stepping import StepControl, integrate  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "petsc_iterative.json"
+# Translations and rotations about the axes.
+RIGID_MODES = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-ng.y, ng.x, 0), (0, -ng.z, ng.y), (ng.z, 0, -ng.x)]
 U_PRECONDITIONERS = {"boomeramg": {"pc_type": "hypre", "pc_hypre_type": "boomeramg"},
                      "gamg": {"pc_type": "gamg"}, "lu": {"pc_type": "lu", "pc_factor_mat_solver_type": "mumps"}}
 
@@ -59,11 +61,9 @@ def rigid_body_modes(p, free_u):
     """The six rigid-body modes of u (translations, rotations about the axes) as the u block's
     DOF values (NGSolve's hierarchical P2 basis: the vertex values; the edge DOFs are 0 for a
     linear field), orthonormalised."""
-    x, y, z = ng.x, ng.y, ng.z
-    modes = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-y, x, 0), (0, -z, y), (z, 0, -x)]
     gf = ng.GridFunction(p.space)
     columns = []
-    for mode in modes:
+    for mode in RIGID_MODES:
         gf.vec[:] = 0
         gf.components[0].Set(ng.CoefficientFunction(mode))
         columns.append(gf.vec.FV().NumPy()[free_u].copy())

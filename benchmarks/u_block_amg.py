@@ -50,7 +50,6 @@ from gelsurf.solvers import Direct, Iterative, _petsc, _ShapedLikeK  # noqa: E40
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "u_block_amg.json"
 SYMMETRY = {"dirichletx": "xmin", "dirichlety": "ymin", "dirichletz": "zmin"}
-RIGID_MODES = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-ng.y, ng.x, 0), (0, -ng.z, ng.y), (ng.z, 0, -ng.x)]
 
 
 class PetscPC(_ShapedLikeK):
@@ -114,7 +113,7 @@ class TwoLevel(_ShapedLikeK):
 def rigid_modes(space):
     """The six rigid-body modes interpolated in ``space`` (NGSolve vectors)."""
     modes = []
-    for mode in RIGID_MODES:
+    for mode in petsc_iterative.RIGID_MODES:
         g = ng.GridFunction(space)
         g.Set(ng.CoefficientFunction(mode))
         modes.append(g.vec)

@@ -557,13 +557,14 @@ class GelProblem:
 
         if self.contacts:
             return self.contacts.solve(solve)
+        freedofs = self._freedofs()
         if self._tangent.solver is None:
-            return solve(self._freedofs())
+            return solve(freedofs)
         try:
-            return solve(self._freedofs(), DIVERGENCE)  # a failure restores the start
+            return solve(freedofs, DIVERGENCE)  # a failure restores the start
         except NewtonFailure:
             self._tangent.solver = None
-            return solve(self._freedofs())
+            return solve(freedofs)
 
     def _check_time_error(self, dt):
         """sdirk2's step error over ``time_tolerance``: the largest over the fields of the
