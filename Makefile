@@ -1,4 +1,4 @@
-# The two commands of the README: `make demo` and `make test`.
+# The two commands of the README: `make demo` and `make test` (`make test-fast` leaves out the slow tests).
 # Each creates (or refreshes) a local virtual environment and installs what it needs, at
 # the versions in constraints.txt: every package, transitive ones too, as the suite last
 # passed with them.  `make test-latest` tries the newest releases instead, and `make pins`
@@ -18,7 +18,7 @@ NGSPETSC    := ngspetsc==0.3.0
 # Open MPI refuses root and more ranks than cores unless told (CI runs as root on 2 cores).
 OPEN_MPI_ENV := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
 
-.PHONY: demo test test-petsc test-latest pins bench clean
+.PHONY: demo lint test test-fast test-petsc test-latest pins bench clean
 
 $(STAMP): pyproject.toml $(PINS)
 	$(PYTHON) -m venv $(VENV)
@@ -30,9 +30,17 @@ demo: $(STAMP)
 	$(BIN)/gelsurf run drug-release --mesh coarse --out demo-output --force
 	@echo "demo written to demo-output/ (summary.json, release_*.csv, drug_release.png, VTK fields)"
 
+# ruff (pyproject.toml [tool.ruff]); `make test` runs it first, so CI does
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+
 # the suite on every core (pytest-xdist; a module's tests stay on one worker, sharing its fixtures)
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest -q -n auto --dist loadscope
+
+# the suite without the tests marked slow: about two minutes on two cores
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
 
 # The MPI tests on the PETSc route: distributed MUMPS, no rank gathering the tangent (apt needs root).
 $(PETSC_STAMP): pyproject.toml $(PINS)
