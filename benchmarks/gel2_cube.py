@@ -1,8 +1,8 @@
 """Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
 
-    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--dt-growth 1] [--order 2] [--scheme euler|sdirk2] [--tolerance TOL]
-                                   [--newton-tolerance TOL] [--native-code] [--peer-model] [--threads N]
-                                   [--solvers] [--out FILE]
+    python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--dt-growth 1] [--order 2] [--scheme euler|sdirk2]
+                                   [--tolerance TOL] [--newton-tolerance TOL] [--native-code] [--peer-model]
+                                   [--threads N] [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
 
 The peer is GEL2_3d_swell.py of SolidMechanicsCoupledTheories/example_codes (legacy
@@ -150,7 +150,8 @@ def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None, growth=1.0):
         control, restarts = StepControl(dt_initial=dt, dt_max=dt), dt * np.arange(1, round(t_end / dt))
     else:  # each grid interval is tried as one step first
         control, restarts = StepControl(dt_initial=t_end), step_grid(dt, growth, t_end)
-    integrate(p, t_end, control, restarts=restarts, stops=3600.0 * np.array(REPORT_TIMES_H), on_step=record, stats=stats)
+    integrate(p, t_end, control, restarts=restarts, stops=3600.0 * np.array(REPORT_TIMES_H), on_step=record,
+              stats=stats)
     return stats, history
 
 

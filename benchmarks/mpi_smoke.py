@@ -34,9 +34,11 @@ import time
 import numpy as np
 from mpi4py import MPI
 
+# isort: split
+# mpi4py comes before netgen and NGSolve, so that it initialises MPI
 import netgen.meshing
 import ngsolve as ng
-from netgen.occ import X, Y, Z, Box, OCCGeometry, Pnt
+from netgen.occ import Box, OCCGeometry, Pnt, X, Y, Z
 from ngsolve.krylovspace import GMResSolver
 
 from gelsurf.body import BodyMaterial

@@ -65,8 +65,8 @@ def main(argv=None):
     write_json(args.out, {"case": "coated cube (benchmarks/mpi_smoke.py), one tangent, petsc-mumps, 1 process",
                           "rows": rows, "exponents_against_dofs": fit,
                           "command": ["python", "benchmarks/mumps_growth.py", "--divisions", *map(str, args.divisions)],
-                          "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, "
-                                     f"NGSolve {ng.__version__}"})
+                          "machine": f"{platform.machine()} {os.cpu_count()} cores, "
+                                     f"Python {platform.python_version()}, NGSolve {ng.__version__}"})
     return 0
 
 

@@ -15,7 +15,8 @@ at the reference state, where the u block is positive definite.  Recorded per me
 preconditioner: the GMRES iterations
 and the largest error of a field (relative to the field's largest value) against MUMPS's
 direct solve of the same system.  The system is scaled symmetrically by its diagonal first (the
-u rows are ~1e6 times the others), so that the relative residual weighs every field.  Needs the PETSc route (docs/mpi.md).
+u rows are ~1e6 times the others), so that the relative residual weighs every field.  Needs the PETSc
+route (docs/mpi.md).
 """
 
 from __future__ import annotations
@@ -151,8 +152,8 @@ def main(argv=None):
     write_json(args.out, {"case": "coated cube (benchmarks/mpi_smoke.py), swelling tangent, 1 process",
                           "rows": rows, "command": ["python", "benchmarks/petsc_iterative.py", "--divisions",
                                                     *map(str, args.divisions)],
-                          "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, "
-                                     f"NGSolve {ng.__version__}"})
+                          "machine": f"{platform.machine()} {os.cpu_count()} cores, "
+                                     f"Python {platform.python_version()}, NGSolve {ng.__version__}"})
     return 0
 
 

@@ -75,10 +75,11 @@ def main(argv=None):
         command = [sys.executable, __file__, "--one", "--divisions", str(args.divisions), "--steps", str(args.steps)]
         launcher = ["mpiexec", "-n", str(ranks)] if ranks > 1 else []
         started = time.perf_counter()
-        proc = subprocess.run(launcher + command, capture_output=True, text=True, env=dict(os.environ, OMP_NUM_THREADS="1"))
+        proc = subprocess.run(launcher + command, capture_output=True, text=True,
+                              env=dict(os.environ, OMP_NUM_THREADS="1"))
         if proc.returncode != 0:
             sys.exit(f"petsc_ranks: the run on {ranks} ranks failed:\n{proc.stderr[-3000:]}")
-        line = next(l for l in proc.stdout.splitlines() if l.startswith("RESULT "))
+        line = next(out for out in proc.stdout.splitlines() if out.startswith("RESULT "))
         runs.append(dict(json.loads(line[7:]), command_wall_s=time.perf_counter() - started))
         print(json.dumps({k: v for k, v in runs[-1].items() if k != "by_rank"}), flush=True)
         for k, rank in enumerate(runs[-1]["by_rank"]):

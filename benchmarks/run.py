@@ -77,7 +77,8 @@ def run_case(name, mesh):
         "threads": os.cpu_count(), "ranks": parallel.ranks(),
         **{key: summary[key] for key in HEADLINES[scenario_name]},
         "membrane_dofs": summary.get("membrane", {}).get("dofs", 0),
-        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, Python {platform.python_version()}",
+        "machine": f"{platform.machine()} {platform.processor() or ''} {os.cpu_count()} cores, "
+                   f"Python {platform.python_version()}",
     }
 
 

@@ -17,11 +17,11 @@ from gelsurf import geometry
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Clamp, Flux, Symmetry
 from gelsurf.equilibrium import reference_stretch
+from gelsurf.errors import ConvergenceError
 from gelsurf.history import Constant
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
-from gelsurf.errors import ConvergenceError
 
 H = 12.5e-6
 w = float(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1] != "--bare" else 1e-6
@@ -31,7 +31,8 @@ nz = int(sys.argv[2]) if len(sys.argv) > 2 and sys.argv[2] != "--bare" else 25
 shape = Box(Pnt(0, 0, 0), Pnt(w, w, H))
 geometry._name_faces(shape, geometry.BOX_FACES)
 for f in shape.faces:
-    if abs(f.center.z - H) < 1e-12: f.maxh = H / nz
+    if abs(f.center.z - H) < 1e-12:
+        f.maxh = H / nz
 mesh = ng.Mesh(OCCGeometry(shape).GenerateMesh(maxh=w, grading=0.3))
 body = BodyMaterial(G=G, lambda_o=lo, D=D, omega=Om, chi=0.2)
 mem = Membrane("zmax", Gs=G, lambda_so=lo, h=1e-6, Ds=D, omega=Om, chi_s=0.2)
@@ -46,7 +47,8 @@ print("dofs", p.space.ndof, "elements", mesh.ne, flush=True)
 def rec(pr):
     J = pr._at_quadrature_points(pr.volume_ratio())
     if pr.time > rec.next:
-        extra = "" if bare else f" Js_delta={pr._at_surface_points(pr.thickness_stretch() * pr.area_stretch()).max():.3f}"
+        extra = ("" if bare else
+                 f" Js_delta={pr._at_surface_points(pr.thickness_stretch() * pr.area_stretch()).max():.3f}")
         print(f"t={pr.time:.4g} J_max={J.max():.3f}{extra}", flush=True)
         rec.next *= 1.5
 rec.next = 1e-4

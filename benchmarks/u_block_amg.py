@@ -1,10 +1,11 @@
-"""Which algebraic multigrid can stand for the displacement block of the tangent on PETSc (issue
-20, ``petsc-iterative``)?  Part 1, the block alone; part 2, inside the block preconditioner.  The block preconditioner of ``gelsurf.solvers.Iterative`` needs an
-approximate inverse of an auxiliary linear elasticity on the P2 displacement space, with the
-gel's drained moduli: the shear modulus G/lambda_o and the longitudinal modulus (d mu/dJ)/Omega of
-the reference state, which for the default body is about 555 times the shear modulus (nearly
-incompressible: at fixed mu the solvent cannot leave).  Serially it is a BDDC preconditioner whose
-P2 wirebasket is every DOF (in effect a Cholesky factorisation, gathered to rank 0 under MPI).
+"""Which algebraic multigrid can stand for the displacement block of the tangent on PETSc (issue 20,
+``petsc-iterative``)?  Part 1, the block alone; part 2, inside the block preconditioner.  The block
+preconditioner of ``gelsurf.solvers.Iterative`` needs an approximate inverse of an auxiliary linear
+elasticity on the P2 displacement space, with the gel's drained moduli: the shear modulus
+G/lambda_o and the longitudinal modulus (d mu/dJ)/Omega of the reference state, which for the
+default body is about 555 times the shear modulus (nearly incompressible: at fixed mu the solvent
+cannot leave).  Serially it is a BDDC preconditioner whose P2 wirebasket is every DOF (in effect a
+Cholesky factorisation, gathered to rank 0 under MPI).
 
 Here that elasticity (1/8 cube, symmetry planes, maxh = L / divisions) is solved by CG (relative
 residual 1e-8, random right-hand side, at most 500 iterations), preconditioned by:
@@ -163,7 +164,8 @@ def iterations(divisions, ratio):
     preconditioners = {"gamg-p2": PetscPC(a2.mat, V.FreeDofs(), gamg, modes[0])}
     for name, inverse in coarse.items():
         for sweeps in (1, 3):
-            preconditioners[f"two-level, P1 {name}, {sweeps} sweeps"] = TwoLevel(a2.mat, V.FreeDofs(), P, inverse, sweeps)
+            preconditioners[f"two-level, P1 {name}, {sweeps} sweeps"] = TwoLevel(a2.mat, V.FreeDofs(), P, inverse,
+                                                                                 sweeps)
         preconditioners[f"two-level, P1 {name}, 1 vertex-patch sweep"] = TwoLevel(
             a2.mat, V.FreeDofs(), P, inverse, 1, vertex_patches(V))
     rhs = a2.mat.CreateColVector()
@@ -219,7 +221,8 @@ class AmgBlocks(Iterative):
             return super()._mu_block()
         s = self.schur_approximation(symmetric=False)
         s.Assemble()
-        pre = PetscPC(s.mat, self.problem.space.components[1].FreeDofs(), {"pc_type": "hypre", "pc_hypre_type": "boomeramg"})
+        pre = PetscPC(s.mat, self.problem.space.components[1].FreeDofs(),
+                      {"pc_type": "hypre", "pc_hypre_type": "boomeramg"})
         E = self._embedding(1)
         return E @ (-1 * pre) @ E.T, (s, pre)
 
@@ -230,8 +233,8 @@ def coupled(divisions, coated, swelling):
     exact = r.CreateVector()
     exact.data = Direct().factor(K, free) * r
     rows = []
-    for u_block, mu_block in (("bddc", "h1amg"), ("bddc", "boomeramg"), ("gamg", "boomeramg"), ("two-level", "boomeramg"),
-                              ("exact", "h1amg")):
+    for u_block, mu_block in (("bddc", "h1amg"), ("bddc", "boomeramg"), ("gamg", "boomeramg"),
+                              ("two-level", "boomeramg"), ("exact", "h1amg")):
         solver = AmgBlocks(p, u_block, mu_block)
         x = r.CreateVector()
         x.data = solver.factor(K, free) * r
@@ -267,8 +270,8 @@ def main(argv=None):
                           "max_iterations": 500, "rtol": 1e-8, "coupled": coupled_rows,
                           "command": ["python", "benchmarks/u_block_amg.py", "--divisions", *map(str, args.divisions),
                                       "--coupled-divisions", *map(str, args.coupled_divisions)],
-                          "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}, "
-                                     f"NGSolve {ng.__version__}"})
+                          "machine": f"{platform.machine()} {os.cpu_count()} cores, "
+                                     f"Python {platform.python_version()}, NGSolve {ng.__version__}"})
     return 0
 
 

@@ -244,7 +244,8 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
     args = parser.parse_args(argv)
     if args.peer and not args.peer_repo:
-        parser.error("the peer runs need --peer-repo or PEER_REPO (the fetched SolidMechanicsCoupledTheories/example_codes)")
+        parser.error("the peer runs need --peer-repo or PEER_REPO "
+                     "(the fetched SolidMechanicsCoupledTheories/example_codes)")
     started = time.strftime("%Y-%m-%d %H:%M")
     if args.reference_from:
         reference = json.loads(args.reference_from.read_text())["reference"]
@@ -275,7 +276,8 @@ def main(argv=None):
     result = {"reference": reference, "runs": runs, "started": started,
               "reference_ok": reference["error_bound"] <= 0.1 * judged,
               "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
-              "command": ["python", "benchmarks/work_precision.py", *_relative(argv if argv is not None else sys.argv[1:])]}
+              "command": ["python", "benchmarks/work_precision.py",
+                          *_relative(argv if argv is not None else sys.argv[1:])]}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     if runs:

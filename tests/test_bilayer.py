@@ -28,7 +28,8 @@ def resultants(ax, G, Gs, h0, b, beta):
         return 3 * G * (lam(z) / ax.lambda_f - 1)
 
     N = b * (quad(sig_s, -h0 / 2, z_i, epsabs=0)[0] + quad(sig, z_i, h0 / 2, epsabs=0)[0])
-    M = b * (quad(lambda z: z * sig_s(z), -h0 / 2, z_i, epsabs=0)[0] + quad(lambda z: z * sig(z), z_i, h0 / 2, epsabs=0)[0])
+    M = b * (quad(lambda z: z * sig_s(z), -h0 / 2, z_i, epsabs=0)[0]
+             + quad(lambda z: z * sig(z), z_i, h0 / 2, epsabs=0)[0])
     return N, M
 
 
@@ -45,7 +46,8 @@ def test_reference_bath_of_different_materials_no_bending():
     even with different moduli and chi."""
     mu = bath_potential(1.5, G=1e4, chi=0.2, omega=OMEGA, T=T)
     lso = reference_stretch(mu, G=4e4, chi=0.45, omega=OMEGA, T=T)
-    ax = bilayer_axis(G=1e4, Gs=4e4, chi=0.2, chi_s=0.45, lambda_o=1.5, lambda_so=lso, mu_e=mu, omega=OMEGA, T=T, **GEOM)
+    ax = bilayer_axis(G=1e4, Gs=4e4, chi=0.2, chi_s=0.45, lambda_o=1.5, lambda_so=lso, mu_e=mu, omega=OMEGA, T=T,
+                      **GEOM)
     assert ax.lambda_f == pytest.approx(1.0, abs=1e-12) and ax.lambda_fs == pytest.approx(1.0, abs=1e-12)
     assert ax.Lambda_o == pytest.approx(1.0, abs=1e-12)
     assert abs(ax.kappa) * GEOM["h0"] < 1e-12

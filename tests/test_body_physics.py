@@ -1,7 +1,7 @@
 """Physics of the bulk-gel FE solver: conservation, dissipation, patch test, sqrt(t) uptake."""
 
-import numpy as np
 import ngsolve as ng
+import numpy as np
 import pytest
 
 from gelsurf.body import BodyMaterial

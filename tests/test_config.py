@@ -182,7 +182,8 @@ _leaf = (
     | st.text(max_size=10)
     | st.datetimes()
 )
-_values = st.recursive(_leaf, lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=8)
+_values = st.recursive(_leaf, lambda inner: st.lists(inner, max_size=3)
+                       | st.dictionaries(st.text(max_size=6), inner, max_size=3), max_leaves=8)
 
 
 def _nested(flat):

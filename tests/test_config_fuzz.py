@@ -105,7 +105,8 @@ VALUE = st.recursive(SCALAR, lambda inner: st.one_of(
     st.lists(inner, max_size=4).map(lambda xs: "[" + ", ".join(xs) + "]"),
     st.dictionaries(TABLE_KEYS | st.from_regex(r"[a-z_]{1,6}", fullmatch=True), inner, max_size=4).map(inline_table)),
     max_leaves=8)
-HISTORY = st.builds(lambda kind, t, v: inline_table({"kind": kind, "t": f"[{', '.join(t)}]", "value": f"[{', '.join(v)}]"}),
+HISTORY = st.builds(lambda kind, t, v: inline_table({"kind": kind, "t": f"[{', '.join(t)}]",
+                                                     "value": f"[{', '.join(v)}]"}),
                     st.sampled_from(['"linear"', '"steps"', '"cubic"', "1"]), st.lists(NUMBER, max_size=4),
                     st.lists(NUMBER, max_size=4))
 NOT_TOML = st.text(max_size=12)  # not a TOML literal: taken as a plain string
@@ -174,11 +175,13 @@ def test_random_overrides_are_accepted_or_one_clear_error(name, data):
 @given(data=st.data())
 def test_random_toml_files_are_accepted_or_one_clear_error(name, data):
     schema = SCENARIOS[name].schema
-    tables = data.draw(st.dictionaries(st.sampled_from(sorted(schema.sections)) | st.from_regex(r"[a-z]{1,6}", fullmatch=True),
-                                       st.dictionaries(st.sampled_from(sorted(f.split(".", 1)[1] for f in schema.fields))
-                                                       | st.from_regex(r"[a-z_]{1,6}", fullmatch=True),
-                                                       st.one_of(VALUE, HISTORY), max_size=4), max_size=3))
-    text = "".join(f"[{table}]\n" + "".join(f"{k} = {v}\n" for k, v in pairs.items()) for table, pairs in tables.items())
+    sections = st.sampled_from(sorted(schema.sections)) | st.from_regex(r"[a-z]{1,6}", fullmatch=True)
+    keys = (st.sampled_from(sorted(f.split(".", 1)[1] for f in schema.fields))
+            | st.from_regex(r"[a-z_]{1,6}", fullmatch=True))
+    tables = data.draw(st.dictionaries(sections, st.dictionaries(keys, st.one_of(VALUE, HISTORY), max_size=4),
+                                       max_size=3))
+    text = "".join(f"[{table}]\n" + "".join(f"{k} = {v}\n" for k, v in pairs.items())
+                   for table, pairs in tables.items())
     text += data.draw(st.sampled_from(["", "", "garbage line\n", "x = \n", "[body\n", "\x00\n"]))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "config.toml"

@@ -80,7 +80,8 @@ def relax_cube(body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
     (tau_ramp = 0.2 tau) on the max faces, run with adaptive steps to t_end_tau * tau."""
     tau = tau_of(L_CUBE, lambda_o, chi)
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
-    problem = GelProblem(mesh, body, CORNER_SYMMETRY + [Bath("xmax|ymax|zmax", Exponential(mu_start, mu_end, 0.2 * tau))])
+    problem = GelProblem(mesh, body,
+                         CORNER_SYMMETRY + [Bath("xmax|ymax|zmax", Exponential(mu_start, mu_end, 0.2 * tau))])
     assert problem.mu_initial == pytest.approx(mu_start, rel=1e-14)  # default start = reference equilibrium
     assert problem.volume() == pytest.approx(L_CUBE**3, rel=1e-13)
     # Backward Euler is L-stable, so the steps may grow to many tau once the ramp is over.

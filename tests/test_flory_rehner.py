@@ -71,7 +71,7 @@ def test_membrane_dW_ddelta_is_chemical_potential_mismatch():
     for cn in (0.0, c_n):
         dd = 1e-6
 
-        def W(d):
+        def W(d, cn=cn):
             return fr.membrane_grand_energy(I1s, d, Js, mu, c_n=cn, **MEMB)
 
         dW = (W(delta + dd) - W(delta - dd)) / (2 * dd)
@@ -79,7 +79,7 @@ def test_membrane_dW_ddelta_is_chemical_potential_mismatch():
         expected = Js / omega_s * (mu_s - mu)
         assert dW == pytest.approx(expected, rel=1e-6)
         # the stationary point: with mu = mu_s the derivative vanishes
-        W0 = lambda d: fr.membrane_grand_energy(I1s, d, Js, mu_s, c_n=cn, **MEMB)  # noqa: E731
+        W0 = lambda d, mu_s=mu_s, cn=cn: fr.membrane_grand_energy(I1s, d, Js, mu_s, c_n=cn, **MEMB)  # noqa: E731
         assert abs((W0(delta + dd) - W0(delta - dd)) / (2 * dd)) < 1e-7 * abs(expected)
 
 
@@ -88,7 +88,8 @@ def test_membrane_free_swelling_is_membrane_line_of_chemeq2(lam_s):
     """F_s = lam_s, delta = lam_s: mu_s is the membrane line of `eq:chemeq2` (with Omega, not
     Omega_s), p_s = Gs h/(lambda_so lam_s) (`eq:pressfreeswell`), W_s is stationary in both
     the in-plane stretch and delta."""
-    mu_line = chemical_potential(lam_s, G=MEMB["Gs"], chi=MEMB["chi_s"], lambda_o=MEMB["lambda_so"], omega=MEMB["omega"], T=MEMB["T"])
+    mu_line = chemical_potential(lam_s, G=MEMB["Gs"], chi=MEMB["chi_s"], lambda_o=MEMB["lambda_so"],
+                                 omega=MEMB["omega"], T=MEMB["T"])
     mu_s = fr.membrane_chemical_potential(lam_s, lam_s**2, **MEMB)
     assert mu_s == pytest.approx(mu_line, rel=1e-12)
     p_s = fr.membrane_pressure(lam_s, lam_s**2, Gs=MEMB["Gs"], lambda_so=MEMB["lambda_so"], h=MEMB["h"])

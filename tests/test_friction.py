@@ -39,7 +39,8 @@ def _positions(problem):
 
 def _swelling_cycle(mesh, forward, backward, viscosity=0.0):
     """Swell the beam in a bath raised from mu_0 to mu_1 over 1000 s, held, then lowered
-    back and held: each hold lets it reach the equilibrium (to ~1e-12 in strain).  Returns the stretch of mu_1, the edge positions when swollen and at the end, the problem."""
+    back and held: each hold lets it reach the equilibrium (to ~1e-12 in strain).  Returns the
+    stretch of mu_1, the edge positions when swollen and at the end, the problem."""
     mu0 = bath_potential(LAMBDA_O, G=G, chi=0.2, omega=OMEGA, T=T)
     mu1 = 0.5 * mu0  # a wetter bath: the beam swells
     bath = PiecewiseLinear((0.0, 1e3, 2e3, 3e3, 4e3), (mu0, mu1, mu1, mu0, mu0))

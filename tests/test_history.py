@@ -65,7 +65,8 @@ def test_from_config():
     [
         ({"kind": "linear", "t": [0, 1], "value": [1.0, 2.0], "times": [0]}, r"T\.times: unknown key"),
         ({"kind": "linear", "t": [0, 1]}, r"T\.value: missing"),
-        ({"kind": "linear", "t": [0, 1, 1], "value": [1, 2, 3]}, r"T\.t = \[0\.0, 1\.0, 1\.0\] must be strictly increasing"),
+        ({"kind": "linear", "t": [0, 1, 1], "value": [1, 2, 3]},
+         r"T\.t = \[0\.0, 1\.0, 1\.0\] must be strictly increasing"),
         ({"kind": "steps", "t": [0, 1], "value": [1.0]}, r"T\.t and T\.value .* equal length"),
         ({"kind": "steps", "t": [], "value": []}, r"T\.t and T\.value must be non-empty"),
         ({"kind": "steps", "t": [0, 1], "value": [1.0, "hot"]}, r"T\.value\[1\] = 'hot'"),

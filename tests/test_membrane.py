@@ -71,7 +71,7 @@ def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathi
     np.testing.assert_allclose(problem._at_surface_points(problem.area_stretch()), 1.0, atol=1e-9)
     np.testing.assert_allclose(problem._at_surface_points(problem.thickness_stretch()), delta_exact, rtol=1e-6)
     # body: uniaxial drained state, mu1 = RT mix(lo^3 l - 1) + Omega G l / lo
-    l_exact = brentq(lambda l: fr.R_GAS * T * fr.mixing_potential(LO**3 * l - 1, CHI) + OMEGA * G * l / LO - mu1,
+    l_exact = brentq(lambda lam: fr.R_GAS * T * fr.mixing_potential(LO**3 * lam - 1, CHI) + OMEGA * G * lam / LO - mu1,
                      0.8, 1.5, xtol=1e-15)
     assert problem.volume() / (L * (L / 4) ** 2) == pytest.approx(l_exact, rel=1e-6)
 
@@ -89,7 +89,8 @@ def test_supply_on_part_of_the_membrane_is_conserved_and_energy_then_decays():
     supplied = sum(0.01 * TAU * supply(0.01 * TAU * k) for k in range(1, 11)) * L**2
     assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     energy = []
-    integrate(problem, 3 * TAU, StepControl(dt_initial=0.05 * TAU), on_step=lambda p: energy.append(p.grand_potential(0.0)))
+    integrate(problem, 3 * TAU, StepControl(dt_initial=0.05 * TAU),
+              on_step=lambda p: energy.append(p.grand_potential(0.0)))
     assert problem.total_solvent() - n0 == pytest.approx(supplied, rel=1e-9, abs=0)
     assert np.all(np.diff(energy) <= 1e-12 * abs(energy[0]))
     assert energy[-1] < energy[0]
@@ -116,7 +117,8 @@ def test_bad_membrane_input_is_named():
     with pytest.raises(ConfigError, match="membrane.h"):
         Membrane("top", Gs=G, lambda_so=LO, h=-1.0, Ds=D)
     with pytest.raises(MeshError, match="coat"):
-        GelProblem(structured_box(L, L, L, 1, 1, 1), BODY, [], membrane=Membrane("coat", Gs=G, lambda_so=LO, h=1e-6, Ds=D))
+        GelProblem(structured_box(L, L, L, 1, 1, 1), BODY, [],
+                   membrane=Membrane("coat", Gs=G, lambda_so=LO, h=1e-6, Ds=D))
 
 
 def _uptake_with_resistance(k, t_end, dt, dmu=0.5):

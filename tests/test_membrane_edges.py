@@ -9,7 +9,7 @@ import math
 import ngsolve as ng
 import numpy as np
 import pytest
-from netgen.occ import X, Y, Z, Box, Glue, OCCGeometry, Pnt, WorkPlane
+from netgen.occ import Box, Glue, OCCGeometry, Pnt, WorkPlane, X, Y, Z
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
@@ -133,7 +133,7 @@ def test_edge_flux_into_edge_bath_reaches_the_exact_steady_profile_and_conserves
     mu_s = problem.surface_chemical_potential()
     drop = brentq(lambda m: kirchhoff(m) - q * fr.R_GAS * T * length / D, mu_b, mu_b + 30)
     for x in (0.25, 0.5, 0.75, 0.99):  # (a point on the edge itself may be located in a side face)
-        exact = brentq(lambda m: kirchhoff(m) - q * fr.R_GAS * T * x * length / D, mu_b - 1, mu_b + 30)
+        exact = brentq(lambda m, x=x: kirchhoff(m) - q * fr.R_GAS * T * x * length / D, mu_b - 1, mu_b + 30)
         fe = mu_s(mesh(x * length, width / 2, width, ng.BND))
         assert fe - mu_b == pytest.approx(exact - mu_b, abs=1e-3 * (drop - mu_b))
 
@@ -143,7 +143,8 @@ def test_edge_bath_on_a_continuous_interface_feeds_membrane_and_body():
     a coated block whose only source is mu rising to mu_e + 5 J/mol on one edge of S swells, and
     its solvent (body + membrane) grows by exactly what the edge let in."""
     mesh = strip(4e-4, 2e-4, 4)
-    problem = GelProblem(mesh, BODY, [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("bottom", "z"), EdgeBath("outlet_edge", Exponential(MU0, MU0 + 5.0, 20.0))],
+    problem = GelProblem(mesh, BODY, [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("bottom", "z"),
+                                      EdgeBath("outlet_edge", Exponential(MU0, MU0 + 5.0, 20.0))],
                          membrane=Membrane("top", Gs=G, lambda_so=LO, h=H_S, Ds=1e3 * D, chi_s=CHI))
     total = problem.total_solvent()
     inflow = 0.0

@@ -295,8 +295,9 @@ def test_inverted_or_flat_tetrahedra_are_refused(tmp_path):
             "$Elements\n5\n", f"$Elements\n{4 + len(tets)}\n").replace(
             "5 4 2 10 1 {tet}\n", "".join(f"{5 + k} 4 2 10 1 {t}\n" for k, t in enumerate(tets)))
 
-    for name, tets, why in (("inverted.msh", ("1 2 3 4", "2 3 4 5", "1 3 2 5"), "1 inverted or degenerate tetrahedra "
-                                                                              r"of 3 \(the first at \(0\.5, 0\.5, 0\.25\) m\)"),
+    for name, tets, why in (("inverted.msh", ("1 2 3 4", "2 3 4 5", "1 3 2 5"),
+                             "1 inverted or degenerate tetrahedra "
+                             r"of 3 \(the first at \(0\.5, 0\.5, 0\.25\) m\)"),
                             ("flat.msh", ("1 2 3 4", "1 2 3 2"), "1 inverted or degenerate tetrahedra of 2")):
         (tmp_path / name).write_text(mesh(*tets))
         with pytest.raises(MeshError, match=rf"{name.replace('.', '[.]')} has {why}"):

@@ -42,7 +42,8 @@ def model_file(folder, mesh, summary, *, unit="m", drop=(), extra=""):
                   ("bath", "xmax|ymax|zmax", f'mu_e = {{ kind = "exponential", start = {summary["mu_e_reference"]!r}, '
                                             f'end = -50.0, tau = {summary["ramp_time_s"]!r} }}')]
     text = f'[mesh]\nfile = "{mesh}"\nunit = "{unit}"\n\n[materials.default]\n\n'
-    text += "".join(f'[[bc]]\ntype = "{kind}"\non = "{on}"\n{more}\n\n' for kind, on, more in conditions if on not in drop)
+    text += "".join(f'[[bc]]\ntype = "{kind}"\non = "{on}"\n{more}\n\n'
+                    for kind, on, more in conditions if on not in drop)
     text += (f"[time]\nt_end = 1500.0\noutputs = 6\ndt_initial = {1e-3 * summary['consolidation_time_s']!r}\n"
              + extra)
     path = folder / "cube.toml"
@@ -125,7 +126,8 @@ def test_rigid_body_freedom_is_named(tmp_path, capsys, cube_mesh, free_swelling)
     (lambda t: t.replace('axis = "y"', 'axis = "y"\nmu_e = -20.0'), "bc.2.mu_e: a symmetry condition takes no mu_e"),
     (lambda t: t.replace('type = "symmetry"', 'type = "roller"', 1),
      "bc.1.type = 'roller' is not allowed: must be one of"),
-    (lambda t: t.replace('unit = "m"', 'unit = "inch"'), "mesh.unit = 'inch' is not allowed: must be one of 'm', 'mm', 'um'"),
+    (lambda t: t.replace('unit = "m"', 'unit = "inch"'),
+     "mesh.unit = 'inch' is not allowed: must be one of 'm', 'mm', 'um'"),
     (lambda t: t.replace("[materials.default]", "[materials.default]\nGG = 1.0"),
      "unknown key 'materials.default.GG'; did you mean 'materials.default.G'?"),
     (lambda t: t.replace("cube.vol", "absent.vol"), "absent.vol does not exist"),
@@ -136,10 +138,12 @@ def test_rigid_body_freedom_is_named(tmp_path, capsys, cube_mesh, free_swelling)
     (lambda t: t.replace("[time]", '[[bc]]\ntype = "friction"\non = "front"\naxis = "x"\nforward = 1.0\n[time]'),
      "bc.5: a friction condition needs bc.5.backward"),
     (lambda t: t.replace("[time]", '[[bc]]\ntype = "friction"\non = "front"\naxis = "x"\nforward = 1.0\n'
-                                   'backward = -1.0\n[time]'), "bc.5.backward = -1.0: expected a number >= 0 (N/m), or inf"),
+                                   'backward = -1.0\n[time]'),
+     "bc.5.backward = -1.0: expected a number >= 0 (N/m), or inf"),
     (lambda t: t.replace("[time]", '[[bc]]\ntype = "edge_support"\non = "front"\naxis = "z"\n[time]'),
      "EdgeSupport names edge 'front', which the mesh does not have"),
-    (lambda t: t.replace("outputs = 6", "outputs = [100.0, 50.0]"), "time.outputs = [100.0, 50.0]: the times must increase"),
+    (lambda t: t.replace("outputs = 6", "outputs = [100.0, 50.0]"),
+     "time.outputs = [100.0, 50.0]: the times must increase"),
     (lambda t: t.replace("outputs = 6", "outputs = [100.0, 2000.0]"),
      "time.outputs: 2000.0 s is after time.t_end = 1500.0 s"),
 ])
@@ -242,7 +246,8 @@ def test_a_flux_condition_brings_in_its_solvent(tmp_path, cube_mesh, free_swelli
 
 
 @pytest.mark.parametrize("table, expected", [
-    ('type = "traction"\non = "xmax"\ntraction = [1e3, 0, 0]\nscale = { kind = "linear", t = [0, 100], value = [0, 1] }',
+    ('type = "traction"\non = "xmax"\ntraction = [1e3, 0, 0]\n'
+     'scale = { kind = "linear", t = [0, 100], value = [0, 1] }',
      lambda c: c.boundary == "xmax" and c.vector == (1e3, 0.0, 0.0) and c.scale(50.0) == pytest.approx(0.5)),
     ('type = "clamp"\non = "zmin"', lambda c: type(c).__name__ == "Clamp" and c.boundary == "zmin"),
     ('type = "bath"\non = "top"', lambda c: type(c).__name__ == "Bath" and c.mu_e(1e9) == -40.0),

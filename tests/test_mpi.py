@@ -79,7 +79,8 @@ def _flat(data, prefix=""):
     items = data.items() if isinstance(data, dict) else enumerate(data)
     out = {}
     for key, value in items:
-        nested = isinstance(value, (dict, list)) and not (isinstance(value, list) and all(isinstance(v, str) for v in value))
+        nested = isinstance(value, (dict, list)) and not (isinstance(value, list)
+                                                          and all(isinstance(v, str) for v in value))
         out.update(_flat(value, f"{prefix}{key}.") if nested and value else {prefix + str(key): value})
     return out
 
@@ -170,8 +171,8 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path, sol
     agrees to 1e-10).  The checkpoint is refused with another number of ranks."""
     from gelsurf.checkpoint import LATEST, CheckpointError, read
 
-    argv = ["run", "free-swelling", "--mesh", "coarse", *_sets(["membrane.coated=true", *SHORT]), "--checkpoint-every", "3",
-            "--solver", solver]
+    argv = ["run", "free-swelling", "--mesh", "coarse", *_sets(["membrane.coated=true", *SHORT]),
+            "--checkpoint-every", "3", "--solver", solver]
     reference, stopped = tmp_path / "reference", tmp_path / "stopped"
     assert _gelsurf(*argv, "--out", str(reference), ranks=3).returncode == 0
     proc = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, "-m", "gelsurf", *argv, "--out", str(stopped)],

@@ -30,7 +30,8 @@ def coated_cube(native_code):
     """The body's and the membrane's energies and transport (every compiled integrand of the
     paper's model) on 2 x 2 x 2 boxes, swelling from a bath that drops to mu0/2."""
     coat = Membrane(FACES, Gs=2 * G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI)
-    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"), Bath(FACES, Exponential(MU0, MU0 / 2, 5.0))]
+    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
+           Bath(FACES, Exponential(MU0, MU0 / 2, 5.0))]
     return GelProblem(structured_box(L, L, L, 2, 2, 2), BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI), bcs,
                       membrane=coat, native_code=native_code)
 

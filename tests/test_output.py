@@ -84,7 +84,7 @@ def test_exception_marks_failed_with_reason_and_reraises(tmp_path):
 def test_bug_and_missing_complete_are_failed_too(tmp_path):
     with pytest.raises(ZeroDivisionError):
         with ResultDir(tmp_path / "a"):
-            1 / 0
+            _ = 1 / 0
     assert summary(tmp_path / "a")["reason"] == "ZeroDivisionError: division by zero"
     with ResultDir(tmp_path / "b"):
         pass
@@ -151,7 +151,8 @@ def test_partial_status_records_the_last_converged_time_and_can_be_resumed(tmp_p
     assert s["status"] == "partial" and s["reason"] == "interrupted by SIGTERM" and s["last_converged_time_s"] == 12.5
     assert s["checkpoint"] == "checkpoint.npz" and s["files"] == ["ts.csv"] and s["scenario"] == "demo"
     assert not (tmp_path / LOCK).exists()
-    with pytest.raises(GelsurfError, match=r"status partial\); use --force to overwrite it, or --resume to continue it"):
+    with pytest.raises(GelsurfError,
+                       match=r"status partial\); use --force to overwrite it, or --resume to continue it"):
         ResultDir(tmp_path)
     with ResultDir(tmp_path, resume=True) as rd:  # reopened to continue
         assert summary(tmp_path)["status"] == "running"

@@ -1,8 +1,8 @@
 """gelsurf.parallel in a serial run (the MPI paths are tested in test_mpi.py): every helper is
 the plain serial operation, so serial runs are unchanged by it."""
 
-import numpy as np
 import ngsolve as ng
+import numpy as np
 import pytest
 
 from gelsurf import geometry, parallel

@@ -17,7 +17,8 @@ from gelsurf.stepping import StepControl, integrate
 def free_swelling(folder):
     scenario = SCENARIOS["free-swelling"]
     with ResultDir(folder) as out:
-        summary = scenario.run(load_config(scenario.schema, None, ["time.t_end=1500.0", "time.outputs=6"]), out, "coarse")
+        summary = scenario.run(load_config(scenario.schema, None, ["time.t_end=1500.0", "time.outputs=6"]), out,
+                               "coarse")
         out.complete(summary)
     return (folder / "timeseries.csv").read_bytes(), {k: summary[k] for k in ("steps", "newton_iterations",
                                                                               "stretch_fe", "solvent_balance_error")}

@@ -22,6 +22,7 @@ import pytest
 from scipy.optimize import brentq
 
 from gelsurf import flory_rehner as fr
+from gelsurf import solute as solute_module
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Clamp, Symmetry
 from gelsurf.equilibrium import bath_potential
@@ -30,7 +31,6 @@ from gelsurf.geometry import structured_box
 from gelsurf.history import Constant, Exponential
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
-from gelsurf import solute as solute_module
 from gelsurf.solute import Solute
 from gelsurf.stepping import StepControl, integrate
 

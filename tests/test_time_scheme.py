@@ -15,7 +15,8 @@ from gelsurf.errors import ConfigError
 from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
-_spec = importlib.util.spec_from_file_location("gel2_cube", Path(__file__).resolve().parents[1] / "benchmarks" / "gel2_cube.py")
+_spec = importlib.util.spec_from_file_location("gel2_cube",
+                                               Path(__file__).resolve().parents[1] / "benchmarks" / "gel2_cube.py")
 gel2 = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(gel2)
 

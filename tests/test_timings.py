@@ -14,6 +14,7 @@ import pytest
 from gelsurf import newton as newton_module
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
+from gelsurf.cli import main
 from gelsurf.equilibrium import bath_potential
 from gelsurf.geometry import structured_box
 from gelsurf.history import Constant, Exponential
@@ -22,7 +23,6 @@ from gelsurf.newton import NewtonFailure, Tangent
 from gelsurf.problem import GelProblem
 from gelsurf.solute import Solute
 from gelsurf.stepping import SPLIT, RunStats, StepControl, integrate, time_split
-from gelsurf.cli import main
 
 G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
 BODY = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI)
