@@ -7,31 +7,31 @@ import numpy as np
 import pytest
 
 from gelsurf import solvers
-from gelsurf.body import BodyMaterial
-from gelsurf.boundary import Bath, Symmetry
 from gelsurf.cli import build_parser, main
 from gelsurf.equilibrium import bath_potential
 from gelsurf.errors import ConfigError
-from gelsurf.geometry import structured_box
 from gelsurf.history import Exponential
 from gelsurf.linear_poroelasticity import consolidation_coefficient
-from gelsurf.membrane import Membrane
-from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
 G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
-BODY = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI)
 MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
 L = 2e-4
 TAU = L**2 / consolidation_coefficient(G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T, D=D)
-FACES = "xmax|ymax|zmax"
-CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 
 
-def cube(solver, membrane=False, k=0.0, n=2):
-    coat = Membrane(FACES, Gs=2 * G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI, k=k) if membrane else None
-    return GelProblem(structured_box(L, L, L, n, n, n), BODY,
-                      CORNER + [Bath(FACES, Exponential(MU0, MU0 / 2, 0.3 * TAU))], membrane=coat, solver=solver)
+@pytest.fixture
+def swelling_cube(cube, coated_cube):
+    """``swelling_cube(solver, membrane=False, k=0.0, n=2)``: the suite's cube (conftest.py), bare
+    or coated (interface resistance ``k``), in a bath whose mu drops to mu0/2."""
+
+    def build(solver, membrane=False, k=0.0, n=2):
+        bath = Exponential(MU0, MU0 / 2, 0.3 * TAU)
+        if membrane:
+            return coated_cube(bath, coat={"k": k}, n=n, solver=solver)
+        return cube(bath, n=n, solver=solver)
+
+    return build
 
 
 def run(problem, steps=3):
@@ -45,11 +45,11 @@ def run(problem, steps=3):
 
 @pytest.mark.parametrize("membrane, k", [(False, 0.0), (True, 0.0), (True, 1e-3)],
                          ids=["bare", "coated", "coated-resistive"])
-def test_iterative_path_gives_the_direct_solution(membrane, k):
+def test_iterative_path_gives_the_direct_solution(swelling_cube, membrane, k):
     """Free swelling of a small cube (bare, coated, coated with an interface resistance), three
     steps: GMRES (relative tolerance 1e-10, no direct fallback on these sizes) reaches the
     direct path's states to the Newton and solver tolerances."""
-    direct, iterative = cube("direct", membrane, k), cube("iterative", membrane, k)
+    direct, iterative = swelling_cube("direct", membrane, k), swelling_cube("iterative", membrane, k)
     assert isinstance(direct.linear_solver, solvers.Direct)
     assert isinstance(iterative.linear_solver, solvers.Iterative)
     for a, b in zip(run(direct), run(iterative)):
@@ -79,10 +79,10 @@ needs_mumps = pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps 
 
 
 @needs_mumps
-def test_mumps_and_umfpack_solve_the_tangent_alike():
+def test_mumps_and_umfpack_solve_the_tangent_alike(swelling_cube):
     """The coated cube's tangent (nonsymmetric, its rows scaled 1e6 apart): both factorisations
     leave a relative residual below 1e-12 and agree to 1e-10; the fixed DOFs stay zero."""
-    problem = cube("direct", membrane=True)
+    problem = swelling_cube("direct", membrane=True)
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     mask = np.array(free, dtype=bool)
@@ -97,10 +97,10 @@ def test_mumps_and_umfpack_solve_the_tangent_alike():
 
 
 @needs_mumps
-def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay():
+def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay(swelling_cube):
     """A new tangent of the same pattern is factorised on the kept analysis (and solves to
     1e-12); the factorisation it replaced refuses to solve; other free DOFs get a new analysis."""
-    problem = cube("direct")
+    problem = swelling_cube("direct")
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     mask = np.array(free, dtype=bool)
@@ -128,11 +128,11 @@ def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypa
         solvers.Direct("mumps")
 
 
-def test_iterative_solve_of_one_tangent_matches_the_factorisation():
+def test_iterative_solve_of_one_tangent_matches_the_factorisation(swelling_cube):
     """One tangent of the coated cube: GMRES with the block preconditioner solves K x = r to
     its relative tolerance (its residual; compared with the direct solve, each field within 1e-5 of its largest
     value)."""
-    problem = cube("direct", membrane=True)
+    problem = swelling_cube("direct", membrane=True)
     run(problem, steps=1)
     iterative = solvers.Iterative(problem)
     K, r, free = tangent_of_the_next_step(problem)
@@ -150,12 +150,12 @@ def test_iterative_solve_of_one_tangent_matches_the_factorisation():
     assert iterative.fallbacks == 0 and 0 < iterative.iterations[0] < iterative.maxiter
 
 
-def test_auxiliary_elasticity_on_p1_is_its_p2_form_on_the_vertex_functions():
+def test_auxiliary_elasticity_on_p1_is_its_p2_form_on_the_vertex_functions(swelling_cube):
     """NGSolve's hierarchical P2 basis holds the P1 hat functions as its vertex functions, so the
     iterative path's auxiliary elasticity assembled on P1 equals P^T A P, A on the displacement's P2
     space and P the P1 -> P2 interpolation, to round-off: a P1 coarse problem of it (as in
     benchmarks/u_block_amg.py) is the Galerkin one."""
-    problem = cube("direct")
+    problem = swelling_cube("direct")
     iterative = solvers.Iterative(problem)
     V1 = ng.VectorH1(problem.mesh, order=1)
     fine, coarse = iterative.auxiliary_elasticity(symmetric=False), iterative.auxiliary_elasticity(space=V1)
@@ -170,7 +170,7 @@ def test_auxiliary_elasticity_on_p1_is_its_p2_form_on_the_vertex_functions():
     assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max() and np.abs(b).max() > 0
 
 
-def test_auto_chooses_by_size_and_dimension():
+def test_auto_chooses_by_size_and_dimension(swelling_cube):
     n = solvers.AUTO_MIN_DOFS
     assert solvers.choose("auto", n - 1) == "direct"
     assert solvers.choose("auto", n) == "iterative"
@@ -179,21 +179,21 @@ def test_auto_chooses_by_size_and_dimension():
     assert solvers.choose("iterative", 10) == "iterative"
     # the default is "auto", and every test problem is far below the threshold: direct
     assert solvers.DEFAULT == "auto"
-    assert isinstance(cube(None).linear_solver, solvers.Direct)
+    assert isinstance(swelling_cube(None).linear_solver, solvers.Direct)
 
 
-def test_module_default_is_what_problems_without_a_solver_take(monkeypatch):
+def test_module_default_is_what_problems_without_a_solver_take(swelling_cube, monkeypatch):
     monkeypatch.setattr(solvers, "DEFAULT", "iterative")
-    assert isinstance(cube(None).linear_solver, solvers.Iterative)
-    assert isinstance(cube("direct").linear_solver, solvers.Direct)
+    assert isinstance(swelling_cube(None).linear_solver, solvers.Iterative)
+    assert isinstance(swelling_cube("direct").linear_solver, solvers.Direct)
 
 
-def test_bad_solver_name_is_a_clear_error(monkeypatch, capsys):
+def test_bad_solver_name_is_a_clear_error(swelling_cube, monkeypatch, capsys):
     with pytest.raises(ConfigError, match="solver = 'fast' is not one of 'auto', 'direct', 'iterative'"):
-        cube("fast")
+        swelling_cube("fast")
     monkeypatch.setattr(solvers, "DEFAULT", "umfpack")
     with pytest.raises(ConfigError, match="'umfpack'"):
-        cube(None)
+        swelling_cube(None)
     monkeypatch.setattr(solvers, "DEFAULT", "auto")
     assert main(["run", "free-swelling", "--solver", "fast", "--help-config"]) == 2
     err = capsys.readouterr().err
