@@ -1,4 +1,4 @@
-"""Work-precision on the open peer's gel cube (issue 15, SPEC §6): wall time against error,
+"""Work-precision on the open peer's gel cube (docs/theory.md#work-precision): wall time against error,
 gelsurf and the peer side by side, in one run on one machine.
 
     PEER_REPO=<git dir of SolidMechanicsCoupledTheories/example_codes> \\
@@ -201,7 +201,7 @@ def _specs(texts, kinds):
     return [tuple(kind(v) if v != "" else None for kind, v in zip(kinds, text.split(":"))) for text in texts]
 
 
-SPEC_KEYS = {"boxes": int, "dt": float, "growth": float, "scheme": str, "order": int, "tolerance": float,
+RUN_KEYS = {"boxes": int, "dt": float, "growth": float, "scheme": str, "order": int, "tolerance": float,
              "newton_tolerance": float, "threads": int}
 
 
@@ -213,11 +213,11 @@ def _gelsurf_spec(text):
         key, _, value = item.partition("=")
         if key == "native" and not value:
             spec["native"] = True
-        elif key in SPEC_KEYS and value:
-            spec[key] = SPEC_KEYS[key](value)
+        elif key in RUN_KEYS and value:
+            spec[key] = RUN_KEYS[key](value)
         else:
             raise SystemExit(f"work_precision.py: gelsurf run {text!r}: {item!r} is not one of "
-                             f"{', '.join(f'{k}=...' for k in SPEC_KEYS)}, native")
+                             f"{', '.join(f'{k}=...' for k in RUN_KEYS)}, native")
     if "boxes" not in spec or "dt" not in spec:
         raise SystemExit(f"work_precision.py: gelsurf run {text!r}: give boxes= and dt=")
     return spec

@@ -1,5 +1,5 @@
 """Bodies of several gels (a bilayer), line supports, and the three-model comparison of the
-crawler's axis (the paper's Figure `fig:compmemb3d`, SPEC §2.4)."""
+crawler's axis (the paper's Figure `fig:compmemb3d`, docs/theory.md#crawler)."""
 
 import numpy as np
 import pytest

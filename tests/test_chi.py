@@ -1,4 +1,5 @@
-"""chi(T) laws: `eq:chib` (SPEC §2.1), the crawler's linear law (SPEC §2.4), config parsing."""
+"""chi(T) laws: `eq:chib` (docs/theory.md#thermo-responsive-coating), the crawler's linear law
+(docs/theory.md#crawler), config parsing."""
 
 import math
 

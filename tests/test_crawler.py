@@ -1,4 +1,4 @@
-"""``gelsurf run crawler`` (issue 5, SPEC §2.4, §2.5): the ratchet's inch-worm kinematics,
+"""``gelsurf run crawler`` (docs/theory.md#crawler): the ratchet's inch-worm kinematics,
 the advance against the plane-bending prediction from (Lambda_o, kappa) at the peak,
 zero advance under symmetric friction, finite directional friction in between, and a
 run stopped by SIGTERM that resumes to the same result."""

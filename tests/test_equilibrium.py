@@ -38,7 +38,7 @@ def test_round_trip_reference_state():
 
 
 def test_pure_solvent_reference_stretch():
-    """mu_e = 0 (crawler, SPEC §2.2): lambda_o solves eq:chemeq2 with lambda = 1."""
+    """mu_e = 0 (crawler, docs/theory.md#reference-state-and-bath): lambda_o solves eq:chemeq2 with lambda = 1."""
     lo = reference_stretch(0.0, **MAT)
     assert abs(bath_potential(lo, **MAT)) < 1e-12 * RT
     assert lo == pytest.approx(4.16812, rel=1e-5)

@@ -1,5 +1,5 @@
-"""The finite-element gel body (SPEC §4): free-swelling end states against `eq:chemeq2`,
-patch tests, solvent mass balance, dissipation, 3-D vs axisymmetric, the early-time
+"""The finite-element gel body (docs/theory.md#what-the-tests-show): free-swelling end states
+against `eq:chemeq2`, patch tests, solvent mass balance, dissipation, 3-D vs axisymmetric, the early-time
 sqrt(t) law, and bad input.
 
 Material (paper's table): G = 1e4 Pa, chi = 0.2, lambda_o = 1.5, Omega = 6e-5 m^3/mol,
@@ -113,7 +113,7 @@ def assert_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
 
 
 def test_free_swelling_end_state_matches_chemeq2():
-    """SPEC §4: mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2."""
+    """mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2."""
     mu1 = MU0 / 2
     problem = relax_cube(BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI)
     assert_free_swelling_end_state(problem, mu1, lambda_o=LAMBDA_O, chi=CHI)
@@ -469,7 +469,7 @@ def test_two_clamps_each_prescribe_their_own_value():
 
 def test_a_step_history_jumps_after_the_step_that_lands_on_it():
     """Backward Euler reads the data at the end of a step; a temperature that jumps at
-    t = 10 s is 298 K for the step (0, 10] and 303 K for the next (SPEC §3, on-off mode)."""
+    t = 10 s is 298 K for the step (0, 10] and 303 K for the next (drug release's on-off mode)."""
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 1, 1, 1)
     problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax", Constant(MU0))],
                          temperature=Steps((0.0, 10.0), (298.0, 303.0)))

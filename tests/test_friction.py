@@ -1,4 +1,4 @@
-"""Directional dry friction (SPEC §2.5): the active set's stick reactions, the ratchet's
+"""Directional dry friction (docs/theory.md#directional-friction): the active set's stick reactions, the ratchet's
 inch-worm advance under a swelling cycle, and the zero advance of symmetric friction."""
 
 import math

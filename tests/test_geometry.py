@@ -217,7 +217,7 @@ def test_disk_meshes_refine_towards_the_coated_faces():
 
 @pytest.mark.parametrize("sectors", [2, 8])
 def test_graded_layer_quarter_has_the_disc_the_faces_and_outward_normals(sectors):
-    """The spreading layer's quarter (SPEC §2.6): 50 um x 50 um x 12.5 um, a 10 um supply disc
+    """The spreading layer's quarter (docs/theory.md#spreading): 50 um x 50 um x 12.5 um, a 10 um supply disc
     at the corner of exactly the disc's area, every face flat with its outward normal."""
     side, thick, a = 50e-6, 12.5e-6, 10e-6
     r = geometry.graded_nodes(side, [(0, 1e-6), (a, 0.2e-6)], growth=1.3, maxh=5e-6)

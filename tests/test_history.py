@@ -17,7 +17,7 @@ def test_constant():
 
 
 def test_piecewise_linear_crawler_cycle():
-    """T: 298 -> 300 K over tau/2 and back (SPEC §2.4), tau = 60 s."""
+    """T: 298 -> 300 K over tau/2 and back (docs/theory.md#crawler), tau = 60 s."""
     h = PiecewiseLinear([0.0, 30.0, 60.0], [298.0, 300.0, 298.0])
     assert h(15.0) == pytest.approx(299.0, abs=1e-13)
     assert h(45.0) == pytest.approx(299.0, abs=1e-13)

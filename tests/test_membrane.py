@@ -1,4 +1,4 @@
-"""The swelling material surface in the FE solver (SPEC §1, §4; issue 3)."""
+"""The swelling material surface in the FE solver (docs/theory.md#the-membrane)."""
 
 import ngsolve as ng
 import numpy as np

@@ -1,4 +1,4 @@
-"""Surface transport alone, and the conditions on the membrane's edge ∂S (SPEC §4; issue 3).
+"""Surface transport alone, and the conditions on the membrane's edge ∂S (docs/theory.md#what-the-tests-show).
 
 The membrane is decoupled from a clamped body (interface resistance k -> infinity), so
 its chemical potential obeys `eq:fluxsurf` with `eq:localmassbalsurf` alone: at J_s = 1

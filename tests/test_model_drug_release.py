@@ -1,4 +1,4 @@
-"""The model file (SPEC §7, issue 17) carries solutes: drug-release's disk, written as a model
+"""The model file (docs/theory.md#model-file) carries solutes: drug-release's disk, written as a model
 file on the scenario's own mesh, releases the scenario's percentages, continuous and on-off."""
 
 import csv

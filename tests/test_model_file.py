@@ -1,4 +1,4 @@
-"""``gelsurf run model --config FILE.toml`` (SPEC §7, issue 17): a user's mesh and conditions
+"""``gelsurf run model --config FILE.toml`` (docs/theory.md#model-file): a user's mesh and conditions
 reproduce a scenario run on the same mesh, units scale, and each bad model file is one clear error."""
 
 import csv

@@ -1,4 +1,4 @@
-"""A transported solute (a drug) released through the membrane (SPEC §2.3, `eq:drugflux`).
+"""A transported solute (a drug) released through the membrane (docs/theory.md#solutes, `eq:drugflux`).
 
 The solute obeys c_t = D Lap c in the reference configuration, no flux except on S, where
 -D grad c . m = k (J_s delta)^n (c - c_ext).  On a laterally confined slab [0, L] with S

@@ -1,4 +1,4 @@
-"""Spreading versus absorption on a coated gel layer (SPEC §2.6): mass conservation, the
+"""Spreading versus absorption on a coated gel layer (docs/theory.md#spreading): mass conservation, the
 trend with the surface diffusivity, the opt-in Newton options.  Coarse axisymmetric runs
 (equal-area section of the quarter layer) with an attainable supply, see docs/spreading.md."""
 
@@ -14,7 +14,7 @@ from gelsurf.config import load_raw
 from gelsurf.output import ResultDir
 from gelsurf.scenarios.spreading import ABSORBED_ON_MAP, SCENARIO, absorbed_on_map, front_radius
 
-UPTAKE = 0.002  # the default, taken up in 1 s; the spec's 1/8 stalls Newton near t = 0.09 s (docs/spreading.md)
+UPTAKE = 0.002  # the default, taken up in 1 s; the paper's 1/8 stalls Newton near t = 0.09 s (docs/spreading.md)
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 
 

@@ -46,7 +46,7 @@ class EdgeSupport:
 
 @dataclass(frozen=True)
 class DirectionalFriction:
-    """Directional dry friction on an edge resting on a substrate (SPEC §2.5): sliding in
+    """Directional dry friction on an edge resting on a substrate (docs/theory.md#directional-friction): sliding in
     +``axis`` is resisted by ``forward``, sliding in -``axis`` by ``backward`` (N per
     metre of reference edge length); ``backward = math.inf`` blocks it (with
     ``forward = 0``: the ideal ratchet).  A sliding edge also feels a viscous force

@@ -1,4 +1,4 @@
-"""Mixing parameter laws ``chi(T)``: constant, `eq:chib` (tanh) and linear (crawler, SPEC §2.4).
+"""Mixing parameter laws ``chi(T)``: constant, `eq:chib` (tanh) and linear (crawler, docs/theory.md#crawler).
 
 Each law is a frozen dataclass callable on a float (float out) or an ndarray of
 temperatures in K.
@@ -31,7 +31,7 @@ class ConstantChi:
 @dataclass(frozen=True)
 class TanhChi:
     """`eq:chib`: ``chi(T) = (chi_L + chi_H)/2 - (chi_L - chi_H)/2 tanh((T - T_t)/delta_T)``;
-    ``chi -> chi_L`` below ``T_t`` and ``chi -> chi_H`` above (SPEC §2.1)."""
+    ``chi -> chi_L`` below ``T_t`` and ``chi -> chi_H`` above (docs/theory.md#thermo-responsive-coating)."""
 
     chi_L: float
     chi_H: float

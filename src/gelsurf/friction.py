@@ -1,4 +1,4 @@
-"""Directional dry friction (SPEC §2.5) solved by an active set, one state per edge.
+"""Directional dry friction (docs/theory.md#directional-friction) solved by an active set, one state per edge.
 
 Each :class:`gelsurf.boundary.DirectionalFriction` edge either *sticks* (its
 displacement component along the axis keeps the value of the previous step: a

@@ -1,4 +1,4 @@
-"""A transported solute (a drug) carried by the gel without affecting its swelling (SPEC §2.3).
+"""A transported solute (a drug) carried by the gel without affecting its swelling (docs/theory.md#solutes).
 
 Its normalised concentration ``c`` diffuses in the reference configuration,
 ``c_t = D Lap c``, and leaves through the membranes (their union S) by the swelling-dependent release

@@ -1,6 +1,6 @@
 """``gelsurf run bilayer-comparison``: stretch Lambda_o and curvature kappa of the crawler's
 axis against the coating's chi_s from three models (the paper's Figure `fig:compmemb3d`,
-SPEC §2.4, §3): (a) the analytic plane-bending bilayer (:mod:`gelsurf.bilayer`),
+docs/theory.md#crawler): (a) the analytic plane-bending bilayer (:mod:`gelsurf.bilayer`),
 (b) a full-3-D bilayer, the coating meshed as a gel layer of thickness beta h0,
 (c) the membrane model, body of height (1 - beta) h0 whose bottom face is a swelling
 material surface of thickness h = beta h0.
@@ -8,7 +8,7 @@ material surface of thickness h = beta h0.
 Equilibrium states, free of friction: the beam (quarter: symmetry planes x = 0 mid-length
 and y = 0 mid-width) rests on a frictionless substrate along its bottom end edge, and
 every other face is in the bath mu_e.  chi_s follows the crawler's law, linear in T
-(SPEC §2.4: 0.1 per K from 0.2 at 298 K), so the path chi_s = 0.2 -> 0.5 is a slow
+(docs/theory.md#crawler: 0.1 per K from 0.2 at 298 K), so the path chi_s = 0.2 -> 0.5 is a slow
 temperature ramp; each chi_s is held for 1e4 diffusion times h0^2/D, so that the state
 is the equilibrium to ~1e-8 (backward Euler with dt >> h0^2/D is a quasi-static solve).
 

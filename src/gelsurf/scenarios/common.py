@@ -61,8 +61,8 @@ def body_material(b):
 def coating(m, region, mu_e, T, omega, name="membrane"):
     """The :class:`Membrane` of a parsed table ``m`` of :func:`membrane_fields`' keys (named
     ``name`` in messages) on ``region``, for the body's solvent volume ``omega``.  Its reference
-    state is in equilibrium with the body's bath ``mu_e`` (SPEC §2.2): without ``lambda_so`` it
-    is computed, a given one that disagrees is refused."""
+    state is in equilibrium with the body's bath ``mu_e`` (docs/theory.md#reference-state-and-bath):
+    without ``lambda_so`` it is computed, a given one that disagrees is refused."""
     props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=omega, T=T)
     lambda_so = m["lambda_so"]
     if lambda_so is None:
@@ -75,9 +75,9 @@ def coating(m, region, mu_e, T, omega, name="membrane"):
 
 
 def crawler_beam_fields():
-    """The keys that the crawler and bilayer-comparison share (SPEC §2.4, §3): the body's
-    gel, the coating's linear chi_s(T), the bath (lambda_o, lambda_so follow from it, SPEC
-    §2.2) and the beam, whose height includes the coating."""
+    """The keys that the crawler and bilayer-comparison share (docs/theory.md#crawler): the
+    body's gel, the coating's linear chi_s(T), the bath (lambda_o, lambda_so follow from it,
+    docs/theory.md#reference-state-and-bath) and the beam, whose height includes the coating."""
     return [
         Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
         Field("body.chi", default=0.2, doc="body mixing parameter"),
@@ -86,7 +86,8 @@ def crawler_beam_fields():
         Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
         Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
         Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
-        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, doc="d chi_s / dT (SPEC §2.4)"),
+        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True,
+              doc="d chi_s / dT (docs/theory.md#crawler)"),
         Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
         Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
         Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
@@ -101,7 +102,8 @@ CRAWLER_BEAM_SECTIONS = {"body": "the beam's gel", "coating": "the thermo-respon
 
 def crawler_reference_stretches(cfg):
     """(lambda_o, lambda_so): the body's and the coating's swelling from dry in
-    equilibrium with the bath at T_0 (SPEC §2.2), for :func:`crawler_beam_fields`."""
+    equilibrium with the bath at T_0 (docs/theory.md#reference-state-and-bath), for
+    :func:`crawler_beam_fields`."""
     c, b, mu_e = cfg["coating"], cfg["body"], cfg["bath"]["mu_e"]
     return tuple(float(reference_stretch(mu_e, G=G, chi=chi, omega=b["omega"], T=c["T_0"]))
                  for G, chi in ((b["G"], b["chi"]), (c["Gs"], c["chi_0"])))

@@ -1,7 +1,7 @@
 """``gelsurf run crawler``: the temperature-activated crawler (the paper's subsection
-"Temperature-activated crawler", Figure `fig:crawler`, SPEC §2.4, §2.5, §3).
+"Temperature-activated crawler", Figure `fig:crawler`; docs/theory.md#crawler).
 
-A gel beam (L x b x h0, the coating included: SPEC §2.4) whose bottom is coated with a
+A gel beam (L x b x h0, the coating included: docs/theory.md#crawler) whose bottom is coated with a
 thermo-responsive gel, modelled as a swelling material surface of thickness h = beta h0
 on the bottom face of a body of height (1 - beta) h0 (``model.coating = "membrane"``), or
 meshed as a gel layer of that thickness (``"layer"``, full 3-D); half of the width is
@@ -10,7 +10,7 @@ edges (posterior x = 0, anterior x = L): no vertical motion there, and direction
 friction along x (:class:`gelsurf.boundary.DirectionalFriction`, by default the ideal
 ratchet).  Every face but the symmetry plane is in the bath mu_e = 0.  T rises linearly
 from T_0 to T_max in half a period and falls back in the other half; chi_s follows it
-(0.1 per K, SPEC §2.4).  The coating shrinks, the beam arches with its ends down; the
+(0.1 per K, docs/theory.md#crawler).  The coating shrinks, the beam arches with its ends down; the
 posterior edge slides forward, and on cooling the anterior does: the beam advances.
 
 Default period: quasi-static (see docs/crawler.md).  The body's poroelastic time over its

@@ -1,5 +1,5 @@
 """``gelsurf run drug-release``: drug release from a hydrogel disk with a thermo-responsive
-coating (the paper's subsection "Drug release from a hydrogel disk", SPEC §2.2, §2.3, §3).
+coating (the paper's subsection "Drug release from a hydrogel disk"; docs/theory.md#solutes).
 
 A disk (10 mm x 1 mm, fully coated: S = top and rim) prepared at lambda_o = lambda_so =
 1.5 sits in the bath it was prepared in; the drug (c = 1 at t = 0) leaves through S by

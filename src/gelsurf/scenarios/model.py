@@ -1,4 +1,4 @@
-"""``gelsurf run model --config FILE.toml``: a user's own gel (SPEC §7).
+"""``gelsurf run model --config FILE.toml``: a user's own gel (docs/theory.md#model-file).
 
 The file names a mesh (Gmsh ``.msh`` or Netgen ``.vol``, :mod:`gelsurf.mesh_files`), a
 material per region of it, membranes on named boundaries, boundary conditions by name (on

@@ -192,7 +192,7 @@ def crawler(series, snapshots, length, out, name):
     out.save_figure(fig, name, dpi=110)
 
 
-# --- spreading (SPEC §2.6) -------------------------------------------------------------
+# --- spreading (docs/theory.md#spreading) -----------------------------------------------
 
 
 def _snapshot(x, y, triangles, values, axes):

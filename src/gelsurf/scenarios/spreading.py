@@ -1,13 +1,13 @@
 """``gelsurf run spreading``: spreading versus absorption of a liquid on a coated gel layer
-(SPEC §2.6, the paper's subsection "Spreading and absorption of a liquid on the surface of a
+(docs/theory.md#spreading, the paper's subsection "Spreading and absorption of a liquid on the surface of a
 gel layer").
 
 A layer L x L x L/8 (quarter by symmetry, or its axisymmetric equal-area section), bonded to
 a rigid impermeable substrate, lateral faces traction-free and impermeable, coated on top by
 a swelling material surface of thickness h.  A uniform solvent supply q_e on the disc
 r < a of the surface for t < tau, sized so that the layer takes up ``supply.uptake_fraction``
-of its reference volume V (0.2 % by default, SPEC §2.6).  Reference state: equilibrium with
-a pure-solvent bath (mu_e = 0), so lambda_o and lambda_so are computed (SPEC §2.2).
+of its reference volume V (0.2 % by default, docs/theory.md#spreading).  Reference state: equilibrium with
+a pure-solvent bath (mu_e = 0), so lambda_o and lambda_so are computed (docs/theory.md#reference-state-and-bath).
 
 Outputs per run: J on the top surface (radially, along y = 0) and through the thickness (on
 the axis) at t = tau; the split of the taken-up solvent between membrane and body over time;
@@ -78,7 +78,7 @@ SCHEMA = Schema(
                   "compressed membrane wrinkle at the element size: docs/spreading.md)"),
         Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, doc="surface diffusivity Ds in units of D"),
         Field("supply.uptake_fraction", default=0.002, low=0, low_open=True,
-              doc="solvent volume supplied over tau, in units of the layer's reference volume V (spec: 1/8)"),
+              doc="solvent volume supplied over tau, in units of the layer's reference volume V (the paper's: 1/8)"),
         Field("supply.radius", default=10e-6, unit="m", low=0, low_open=True, doc="radius a of the supply disc"),
         Field("supply.duration", default=1.0, unit="s", low=0, low_open=True, doc="supply time tau"),
         Field("geometry.L", default=100e-6, unit="m", low=0, low_open=True, doc="edge length of the full layer"),
