@@ -10,39 +10,29 @@ import pytest
 
 from gelsurf import compressible, native
 from gelsurf.body import BodyMaterial
-from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential
 from gelsurf.errors import ConfigError
-from gelsurf.geometry import structured_box
 from gelsurf.history import Exponential
-from gelsurf.membrane import Membrane
-from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
 G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
 MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
-L = 2e-4
-FACES = "xmax|ymax|zmax"
 HAS_COMPILER = any(shutil.which(name) for name in ("g++", "c++", "clang++"))
 
 
-def coated_cube(native_code):
+def coated_gel(coated_cube, native_code):
     """The body's and the membrane's energies and transport (every compiled integrand of the
-    paper's model) on 2 x 2 x 2 boxes, swelling from a bath that drops to mu0/2."""
-    coat = Membrane(FACES, Gs=2 * G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI)
-    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
-           Bath(FACES, Exponential(MU0, MU0 / 2, 5.0))]
-    return GelProblem(structured_box(L, L, L, 2, 2, 2), BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI), bcs,
-                      membrane=coat, native_code=native_code)
+    paper's model) on 2 x 2 x 2 boxes, swelling from a bath that drops to mu0/2 (the suite's
+    coated cube, conftest.py)."""
+    return coated_cube(Exponential(MU0, MU0 / 2, 5.0), native_code=native_code)
 
 
-def compressible_cube(native_code):
+def compressible_gel(cube, native_code):
     """The open peer's equations (:mod:`gelsurf.compressible`, mobility in the current metric):
     every compiled integrand of a compressible body, on 2 x 2 x 2 boxes."""
     body = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI, mobility="current", bulk_modulus=1e3 * G)
     mu0 = compressible.bath_potential(LO, chi=CHI, T=T)
-    bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"), Bath(FACES, Exponential(mu0, 0.0, 5.0))]
-    return GelProblem(structured_box(L, L, L, 2, 2, 2), body, bcs, native_code=native_code)
+    return cube(Exponential(mu0, 0.0, 5.0), body=body, native_code=native_code)
 
 
 def assert_same_residual_and_tangent(interpreted, compiled, size):
@@ -52,7 +42,7 @@ def assert_same_residual_and_tangent(interpreted, compiled, size):
     perturbation = size * np.random.default_rng(0).standard_normal(interpreted.space.ndof)
     residuals, tangents = [], []
     for p in (interpreted, compiled):
-        p._dt.Set(1.0)
+        p.params.dt.Set(1.0)
         p.state.vec.FV().NumPy()[:] += perturbation  # a state away from equilibrium: every term is nonzero
         r = p.state.vec.CreateVector()
         p.form.Apply(p.state.vec, r)
@@ -66,8 +56,8 @@ def assert_same_residual_and_tangent(interpreted, compiled, size):
 
 
 @pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
-def test_native_forms_are_the_interpreted_forms():
-    interpreted, compiled = coated_cube(False), coated_cube(True)
+def test_native_forms_are_the_interpreted_forms(coated_cube):
+    interpreted, compiled = coated_gel(coated_cube, False), coated_gel(coated_cube, True)
     assert_same_residual_and_tangent(interpreted, compiled, 1e-3)
     for p in (interpreted, compiled):  # from the initial state, three steps of swelling
         integrate(p, 15.0, StepControl(dt_initial=5.0, dt_max=5.0))
@@ -76,22 +66,23 @@ def test_native_forms_are_the_interpreted_forms():
 
 
 @pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
-def test_native_forms_of_a_compressible_body_are_the_interpreted_forms():
+def test_native_forms_of_a_compressible_body_are_the_interpreted_forms(cube):
     """Its potential excess and its transport are compiled to first derivatives only (maxderiv=1)."""
-    assert_same_residual_and_tangent(compressible_cube(False), compressible_cube(True), 1e-6)
+    assert_same_residual_and_tangent(compressible_gel(cube, False), compressible_gel(cube, True), 1e-6)
 
 
-def test_without_a_compiler_native_code_is_a_clear_error(monkeypatch):
+def test_without_a_compiler_native_code_is_a_clear_error(coated_cube, monkeypatch):
     monkeypatch.setattr(native.shutil, "which", lambda name: "/usr/bin/ngscxx" if name == "ngscxx" else None)
     with pytest.raises(ConfigError, match="C\\+\\+ compiler"):
-        coated_cube(True)
+        coated_gel(coated_cube, True)
 
 
-def test_cli_flag_sets_native_code_for_the_run_only(monkeypatch):
+def test_cli_flag_is_the_run_options_native_code(monkeypatch):
     import gelsurf.cli as cli
+    from gelsurf import runner
 
     seen = []
-    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(native.DEFAULT) or 0)
+    monkeypatch.setattr(runner, "run", lambda scenario, raw, folder, options: seen.append(options.native_code))
     assert cli.main(["run", "free-swelling", "--native-code"]) == 0
     assert cli.main(["run", "free-swelling"]) == 0
-    assert seen == [True, False] and native.DEFAULT is False
+    assert seen == [True, False]
