@@ -26,7 +26,7 @@ from gelsurf.boundary import Bath, Clamp, Flux, Symmetry
 from gelsurf.chi import ConstantChi
 from gelsurf.equilibrium import bath_potential, swelling_stretch
 from gelsurf.errors import ConfigError, ConvergenceError, MeshError
-from gelsurf.geometry import disk_eighth, disk_section, structured_box
+from gelsurf.geometry import structured_box
 from gelsurf.history import Constant, Exponential, PiecewiseLinear, Steps
 from gelsurf.linear_poroelasticity import (
     consolidation_coefficient,
@@ -75,13 +75,11 @@ def relative_l2(mesh, a, b):
 # --- 1, 2: free swelling ends in eq:chemeq2 ----------------------------------------------
 
 
-def relax_cube(body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
-    """1/8 cube with symmetry on the min faces and a bath ramped from mu_start to mu_end
-    (tau_ramp = 0.2 tau) on the max faces, run with adaptive steps to t_end_tau * tau."""
+def relax_cube(cube, body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
+    """1/8 cube (the ``cube`` fixture) with symmetry on the min faces and a bath ramped from
+    mu_start to mu_end (tau_ramp = 0.2 tau) on the max faces, run with adaptive steps to t_end_tau * tau."""
     tau = tau_of(L_CUBE, lambda_o, chi)
-    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
-    problem = GelProblem(mesh, body,
-                         CORNER_SYMMETRY + [Bath("xmax|ymax|zmax", Exponential(mu_start, mu_end, 0.2 * tau))])
+    problem = cube(Exponential(mu_start, mu_end, 0.2 * tau), side=L_CUBE, body=body)
     assert problem.mu_initial == pytest.approx(mu_start, rel=1e-14)  # default start = reference equilibrium
     assert problem.volume() == pytest.approx(L_CUBE**3, rel=1e-13)
     # Backward Euler is L-stable, so the steps may grow to many tau once the ramp is over.
@@ -112,20 +110,20 @@ def assert_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
     assert mean_abs_sigma < 1e-5 * G
 
 
-def test_free_swelling_end_state_matches_chemeq2():
+def test_free_swelling_end_state_matches_chemeq2(cube):
     """mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2."""
     mu1 = MU0 / 2
-    problem = relax_cube(BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI)
+    problem = relax_cube(cube, BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI)
     assert_free_swelling_end_state(problem, mu1, lambda_o=LAMBDA_O, chi=CHI)
 
 
-def test_free_swelling_other_material_deswelling():
+def test_free_swelling_other_material_deswelling(cube):
     """lambda_o = 2, constant chi = 0.3, bath lowered to twice the reference potential:
     the gel shrinks to lambda = 0.904, as eq:chemeq2 says."""
     body = BodyMaterial(G=G, lambda_o=2.0, D=D, omega=OMEGA, chi=ConstantChi(0.3))
     mu_ref = bath_potential(2.0, G=G, chi=0.3, omega=OMEGA, T=T)
     mu1 = 2 * mu_ref
-    problem = relax_cube(body, mu_ref, mu1, t_end_tau=60, lambda_o=2.0, chi=0.3)
+    problem = relax_cube(cube, body, mu_ref, mu1, t_end_tau=60, lambda_o=2.0, chi=0.3)
     assert_free_swelling_end_state(problem, mu1, lambda_o=2.0, chi=0.3)
 
 
@@ -262,12 +260,11 @@ def test_mass_balance_bath_reaction_flux():
 # --- 5: dissipation ------------------------------------------------------------------------
 
 
-def test_grand_potential_never_increases_in_constant_bath():
+def test_grand_potential_never_increases_in_constant_bath(cube):
     """Reference state put in a bath 0.5 J/mol higher: int(psi - mu_e c) is non-increasing."""
     tau = tau_of(L_CUBE)
     mu1 = MU0 + 0.5
-    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
-    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax|ymax|zmax", Constant(mu1))])
+    problem = cube(Constant(mu1), side=L_CUBE, body=BODY)
     values = [problem.grand_potential(mu1)]
     integrate(problem, 10 * tau, StepControl(dt_initial=0.002 * tau),
               on_step=lambda pr: values.append(pr.grand_potential(mu1)))
@@ -296,17 +293,12 @@ DISK_GRID_TAU = ((0.01, 0.1), (0.05, 1.0), (0.1, 2.0), (0.5, 4.0), (4.0, 40.0))
 DISK_OUT_TAU = (0.5, 1.0, 2.0, 4.0)
 
 
-def disk_history(axisymmetric, maxh):
-    """V(t)/V0 at DISK_OUT_TAU and the final lambda = (V/V0)^(1/3) of the swelling disk."""
-    bath = Bath("top|rim", Exponential(MU0, MU0 / 2, DISK_RAMP_TAU * DISK_TAU))
-    if axisymmetric:
-        mesh = disk_section(DISK_R, DISK_H, maxh=maxh)
-        problem = GelProblem(mesh, BODY, [Symmetry("axis", "x"), Symmetry("zsym", "y"), bath], axisymmetric=True)
-        exact_volume = math.pi * DISK_R**2 * DISK_H / 2
-    else:
-        mesh = disk_eighth(DISK_R, DISK_H, maxh=maxh)
-        problem = GelProblem(mesh, BODY, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z"), bath])
-        exact_volume = math.pi * DISK_R**2 * DISK_H / 8
+def disk_history(disk, axisymmetric, maxh):
+    """V(t)/V0 at DISK_OUT_TAU and the final lambda = (V/V0)^(1/3) of the swelling disk (the
+    ``disk`` fixture: bath on top and rim)."""
+    problem = disk(Exponential(MU0, MU0 / 2, DISK_RAMP_TAU * DISK_TAU), radius=DISK_R, thickness=DISK_H, maxh=maxh,
+                   axisymmetric=axisymmetric, body=BODY)
+    exact_volume = math.pi * DISK_R**2 * DISK_H / (2 if axisymmetric else 8)
     V0 = problem.volume()
     assert V0 == pytest.approx(exact_volume, rel=1e-3)  # rim curved to order 2
     grid, t = [], 0.0
@@ -328,7 +320,7 @@ def disk_history(axisymmetric, maxh):
     return out, (problem.volume() / V0) ** (1 / 3)
 
 
-def test_eighth_disk_agrees_with_axisymmetric_section():
+def test_eighth_disk_agrees_with_axisymmetric_section(disk):
     """Disk R = 0.5 mm, thickness 0.5 mm, bath on top and rim: the 1/8 3-D model (maxh =
     0.25 mm, 15 curved tets) and the axisymmetric section (maxh = 0.0625 mm, 70 triangles).
 
@@ -343,8 +335,8 @@ def test_eighth_disk_agrees_with_axisymmetric_section():
     catches any O(10 %) inconsistency in the transport of either model (a mobility, a
     weight, a hoop term)."""
     lam_exact = swelling_stretch(MU0 / 2, lambda_o=LAMBDA_O, **MAT)
-    full, lam_3d = disk_history(False, 0.25e-3)
-    axi, lam_ax = disk_history(True, 0.0625e-3)
+    full, lam_3d = disk_history(disk, False, 0.25e-3)
+    axi, lam_ax = disk_history(disk, True, 0.0625e-3)
     # Both end in eq:chemeq2 (homogeneous end state, exact up to Newton's tolerance and the
     # rest of the ramp, exp(-40) ~ 4e-18; measured 2e-13 (3-D), 9e-13 (axisymmetric)).
     assert lam_3d == pytest.approx(lam_exact, rel=1e-6)
@@ -410,14 +402,12 @@ def test_bad_body_material_is_a_config_error(key, value):
         BodyMaterial(**kwargs)
 
 
-def absurd_jump_problem():
+def absurd_jump_problem(cube):
     """Reference state; at t_jump the bath jumps by +5000 J/mol (beyond the largest free-
     swelling potential: no state can follow it)."""
     tau = tau_of(L_CUBE)
-    mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 1, 1, 1)
     t_jump = 0.05 * tau
-    bath = Steps((0.0, t_jump), (MU0, MU0 + 5000.0))
-    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax|ymax|zmax", bath)])
+    problem = cube(Steps((0.0, t_jump), (MU0, MU0 + 5000.0)), side=L_CUBE, n=1, body=BODY)
     return problem, tau, t_jump
 
 
@@ -433,8 +423,8 @@ def run_to_failure(problem, tau):
     return saved
 
 
-def test_unconvergeable_step_leaves_the_last_converged_time_and_state():
-    problem, tau, t_jump = absurd_jump_problem()
+def test_unconvergeable_step_leaves_the_last_converged_time_and_state(cube):
+    problem, tau, t_jump = absurd_jump_problem(cube)
     saved = run_to_failure(problem, tau)
     assert 0 < saved["time"] < t_jump
     assert problem.time == saved["time"]
