@@ -31,13 +31,11 @@ def relax(problem, t_end):
     return integrate(problem, t_end, StepControl(dt_initial=1e-3 * TAU))
 
 
-def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane():
+def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(coated_cube):
     """Same material: body and membrane end at the same stretch lambda = lambda_s of
     `eq:chemeq2`, with delta = lambda_s and J_s = lambda_s^2 (measured errors ~1e-13)."""
-    membrane = Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI)
     mu1 = MU0 / 2
-    problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY,
-                         CORNER + [Bath("xmax|ymax|zmax", Exponential(MU0, mu1, 0.3 * TAU))], membrane=membrane)
+    problem = coated_cube(Exponential(MU0, mu1, 0.3 * TAU), coat={"Gs": G}, side=L)
     relax(problem, 40 * TAU)
     lam = swelling_stretch(mu1, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)
     assert (problem.volume() / L**3) ** (1 / 3) == pytest.approx(lam, rel=1e-6)
@@ -121,10 +119,8 @@ def test_bad_membrane_input_is_named():
                    membrane=Membrane("coat", Gs=G, lambda_so=LO, h=1e-6, Ds=D))
 
 
-def _uptake_with_resistance(k, t_end, dt, dmu=0.5):
-    membrane = Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-6, Ds=D, chi_s=CHI, k=k)
-    problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY,
-                         CORNER + [Bath("xmax|ymax|zmax", Constant(MU0 + dmu))], membrane=membrane)
+def _uptake_with_resistance(coated_cube, k, t_end, dt, dmu=0.5):
+    problem = coated_cube(Constant(MU0 + dmu), coat={"Gs": G, "h": 1e-6, "k": k}, side=L)
     body_solvent = lambda: problem.integrate(problem.concentration())  # noqa: E731
     n0, times, uptake = body_solvent(), [], []
 
@@ -136,7 +132,7 @@ def _uptake_with_resistance(k, t_end, dt, dmu=0.5):
     return np.array(times), np.array(uptake), problem
 
 
-def test_interface_resistance_limits_the_exchange_to_the_robin_law():
+def test_interface_resistance_limits_the_exchange_to_the_robin_law(coated_cube):
     """With k > 0 and tau_k = k V (dc/dmu) / A >> L^2/c_v, the body stays nearly uniform and
     takes up solvent as 1 - exp(-t/tau_k) (lumped Robin exchange, linear regime).  The
     membrane itself equilibrates with the bath at once, so only the body's content is
@@ -149,7 +145,7 @@ def test_interface_resistance_limits_the_exchange_to_the_robin_law():
     capacity = L**3 / (OMEGA * dmu_dJ)  # mol per J/mol of the freely swelling body
     tau_k = 30 * TAU
     k = tau_k * 3 * L**2 / capacity
-    times, uptake, problem = _uptake_with_resistance(k, tau_k, tau_k / 20)
+    times, uptake, problem = _uptake_with_resistance(coated_cube, k, tau_k, tau_k / 20)
     final = 0.5 * capacity
     lumped = final * (1 - np.exp(-times / tau_k))
     # deviations: diffusion inside (TAU/tau_k ~ 3 %) and backward Euler (dt/2tau_k ~ 2.5 %)
@@ -157,22 +153,20 @@ def test_interface_resistance_limits_the_exchange_to_the_robin_law():
     assert uptake[-1] / final == pytest.approx(1 - np.exp(-1), rel=0.05)
 
 
-def test_small_interface_resistance_recovers_continuity():
+def test_small_interface_resistance_recovers_continuity(coated_cube):
     """k -> 0 gives the continuity solution `eq:contcond` (body uptake; difference ~ k)."""
-    _, resistive, _ = _uptake_with_resistance(1e-3, 2 * TAU, 0.2 * TAU)
-    _, continuous, _ = _uptake_with_resistance(0.0, 2 * TAU, 0.2 * TAU)
+    _, resistive, _ = _uptake_with_resistance(coated_cube, 1e-3, 2 * TAU, 0.2 * TAU)
+    _, continuous, _ = _uptake_with_resistance(coated_cube, 0.0, 2 * TAU, 0.2 * TAU)
     np.testing.assert_allclose(resistive, continuous, rtol=1e-3)
 
 
-def test_surface_tension_leaves_the_reference_state_in_equilibrium():
+def test_surface_tension_leaves_the_reference_state_in_equilibrium(coated_cube):
     """gamma (J_s - tr F^ + 1): a tension gamma held at the edges of S by the surface beyond,
     so the reference state stays an equilibrium (u stays 0 in its own bath); with a swelling
     bath the tension, pulling the coated faces' edges in, changes the volume, but little:
     gamma / (G L) = 0.05 here."""
     def coated(gamma, mu):
-        membrane = Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI, surface_tension=gamma)
-        problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY, CORNER + [Bath("xmax|ymax|zmax", mu)],
-                             membrane=membrane)
+        problem = coated_cube(mu, coat={"Gs": G, "surface_tension": gamma}, side=L)
         relax(problem, 2 * TAU)
         return problem
 
