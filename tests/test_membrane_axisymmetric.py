@@ -3,13 +3,10 @@
 import numpy as np
 
 from gelsurf.body import BodyMaterial
-from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential, reference_stretch, swelling_stretch
-from gelsurf.geometry import disk_eighth, disk_section
 from gelsurf.history import Exponential
 from gelsurf.linear_poroelasticity import consolidation_coefficient
 from gelsurf.membrane import Membrane
-from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
 G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
@@ -21,17 +18,12 @@ GS, CHI_S, H = 20 * G, 0.35, 1e-5
 LSO = reference_stretch(MU0, G=GS, chi=CHI_S, omega=OMEGA, T=T)
 
 
-def history(axisymmetric):
-    if axisymmetric:
-        mesh = disk_section(R, THICK, maxh=R / 8)
-        sym = [Symmetry("axis", "r"), Symmetry("zsym", "y")]
-    else:
-        mesh = disk_eighth(R, THICK, maxh=R / 4)
-        sym = [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
+def history(disk, axisymmetric):
+    """The coated disk (the ``disk`` fixture) swelling from a bath on top and rim."""
     membrane = Membrane("top|rim", Gs=GS, lambda_so=LSO, h=H, Ds=D, chi_s=CHI_S)
-    problem = GelProblem(mesh, BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI),
-                         sym + [Bath("top|rim", Exponential(MU0, MU0 / 2, 0.5 * TAU))],
-                         axisymmetric=axisymmetric, membrane=membrane)
+    problem = disk(Exponential(MU0, MU0 / 2, 0.5 * TAU), radius=R, thickness=THICK,
+                   maxh=R / 8 if axisymmetric else R / 4, axisymmetric=axisymmetric,
+                   body=BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI), membrane=membrane)
     v0, a0 = problem.integrate(1.0), problem.integrate(1.0, boundary="top|rim")
     stops = [0.25 * TAU, 0.5 * TAU, TAU, 4 * TAU]
     rows = []
@@ -45,8 +37,8 @@ def history(axisymmetric):
     return np.array(rows)
 
 
-def test_coated_disk_3d_and_axisymmetric_agree():
-    full, axi = history(False), history(True)
+def test_coated_disk_3d_and_axisymmetric_agree(disk):
+    full, axi = history(disk, False), history(disk, True)
     # volume swelling and the membrane's mean thickness stretch agree within the coarse
     # 3-D mesh's discretisation error (the axisymmetric mesh is 2x finer)
     swelling_full, swelling_axi = full[:, 0] - 1, axi[:, 0] - 1
