@@ -197,18 +197,15 @@ def test_cg_preconditioned_by_an_old_factorisation_equals_refactorising(monkeypa
     np.testing.assert_allclose(fields[0], fields[1], rtol=0, atol=1e-12 * np.max(np.abs(fields[1])))
 
 
-def test_release_rate_is_the_discrete_outflow_when_the_permeability_varies_on_s():
+def test_release_rate_is_the_discrete_outflow_when_the_permeability_varies_on_s(coated_cube):
     """A coated corner cube (S = xmax|ymax|zmax) swelling non-uniformly (J_s delta 1.2318 to
     1.2326 along S at t = 300 s): conservation to 1e-10 as in the uniform case.  Measured
     with release_rate(): -2.9e-9 relative over the run (per step up to -4.1e-9 of that
     step's release); with the same integral at order 4 (the bilinear form's rule): 2e-15."""
     side = 2e-4
     d_solute = 1e-11
-    problem = GelProblem(structured_box(side, side, side, 2, 2, 2), BODY,
-                         [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
-                          Bath("xmax|ymax|zmax", Exponential(MU0, MU0 / 2, 200.0))],
-                         membrane=Membrane("xmax|ymax|zmax", Gs=G, lambda_so=LO, h=1e-5, Ds=D, chi_s=CHI),
-                         solutes=[Solute(D=d_solute, k=2 * d_solute / side, n=10.0, c_ext=0.2)])
+    problem = coated_cube(Exponential(MU0, MU0 / 2, 200.0), coat={"Gs": G}, side=side,
+                          solutes=[Solute(D=d_solute, k=2 * d_solute / side, n=10.0, c_ext=0.2)])
     solute = problem.solutes[0]
     m0, outflow, last = solute.amount(), [], [0.0]
 
