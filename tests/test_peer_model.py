@@ -56,12 +56,11 @@ def test_incompressible_limit_is_the_neo_hookean_swelling_equation():
 
 
 @pytest.fixture(scope="module")
-def swollen():
-    """A small 1/8 cube of the peer's gel driven from its initial state to a bath of -300
-    J/mol, recording the solvent entering through the bath."""
+def swollen(cube):
+    """A small 1/8 cube (the ``cube`` fixture) of the peer's gel driven from its initial state
+    to a bath of -300 J/mol, recording the solvent entering through the bath."""
     mu0 = cm.bath_potential(LAMBDA_O, chi=CHI, T=T)
-    p = GelProblem(structured_box(SIDE, SIDE, SIDE, 2, 2, 2), peer_body(),
-                   CORNER + [Bath("xmax|ymax|zmax", Exponential(mu0, -300.0, 1.0))])
+    p = cube(Exponential(mu0, -300.0, 1.0), side=SIDE, body=peer_body())
     start = p.total_solvent()
     inflow = [0.0]
     integrate(p, 2000.0, StepControl(dt_initial=0.05), on_step=lambda q: inflow.append(inflow[-1] + q.last_inflow))
