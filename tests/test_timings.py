@@ -28,13 +28,13 @@ G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
 BODY = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI)
 MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
 L = 1e-3
-SYMMETRY = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 
 
-def swelling_cube(**kwargs):
-    """A 2x2x2-box cube (1/8 by symmetry) swelling towards a bath of higher potential."""
-    return GelProblem(structured_box(L, L, L, 2, 2, 2), BODY,
-                      SYMMETRY + [Bath("xmax|ymax|zmax", Exponential(MU0, MU0 + 20.0, 50.0))], **kwargs)
+@pytest.fixture
+def swelling_cube(cube):
+    """``swelling_cube()``: a 2x2x2-box cube (1/8 by symmetry; the ``cube`` fixture) swelling
+    towards a bath of higher potential."""
+    return lambda: cube(Exponential(MU0, MU0 + 20.0, 50.0), side=L)
 
 
 def run(problem, t_end=400.0):
@@ -43,7 +43,7 @@ def run(problem, t_end=400.0):
     return stats, time.perf_counter() - started
 
 
-def test_split_of_a_free_swelling_run_is_nonnegative_consistent_and_within_the_wall_time():
+def test_split_of_a_free_swelling_run_is_nonnegative_consistent_and_within_the_wall_time(swelling_cube):
     problem = swelling_cube()
     stats, wall = run(problem)
     split = time_split(wall, stats)
@@ -61,7 +61,7 @@ def test_split_of_a_free_swelling_run_is_nonnegative_consistent_and_within_the_w
         assert problem._tangent.seconds[key] <= getattr(stats, f"{key}_s") * (1 + 1e-12)
 
 
-def test_no_assembly_no_factorisation_time():
+def test_no_assembly_no_factorisation_time(swelling_cube):
     """A Newton solve that reuses a factorised tangent times no assembly or factorisation."""
     problem = swelling_cube()
     integrate(problem, 20.0, StepControl(dt_initial=10.0))
@@ -76,7 +76,7 @@ def test_no_assembly_no_factorisation_time():
     assert tangent.seconds["residual"] > before["residual"] and tangent.seconds["solve"] > before["solve"]
 
 
-def test_instrumentation_leaves_the_iterates_bit_for_bit(monkeypatch):
+def test_instrumentation_leaves_the_iterates_bit_for_bit(swelling_cube, monkeypatch):
     def final(problem):
         stats, _ = run(problem, t_end=200.0)
         return problem.state.vec.FV().NumPy().copy(), (stats.steps, stats.newton_iterations, stats.tangent_assemblies)
