@@ -1,4 +1,4 @@
-"""Side by side with the open peer (issue 8): free swelling of a nearly dry gel cube.
+"""Side by side with the open peer: free swelling of a nearly dry gel cube.
 
     python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--dt-growth 1] [--order 2] [--scheme euler|sdirk2]
                                    [--tolerance TOL] [--newton-tolerance TOL] [--native-code] [--peer-model]

@@ -1,4 +1,4 @@
-"""How MUMPS's factorisation of the tangent grows with the mesh (issue 20, the scale plan):
+"""How MUMPS's factorisation of the tangent grows with the mesh (the scale plan of docs/mpi.md):
 the coated cube of benchmarks/mpi_smoke.py at ``--divisions`` d = 6, 8, 11, 14, ... elements
 along an edge, one tangent (the first Newton iteration of a 1e-3 tau step from the reference
 state), factorised once by MUMPS through PETSc on one process.

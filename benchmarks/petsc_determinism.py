@@ -1,4 +1,4 @@
-"""Is a distributed factorisation reproducible (issue 20: a resume on several ranks bit for bit)?
+"""Is a distributed factorisation reproducible (can a resume on several ranks be bit for bit)?
 The coated cube's tangent (benchmarks/mpi_smoke.py, one step of 1e-3 tau into its swelling), on
 as many ranks as mpiexec starts, is factorised and solved several times in one run by gelsurf's
 ``PetscMumps`` (the same matrix and right-hand side, bit for bit), with each of PETSc's

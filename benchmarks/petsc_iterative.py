@@ -1,4 +1,4 @@
-"""GMRES with an algebraic multigrid on the displacement block, on PETSc (issue 20, item 4):
+"""GMRES with an algebraic multigrid on the displacement block, on PETSc:
 how many iterations the indefinite swelling tangent needs as the mesh is refined.
 
     python benchmarks/petsc_iterative.py [--divisions 6 8 11] [--out docs/petsc_iterative.json]

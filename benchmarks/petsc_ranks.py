@@ -1,4 +1,4 @@
-"""Memory and time per rank of the distributed direct solve (issue 20): the coated cube of
+"""Memory and time per rank of the distributed direct solve: the coated cube of
 benchmarks/mpi_smoke.py (1/8 cube, membrane on the bath faces) with ``--divisions`` elements
 along an edge, ``--steps`` backward-Euler steps of 1e-3 tau (cut where Newton fails), factorised by MUMPS through PETSc
 (``solver="petsc-mumps"``), on 1, 2, 3, ... ranks.

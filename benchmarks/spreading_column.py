@@ -1,6 +1,6 @@
 """The spreading supply on a 1-D column (docs/spreading.md): a 1 um x 1 um x 12.5 um column of
 the spreading layer's gel, laterally confined (rollers), clamped at the bottom, with the
-spec's supply q = 0.829 mol/(m^2 s) over its whole top, with (default) or without the
+paper's supply q = 0.829 mol/(m^2 s) (f = 1/8) over its whole top, with (default) or without the
 membrane.  It shows that the stall of the disc runs does not need the disc: the supply
 swells a skin at the top without bound.
 
@@ -36,7 +36,7 @@ for f in shape.faces:
 mesh = ng.Mesh(OCCGeometry(shape).GenerateMesh(maxh=w, grading=0.3))
 body = BodyMaterial(G=G, lambda_o=lo, D=D, omega=Om, chi=0.2)
 mem = Membrane("zmax", Gs=G, lambda_so=lo, h=1e-6, Ds=D, omega=Om, chi_s=0.2)
-q = 0.829  # mol/m^2/s, the spec's supply on the disc
+q = 0.829  # mol/m^2/s, the paper's supply on the disc
 bcs = [Symmetry("xmin", "x"), Symmetry("xmax", "x"), Symmetry("ymin", "y"), Symmetry("ymax", "y"), Clamp("zmin"),
        Flux("zmax", Constant(q))]
 bare = "--bare" in sys.argv

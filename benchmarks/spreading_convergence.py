@@ -1,4 +1,4 @@
-"""Mesh and time-step convergence of the spreading sweep (docs/spreading.md, issue 16):
+"""Mesh and time-step convergence of the spreading sweep (docs/spreading.md):
 
     python benchmarks/spreading_convergence.py [--model axisymmetric|3d] [--out FILE]
 

@@ -1,5 +1,5 @@
-"""Which algebraic multigrid can stand for the displacement block of the tangent on PETSc (issue 20,
-``petsc-iterative``)?  Part 1, the block alone; part 2, inside the block preconditioner.  The block
+"""Which algebraic multigrid can stand for the displacement block of the tangent on PETSc (a
+``petsc-iterative`` solver)?  Part 1, the block alone; part 2, inside the block preconditioner.  The block
 preconditioner of ``gelsurf.solvers.Iterative`` needs an approximate inverse of an auxiliary linear
 elasticity on the P2 displacement space, with the gel's drained moduli: the shear modulus
 G/lambda_o and the longitudinal modulus (d mu/dJ)/Omega of the reference state, which for the

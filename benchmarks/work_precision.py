@@ -21,7 +21,7 @@ error it judges (``reference_ok``).  ``--space-from`` takes the sequence's histo
 converged solution, not timings).  Every run is a separate process,
 timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
 beforehand by a small run (its cache), which is not counted, and so are gelsurf's native forms
-where a spec asks for them (kept by ccache where it is installed, ``apt-get install ccache``;
+where a gelsurf run asks for them (kept by ccache where it is installed, ``apt-get install ccache``;
 without it every native run compiles its forms, about 25 s).
 
 Writes the JSON (reference: times_h, volume_ratio, corner_stretch, how, error estimates;
