@@ -64,7 +64,7 @@ def tau_of(length, lambda_o=LAMBDA_O, chi=CHI):
 
 def at_qp(problem, cf):
     """Values of ``cf`` at the quadrature points of every element (as the solver checks J)."""
-    return problem._at_quadrature_points(cf)
+    return problem.sampler.at_quadrature_points(cf)
 
 
 def relative_l2(mesh, a, b):
@@ -464,6 +464,6 @@ def test_a_step_history_jumps_after_the_step_that_lands_on_it():
     problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax", Constant(MU0))],
                          temperature=Steps((0.0, 10.0), (298.0, 303.0)))
     problem.advance(10.0)
-    assert problem._T.Get() == 298.0
+    assert problem.laws.T.Get() == 298.0
     problem.advance(1.0)
-    assert problem._T.Get() == 303.0
+    assert problem.laws.T.Get() == 303.0

@@ -103,7 +103,7 @@ def test_membrane_thickness_and_concentration_are_named_with_the_face(problem, d
 def test_collapsed_membrane_names_J_s(problem, monkeypatch):
     """(J_s = 0 without J <= 0 nearby cannot be made of a P2 displacement: the J_s that the
     check evaluates is set.)"""
-    monkeypatch.setitem(problem._admissibility_fields(), "J_s", ng.CF(0.0))
+    monkeypatch.setitem(problem.admissibility.fields, "J_s", ng.CF(0.0))
     message = why(problem)
     assert re.search(r"J_s = 0 <= 0 " + WHERE, message), message
 

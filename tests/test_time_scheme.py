@@ -6,12 +6,14 @@ swelling from nearly dry for 1000 s."""
 
 import importlib.util
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from gelsurf.boundary import DirectionalFriction
 from gelsurf.errors import ConfigError
+from gelsurf.newton import Tangent
 from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
@@ -76,7 +78,7 @@ def test_settling_leaves_a_state_in_equilibrium_as_it_is():
     p = gel2.problem(boxes=2)
     q = GelProblem(p.mesh, p.body, p.bcs, tolerance=gel2.TOLERANCE, time_scheme="sdirk2", time_tolerance=1e-3)
     before = q.state.vec.FV().NumPy().copy()
-    uptake = q._settle()
+    uptake = q.scheme.settle(q, q.params)
     after = q.state.vec.FV().NumPy()
     assert np.max(np.abs(after - before)) <= 1e-12 * np.max(np.abs(before)) and abs(uptake) < 1e-12 * q.total_solvent()
 
@@ -99,6 +101,7 @@ class SteadyErrorProblem:
 
     def __init__(self):
         self.time, self.steps, self.step_factor = 0.0, [], None
+        self.last_assemblies, self.tangent, self.solutes, self.space = 1, Tangent(), [], SimpleNamespace(ndof=1)
 
     def advance(self, dt):
         self.steps.append(dt)

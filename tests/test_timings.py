@@ -7,6 +7,7 @@ import contextlib
 import json
 import time
 from dataclasses import asdict
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -58,14 +59,14 @@ def test_split_of_a_free_swelling_run_is_nonnegative_consistent_and_within_the_w
     # nothing else is timed: the problem's tangent holds (at most) what the run summed
     assert stats.solute_s == 0
     for key in SPLIT:
-        assert problem._tangent.seconds[key] <= getattr(stats, f"{key}_s") * (1 + 1e-12)
+        assert problem.tangent.seconds[key] <= getattr(stats, f"{key}_s") * (1 + 1e-12)
 
 
 def test_no_assembly_no_factorisation_time(swelling_cube):
     """A Newton solve that reuses a factorised tangent times no assembly or factorisation."""
     problem = swelling_cube()
     integrate(problem, 20.0, StepControl(dt_initial=10.0))
-    tangent = problem._tangent
+    tangent = problem.tangent
     assert tangent.solver is not None
     before = dict(tangent.seconds)
     assemblies = tangent.assemblies
@@ -92,14 +93,15 @@ class ReplacingProblem:
     one replaces the tangent by a fresh one, as GelProblem.advance does."""
 
     def __init__(self, failures):
-        self.time, self.failures, self._tangent, self.solutes = 0.0, failures, Tangent(), []
+        self.time, self.failures, self.tangent, self.solutes = 0.0, failures, Tangent(), []
+        self.last_assemblies, self.step_factor, self.space = 1, None, SimpleNamespace(ndof=1)
 
     def advance(self, dt):
-        self._tangent.seconds["assembly"] += 1.0
-        self._tangent.assemblies += 1
+        self.tangent.seconds["assembly"] += 1.0
+        self.tangent.assemblies += 1
         if self.failures:
             self.failures -= 1
-            self._tangent = Tangent()
+            self.tangent = Tangent()
             raise NewtonFailure("test")
         self.time += dt
         return 1

@@ -52,8 +52,8 @@ class _Edge:
         one = ng.GridFunction(problem.space)  # the unit translation along the axis
         one.components[0].Set(ng.CF(tuple(float(i == k) for i in range(mesh.dim))))
         self.unit = one.vec.FV().NumPy()[self.dofs].copy()
-        self.length = problem._integral(1.0, self.region)
-        self.reference = problem._integral(ng.CF((ng.x, ng.y, ng.z)[k]), self.region) / self.length
+        self.length = problem.integrate(1.0, edge=friction.edge)
+        self.reference = problem.integrate(ng.CF((ng.x, ng.y, ng.z)[k]), edge=friction.edge) / self.length
         self.force = ng.Parameter(0.0)  # line load on the body while sliding (N/m)
         self.viscosity = ng.Parameter(0.0)
         self.state = STICK
@@ -118,11 +118,11 @@ class FrictionContacts:
         iterations = 0
         for _ in range(MAX_PASSES):
             self.hold()
-            iterations += newton_solve(p._freedofs())
+            iterations += newton_solve(p.freedofs())
             if not self._switch():
                 return iterations
             self.switches += 1
-            p._tangent.solver = None  # the free DOFs (and the matrix) changed
+            p.tangent.solver = None  # the free DOFs (and the matrix) changed
         raise NewtonFailure(f"the stick/slide states of the friction edges did not settle in {MAX_PASSES} "
                             f"passes (last: {dict(zip((e.friction.edge for e in self.edges), self.states))})")
 
@@ -161,14 +161,14 @@ class FrictionContacts:
         """Mean increment of the edge's axis displacement over the step (m)."""
         p = self.problem
         u, u0 = p.displacement(), p.displacement(p.previous)
-        return p._integral(u[e.axis] - u0[e.axis], e.region) / e.length
+        return p.integrate(u[e.axis] - u0[e.axis], edge=e.friction.edge) / e.length
 
     def reaction(self, e):
         """The substrate's force on the body along the axis at edge ``e`` (N): the
         residual at its held DOFs if it sticks, the friction force if it slides."""
         p = self.problem
         if e.state != STICK:
-            velocity = self.slip(e) / p._last_dt if p._last_dt else 0.0
+            velocity = self.slip(e) / p.last_dt if p.last_dt else 0.0
             return (float(e.force.Get()) - e.friction.viscosity * velocity) * e.length
         return self._held_reaction(e, self._residual())
 
@@ -176,4 +176,4 @@ class FrictionContacts:
         """Mean coordinate of edge ``name`` along its axis in the current configuration (m)."""
         e = next(e for e in self.edges if e.friction.edge == name)
         u = self.problem.displacement()
-        return e.reference + self.problem._integral(u[e.axis], e.region) / e.length
+        return e.reference + self.problem.integrate(u[e.axis], edge=e.friction.edge) / e.length

@@ -106,7 +106,7 @@ class SoluteField:
         factorisation is reused (see :meth:`_solve`)."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
-        permeability = self.problem._at_surface_points(self.permeability)
+        permeability = self.problem.sampler.at_surface_points(self.permeability)
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()

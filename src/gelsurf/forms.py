@@ -1,0 +1,163 @@
+"""The weak forms: the residual of one implicit solve of the u–mu(–delta) mixed form, whose
+linearisation NGSolve derives symbolically, and the auxiliary forms of the iterative solver's
+block preconditioner (docs/theory.md#the-u-mu-formulation).
+
+One solve of a step of ``dt_eff`` from the history ``c_hist`` (backward Euler:
+``c_hist = c(previous)``) is stationary in u and balances solvent in mu:
+
+    d/du  int W(F, mu) + c_hist mu                     = external work   (balance of forces)
+    d/dmu ... - dt_eff int (c D/RT) grad mu . grad mu~ + dt_eff int q mu~ = 0   (solvent balance)
+
+with ``W = psi(F, c(J)) - mu c(J)`` (:mod:`gelsurf.laws`), and on every membrane the same with
+its energy, its surface flux `eq:fluxsurf` and, with an interface resistance, the exchange
+``(mu - mu_s)/k``.  The unknowns are ``mu / mu_scale`` so that both blocks are of order one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+
+import ngsolve as ng
+
+from . import native
+from .body import area_stretch
+from .boundary import Traction
+from .layout import BATHS, DISPLACEMENT, FLUXES, POTENTIAL, measure, region
+
+
+@contextlib.contextmanager
+def symbolic_derivatives(on=True):
+    """With ``on``, integrators built meanwhile differentiate their integrands symbolically for the
+    element matrices (NGSolve's ``symbolic_integrator_uses_diff``, read when an integrator is built):
+    the same tangent to round-off in less time (BENCHMARKS.md).  Not for native code, whose C++
+    compile it makes several times longer."""
+    flags = ng.ngsglobals
+    before = flags.symbolic_integrator_uses_diff
+    flags.symbolic_integrator_uses_diff = before or on
+    try:
+        yield
+    finally:
+        flags.symbolic_integrator_uses_diff = before
+
+
+class StepParameters:
+    """What the forms read that changes between solves, as NGSolve Parameters: the solve's
+    ``dt`` (``dt_eff``), sdirk2's history weight ``kappa`` and each bath's, flux's and
+    traction's current value (``boundary[id(bc)]``)."""
+
+    def __init__(self, bcs):
+        self.dt = ng.Parameter(1.0)
+        self.kappa = ng.Parameter(0.0)  # in sdirk2's second stage (1 - GAMMA)/GAMMA, else 0
+        self.boundary = {id(bc): ng.Parameter(0.0) for bc in bcs if isinstance(bc, BATHS + FLUXES + (Traction,))}
+
+    def of(self, bc):
+        return self.boundary[id(bc)]
+
+
+def history(concentration, previous, stage, kappa):
+    """What a solve's solvent balance starts from: ``concentration(previous)``, plus in sdirk2's
+    second stage ``kappa (concentration(stage) - concentration(previous))`` (the first stage's flux)."""
+    before = concentration(previous)
+    return before if stage is None else before + kappa * (concentration(stage) - before)
+
+
+def residual(fields, params, previous, stage, contacts=None, native_code=False):
+    """The residual form of one solve (its ``Apply`` the residual, ``AssembleLinearization`` the tangent).
+
+    Parameters
+    ----------
+    fields : gelsurf.observables.StateFields
+        The problem: its layout, laws and the expressions of a state's fields.
+    params : StepParameters
+    previous, stage : ngsolve.GridFunction
+        The state before the step and (sdirk2; else None) its first stage.
+    contacts : gelsurf.friction.FrictionContacts or None
+        Adds the sliding edges' friction.
+    native_code : bool
+        Compile the integrands to machine code (:mod:`gelsurf.native`).
+    """
+    layout, laws, kin, mus = fields.layout, fields.laws, fields.kin, fields.mu_scale
+    body, dt, mesh = laws.body, params.dt, layout.mesh
+    compiled = lambda integrand, maxderiv=2: native.compiled(integrand, native_code, maxderiv)  # noqa: E731
+    trial, test = layout.space.TnT()
+    u, mu_hat, nu = trial[DISPLACEMENT], trial[POTENTIAL], test[POTENTIAL]
+    w = kin.weight
+    F = kin.F(u)
+    c_prev = history(fields.concentration, previous, stage, params.kappa)
+    a = ng.BilinearForm(layout.space, symmetric=False)
+    xi = None if layout.concentration is None else trial[layout.concentration]  # xi = Omega c, of order one
+    c = body.concentration(F, xi)
+    excess = body.potential_excess(F, c)
+    if excess is not None:  # the peer's potential is the energy's less this (per xi = Omega c: / Omega)
+        a += compiled(-excess / body.material.omega * test[layout.concentration] * w, maxderiv=1) * ng.dx
+    W = body.grand_energy(F, mus * mu_hat, c)
+    a += ng.Variation(compiled((W + c_prev * mus * mu_hat) * w) * ng.dx)
+    grad_mu = kin.grad(mu_hat)
+    if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
+        grad_mu = ng.Inv(F.trans * F) * grad_mu
+    a += compiled(-dt * mus**2 * body.mobility(c) * ng.InnerProduct(grad_mu, kin.grad(nu)) * w, maxderiv=1) * ng.dx
+    for i, (m, law, (d, s)) in enumerate(zip(layout.membranes, laws.membranes, layout.surface)):
+        potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
+        ds = ng.ds(definedon=mesh.Boundaries(m.region))
+        # the membrane's energy (`eq:constsurfstress`-`eq:constmusurf` follow from it) and its
+        # surface transport `eq:fluxsurf`, `eq:localmassbalsurf`
+        Fs = kin.surface_F(u)
+        Js = area_stretch(Fs)
+        cs_prev = history(lambda gf: fields.surface_concentration_on(i, gf), previous, stage, params.kappa)
+        a += ng.Variation(compiled((law.grand_energy(Fs, trial[d], Js, mus * potential)
+                                    + cs_prev * mus * potential) * w) * ds)
+        a += compiled(-dt * mus**2 * law.mobility(law.concentration(trial[d], Js))
+                      * ng.InnerProduct(kin.surface_grad(potential), kin.surface_grad(test_s)) * w, maxderiv=1) * ds
+        if s is not None:
+            a += -dt * mus**2 / m.k * (mu_hat - potential) * (nu - test_s) * w * ds
+    for bc in layout.bcs:
+        if not isinstance(bc, (Traction,) + FLUXES):
+            continue
+        dA = measure(region(mesh, bc))
+        if isinstance(bc, Traction):
+            t = ng.CF(tuple(bc.vector[: mesh.dim]))
+            a += ng.Variation(-params.of(bc) * ng.InnerProduct(t, u) * w * dA)
+        else:
+            a += dt * mus * params.of(bc) * test[layout.potential_of(bc)] * w * dA
+    if contacts is not None:
+        contacts.add_terms(a, u, fields.displacement(previous), dt, w, measure)
+    return a
+
+
+def auxiliary_elasticity(fields, symmetric=True, space=None):
+    """The linear-elastic form that stands for the tangent's displacement block in the block
+    preconditioner (shear and drained longitudinal moduli of the reference state), not
+    assembled, on the displacement's space (or on ``space``, a VectorH1 on the same mesh)."""
+    kin = fields.kin
+    V = fields.layout.space.components[DISPLACEMENT] if space is None else space
+    shear, longitudinal, _ = fields.laws.body.reference_moduli()
+    u, v = V.TnT()
+    eps = lambda w: 0.5 * ((kin.F(w) - ng.Id(3)) + (kin.F(w) - ng.Id(3)).trans)  # noqa: E731
+    a = ng.BilinearForm(V, symmetric=symmetric)
+    a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
+          * ng.Trace(eps(v))) * kin.weight * ng.dx
+    return a
+
+
+def schur_approximation(fields, params, symmetric=True):
+    """The form ``dt K + beta M`` on the potential's space that stands for minus the Schur
+    complement of the tangent (K the mobility's Laplacian, beta = 1/(Omega d mu/dJ)), with the
+    membranes' surface transport or interface exchange, not assembled."""
+    layout, laws, kin, mus = fields.layout, fields.laws, fields.kin, fields.mu_scale
+    Q = layout.space.components[POTENTIAL]
+    _, _, slope = laws.body.reference_moduli()
+    dt = params.dt
+    q, w = Q.TnT()
+    mobility = laws.body.mobility(fields.concentration())
+    s = ng.BilinearForm(Q, symmetric=symmetric)
+    s += (dt * mus**2 * mobility * ng.InnerProduct(kin.grad(q), kin.grad(w))
+          + mus**2 / (laws.body.material.omega * slope) * q * w) * kin.weight * ng.dx
+    for i, m in enumerate(layout.membranes):
+        ds = ng.ds(definedon=layout.mesh.Boundaries(m.region))
+        if m.k > 0:  # the interface exchange (mu - mu_s)/k: its mu-mu part
+            s += dt * mus**2 / m.k * q * w * kin.weight * ds
+        else:
+            mobility_s = laws.membranes[i].mobility(fields.surface_concentration_on(i))
+            s += dt * mus**2 * mobility_s * ng.InnerProduct(
+                kin.surface_grad(q), kin.surface_grad(w)) * kin.weight * ds
+    return s

@@ -1,0 +1,208 @@
+"""The constitutive laws of a problem as coefficient functions: the body's energy (the
+paper's incompressible constituents or the peer's compressible ones) and each membrane's
+(docs/theory.md#the-body, #the-membrane, #the-peers-compressible-gel).
+
+Every law takes kinematic quantities (F, J, delta, J_s) and the chemical potential as
+coefficient functions and returns one; the forms (:mod:`gelsurf.forms`) and the observables
+(:mod:`gelsurf.observables`) read the same laws.  The temperature and the mixing parameters
+are NGSolve Parameters, set by :meth:`Laws.set_temperature`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import ngsolve as ng
+
+from . import compressible as cm
+from . import flory_rehner as fr
+from .errors import ConfigError
+
+
+def reference_bath(materials, T):
+    """The bath potential that the reference states of ``materials`` ({region: BodyMaterial}) are
+    in equilibrium with at temperature ``T`` (`eq:chemeq2` with lambda = 1); ConfigError unless
+    they agree (to 1e-6 RT).  docs/theory.md#reference-state-and-bath"""
+    from .equilibrium import bath_potential
+
+    baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T)), omega=m.omega, T=T))
+             for name, m in materials.items()}
+    if max(baths.values()) - min(baths.values()) > 1e-6 * fr.R_GAS * T:
+        raise ConfigError(f"the body materials' reference states are not in equilibrium with one bath "
+                          f"(eq:chemeq2 gives mu_e = {baths} J/mol): give mu_initial, or lambda_o that agree")
+    return next(iter(baths.values()))
+
+
+class IncompressibleBody:
+    """The paper's body: Flory–Rehner `eq:flory3d` with c tied to J by `eq:swellingconstr`.
+
+    Parameters
+    ----------
+    material : BodyMaterial or BodyRegions
+    T, chi : ngsolve.CoefficientFunction
+        The temperature and the mixing parameter (per region).
+    """
+
+    compressible = False
+
+    def __init__(self, material, T, chi):
+        self.material, self.T, self.chi = material, T, chi
+        self.current_mobility = material.mobility == "current"
+
+    def concentration(self, F, xi=None):
+        """c per reference volume, `eq:swellingconstr` (``xi`` is unused: c follows from J)."""
+        m = self.material
+        return fr.concentration(ng.Det(F), m.lambda_o, m.omega)
+
+    def grand_energy(self, F, mu, c):
+        """``W = psi(F, c(J)) - mu c(J)`` (:func:`flory_rehner.body_grand_energy`): its F-derivative
+        is the stress of `eq:constbody`, its mu-derivative ``-c``."""
+        m = self.material
+        return fr.body_grand_energy(ng.InnerProduct(F, F), ng.Det(F), mu, G=m.G, chi=self.chi,
+                                    lambda_o=m.lambda_o, omega=m.omega, T=self.T)
+
+    def potential_excess(self, F, c):
+        """None: the potential is the energy's own."""
+        return None
+
+    def free_energy(self, F, c):
+        """psi per reference volume (`eq:flory3d`)."""
+        m = self.material
+        return fr.body_energy(ng.InnerProduct(F, F), ng.Det(F), G=m.G, chi=self.chi, lambda_o=m.lambda_o,
+                              omega=m.omega, T=self.T)
+
+    def pressure(self, F, mu, c):
+        """``p = (mu - dpsi/dc)/Omega``, `eq:constbody`_2."""
+        m = self.material
+        return fr.body_pressure(mu, ng.Det(F), chi=self.chi, lambda_o=m.lambda_o, omega=m.omega, T=self.T)
+
+    def network_stress(self, F):
+        """The network's part of the first Piola stress, ``dpsi/dF`` at fixed c."""
+        return self.material.G / self.material.lambda_o * F
+
+    def mobility(self, c):
+        """``c D / RT`` of the flux `eq:flux3d`."""
+        return c * self.material.D / (fr.R_GAS * self.T)
+
+    def reference_moduli(self):
+        """(shear, drained longitudinal modulus (Pa), d mu/dJ (J/mol)) of the reference state, as
+        coefficient functions (the regions of a BodyRegions body differ)."""
+        m = self.material
+        jo = m.lambda_o**3
+        xi = jo - 1
+        curvature = (1 + xi - 2 * self.chi * xi) / (xi * (1 + xi) ** 3)
+        slope = fr.R_GAS * self.T * jo * curvature + m.omega * m.G / m.lambda_o
+        return m.G / m.lambda_o, slope / m.omega, slope
+
+
+class CompressibleBody(IncompressibleBody):
+    """The peer's body of compressible constituents (:mod:`gelsurf.compressible`): c is a field
+    of its own, ``xi = Omega c``, and ``W = psi(F, c) - mu c`` is stationary in it where
+    `eq:constbody`_2 holds."""
+
+    compressible = True
+
+    def concentration(self, F, xi=None):
+        """c per mesh volume, ``xi / Omega``."""
+        return xi / self.material.omega
+
+    def grand_energy(self, F, mu, c):
+        """The network, mixing and volumetric energies less ``mu c``."""
+        m, J = self.material, ng.Det(F)
+        return (cm.network_energy(ng.InnerProduct(F, F), J, G=m.G)
+                + cm.mixing_energy_density(c, chi=self.chi, omega=m.omega, T=self.T)
+                + cm.volumetric_energy(J, c, K=m.bulk_modulus, omega=m.omega) - mu * c)
+
+    def potential_excess(self, F, c):
+        """By how much the energy's c-derivative exceeds the peer's potential (J/mol); the
+        solvent balance takes it off (:func:`compressible.potential_excess`)."""
+        return cm.potential_excess(ng.Det(F), c, K=self.material.bulk_modulus, omega=self.material.omega)
+
+    def free_energy(self, F, c):
+        m, J = self.material, ng.Det(F)
+        return (cm.network_energy(ng.InnerProduct(F, F), J, G=m.G)
+                + cm.volumetric_energy(J, c, K=m.bulk_modulus, omega=m.omega)
+                + cm.mixing_energy_density(c, chi=self.chi, omega=m.omega, T=self.T))
+
+    def pressure(self, F, mu, c):
+        return cm.pressure(ng.Det(F), c, K=self.material.bulk_modulus, omega=self.material.omega)
+
+    def network_stress(self, F):
+        return self.material.G * (F - ng.Inv(F).trans)
+
+    def reference_moduli(self):
+        raise ConfigError("the block preconditioner's moduli are those of the paper's incompressible constituents")
+
+
+class MembraneLaw:
+    """A membrane's energy psi_s (the paper's thickness integral of `eq:flory3d`) with c_s
+    eliminated by `eq:areaconstraint`, its surface tension, pressure and mobility.
+
+    Parameters
+    ----------
+    membrane : Membrane
+    T, chi_s : ngsolve.Parameter
+    """
+
+    def __init__(self, membrane, T, chi_s):
+        self.membrane, self.T, self.chi_s = membrane, T, chi_s
+
+    def concentration(self, delta, Js):
+        """c_s per reference area, `eq:areaconstraint`."""
+        m = self.membrane
+        return fr.concentration(delta * Js, m.lambda_so, m.omega_s)
+
+    def grand_energy(self, Fs, delta, Js, mu):
+        """``psi_s - mu c_s - c_n delta`` plus the surface tension's ``gamma (J_s - tr F^ + 1)``
+        (zero with the stress at the reference state; docs/theory.md#surface-tension)."""
+        m = self.membrane
+        return fr.membrane_grand_energy(ng.InnerProduct(Fs, Fs), delta, Js, mu, Gs=m.Gs, chi_s=self.chi_s,
+                                        lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self.T,
+                                        c_n=m.c_n) + m.surface_tension * (Js - ng.Trace(Fs) + 1)
+
+    def free_energy(self, Fs, delta, Js):
+        """psi_s per reference area."""
+        m = self.membrane
+        return fr.membrane_energy(ng.InnerProduct(Fs, Fs), delta, Js, Gs=m.Gs, chi_s=self.chi_s,
+                                  lambda_so=m.lambda_so, h=m.h, omega=m.omega, T=self.T)
+
+    def pressure(self, delta, Js):
+        """p_s, `eq:constsurfpress`."""
+        m = self.membrane
+        return fr.membrane_pressure(delta, Js, Gs=m.Gs, lambda_so=m.lambda_so, h=m.h, c_n=m.c_n)
+
+    def mobility(self, cs):
+        """``c_s D_s / RT`` of the surface flux `eq:fluxsurf`."""
+        return cs * self.membrane.Ds / (fr.R_GAS * self.T)
+
+
+class Laws:
+    """The laws of a body and its membranes, and the Parameters they share.
+
+    Parameters
+    ----------
+    mesh : ngsolve.Mesh
+    body : BodyMaterial or BodyRegions
+    materials : dict
+        {region or None: BodyMaterial}, one chi(T) law each.
+    membranes : tuple of Membrane
+    T0 : float
+        The initial temperature (K).
+    """
+
+    def __init__(self, mesh, body, materials, membranes, T0):
+        self.T = ng.Parameter(T0)
+        self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
+        chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
+               mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
+        kind = CompressibleBody if math.isfinite(body.bulk_modulus) else IncompressibleBody
+        self.body = kind(body, self.T, chi)
+        self.membranes = tuple(MembraneLaw(m, self.T, ng.Parameter(float(m.chi_s(T0)))) for m in membranes)
+
+    def set_temperature(self, T):
+        """T and every chi(T), chi_s(T) law at it."""
+        self.T.Set(T)
+        for param, law in self._chi_laws:
+            param.Set(float(law(T)))
+        for m in self.membranes:
+            m.chi_s.Set(float(m.membrane.chi_s(T)))

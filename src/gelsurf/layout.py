@@ -1,0 +1,195 @@
+"""The unknowns of a gel problem: one product space, the index of every field in it and the
+Dirichlet sets that the boundary conditions make (docs/theory.md#the-u-mu-formulation).
+
+The fields, in this order: the displacement u (P``order``), the scaled chemical potential
+``mu / mu_scale`` (P``order - 1``), then per membrane its thickness stretch delta
+(`eq:balathick`) and, with an interface resistance k > 0, its own ``mu_s / mu_scale``; last,
+for a compressible body, ``xi = Omega c``.
+"""
+
+from __future__ import annotations
+
+import ngsolve as ng
+import numpy as np
+
+from .boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry
+from .errors import ConfigError, MeshError
+from .membrane import Membrane
+
+BATHS, FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
+SUPPORTS = (EdgeSupport, DirectionalFriction)  # edge conditions of the body, not of ∂S
+DISPLACEMENT, POTENTIAL = 0, 1  # the indices of u and mu / mu_scale
+
+
+def is_edge(bc):
+    """Whether a condition acts on mesh edges (∂S, or the body's supports) rather than boundaries."""
+    return isinstance(bc, (EdgeBath, EdgeFlux) + SUPPORTS)
+
+
+def where(bc):
+    """The region name(s) a condition (or a membrane) acts on."""
+    if isinstance(bc, Membrane):
+        return bc.region
+    return bc.edge if is_edge(bc) else bc.boundary
+
+
+def region(mesh, bc):
+    """The mesh region of a condition: edges (BBND) for ∂S, else boundaries."""
+    return (mesh.BBoundaries if is_edge(bc) else mesh.Boundaries)(where(bc))
+
+
+def measure(region):
+    """The integration symbol over a boundary region (ds) or an edge region of the mesh."""
+    if region.VB() == ng.BBND:
+        return ng.comp.DifferentialSymbol(ng.BBND)(definedon=region)
+    return ng.ds(definedon=region)
+
+
+def set_on_boundary(gf, value, region):
+    """Interpolate ``value`` into the DOFs of ``gf`` on the boundary (or edge) ``region``
+    only (``GridFunction.Set(..., BND)`` alone would zero every other DOF)."""
+    tmp = ng.GridFunction(gf.space)
+    tmp.Set(value, region.VB(), definedon=region)
+    mask = np.array(gf.space.GetDofs(region), dtype=bool)
+    gf.vec.FV().NumPy()[mask] = tmp.vec.FV().NumPy()[mask]
+
+
+def as_membranes(membrane):
+    """``membrane`` (None, a Membrane or a sequence of them) as a tuple."""
+    return () if membrane is None else (membrane,) if isinstance(membrane, Membrane) else tuple(membrane)
+
+
+def check_boundaries(mesh, bcs, membranes):
+    """ConfigError or MeshError unless every condition and membrane names regions the mesh has,
+    membranes share no face, and edge conditions of ∂S have a membrane."""
+    for i, a in enumerate(membranes):
+        for b in membranes[i + 1:]:
+            shared = sorted(set(a.region.split("|")) & set(b.region.split("|")))
+            if shared:
+                raise ConfigError(f"the membranes on {a.region!r} and {b.region!r} share the boundary "
+                                  f"{shared[0]!r}: a face carries at most one membrane")
+    for bc in list(bcs) + list(membranes):
+        if is_edge(bc) and not membranes and not isinstance(bc, SUPPORTS):
+            raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} acts on the membrane's edge ∂S, "
+                              f"but the problem has no membrane")
+        kind, known = ("edge", mesh.GetBBoundaries()) if is_edge(bc) else ("boundary", mesh.GetBoundaries())
+        known = {n for n in known if n}
+        missing = [n for n in where(bc).split("|") if n not in known]
+        if missing:
+            raise MeshError(f"{type(bc).__name__} names {kind} {missing[0]!r}, which the mesh does not have "
+                            f"(it has: {', '.join(sorted(known)) or 'none named'})")
+
+
+def _union(names):
+    return "|".join(sorted(set(names)))
+
+
+class FieldLayout:
+    """The product space of a problem's fields and where each lies in it.
+
+    Parameters
+    ----------
+    mesh : ngsolve.Mesh
+    bcs : list
+        The boundary conditions (:mod:`gelsurf.boundary`); symmetries, clamps and supports
+        fix displacement components, baths fix the potential they act on.
+    membranes : tuple of Membrane
+    order : int
+        The displacement's polynomial order; potentials take ``order - 1``, delta ``order``.
+    compressible : bool
+        Whether the body's concentration is a field of its own.
+
+    Attributes
+    ----------
+    surface : tuple of (int, int or None)
+        Per membrane, the indices of its delta and of its own mu_s (None: the trace of mu).
+    concentration : int or None
+        The index of ``xi = Omega c`` (compressible bodies only).
+    bath_dofs : numpy.ndarray of bool
+        The DOFs whose potential a bath prescribes.
+    """
+
+    def __init__(self, mesh, bcs, membranes, *, order, compressible):
+        self.mesh, self.bcs, self.membranes = mesh, list(bcs), tuple(membranes)
+        fixed = {0: [], 1: [], 2: []}
+        fixed_edges = {0: [], 1: [], 2: []}
+        for bc in self.bcs:
+            if isinstance(bc, EdgeSupport):
+                fixed_edges[AXES[bc.axis]].append(bc.edge)
+            elif isinstance(bc, Symmetry):
+                fixed[AXES[bc.axis]].append(bc.boundary)
+            elif isinstance(bc, Clamp):
+                for k in range(mesh.dim):
+                    fixed[k].append(bc.boundary)
+        self.surface = self._surface_layout()
+        self._potential = {id(bc): self._potential_field(bc) for bc in self.bcs if isinstance(bc, BATHS + FLUXES)}
+        baths = {(i, edge): [where(bc) for bc in self.bcs if isinstance(bc, BATHS)
+                             and self._potential[id(bc)] == i and is_edge(bc) == edge]
+                 for i in [POTENTIAL] + [s for _, s in self.surface if s is not None] for edge in (False, True)}
+        names = "xyz"[: mesh.dim]
+        V = ng.VectorH1(mesh, order=order, **{f"dirichlet{n}": _union(fixed[k]) for k, n in enumerate(names)},
+                        **{f"dirichlet{n}_bbnd": _union(fixed_edges[k]) for k, n in enumerate(names)})
+        Q = ng.H1(mesh, order=order - 1, dirichlet=_union(baths[POTENTIAL, False]),
+                  dirichlet_bbnd=_union(baths[POTENTIAL, True]))
+        spaces = [V, Q]
+        for m, (_, s) in zip(self.membranes, self.surface):
+            on_s = mesh.Boundaries(m.region)
+            spaces.append(ng.H1(mesh, order=order, definedon=on_s))
+            if s is not None:
+                spaces.append(ng.H1(mesh, order=order - 1, definedon=on_s, dirichlet=_union(baths[s, False]),
+                                    dirichlet_bbnd=_union(baths[s, True])))
+        self.concentration = None
+        if compressible:
+            self.concentration = len(spaces)
+            spaces.append(ng.H1(mesh, order=order - 1))
+        self.space = ng.FESpace(spaces)
+        self.bath_dofs = np.zeros(self.space.ndof, dtype=bool)
+        for bc in self.bcs:
+            if isinstance(bc, BATHS):
+                self.bath_dofs |= self.dofs_on(self.potential_of(bc), region(mesh, bc))
+
+    def potential_of(self, bc):
+        """Index of the field a bath or flux acts on: mu, or the mu_s of the resistive membrane
+        whose S it lies on (or whose ∂S an edge condition lies on)."""
+        return self._potential[id(bc)]
+
+    def is_potential(self, index):
+        """Whether field ``index`` is a chemical potential (mu or a membrane's mu_s)."""
+        return index == POTENTIAL or any(index in fields for fields in self.surface)
+
+    def dofs_on(self, index, region):
+        """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""
+        mask = np.zeros(self.space.ndof, dtype=bool)
+        component = self.space.components[index]
+        offset = sum(c.ndof for c in self.space.components[:index])
+        mask[offset:offset + component.ndof] = np.array(component.GetDofs(region))
+        return mask
+
+    def _surface_layout(self):
+        layout, index = [], 2
+        for m in self.membranes:
+            layout.append((index, index + 1 if m.k > 0 else None))
+            index += 2 if m.k > 0 else 1
+        return tuple(layout)
+
+    def _potential_field(self, bc):
+        mesh = self.mesh
+        resistive = [(m, s) for m, (_, s) in zip(self.membranes, self.surface) if s is not None]
+        if not resistive:
+            return POTENTIAL
+        if is_edge(bc):
+            faces = mesh.BBoundaries(bc.edge).Neighbours(ng.BND).Mask()
+            on = [(m, s) for m, s in resistive if (faces & mesh.Boundaries(m.region).Mask()).NumSet()]
+            if len(on) > 1:
+                raise ConfigError(f"{type(bc).__name__} on {bc.edge!r} borders the resistive membranes "
+                                  f"{on[0][0].region!r} and {on[1][0].region!r}: give it one membrane's edge")
+            return on[0][1] if on else POTENTIAL
+        for m, s in resistive:
+            on_s = [n in m.region.split("|") for n in bc.boundary.split("|")]
+            if any(on_s) and not all(on_s):
+                raise ConfigError(f"{type(bc).__name__} on {bc.boundary!r} must lie either within the membrane "
+                                  f"region {m.region!r} or outside it when the interface resistance k > 0")
+            if all(on_s):
+                return s
+        return POTENTIAL
+
