@@ -126,11 +126,12 @@ def step_grid(dt, growth, t_end=T_END):
     return np.array(times)
 
 
-def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None, growth=1.0):
+def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None, growth=1.0, threads=None):
     """Integrate on the peer's grid of ``dt`` steps, or with ``growth`` on a grid of steps that
     grow by that factor (:func:`step_grid`), or, if ``p`` has a time tolerance, from dt by its
-    error estimate; records the histories (and at each accepted step calls ``on_step(p)``);
-    returns (RunStats, history dict of every step)."""
+    error estimate, each step on ``threads`` threads (None: as :func:`integrate` chooses);
+    records the histories (and at each accepted step calls ``on_step(p)``); returns (RunStats,
+    history dict of every step)."""
     history = {"t_s": [0.0], "volume_ratio": [p.volume() / side**3], "corner_stretch": [corner_stretch(p, side)],
                "newton_iterations": [0], "assemblies": [0]}
     stats = RunStats()
@@ -151,7 +152,7 @@ def swell(p, t_end=T_END, dt=DT, side=SIDE, on_step=None, growth=1.0):
     else:  # each grid interval is tried as one step first
         control, restarts = StepControl(dt_initial=t_end), step_grid(dt, growth, t_end)
     integrate(p, t_end, control, restarts=restarts, stops=3600.0 * np.array(REPORT_TIMES_H), on_step=record,
-              stats=stats)
+              stats=stats, threads=threads)
     return stats, history
 
 
@@ -165,9 +166,9 @@ def at_report_times(history):
             "corner_stretch": [history["corner_stretch"][i] for i in index]}
 
 
-def _threads_of_steps(p):
-    """The threads that the steps of ``p`` ran on (gelsurf.stepping's choice)."""
-    with stepping._threads(p):
+def _threads_of_steps(p, threads=None):
+    """The threads that the steps of ``p`` ran on (gelsurf.stepping's choice, or ``threads``)."""
+    with stepping._threads(p, threads):
         return ng.GetNumThreads()  # 1 outside a TaskManager
 
 
@@ -220,8 +221,6 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
         time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False, growth=1.0):
     """The benchmark: the record written to JSON."""
-    if threads is not None:  # every step on that many threads, whatever its size (gelsurf.stepping sets them)
-        stepping.THREADS = threads
     started = time.perf_counter()
     p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,
                 time_tolerance=time_tolerance, native_code=native_code)
@@ -233,7 +232,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
             print(f"  t = {q.time:7.1f} s  V/L^3 = {q.volume() / SIDE**3:.5f}  "
                   f"wall {time.perf_counter() - t0:6.1f} s", file=sys.stderr, flush=True)
 
-    stats, history = swell(p, dt=dt, on_step=report, growth=growth)
+    stats, history = swell(p, dt=dt, on_step=report, growth=growth, threads=threads)
     wall, u1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF)
     split = time_split(wall, stats)  # Newton's own timers, as the scenarios' timings.json
     on_grid = [i for i, t in enumerate(history["t_s"]) if abs(t / dt - round(t / dt)) < 1e-9]
@@ -259,7 +258,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "user_time_s": u1.ru_utime - u0.ru_utime, "system_time_s": u1.ru_stime - u0.ru_stime,
         "time_split_s": split,
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "threads": _threads_of_steps(p), "cores": os.cpu_count(),
+        "threads": _threads_of_steps(p, threads), "cores": os.cpu_count(),
         "final_volume_ratio": history["volume_ratio"][-1], "final_corner_stretch": history["corner_stretch"][-1],
         "equilibrium_volume_ratio": equilibrium_volume_ratio(peer_model=peer_model),
         "peer_final_volume_ratio": "about 4.3-4.5",

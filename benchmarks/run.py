@@ -27,6 +27,7 @@ from pathlib import Path
 from gelsurf import parallel
 from gelsurf.config import load_config
 from gelsurf.output import ResultDir, write_json
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 from gelsurf.stepping import SPLIT
 
@@ -58,7 +59,7 @@ def run_case(name, mesh):
     try:
         started = time.perf_counter()
         with ResultDir(tmp / "out") as out:
-            summary = scenario.run(config, out, mesh)
+            summary = scenario.run(config, out, RunOptions(mesh=mesh))
             out.complete(summary)
         wall = time.perf_counter() - started
         timings = parallel.on_root(lambda: json.loads((out.path / "timings.json").read_text()))

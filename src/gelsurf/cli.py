@@ -1,7 +1,8 @@
 """Command line: ``gelsurf equilibrium``, ``gelsurf bilayer``, ``gelsurf run SCENARIO``
 (one run, or with ``--sweep KEY=V1,V2,...`` one run per value; ``--resume DIR``
-continues an interrupted run from its checkpoint), ``gelsurf status DIR`` (what became
-of the runs in a result folder).
+continues an interrupted run from its checkpoint), ``gelsurf design SCENARIO``, ``gelsurf
+status DIR`` (what became of the runs in a result folder).  This module parses and prints;
+runs are made by :mod:`gelsurf.runner`, designs by :mod:`gelsurf.design`.
 
 Every user error (a :class:`GelsurfError`, or bad usage) ends with one line
 ``gelsurf: error: <message>`` on stderr and exit status 2.  A run stopped by SIGINT
@@ -13,21 +14,17 @@ traceback (exit 1).
 from __future__ import annotations
 
 import argparse
-import contextlib
-import difflib
-import importlib
 import json
 import sys
 import traceback
 from pathlib import Path
 
-from . import checkpoint, native, parallel, solvers, stepping
-from .checkpoint import Checkpoints, Interrupted
-from .config import Field, Schema, load_raw, parse_override
+from . import checkpoint, parallel, runner, solvers, stepping
+from .checkpoint import Interrupted
+from .config import Field, Schema, load_raw
 from .errors import ConfigError, GelsurfError
-from .output import SUMMARY, ResultDir, to_jsonable
-
-MESH_LEVELS = ("coarse", "default", "fine")
+from .output import to_jsonable
+from .runner import MESH_LEVELS, RunOptions
 
 # Flags of the algebraic commands, checked like configuration keys (paper, table tabparam1).
 _FLAGS = {
@@ -162,203 +159,18 @@ def _cmd_bilayer(args) -> int:
     return 0
 
 
-def _scenario(name: str):
-    """The registered scenario ``name`` (registry: ``gelsurf.scenarios.SCENARIOS``)."""
-    try:
-        registry = importlib.import_module("gelsurf.scenarios").SCENARIOS
-    except ModuleNotFoundError as err:
-        if err.name != "gelsurf.scenarios":
-            raise
-        raise GelsurfError("no scenarios are installed (module gelsurf.scenarios is missing)") from None
-    if name not in registry:
-        close = difflib.get_close_matches(name, list(registry), n=1)
-        hint = f"did you mean '{close[0]}'? " if close else ""
-        raise GelsurfError(f"unknown scenario '{name}'; {hint}available: {', '.join(sorted(registry)) or 'none'}")
-    return registry[name]
-
-
-def _run_one(scenario, raw: dict, config: dict, path, args, saved=None) -> dict:
-    """Run ``scenario`` once into the ResultDir ``path``, continuing from ``saved`` (a
-    :func:`checkpoint.latest` result) if given; returns its summary.json contents.  A
-    resumable scenario checkpoints every ``args.checkpoint_every`` steps and stops cleanly
-    on SIGINT/SIGTERM (status "partial")."""
-    info = {"scenario": scenario.name, "mesh_level": args.mesh, "parameters": raw}
-    if parallel.ranks() > 1:
-        info["mpi_ranks"] = parallel.ranks()
-        info["mpi_linear_solver"] = solvers.choose(None, 0)
-    resumable = getattr(scenario, "resumable", False)
+def _options(args) -> RunOptions:
+    """The :class:`RunOptions` of ``gelsurf run``'s flags (a flag left out: its default)."""
     every = checkpoint.DEFAULT_EVERY if args.checkpoint_every is None else args.checkpoint_every
-    with ResultDir(path, force=args.force, resume=saved is not None,
-                   info=dict(info, resumed_from=saved[0]["where"]) if saved else info) as out:
-        if saved:
-            out.files = list(saved[0]["files"])
-        if resumable:
-            out.checkpoints = Checkpoints(out, dict(info, checkpoint_every=every), saved)
-        try:
-            with out.checkpoints.catch_signals() if resumable else contextlib.nullcontext():
-                summary = scenario.run(config, out, args.mesh)
-        except Interrupted as stop:
-            out.partial(**stop.summary)
-            raise
-        out.complete(summary)
-    if resumable:
-        out.checkpoints.remove()
-    if parallel.is_root():
-        print(f"gelsurf: {scenario.name} complete, results in {out.path}")
-    return json.loads((out.path / SUMMARY).read_text())
-
-
-def _flat(data: dict, prefix: str = "") -> dict:
-    """A nested configuration as {dotted key: value}."""
-    flat = {}
-    for key, value in data.items():
-        flat.update(_flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {prefix + key: value})
-    return flat
-
-
-def _resume(scenario, args) -> int:
-    """``run SCENARIO --resume DIR``: continue the run in DIR from its newest usable
-    checkpoint, with the configuration recorded there (a --config, --set, --mesh or
-    --checkpoint-every given must agree with it)."""
-    folder = Path(args.resume)
-    if args.sweep:
-        raise ConfigError("--resume continues one run, not a --sweep: resume each of the sweep's runs "
-                          "(--resume DIR/KEY=VALUE)")
-    if args.out is not None and Path(args.out).resolve() != folder.resolve():
-        raise ConfigError(f"--resume {folder} continues the run in {folder}: leave out --out {args.out}")
-    if not getattr(scenario, "resumable", False):
-        raise ConfigError(f"scenario '{scenario.name}' writes no checkpoints, so it cannot be resumed")
-    if not folder.is_dir():
-        raise ConfigError(f"--resume {folder}: no such result folder")
-    meta, content, name, problems = checkpoint.latest(folder)
-    for problem in problems:  # under MPI each rank's own files
-        print(f"gelsurf: warning: {problem}; resuming from {folder / name}", file=sys.stderr)
-    run = meta["run"]
-    if run["scenario"] != scenario.name:
-        raise ConfigError(f"--resume {folder}: it holds a '{run['scenario']}' run, not '{scenario.name}'")
-    for flag, given, recorded in (("--mesh", args.mesh, run["mesh_level"]),
-                                  ("--checkpoint-every", args.checkpoint_every, run["checkpoint_every"])):
-        if given is not None and given != recorded:
-            raise ConfigError(f"--resume {folder}: the run was started with {flag} {recorded}, not {given}")
-    raw = run["parameters"]
-    if args.config is not None or args.set:
-        given, recorded = _flat(load_raw(scenario.schema, args.config, args.set)), _flat(raw)
-        for key in sorted(set(given) | set(recorded)):
-            if given.get(key) != recorded.get(key):
-                raise ConfigError(f"--resume {folder}: {key} = {given.get(key)!r} differs from the run's "
-                                  f"{key} = {recorded.get(key)!r}; resume without --config and --set to continue "
-                                  f"with the recorded configuration")
-    args.mesh, args.checkpoint_every = run["mesh_level"], run["checkpoint_every"]
-    _run_one(scenario, raw, scenario.schema.parse(raw), folder, args, (meta, content, name))
-    return 0
-
-
-def _sweep_values(text: str) -> tuple[str, list]:
-    """``"KEY=V1,V2,..."`` -> (KEY, values).  Each Vi is read like a ``--set`` value (a TOML
-    literal, else a plain string); the list is split on the commas outside quotes and brackets,
-    so ``s='a,b',"c"`` and ``t=[1,2],[3]`` give two values each."""
-    key, sep, rest = text.partition("=")
-    key = key.strip()
-    if not sep or not key:
-        raise ConfigError(f"--sweep {text!r}: expected KEY=V1,V2,..., e.g. --sweep body.G=1e4,2e4")
-    parts, start, depth, quote, escaped = [], 0, 0, None, False
-    for i, ch in enumerate(rest):
-        if quote:  # inside '...' or "..." (where a backslash escapes the next character)
-            if escaped:
-                escaped = False
-            elif ch == "\\" and quote == '"':
-                escaped = True
-            elif ch == quote:
-                quote = None
-        elif ch in "'\"":
-            quote = ch
-        elif ch in "[{":
-            depth += 1
-        elif ch in "]}":
-            depth = max(depth - 1, 0)
-        elif ch == "," and depth == 0:
-            parts.append(rest[start:i].strip())
-            start = i + 1
-    parts.append(rest[start:].strip())
-    if parts == [""]:
-        raise ConfigError(f"--sweep {key}: give at least one value, e.g. --sweep {key}=V1,V2")
-    if "" in parts:
-        raise ConfigError(f"--sweep {key}={rest}: empty value in the list")
-    return key, [parse_override(f"{key}={part}")[1] for part in parts]
-
-
-def _sweep(scenario, args, key: str, values: list) -> int:
-    """Run ``scenario`` once per value of ``key`` (applied after the ``--set`` overrides), each
-    into its own ResultDir ``DIR/KEY=VALUE/``.  ``DIR`` is a ResultDir too: its summary.json holds
-    ``"sweep"`` and ``"runs"`` (each run's status and its summary without "parameters") and whatever
-    ``scenario.combine(runs, out)`` returns.  Every value is checked before anything runs.  A run
-    that fails for a reason of its own (a GelsurfError: it does not converge, its supply is not
-    taken up) is listed with status "failed" and its reason, and the others still run; the sweep
-    is then failed, names those runs, and is not combined.  Anything else (a bug, an interrupt)
-    stops the sweep at once, marks it failed naming the value, and propagates."""
-    schema: Schema = scenario.schema
-    plans = []  # (checked value, folder name, raw, config)
-    for value in values:
-        raw = load_raw(schema, args.config, [*args.set, (key, value)])
-        config = schema.parse(raw)
-        checked = schema.field(key).check(value, key)
-        label = ("true" if value else "false") if isinstance(value, bool) else str(value)
-        name = f"{key}={label}".translate(str.maketrans({"/": "_", "\\": "_", "\0": "_", "'": "", '"': ""}))
-        if any(checked == p[0] or name == p[1] for p in plans):
-            raise ConfigError(f"--sweep {key}: value {label} is given twice")
-        plans.append((checked, name, raw, config))
-    if not plans:
-        raise ConfigError(f"--sweep {key}: give at least one value")
-    out_dir = Path(args.out or f"{scenario.name}-output")
-    runs: list[dict] = []  # shared with the summary, so a failed sweep still lists the runs done
-    info = {"scenario": scenario.name, "mesh_level": args.mesh,
-            "sweep": {"key": key, "values": [p[0] for p in plans]}, "runs": runs}
-    with ResultDir(out_dir, force=args.force, info=info) as out:
-        for value, name, raw, config in plans:
-            try:
-                summary = _run_one(scenario, raw, config, out_dir / name, args)
-            except GelsurfError as err:
-                runs.append({"value": value, "directory": name, "status": "failed", "reason": str(err)})
-                if parallel.is_root():
-                    print(f"gelsurf: run {name} failed: {err}", file=sys.stderr)
-                continue
-            except BaseException as err:
-                reason = (str(err) if isinstance(err, Interrupted) else "interrupted"
-                          if isinstance(err, KeyboardInterrupt) else f"{type(err).__name__}: {err}")
-                out.fail(f"run {name} failed: {reason}")
-                raise
-            runs.append({"value": value, "directory": name, "status": "complete", **{
-                k: v for k, v in summary.items() if k not in ("parameters", "status", "value", "directory")}})
-        if failed := [r["directory"] for r in runs if r["status"] == "failed"]:
-            which = f"{len(failed)} of {len(runs)} runs failed"
-            out.fail(f"{which}: {', '.join(failed)}")
-            raise GelsurfError(f"sweep over {key}: {which} ({', '.join(failed)}; each one's reason is in its "
-                               f"summary.json), results in {out.path}")
-        combine = getattr(scenario, "combine", None)
-        out.complete(dict((combine(runs, out) if combine else None) or {}))
-    if parallel.is_root():
-        print(f"gelsurf: {scenario.name} sweep over {key} complete ({len(runs)} runs), results in {out.path}")
-    return 0
+    return RunOptions(mesh=args.mesh or "default", solver=args.solver, native_code=args.native_code,
+                      threads=args.threads, checkpoint_every=every, force=args.force)
 
 
 def _cmd_run(args) -> int:
-    """``gelsurf run``: with ``--solver``, the scenario's problems take that linear solver (the
-    module default :data:`gelsurf.solvers.DEFAULT`), with ``--native-code`` machine-code forms
-    (:data:`gelsurf.native.DEFAULT`), with ``--threads`` that many threads for every step
-    (:data:`gelsurf.stepping.THREADS`); all restored afterwards."""
+    """``gelsurf run``: one run, a sweep (``--sweep``, or the scenario's default sweep) or the
+    continuation of a run (``--resume``), by :mod:`gelsurf.runner` with the flags' RunOptions."""
     parallel.check_launch()
-    defaults = solvers.DEFAULT, native.DEFAULT, stepping.THREADS
-    solvers.DEFAULT = args.solver or defaults[0]
-    native.DEFAULT = args.native_code or defaults[1]
-    stepping.THREADS = args.threads or defaults[2]
-    try:
-        return _cmd_run_with(args)
-    finally:
-        solvers.DEFAULT, native.DEFAULT, stepping.THREADS = defaults
-
-
-def _cmd_run_with(args) -> int:
-    scenario = _scenario(args.scenario)
+    scenario = runner.find_scenario(args.scenario)
     schema: Schema = scenario.schema
     default = getattr(scenario, "default_sweep", None)
     if args.help_config:
@@ -371,18 +183,24 @@ def _cmd_run_with(args) -> int:
         return 0
     if args.solver or parallel.ranks() > 1:  # refused before the result folder is made; PETSc, if
         solvers.choose(args.solver, 0)      # chosen, is initialised on every rank at once
+    options = _options(args)
     if args.resume is not None:
-        return _resume(scenario, args)
-    args.mesh = args.mesh or "default"
+        folder = Path(args.resume)
+        if args.sweep:
+            raise ConfigError("--resume continues one run, not a --sweep: resume each of the sweep's runs "
+                              "(--resume DIR/KEY=VALUE)")
+        if args.out is not None and Path(args.out).resolve() != folder.resolve():
+            raise ConfigError(f"--resume {folder} continues the run in {folder}: leave out --out {args.out}")
+        runner.resume(scenario, folder, options, config_file=args.config, overrides=args.set, mesh=args.mesh,
+                      checkpoint_every=args.checkpoint_every)
+        return 0
     if len(args.sweep) > 1:
         raise ConfigError("give --sweep once: a sweep varies one key")
-    if args.sweep:
-        return _sweep(scenario, args, *_sweep_values(args.sweep[0]))
-    # The default sweep, unless the user fixed its key with --set: then one run, as asked.
-    if default and default[0] not in (parse_override(text)[0] for text in args.set):
-        return _sweep(scenario, args, default[0], list(default[1]))
-    raw = load_raw(schema, args.config, args.set)
-    _run_one(scenario, raw, schema.parse(raw), args.out or f"{scenario.name}-output", args)
+    planned = runner.sweep_values(args.sweep[0]) if args.sweep else runner.default_sweep(scenario, args.set)
+    if planned:
+        runner.sweep(scenario, *planned, args.out, options, config_file=args.config, overrides=args.set)
+        return 0
+    runner.run(scenario, load_raw(schema, args.config, args.set), args.out, options)
     return 0
 
 

@@ -14,7 +14,6 @@ or the scan of a single key).
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import csv
 import json
@@ -31,6 +30,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from . import runner
 from .checkpoint import Interrupted, config_hash
 from .config import load_raw
 from .errors import ConfigError, GelsurfError
@@ -198,15 +198,13 @@ def objective(scenario, name, target_path=None):
 def _evaluate_run(scenario_name, mesh, raw, folder):
     """Run one evaluation of ``scenario_name`` into ``folder``, its progress into ``folder``.log
     (in this process or a worker): (its summary or None, None or why it failed, its wall time)."""
-    from .cli import _run_one, _scenario
-
-    started, scenario, folder = time.perf_counter(), _scenario(scenario_name), Path(folder)
-    args = argparse.Namespace(mesh=mesh, force=True, checkpoint_every=0)
+    started, scenario, folder = time.perf_counter(), runner.find_scenario(scenario_name), Path(folder)
+    options = runner.RunOptions(mesh=mesh, force=True, checkpoint_every=0)
     folder.parent.mkdir(parents=True, exist_ok=True)
     with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
             contextlib.redirect_stderr(log):
         try:
-            summary, error = _run_one(scenario, raw, scenario.schema.parse(raw), folder, args), None
+            summary, error = runner.run(scenario, raw, folder, options), None
         except GelsurfError as err:  # a configuration the run refuses, too, is a bad point
             summary, error = None, str(err)
         except Interrupted as stop:
@@ -430,8 +428,6 @@ def _start(text):
 
 def run(args):
     """``gelsurf design``: the design asked for by ``args`` (or the one in ``--resume DIR``)."""
-    from .cli import _scenario
-
     if args.resume is not None:
         out = Path(args.resume)
         if not (out / REQUEST).exists():
@@ -451,7 +447,7 @@ def run(args):
                    "config": str(Path(args.config).resolve()) if args.config else None,
                    "set": args.set, "mesh": args.mesh or "default", "budget": args.budget,
                    "start": dict(_start(text) for text in args.start), "method": args.method, "jobs": args.jobs}
-    scenario = _scenario(request["scenario"])
+    scenario = runner.find_scenario(request["scenario"])
     variables = [parse_vary(text, scenario.schema) for text in request["vary"]]
     goal = objective(scenario.name, request["objective"], request["target"])
     method = request["method"] or ("least-squares" if goal.residual else "powell")

@@ -18,9 +18,6 @@ import tempfile
 
 from .errors import ConfigError
 
-# GelProblem's default for ``native_code``; ``gelsurf run --native-code`` sets it.
-DEFAULT = False
-
 
 def _compiler_ready():
     """Put NGSolve's ``ngscxx`` (beside this Python's scripts, perhaps not on PATH in an

@@ -45,9 +45,6 @@ from .errors import ConfigError
 
 SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
 
-# The solver of problems that are not given one: the CLI's ``--solver`` sets it.
-DEFAULT = "auto"
-
 # "auto" takes the iterative path for 3-D problems of at least this many unknowns.  Measured on
 # the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py), per Newton iteration: the
 # iterative path is about as fast as UMFPACK up to ~4e4 DOFs and slower above (GMRES iterations
@@ -81,8 +78,9 @@ class LinearSolverFailure(Exception):
     """A linear solve that did not converge."""
 
 
-def check(name):
-    """``name`` if it is one of :data:`SOLVERS`, else a ConfigError naming the choices."""
+def check(name=None):
+    """``name`` if it is one of :data:`SOLVERS` (None: "auto"), else a ConfigError naming the choices."""
+    name = "auto" if name is None else name
     if name not in SOLVERS:
         raise ConfigError(f"solver = {name!r} is not one of {', '.join(map(repr, SOLVERS))}")
     return name
@@ -90,10 +88,11 @@ def check(name):
 
 def choose(name, ndof, dim=3):
     """"direct", "iterative" or "petsc-mumps" for a problem of ``ndof`` unknowns on a ``dim``-D
-    mesh.  Under MPI "auto" is "petsc-mumps" where PETSc is installed (the tangent factorised
-    in parallel, docs/mpi.md), else "direct" (UMFPACK on the matrix gathered to rank 0); the
-    iterative path's preconditioner works on serial matrices only."""
-    name = check(DEFAULT if name is None else name)
+    mesh by ``name``, one of :data:`SOLVERS` (None: "auto").  Under MPI "auto" is "petsc-mumps"
+    where PETSc is installed (the tangent factorised in parallel, docs/mpi.md), else "direct"
+    (UMFPACK on the matrix gathered to rank 0); the iterative path's preconditioner works on
+    serial matrices only."""
+    name = check(name)
     if name == "petsc-mumps" and _petsc() is None:
         raise ConfigError("solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc "
                           "(docs/mpi.md: make test-petsc, or the site's PETSc on a cluster)")
@@ -456,11 +455,12 @@ class _PetscSolve(_ShapedLikeK):
 
 
 def make(name, problem):
-    """The linear solver object for ``problem`` by ``name`` (see :func:`choose`); a compressible
-    body (whose concentration field the block preconditioner does not know) is solved directly."""
+    """The linear solver object for ``problem`` by ``name`` (None: "auto", see :func:`choose`); a
+    compressible body (whose concentration field the block preconditioner does not know) is solved
+    directly."""
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
     if kind == "iterative" and getattr(problem, "compressible", False):
-        if check(DEFAULT if name is None else name) == "iterative":
+        if check(name) == "iterative":
             raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; "
                               "a compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
         kind = "direct"

@@ -26,44 +26,21 @@ class StepTooLarge(Exception):
         self.error, self.factor = error, factor
 
 
-# Steps of problems with at least this many unknowns run inside ng.TaskManager() (2 threads
-# on this 2-core machine); smaller ones run sequentially.  Measured with GelProblem on
-# structured boxes: one backward-Euler step (3-4 Newton iterations, one BLAS thread inside
-# Newton), the TaskManager entered around it as integrate() does; min of 5-7 interleaved
-# repeats, on the shared machine as found ("idle": load ~1.5 including the benchmark) and
-# with one core kept busy by a spinning process ("busy"):
-#     tets   ndof   idle: seq -> threaded      busy: seq -> threaded
-#       48    402     88 ->    78 ms  x0.89     103 ->   337 ms  x3.3
-#      108    783    208 ->   150 ms  x0.72     198 ->   824 ms  x4.2
-#      384   2312    436 ->   352 ms  x0.81     566 ->   992 ms  x1.75
-#      750   4209   1222 ->   911 ms  x0.75    1286 ->  1722 ms  x1.34
-#     1080   5871   1901 ->  1307 ms  x0.69    1682 ->  2103 ms  x1.25
-#     2058  10637   4405 ->  3107 ms  x0.71    4248 ->  4276 ms  x1.01
-#     3072  15468   8316 ->  7121 ms  x0.86   10029 ->  8771 ms  x0.87
-#     4800  23580  15851 -> 12671 ms  x0.80   14620 -> 13344 ms  x0.91
-# AssembleLinearization alone (min of 9): idle 108 tets 24.5 -> 18.0 ms, 1080: 267 -> 170 ms,
-# 4800: 1293 -> 686 ms; busy 32.4 -> 99.2 ms, 341 -> 345 ms, 1341 -> 1035 ms.  So from
-# ~10 000 DOFs threading never loses; below, it gains 10-30 % on an idle machine but loses
-# 1.2-4x as soon as another process holds a core.  (Keeping one TaskManager open across
-# steps does not help: busy, 402 DOFs 64 -> 552 ms.  Before Newton limited BLAS to one
-# thread, OpenBLAS's spinning threads made small threaded steps ~0.5 s slower even idle.)
+# Steps of problems with at least this many unknowns run inside ng.TaskManager(), smaller ones
+# sequentially: below it threads gain little, and lose badly on a busy machine (BENCHMARKS.md).
 TASK_MANAGER_MIN_DOFS = 10_000
 
-# Threads for every step whatever its size (1: sequential), or None: by TASK_MANAGER_MIN_DOFS.
-# ``gelsurf run --threads N`` sets it.  The peer's cube on 5^3 boxes (4 425 DOFs), 2 threads:
-# 44 -> 26 s on the idle machine, 38 -> 60 s with a core kept busy (benchmarks/gel2_cube.py).
-THREADS = None
 
-
-def _threads(problem):
-    """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns (or as
-    :data:`THREADS` says), else nothing.  The results are the same bit for bit."""
+def _threads(problem, threads=None):
+    """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns, else nothing;
+    ``threads`` (1: sequential), if given, sets the threads of every step whatever its size.
+    The results are the same bit for bit."""
     space = getattr(problem, "space", None)
-    threaded = getattr(space, "ndof", 0) >= TASK_MANAGER_MIN_DOFS if THREADS is None else THREADS > 1
+    threaded = getattr(space, "ndof", 0) >= TASK_MANAGER_MIN_DOFS if threads is None else threads > 1
     if not threaded:
         return contextlib.nullcontext()
-    if THREADS is not None:
-        ng.SetNumThreads(THREADS)
+    if threads is not None:
+        ng.SetNumThreads(threads)
     return ng.TaskManager()
 
 
@@ -143,7 +120,7 @@ def _easy(problem, iterations, control):
 
 
 def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
-              stats=None, checkpoint=None):
+              stats=None, checkpoint=None, threads=None):
     """Advance ``problem`` from its current time to ``t_end`` landing exactly on every time
     in ``stops`` (output times, history breakpoints) and on every time in ``restarts``,
     after which dt starts again from ``control.dt_initial`` (a jump in the data).
@@ -151,7 +128,8 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
     for one-line progress reports (or None).  ``checkpoint`` (a
     :class:`gelsurf.checkpoint.Hook`) is called with the stepping state at the start and
     after every accepted step (after ``on_step``); its ``stepping``, if not None, is such
-    a state to continue from."""
+    a state to continue from.  ``threads``: the threads of every step (1: sequential), or None:
+    all cores from :data:`TASK_MANAGER_MIN_DOFS` unknowns on, sequential below."""
     saved = getattr(checkpoint, "stepping", None)
     if saved is not None:  # a resumed run: the same targets, dt and counts as when it was saved
         stats, dt, first = RunStats(**saved["stats"]), saved["dt"], saved["target"]
@@ -176,7 +154,7 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
                 step = target - problem.time
             clocks = _clocks(problem)
             try:
-                with _threads(problem):
+                with _threads(problem, threads):
                     iterations = problem.advance(step)
             except (NewtonFailure, StepTooLarge) as why:
                 _add_seconds(stats, clocks)

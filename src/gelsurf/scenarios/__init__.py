@@ -1,5 +1,6 @@
-"""Registered scenarios of ``gelsurf run SCENARIO``: each has ``name``, ``schema`` and
-``run(config, out, mesh_level) -> summary``."""
+"""Registered scenarios of ``gelsurf run SCENARIO``: each is a :class:`~.base.Scenario`, with
+``name``, ``schema`` and ``run(config, out, options) -> summary`` (``options``: the
+:class:`gelsurf.runner.RunOptions` of the run)."""
 
 from . import bilayer_comparison, crawler, drug_release, free_swelling, model, spreading
 

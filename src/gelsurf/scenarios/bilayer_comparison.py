@@ -47,6 +47,7 @@ from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate
 from . import beam_axis, plots
+from .base import Scenario
 from .common import CRAWLER_BEAM_SECTIONS, crawler_beam_fields, crawler_reference_stretches
 
 MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
@@ -114,16 +115,17 @@ def _path(setup):
     return PiecewiseLinear(tuple(times), tuple(values)), ends
 
 
-def _problem(setup, model, level):
+def _problem(setup, model, options):
     cfg = setup.cfg
     b, c, beam = cfg["body"], cfg["coating"], cfg["beam"]
     L, width, h0, beta = beam["length"], beam["width"], beam["height"], beam["beta"]
-    maxh = MESH_MAXH[level] * h0 / 2e-3
+    maxh = MESH_MAXH[options.mesh] * h0 / 2e-3
     body = BodyMaterial(G=b["G"], lambda_o=setup.lambda_o, D=b["D"], omega=b["omega"], chi=ConstantChi(b["chi"]))
     bcs = [Symmetry("posterior", "x"), Symmetry("side_front", "y"), EdgeSupport("contact_anterior", "z"),
            Bath(BATH_FACES, Constant(cfg["bath"]["mu_e"]))]
     history, ends = _path(setup)
-    common = dict(temperature=history, mu_initial=cfg["bath"]["mu_e"])
+    common = dict(temperature=history, mu_initial=cfg["bath"]["mu_e"], solver=options.solver,
+                  native_code=options.native_code)
     if model == "full3d":
         mesh = geometry.beam_bilayer(L / 2, width / 2, h0, beta * h0, maxh=maxh)
         layer = BodyMaterial(G=c["Gs"], lambda_o=setup.lambda_so, D=b["D"], omega=b["omega"], chi=setup.chi_s_law)
@@ -142,12 +144,12 @@ def axis_stretch_and_curvature(problem, z_axis, length, samples=41):
     return beam_axis.stretch_and_curvature(X, x, z, mirrored=True)
 
 
-def _solve(setup, model, level, ck=None, finished=None):
+def _solve(setup, model, options, ck=None, finished=None):
     """The FE model's (Lambda_o, kappa) at every chi_s, with its size and cost.  ``ck``: the
     run's Checkpoints or None; ``finished``: the results and costs of the models solved before
     (see :func:`_model_state`), kept in each checkpoint."""
     started = time.perf_counter()
-    problem, z_axis, ends = _problem(setup, model, level)
+    problem, z_axis, ends = _problem(setup, model, options)
     length = setup.cfg["beam"]["length"]
     results = []
 
@@ -164,7 +166,7 @@ def _solve(setup, model, level, ck=None, finished=None):
                    model=model) if ck else None
     span = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
     stats = integrate(problem, ends[-1], StepControl(dt_initial=span / 4, dt_max=span / 2), stops=ends,
-                      on_step=record, progress=sys.stderr, checkpoint=hook)
+                      on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
     cost = {"elements": parallel.mesh_size(problem.mesh)["elements"], "dofs": problem.space.ndofglobal, "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
             "tangent_assemblies": stats.tangent_assemblies, "wall_time_s": time.perf_counter() - started}
@@ -177,13 +179,12 @@ def _model_state(solved):
     return {"results": [tuple(r) for r in results], "cost": dict(cost)}
 
 
-@dataclass(frozen=True)
-class BilayerComparison:
-    name: str = "bilayer-comparison"
-    schema: Schema = SCHEMA
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class BilayerComparison(Scenario):
+    name = "bilayer-comparison"
+    schema = SCHEMA
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         started = time.perf_counter()
         setup = _setup(cfg)
         b, c, beam = cfg["body"], cfg["coating"], cfg["beam"]
@@ -200,7 +201,7 @@ class BilayerComparison:
             if restored:
                 solved[m] = ([tuple(r) for r in saved[m]["results"]], dict(saved[m]["cost"]))
             else:
-                solved[m] = _solve(setup, m, mesh_level, ck, finished)
+                solved[m] = _solve(setup, m, options, ck, finished)
             if ck:
                 finished[m] = _model_state(solved[m])
                 following = models[k + 1] if k + 1 < len(models) else None
@@ -226,7 +227,7 @@ class BilayerComparison:
             "lambda_o": setup.lambda_o,
             "lambda_so": setup.lambda_so,
             "bath_mu_e": cfg["bath"]["mu_e"],
-            "mesh": {"level": mesh_level, **{m: {"elements": cost["elements"]} for m, (_, cost) in solved.items()}},
+            "mesh": {"level": options.mesh, **{m: {"elements": cost["elements"]} for m, (_, cost) in solved.items()}},
             "models": {m: cost for m, (_, cost) in solved.items()},
             "dofs": {m: cost["dofs"] for m, (_, cost) in solved.items()},
             "steps": {m: cost["steps"] for m, (_, cost) in solved.items()},

@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import ngsolve as ng
@@ -41,6 +40,7 @@ from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import beam_axis, plots
+from .base import Scenario
 from .common import CRAWLER_BEAM_SECTIONS, crawler_beam_fields, crawler_reference_stretches
 from .fields import FieldWriter
 
@@ -83,15 +83,14 @@ SCHEMA = Schema(
 )
 
 
-@dataclass(frozen=True)
-class Crawler:
-    name: str = "crawler"
-    schema: Schema = SCHEMA
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class Crawler(Scenario):
+    name = "crawler"
+    schema = SCHEMA
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         started = time.perf_counter()
-        problem, temperature = _problem(cfg, mesh_level)
+        problem, temperature = _problem(cfg, options)
         beam, cyc = cfg["beam"], cfg["cycle"]
         L, tau = beam["length"], cyc["period"]
         z_axis = beam["height"] / 2 - (beam["beta"] * beam["height"] if problem.membranes else 0.0)  # mid-height
@@ -141,7 +140,7 @@ class Crawler:
         stops = [tau * (k + s) for k in range(cyc["count"]) for s in (0.25, 0.5, 0.75, 1.0)]
         dt = tau / cyc["steps"]
         stats = integrate(problem, tau * cyc["count"], StepControl(dt_initial=dt, dt_max=dt), stops=stops,
-                          on_step=record, progress=sys.stderr, checkpoint=hook)
+                          on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
 
         middle = (np.array(series["x_p_m"]) + np.array(series["x_a_m"])) / 2  # between the contact edges
         ends = [int(np.argmin(abs(np.array(series["t_over_tau"]) - k))) for k in range(cyc["count"] + 1)]
@@ -173,7 +172,7 @@ class Crawler:
                          "viscosity_N_s_per_m2": problem.contacts.edges[0].friction.viscosity,
                          "active_set_passes": problem.contacts.switches},
             "period_s": tau,
-            "mesh": {"level": mesh_level, **parallel.mesh_size(problem.mesh)},
+            "mesh": {"level": options.mesh, **parallel.mesh_size(problem.mesh)},
             "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
@@ -183,7 +182,7 @@ class Crawler:
         }
 
 
-def _problem(cfg, level):
+def _problem(cfg, options):
     """The crawler on the half-width beam (membrane or layer model), and its T history."""
     b, c, beam, cyc, fr = cfg["body"], cfg["coating"], cfg["beam"], cfg["cycle"], cfg["friction"]
     L, h0, beta, mu_e = beam["length"], beam["height"], beam["beta"], cfg["bath"]["mu_e"]
@@ -202,8 +201,8 @@ def _problem(cfg, level):
     bcs = ([Symmetry("side_front", "y"), Bath(BATH_FACES, Constant(mu_e))]
            + [EdgeSupport(edge, "z") for edge in EDGES.values()]
            + [DirectionalFriction(edge, fr["forward"], fr["backward"], viscosity=viscosity) for edge in EDGES.values()])
-    maxh = MESH_MAXH[level] * h0 / 2e-3
-    common = dict(temperature=temperature, mu_initial=mu_e)
+    maxh = MESH_MAXH[options.mesh] * h0 / 2e-3
+    common = dict(temperature=temperature, mu_initial=mu_e, solver=options.solver, native_code=options.native_code)
     if cfg["model"]["coating"] == "layer":
         mesh = geometry.beam_bilayer(L, beam["width"] / 2, h0, beta * h0, maxh=maxh)
         layer = BodyMaterial(G=c["Gs"], lambda_o=lambda_so, D=b["D"], omega=b["omega"], chi=chi_s)

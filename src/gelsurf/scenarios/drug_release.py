@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from typing import NamedTuple
 
 import numpy as np
@@ -34,6 +34,7 @@ from ..problem import GelProblem
 from ..solute import Solute
 from ..stepping import RunStats, StepControl, integrate, time_split
 from . import plots
+from .base import Scenario
 from .common import body_fields, body_material, coating, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
@@ -112,8 +113,9 @@ def _mesh_and_symmetry(cfg, level):
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
 
 
-def _problem(cfg, mesh, symmetry, temperature):
-    """The coated disk in its bath (mu_e from body.lambda_o, SPEC §2.2), carrying the drug."""
+def _problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False):
+    """The coated disk in its bath (mu_e from body.lambda_o, SPEC §2.2), carrying the drug
+    (``solver``, ``native_code``: GelProblem's)."""
     m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
     body = body_material(cfg["body"])
@@ -124,7 +126,8 @@ def _problem(cfg, mesh, symmetry, temperature):
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
                          solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
-                         solute_scheme=cfg["time"]["solute_scheme"], **time_stepping(cfg))
+                         solute_scheme=cfg["time"]["solute_scheme"], solver=solver, native_code=native_code,
+                         **time_stepping(cfg))
     return problem
 
 
@@ -138,10 +141,10 @@ class Mode(NamedTuple):
     stats: object
 
 
-def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, ck=None, finished=None):
-    """Run one mode; ``ck``: the run's Checkpoints or None, ``finished``: the states of the
-    modes run before (see :func:`_mode_state`), kept in each checkpoint."""
-    problem = _problem(cfg, mesh, symmetry, temperature)
+def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, options, ck=None, finished=None):
+    """Run one mode with the run's ``options``; ``ck``: the run's Checkpoints or None, ``finished``:
+    the states of the modes run before (see :func:`_mode_state`), kept in each checkpoint."""
+    problem = _problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
     t_end = cfg["time"]["t_end"]
@@ -189,7 +192,7 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, ck=No
                    mode=name) if ck else None
     control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
     stats = integrate(problem, t_end, control, stops=stops, restarts=switches, on_step=record, progress=sys.stderr,
-                      checkpoint=hook)
+                      checkpoint=hook, threads=options.threads)
     return Mode(problem, series, snapshots, stats)
 
 
@@ -199,9 +202,9 @@ def _mode_state(mode):
             "stats": asdict(mode.stats)}
 
 
-def _restore_mode(cfg, mesh, symmetry, temperature, saved):
-    """A finished mode from its :func:`_mode_state`."""
-    problem = _problem(cfg, mesh, symmetry, temperature)
+def _restore_mode(cfg, mesh, symmetry, temperature, saved, options):
+    """A finished mode from its :func:`_mode_state`, its problem built with the run's ``options``."""
+    problem = _problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
     problem.restore_state(saved["problem"])
     return Mode(problem, saved["series"], saved["snapshots"], RunStats(**saved["stats"]))
 
@@ -210,23 +213,22 @@ def _at(series, hours):
     return float(np.interp(hours, series["t_h"], series["released_percent"]))
 
 
-@dataclass(frozen=True)
-class DrugRelease:
-    name: str = "drug-release"
-    schema: Schema = SCHEMA
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class DrugRelease(Scenario):
+    name = "drug-release"
+    schema = SCHEMA
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         started = time.perf_counter()
         histories = _histories(cfg)
-        mesh, symmetry = _mesh_and_symmetry(cfg, mesh_level)
+        mesh, symmetry = _mesh_and_symmetry(cfg, options.mesh)
         snapshot_hours = (6.0, 12.0, 24.0, 36.0)
         ck = getattr(out, "checkpoints", None)
         saved = ck.resumed["finished"] if ck and ck.resumed else {}
         results, finished = {}, {}  # finished: the states of the modes done, for the checkpoints
         for name, history in histories.items():
-            results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name]) if name in saved else
-                             _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, ck, finished))
+            results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name], options) if name in saved else
+                             _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, options, ck, finished))
             if ck:
                 finished[name] = _mode_state(results[name])
         o, w = cfg["onoff"], RATE_WINDOW_H
@@ -255,7 +257,7 @@ class DrugRelease:
             "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"].series, on_h),
                                   f"{o['T_off']:g}": js_delta(onoff, on_h)},
             "bath_mu_e": problem.mu_initial,
-            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh)},
+            "mesh": {"level": options.mesh, **parallel.mesh_size(mesh)},
             "dofs": problem.space.ndofglobal,
             "drug_dofs": problem.solutes[0].space.ndofglobal,
             "steps": {name: r.stats.steps for name, r in results.items()},

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,6 +25,7 @@ from ..linear_poroelasticity import consolidation_coefficient
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
+from .base import Scenario
 from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
                      time_tolerance_field)
 from .fields import FieldWriter
@@ -76,18 +76,17 @@ def _mesh_and_bcs(cfg, level):
     return mesh, sym, "top|rim", size
 
 
-@dataclass(frozen=True)
-class FreeSwelling:
-    name: str = "free-swelling"
-    schema: Schema = SCHEMA
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class FreeSwelling(Scenario):
+    name = "free-swelling"
+    schema = SCHEMA
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         started = time.perf_counter()
         b, T = cfg["body"], cfg["temperature"]["T"]
         chi0 = float(b["chi"](T))
         body = body_material(cfg["body"])
-        mesh, sym, bath_faces, length = _mesh_and_bcs(cfg, mesh_level)
+        mesh, sym, bath_faces, length = _mesh_and_bcs(cfg, options.mesh)
         props = dict(G=body.G, chi=chi0, omega=body.omega, T=T)
         mu0 = bath_potential(body.lambda_o, **props)
         mu1 = cfg["bath"]["mu_e"]
@@ -108,7 +107,7 @@ class FreeSwelling:
         membrane = coating(cfg["membrane"], bath_faces, mu0, T, body.omega) if coated else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"],
-                             **time_stepping(cfg))
+                             solver=options.solver, native_code=options.native_code, **time_stepping(cfg))
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])
@@ -133,7 +132,7 @@ class FreeSwelling:
 
         hook, saved = series_checkpoints(out, problem, series, inflow, fields, fields_base)
         stats = integrate(problem, t_end, StepControl(dt_initial=1e-3 * tau), stops=stops, on_step=record,
-                          progress=sys.stderr, checkpoint=hook)
+                          progress=sys.stderr, checkpoint=hook, threads=options.threads)
         fields.write(problem.time)
         out.write_csv("timeseries.csv", series)
         plots.free_swelling(series, tau, target, out, "free_swelling.png")
@@ -151,7 +150,7 @@ class FreeSwelling:
             "ramp_time_s": ramp,
             "t_end_s": t_end,
             "solvent_balance_error": abs(series["solvent"][-1] - inflow[0]) / max(abs(inflow[0]), 1e-300),
-            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh)},
+            "mesh": {"level": options.mesh, **parallel.mesh_size(mesh)},
             "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,

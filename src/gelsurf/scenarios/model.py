@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import ngsolve as ng
@@ -31,6 +30,7 @@ from ..mesh_files import UNITS, load_mesh
 from ..problem import GelProblem, reference_bath
 from ..stepping import StepControl, integrate, time_split
 from . import plots
+from .base import Scenario
 from ..solute import Solute
 from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
                      time_tolerance_field)
@@ -301,9 +301,10 @@ class Setup(NamedTuple):
     materials: dict
 
 
-def build(cfg):
+def build(cfg, *, solver=None, native_code=False):
     """The :class:`Setup` of a parsed model file: mesh, materials, conditions, membranes and
-    solutes checked against each other, and no rigid-body freedom left."""
+    solutes checked against each other, and no rigid-body freedom left (``solver``,
+    ``native_code``: GelProblem's)."""
     mesh = load_mesh(cfg["mesh"]["file"], unit=cfg["mesh"]["unit"], axisymmetric=cfg["mesh"]["axisymmetric"])
     materials = _materials(cfg, mesh)
     temperature = cfg["temperature"]["T"]
@@ -318,22 +319,22 @@ def build(cfg):
                          membrane=membranes, order=cfg["model"]["order"],
                          solutes=list(solutes.values()), solute_step=t["solute_step"],
                          solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
-                         **time_stepping(cfg))
+                         solver=solver, native_code=native_code, **time_stepping(cfg))
     if free := _free_motions(problem):
         raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): add symmetry or clamp "
                           f"conditions that remove it")
     return Setup(problem, solutes, materials)
 
 
-@dataclass(frozen=True)
-class Model:
-    name: str = "model"
-    schema: Schema = SCHEMA
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class Model(Scenario):
+    name = "model"
+    schema = SCHEMA
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
+        """Run the model file ``cfg`` (its mesh is its own: ``options.mesh`` is not used)."""
         started = time.perf_counter()
-        setup = build(cfg)
+        setup = build(cfg, solver=options.solver, native_code=options.native_code)
         problem, solutes, t = setup.problem, setup.solutes, cfg["time"]
         membranes = problem.membranes
         temperature, mesh = cfg["temperature"]["T"], problem.mesh
@@ -371,7 +372,7 @@ class Model:
         hook, resumed = series_checkpoints(out, problem, series, [0.0], fields, fields_base, written)
         control = StepControl(dt_initial=dt0, dt_max=t["dt_max"] or float("inf"))
         stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
-                          on_step=record, progress=sys.stderr, checkpoint=hook)
+                          on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {

@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import ngsolve as ng
@@ -48,6 +47,7 @@ from ..membrane import Membrane
 from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
+from .base import Scenario
 from .common import series_checkpoints, time_stepping, time_tolerance_field
 from .fields import FieldWriter
 
@@ -201,18 +201,17 @@ def _outrun(cfg, series, out, err):
          "absorbed_on_map": {"supply_duration_s": tau_map, "uptake_fraction": f_map}})
 
 
-@dataclass(frozen=True)
-class Spreading:
-    name: str = "spreading"
-    schema: Schema = SCHEMA
-    default_sweep: tuple = ("membrane.Ds_over_D", (1, 10, 100, 1000))
-    resumable: bool = True  # uses out.checkpoints (gelsurf.checkpoint)
+class Spreading(Scenario):
+    name = "spreading"
+    schema = SCHEMA
+    default_sweep = ("membrane.Ds_over_D", (1, 10, 100, 1000))
+    resumable = True  # uses out.checkpoints (gelsurf.checkpoint)
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         started = time.perf_counter()
         T, sup, g = cfg["temperature"]["T"], cfg["supply"], cfg["geometry"]
         body, membrane, mu_e = _materials(cfg)
-        mesh, bcs = _mesh(cfg, mesh_level)
+        mesh, bcs = _mesh(cfg, options.mesh)
         axisym = cfg["model"]["axisymmetric"]
         a, tau, H = sup["radius"], sup["duration"], g["thickness"]
         if not a < g["L"] / 2:
@@ -223,7 +222,8 @@ class Spreading:
         problem = GelProblem(mesh, body, bcs + [Flux("supply", supply)], axisymmetric=axisym,
                              temperature=Constant(T), mu_initial=mu_e, membrane=membrane,
                              newton_options={"update_tolerance": 1e-10,
-                                             "stall_factor": cfg["solver"]["stall_factor"]}, **time_stepping(cfg))
+                                             "stall_factor": cfg["solver"]["stall_factor"]},
+                             solver=options.solver, native_code=options.native_code, **time_stepping(cfg))
         volume = problem.integrate(1.0)  # the model's reference volume (quarter or section)
         disc_area = problem.integrate(1.0, boundary="supply")
         cs0 = fr.concentration(1.0, membrane.lambda_so, membrane.omega_s)
@@ -266,7 +266,7 @@ class Spreading:
         control = StepControl(dt_initial=1e-4 * tau, dt_max=tau / cfg["time"]["outputs"], dt_min=1e-6 * tau)
         try:
             stats = integrate(problem, tau, control, stops=stops, on_step=record, progress=sys.stderr,
-                              checkpoint=hook)
+                              checkpoint=hook, threads=options.threads)
         except ConvergenceError as err:  # the state is the last converged one: keep it, say why
             if not series["t"] or series["t"][-1] < problem.time:
                 sample(problem)
@@ -324,8 +324,8 @@ class Spreading:
             "J_bottom_axis": float(J_axis[0]),
             "in_plane_uniformity": float((np.nanmean(J_top[r <= 2 * a]) - 1) / (J_top[0] - 1)) if J_top[0] > 1 else 1.0,
             "front_radius_um": front * 1e6,
-            "mesh": {"level": mesh_level, **parallel.mesh_size(mesh),
-                     **dict(zip(("skin_m", "edge_m", "growth", "sectors"), mesh_sizes(cfg, mesh_level)))},
+            "mesh": {"level": options.mesh, **parallel.mesh_size(mesh),
+                     **dict(zip(("skin_m", "edge_m", "growth", "sectors"), mesh_sizes(cfg, options.mesh)))},
             "dofs": problem.space.ndofglobal,
             "steps": stats.steps,
             "rejected_steps": stats.rejected,
