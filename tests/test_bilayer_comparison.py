@@ -13,6 +13,7 @@ from gelsurf.errors import ConfigError, MeshError
 from gelsurf.history import Exponential
 from gelsurf.output import ResultDir
 from gelsurf.problem import GelProblem
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 from gelsurf.stepping import StepControl, integrate
 
@@ -62,7 +63,7 @@ def comparison(tmp_path_factory):
     scenario = SCENARIOS["bilayer-comparison"]
     cfg = load_config(scenario.schema, None, ["comparison.chi_s=[0.2, 0.3, 0.4]"])
     with ResultDir(tmp_path_factory.mktemp("bilayer") / "out") as out:
-        summary = scenario.run(cfg, out, "coarse")
+        summary = scenario.run(cfg, out, RunOptions(mesh="coarse"))
         out.complete(summary)
     return summary
 

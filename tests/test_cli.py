@@ -121,8 +121,8 @@ class FakeScenario:
         self.error = error
         self.calls = []
 
-    def run(self, config, out, mesh):
-        self.calls.append((config, mesh))
+    def run(self, config, out, options):
+        self.calls.append((config, options.mesh))
         out.write_csv("timeseries.csv", {"step": list(range(config["time"]["steps"]))})
         if self.error is not None:
             raise self.error
@@ -370,10 +370,10 @@ def test_a_failing_run_of_a_sweep_is_listed_and_a_bug_stops_it(fake, tmp_path, c
     sweep goes on, then ends failed naming it; a bug stops the sweep at that run."""
     plain_run = fake.run
 
-    def run(config, out, mesh):
+    def run(config, out, options):
         if config["body"]["G"] == 2:
             raise error
-        return plain_run(config, out, mesh)
+        return plain_run(config, out, options)
 
     fake.run = run
     out = tmp_path / "res"

@@ -43,9 +43,9 @@ class Validating:
     def __init__(self, scenario):
         self.scenario, self.name, self.schema = scenario, scenario.name, scenario.schema
 
-    def run(self, config, out, mesh_level):
+    def run(self, config, out, options):
         try:
-            self.scenario.run(config, out, mesh_level)
+            self.scenario.run(config, out, options)
         except Reached:
             return {"validated": True}
         raise AssertionError("the scenario ran past its GelProblem")

@@ -29,7 +29,7 @@ class Toy:
     name: str = "toy"
     schema: Schema = Schema([Field("toy.x", default=0.5), Field("toy.y", default=1.0, low=0, low_open=True)])
 
-    def run(self, cfg, out, mesh_level):
+    def run(self, cfg, out, options):
         import math
 
         x, y = cfg["toy"]["x"], cfg["toy"]["y"]

@@ -11,6 +11,7 @@ import pytest
 from gelsurf.cli import main
 from gelsurf.config import load_config
 from gelsurf.output import ResultDir
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 from gelsurf.scenarios.drug_release import HOUR, REPORT_HOURS, _mesh_and_symmetry
 
@@ -24,7 +25,7 @@ def drug_release(tmp_path_factory):
     scenario = SCENARIOS["drug-release"]
     cfg = load_config(scenario.schema, None, [])
     with ResultDir(folder / "run") as out:
-        summary = scenario.run(cfg, out, LEVEL)
+        summary = scenario.run(cfg, out, RunOptions(mesh=LEVEL))
         out.complete(summary)
     mesh, _ = _mesh_and_symmetry(cfg, LEVEL)
     mesh.ngmesh.Save(str(folder / "disk.vol"))

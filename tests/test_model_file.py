@@ -12,6 +12,7 @@ from gelsurf import geometry
 from gelsurf.cli import main
 from gelsurf.config import load_config
 from gelsurf.output import ResultDir
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 
 SIDE = 1e-3  # m, free-swelling's default cube
@@ -24,7 +25,7 @@ def free_swelling(tmp_path_factory):
     folder = tmp_path_factory.mktemp("free-swelling") / "run"
     scenario = SCENARIOS["free-swelling"]
     with ResultDir(folder) as out:
-        summary = scenario.run(load_config(scenario.schema, None, SHORT), out, "coarse")
+        summary = scenario.run(load_config(scenario.schema, None, SHORT), out, RunOptions(mesh="coarse"))
         out.complete(summary)
     return summary, read_csv(folder / "timeseries.csv")
 

@@ -5,41 +5,41 @@ factorisation of the same matrix to the next (measured: ~5e-16 relative per solv
 
 import numpy as np
 
-from gelsurf import stepping
+from gelsurf import runner
 from gelsurf.config import load_config
 from gelsurf.history import Constant
 from gelsurf.output import ResultDir
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 from gelsurf.scenarios import drug_release as dr
 from gelsurf.stepping import StepControl, integrate
 
 
-def free_swelling(folder):
+def free_swelling(folder, threads=None):
     scenario = SCENARIOS["free-swelling"]
     with ResultDir(folder) as out:
         summary = scenario.run(load_config(scenario.schema, None, ["time.t_end=1500.0", "time.outputs=6"]), out,
-                               "coarse")
+                               RunOptions(mesh="coarse", threads=threads))
         out.complete(summary)
     return (folder / "timeseries.csv").read_bytes(), {k: summary[k] for k in ("steps", "newton_iterations",
                                                                               "stretch_fe", "solvent_balance_error")}
 
 
-def test_free_swelling_twice_and_threaded_is_bit_for_bit(tmp_path, monkeypatch):
+def test_free_swelling_twice_and_threaded_is_bit_for_bit(tmp_path):
     first, second = free_swelling(tmp_path / "a"), free_swelling(tmp_path / "b")
-    monkeypatch.setattr(stepping, "THREADS", 2)  # every step inside ng.TaskManager(), as --threads 2
-    threaded = free_swelling(tmp_path / "c")
+    threaded = free_swelling(tmp_path / "c", threads=2)  # every step inside ng.TaskManager(), as --threads 2
     assert first[1]["steps"] > 5
     assert first == second == threaded
 
 
-def test_threads_flag_holds_for_the_run_only_and_refuses_zero(monkeypatch, capsys):
+def test_threads_flag_is_the_run_options_threads_and_refuses_zero(monkeypatch, capsys):
     import gelsurf.cli as cli
 
     seen = []
-    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(stepping.THREADS) or 0)
+    monkeypatch.setattr(runner, "run", lambda scenario, raw, folder, options: seen.append(options.threads))
     assert cli.main(["run", "free-swelling", "--threads", "2"]) == 0
     assert cli.main(["run", "free-swelling"]) == 0
-    assert seen == [2, None] and stepping.THREADS is None
+    assert seen == [2, None]
     assert cli.main(["run", "free-swelling", "--threads", "0"]) == 2
     err = capsys.readouterr().err
     assert "gelsurf: error:" in err and "--threads" in err and "'0'" in err

@@ -14,6 +14,7 @@ from gelsurf.chi import TanhChi
 from gelsurf.config import load_config
 from gelsurf.equilibrium import bath_potential
 from gelsurf.output import ResultDir
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 
 HOURS = ("6", "12", "18", "24", "30", "36")
@@ -23,7 +24,7 @@ HOURS = ("6", "12", "18", "24", "30", "36")
 def summary(tmp_path_factory):
     scenario = SCENARIOS["drug-release"]
     with ResultDir(tmp_path_factory.mktemp("drug") / "out") as out:
-        result = scenario.run(load_config(scenario.schema), out, "coarse")
+        result = scenario.run(load_config(scenario.schema), out, RunOptions(mesh="coarse"))
         out.complete(result)
     return result
 
@@ -41,7 +42,8 @@ def test_time_tolerance_gives_the_release_of_the_default_steps(summary, tmp_path
     3e-3 points at every reported hour of both modes (measured: 6e-4, at the switch-off)."""
     scenario = SCENARIOS["drug-release"]
     with ResultDir(tmp_path / "out") as out:
-        adaptive = scenario.run(load_config(scenario.schema, overrides=["time.tolerance=1e-3"]), out, "coarse")
+        adaptive = scenario.run(load_config(scenario.schema, overrides=["time.tolerance=1e-3"]), out,
+                                RunOptions(mesh="coarse"))
         out.complete(adaptive)
     for mode in ("continuous", "onoff"):
         for h in HOURS:
@@ -121,7 +123,8 @@ def test_instantaneous_switches_as_a_steps_table_give_the_same_release(summary, 
     scenario = SCENARIOS["drug-release"]
     table = "{kind = 'steps', t = [0.0, 43200.0, 86400.0], value = [298.0, 303.0, 298.0]}"
     with ResultDir(tmp_path / "out") as out:
-        steps = scenario.run(load_config(scenario.schema, None, [f"onoff.history={table}"]), out, "coarse")
+        steps = scenario.run(load_config(scenario.schema, None, [f"onoff.history={table}"]), out,
+                             RunOptions(mesh="coarse"))
         out.complete(steps)
     for h in HOURS:
         assert steps["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["onoff"][h],

@@ -6,7 +6,7 @@ import ngsolve as ng
 import numpy as np
 import pytest
 
-from gelsurf import solvers
+from gelsurf import runner, solvers
 from gelsurf.cli import build_parser, main
 from gelsurf.equilibrium import bath_potential
 from gelsurf.errors import ConfigError
@@ -178,12 +178,12 @@ def test_auto_chooses_by_size_and_dimension(swelling_cube):
     assert solvers.choose("direct", 10 * n) == "direct"
     assert solvers.choose("iterative", 10) == "iterative"
     # the default is "auto", and every test problem is far below the threshold: direct
-    assert solvers.DEFAULT == "auto"
+    assert solvers.check(None) == "auto"
     assert isinstance(swelling_cube(None).linear_solver, solvers.Direct)
 
 
-def test_module_default_is_what_problems_without_a_solver_take(swelling_cube, monkeypatch):
-    monkeypatch.setattr(solvers, "DEFAULT", "iterative")
+def test_a_problem_without_a_solver_takes_auto(swelling_cube, monkeypatch):
+    monkeypatch.setattr(solvers, "AUTO_MIN_DOFS", 1)  # "auto" is then iterative for every 3-D problem
     assert isinstance(swelling_cube(None).linear_solver, solvers.Iterative)
     assert isinstance(swelling_cube("direct").linear_solver, solvers.Direct)
 
@@ -191,25 +191,19 @@ def test_module_default_is_what_problems_without_a_solver_take(swelling_cube, mo
 def test_bad_solver_name_is_a_clear_error(swelling_cube, monkeypatch, capsys):
     with pytest.raises(ConfigError, match="solver = 'fast' is not one of 'auto', 'direct', 'iterative'"):
         swelling_cube("fast")
-    monkeypatch.setattr(solvers, "DEFAULT", "umfpack")
-    with pytest.raises(ConfigError, match="'umfpack'"):
-        swelling_cube(None)
-    monkeypatch.setattr(solvers, "DEFAULT", "auto")
     assert main(["run", "free-swelling", "--solver", "fast", "--help-config"]) == 2
     err = capsys.readouterr().err
     assert "gelsurf: error:" in err and "--solver" in err and "'fast'" in err
 
 
-def test_cli_flag_sets_the_default_for_the_run_only(monkeypatch):
+def test_cli_flag_is_the_run_options_solver(monkeypatch):
     seen = []
-    import gelsurf.cli as cli
-
-    monkeypatch.setattr(cli, "_cmd_run_with", lambda args: seen.append(solvers.DEFAULT) or 0)
+    monkeypatch.setattr(runner, "run", lambda scenario, raw, folder, options:
+                        seen.append(solvers.check(options.solver)))
     assert build_parser().parse_args(["run", "free-swelling", "--solver", "iterative"]).solver == "iterative"
     assert main(["run", "free-swelling", "--solver", "iterative"]) == 0
     assert main(["run", "free-swelling"]) == 0
     assert seen == ["iterative", "auto"]
-    assert solvers.DEFAULT == "auto"
 
 
 def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch, tmp_path, capsys):

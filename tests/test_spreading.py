@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from gelsurf import geometry
-from gelsurf.cli import parse_override
-from gelsurf.config import load_raw
+from gelsurf.config import load_raw, parse_override
 from gelsurf.output import ResultDir
+from gelsurf.runner import RunOptions
 from gelsurf.scenarios.spreading import ABSORBED_ON_MAP, SCENARIO, absorbed_on_map, front_radius
 
 UPTAKE = 0.002  # the default, taken up in 1 s; the paper's 1/8 stalls Newton near t = 0.09 s (docs/spreading.md)
@@ -22,7 +22,7 @@ def _run(tmp_path, name, *sets, level="coarse"):
     raw = load_raw(SCENARIO.schema, None, [parse_override(s) for s in ("model.axisymmetric=true",
                                                                        f"supply.uptake_fraction={UPTAKE}", *sets)])
     with ResultDir(tmp_path / name, force=True) as out:
-        summary = SCENARIO.run(SCENARIO.schema.parse(raw), out, level)
+        summary = SCENARIO.run(SCENARIO.schema.parse(raw), out, RunOptions(mesh=level))
         out.complete(summary)
     return summary
 
