@@ -33,3 +33,100 @@ def test_the_pattern_catches_such_a_path():
     assert MACHINE_PATH.search(f"see {root}work/shared/peers/gel2-cube.md") and MACHINE_PATH.search(f"({root}home/me/x)")
     assert MACHINE_PATH.search(f"written to {root}tmp/wp/race")
     assert not MACHINE_PATH.search("../shared/peers/gel2-cube.md") and not MACHINE_PATH.search("a/work/b")
+
+
+# --- imports inside the package: one way only ------------------------------------------------
+
+PACKAGE = ROOT / "src" / "gelsurf"
+
+
+def _module_name(path):
+    parts = ("gelsurf", *path.relative_to(PACKAGE).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def package_imports():
+    """{module: the package's modules it imports}, read with ``ast`` from every module of
+    src/gelsurf: ``import gelsurf.x``, ``from gelsurf.x import y``, ``from . import x`` and
+    ``from .x import y``, at module level or inside functions."""
+    import ast
+
+    paths = {_module_name(path): path for path in PACKAGE.rglob("*.py")}
+    graph = {}
+    for name, path in paths.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, ast.Import):
+                edges |= {alias.name for alias in node.names if alias.name in paths}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                    target = f"{base}.{node.module}" if node.module else base
+                else:
+                    target = node.module or ""
+                if target not in paths:
+                    continue
+                submodules = {f"{target}.{alias.name}" for alias in node.names} & set(paths)
+                # "from . import x" of a module x imports x; of a name, the package's __init__
+                edges |= submodules if node.module is None and submodules else {target} | submodules
+        graph[name] = edges - {name}
+    return graph
+
+
+def import_cycles(graph):
+    """The cycles of ``graph``: one cycle "a -> b -> ... -> a" per strongly connected component
+    of more than one module (Tarjan's algorithm)."""
+    index, low, stack, on_stack, components = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                components.append(component)
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    cycles = []
+    for component in components:  # a shortest way back to the component's first module
+        start = min(component)
+        paths, seen = [[start]], {start}
+        while paths:
+            path = paths.pop(0)
+            nexts = sorted(graph[path[-1]] & component)
+            if start in nexts:
+                cycles.append(" -> ".join([*path, start]))
+                break
+            for w in nexts:
+                if w not in seen:
+                    seen.add(w)
+                    paths.append([*path, w])
+    return sorted(cycles)
+
+
+def test_the_package_has_no_import_cycle():
+    graph = package_imports()
+    assert "gelsurf.runner" in graph["gelsurf.cli"] and "gelsurf.runner" in graph["gelsurf.design"]
+    cycles = import_cycles(graph)
+    assert not cycles, "import cycles among the modules of src/gelsurf:\n" + "\n".join(cycles)
+
+
+def test_the_cycle_finder_names_a_cycle():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set(), "e": {"e"}}
+    assert import_cycles(graph) == ["a -> b -> c -> a"]
