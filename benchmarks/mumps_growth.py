@@ -41,9 +41,9 @@ def one_mesh(divisions):
     solver = PetscMumps()
     with one_blas_thread():
         started = time.perf_counter()
-        solver.factor(p.form.mat, p._freedofs())
+        solver.factor(p.form.mat, p.freedofs())
         wall = time.perf_counter() - started
-    F = solver._current[0].getPC().getFactorMatrix()
+    F = solver.current_factorisation[0].getPC().getFactorMatrix()
     return {"divisions": divisions, "elements": mesh.ne, "dofs": p.space.ndof,
             "factor_entries": int(F.getMumpsInfog(29)), "flops": float(F.getMumpsRinfog(3)),
             "factor_MB": int(F.getMumpsInfo(16)), "factorisation_s": wall}

@@ -84,7 +84,7 @@ def main(argv=None):
     r = problem.linearise_step(1e-3 * tau)
     rows = []
     for name, options in VARIANTS.items():
-        distinct, difference, residuals = repeated_solves(problem.form.mat, r, problem._freedofs(), options,
+        distinct, difference, residuals = repeated_solves(problem.form.mat, r, problem.freedofs(), options,
                                                           args.solves)
         rows.append({"variant": name, "petsc_options": options, "solves": args.solves, "distinct_solutions": distinct,
                      "largest_relative_difference": difference, "relative_residuals": residuals})

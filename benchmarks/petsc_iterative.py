@@ -55,7 +55,7 @@ def swelling_tangent(divisions, swelling=True, coated=True):
     if swelling:
         integrate(p, 2e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0))
     r = p.linearise_step(1e-3 * tau)
-    return p, p.form.mat, r, p._freedofs()
+    return p, p.form.mat, r, p.freedofs()
 
 
 def rigid_body_modes(p, free_u):

@@ -62,8 +62,8 @@ def measure(n, solver, newton_iterations, threads):
     setup = time.perf_counter() - started
     from gelsurf.newton import NewtonFailure
 
-    problem._newton_options["max_iterations"] = newton_iterations
-    tangent = problem._tangent  # a failed step replaces it
+    problem.newton_options["max_iterations"] = newton_iterations
+    tangent = problem.tangent  # a failed step replaces it
     t0 = time.perf_counter()
     with (ng.TaskManager() if threads > 1 else _null()):
         try:  # the first backward-Euler step, cut off after ``newton_iterations`` iterations

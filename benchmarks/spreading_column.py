@@ -45,10 +45,10 @@ opts = json.loads(args[2]) if len(args) > 2 else {}
 p = GelProblem(mesh, body, bcs, membrane=None if bare else mem, mu_initial=0.0, newton_options=opts)
 print("dofs", p.space.ndof, "elements", mesh.ne, flush=True)
 def rec(pr):
-    J = pr._at_quadrature_points(pr.volume_ratio())
+    J = pr.sampler.at_quadrature_points(pr.volume_ratio())
     if pr.time > rec.next:
         extra = ("" if bare else
-                 f" Js_delta={pr._at_surface_points(pr.thickness_stretch() * pr.area_stretch()).max():.3f}")
+                 f" Js_delta={pr.sampler.at_surface_points(pr.thickness_stretch() * pr.area_stretch()).max():.3f}")
         print(f"t={pr.time:.4g} J_max={J.max():.3f}{extra}", flush=True)
         rec.next *= 1.5
 rec.next = 1e-4

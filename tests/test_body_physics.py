@@ -66,7 +66,7 @@ def test_homogeneous_stretch_is_reproduced_exactly():
     u = problem.displacement()
     err = ng.sqrt(ng.Integrate(ng.InnerProduct(u - value, u - value), mesh)) / (0.03 * L * L**1.5)
     assert err < 1e-10
-    J = problem._at_quadrature_points(problem.volume_ratio())
+    J = problem.sampler.at_quadrature_points(problem.volume_ratio())
     assert np.ptp(J) < 1e-12 and J[0] == pytest.approx(np.linalg.det(F), rel=1e-12)
 
 

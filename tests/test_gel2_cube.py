@@ -76,7 +76,7 @@ def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_hist
     streak = newton.FUTILE_STREAK
     monkeypatch.setattr(newton, "FUTILE_STREAK", 10**9)  # the strict rule alone
     strict, strict_history = run()
-    assert strict._tangent.futile_refreshes >= streak  # its last refreshes were futile
+    assert strict.tangent.futile_refreshes >= streak  # its last refreshes were futile
     assert p.linear_solver.factorisations < strict.linear_solver.factorisations
     for key in ("volume_ratio", "corner_stretch"):
         assert np.allclose(history[key], strict_history[key], rtol=1e-5, atol=0)
@@ -92,7 +92,7 @@ def test_a_step_that_fails_from_a_reused_tangent_is_the_step_from_a_fresh_one(mo
         p = gel2.problem(boxes=2, tolerance=1e-4, peer_model=True)
         p.advance(50.0)
         if drop_tangent:
-            p._tangent.solver = None
+            p.tangent.solver = None
         p.advance(50.0)
         return p.state.vec.FV().NumPy().copy()
 

@@ -39,13 +39,13 @@ def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(
     relax(problem, 40 * TAU)
     lam = swelling_stretch(mu1, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)
     assert (problem.volume() / L**3) ** (1 / 3) == pytest.approx(lam, rel=1e-6)
-    delta = problem._at_surface_points(problem.thickness_stretch())
-    Js = problem._at_surface_points(problem.area_stretch())
+    delta = problem.sampler.at_surface_points(problem.thickness_stretch())
+    Js = problem.sampler.at_surface_points(problem.area_stretch())
     np.testing.assert_allclose(delta, lam, rtol=1e-6)
     np.testing.assert_allclose(Js, lam**2, rtol=1e-6)
     # and the membrane is stress free (eq:freeswell): |S_s| << Gs h (its elastic scale)
     S_s = problem.surface_fields()["S_s"]
-    S_norm = problem._at_surface_points(ng.sqrt(ng.InnerProduct(S_s, S_s)))
+    S_norm = problem.sampler.at_surface_points(ng.sqrt(ng.InnerProduct(S_s, S_s)))
     assert S_norm.max() < 1e-6 * G * 1e-5
 
 
@@ -66,8 +66,8 @@ def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathi
     delta_exact = brentq(lambda d: fr.membrane_chemical_potential(d, 1.0, **props) - mu1, 0.5, 3.0, xtol=1e-15)
     free = swelling_stretch(mu1, G=Gs, chi=chi_s, lambda_o=lambda_so, omega=OMEGA, T=T)
     assert abs(delta_exact / free - 1) > 1e-3  # the constraint matters
-    np.testing.assert_allclose(problem._at_surface_points(problem.area_stretch()), 1.0, atol=1e-9)
-    np.testing.assert_allclose(problem._at_surface_points(problem.thickness_stretch()), delta_exact, rtol=1e-6)
+    np.testing.assert_allclose(problem.sampler.at_surface_points(problem.area_stretch()), 1.0, atol=1e-9)
+    np.testing.assert_allclose(problem.sampler.at_surface_points(problem.thickness_stretch()), delta_exact, rtol=1e-6)
     # body: uniaxial drained state, mu1 = RT mix(lo^3 l - 1) + Omega G l / lo
     l_exact = brentq(lambda lam: fr.R_GAS * T * fr.mixing_potential(LO**3 * lam - 1, CHI) + OMEGA * G * lam / LO - mu1,
                      0.8, 1.5, xtol=1e-15)

@@ -201,7 +201,7 @@ def test_without_surface_diffusion_the_supply_stays_where_it_falls(Ds):
     excess = problem.surface_concentration() - C_S0
     control = StepControl(dt_initial=t / 100, dt_max=t / 100)
     integrate(problem, t / 2, control)
-    half_time = problem._at_surface_points(excess)
+    half_time = problem.sampler.at_surface_points(excess)
     integrate(problem, t, control)
     supplied = q * t * width * length / 2
     # to round-off in the membrane's whole content, of which the excess is 7e-7 (measured
@@ -209,7 +209,7 @@ def test_without_surface_diffusion_the_supply_stays_where_it_falls(Ds):
     content = problem.integrate(problem.surface_concentration(), boundary=region)
     assert problem.integrate(excess, boundary=region) == pytest.approx(supplied, rel=0, abs=1e-14 * content)
     far = problem.integrate(excess, boundary="far_b") / supplied
-    shape_change = np.max(np.abs(problem._at_surface_points(excess) - 2 * half_time)) / (q * t)
+    shape_change = np.max(np.abs(problem.sampler.at_surface_points(excess) - 2 * half_time)) / (q * t)
     if Ds == 0:
         assert shape_change < 1e-6  # (measured 5e-8: Newton tolerance and the nonlinear delta)
         assert abs(far) < 1e-3

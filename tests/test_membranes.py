@@ -57,8 +57,8 @@ def assert_same_history(a, b, rtol=1e-10):
 
 GEL = {"volume": lambda p: p.volume(), "solvent": lambda p: p.total_solvent(),
        "u": lambda p: p.displacement().vec.FV().NumPy(), "mu": lambda p: p.state.components[1].vec.FV().NumPy(),
-       "delta": lambda p: p._at_surface_points(p.thickness_stretch()),
-       "mu_s": lambda p: p._at_surface_points(p.surface_chemical_potential())}
+       "delta": lambda p: p.sampler.at_surface_points(p.thickness_stretch()),
+       "mu_s": lambda p: p.sampler.at_surface_points(p.surface_chemical_potential())}
 
 
 @pytest.mark.parametrize("k", [0.0, 1e6], ids=["continuous", "resistive"])
@@ -93,8 +93,8 @@ def test_two_body_material_membranes_meeting_at_an_edge_swell_freely_to_chemeq2(
     for m in membranes:
         area = problem.integrate(1.0, boundary=m.region)
         assert problem.integrate(problem.thickness_stretch(), boundary=m.region) / area == pytest.approx(lam, rel=1e-6)
-    np.testing.assert_allclose(problem._at_surface_points(problem.thickness_stretch()), lam, rtol=1e-6)
-    np.testing.assert_allclose(problem._at_surface_points(problem.area_stretch()), lam**2, rtol=1e-6)
+    np.testing.assert_allclose(problem.sampler.at_surface_points(problem.thickness_stretch()), lam, rtol=1e-6)
+    np.testing.assert_allclose(problem.sampler.at_surface_points(problem.area_stretch()), lam**2, rtol=1e-6)
 
 
 def test_solute_released_through_two_membranes_equals_release_through_their_union():
@@ -102,7 +102,7 @@ def test_solute_released_through_two_membranes_equals_release_through_their_unio
     one, two = (opposite_faces(split, solutes=[drug]) for split in (False, True))
     solute = {"amount": lambda p: p.solutes[0].amount(), "rate": lambda p: p.solutes[0].release_rate(),
               "c": lambda p: p.solutes[0].c.vec.FV().NumPy(),
-              "J_s delta": lambda p: p._at_surface_points(p.area_stretch() * p.thickness_stretch())}
+              "J_s delta": lambda p: p.sampler.at_surface_points(p.area_stretch() * p.thickness_stretch())}
     a, b = history(one, solute), history(two, solute)
     assert a["amount"][-1, 0] < a["amount"][0, 0] * (1 - 1e-6) and a["rate"][-1, 0] > 0  # the solute does leave
     assert np.ptp(a["J_s delta"]) > 1e-6  # and the coating's swelling varies

@@ -68,7 +68,7 @@ def test_petsc_options_reach_the_factorisation():
     try:
         solver = solvers.PetscMumps()
         inverse = solver.factor(K, free)
-        assert solver._current[0].getPC().getFactorSolverType() == "superlu_dist"
+        assert solver.current_factorisation[0].getPC().getFactorSolverType() == "superlu_dist"
     finally:
         options.delValue("pc_factor_mat_solver_type")
     x, y = r.CreateVector(), r.CreateVector()

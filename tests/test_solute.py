@@ -91,7 +91,7 @@ def rest_run(nx, steps):
     problem = slab(ROLLERS + [Bath("xmax", Constant(MU0))], Solute(D=D_SOLUTE, k=K, n=10.0, initial=2.0), nx=nx)
     m0 = problem.solutes[0].amount()
     history = released_history(problem, steps)
-    js_delta = problem._at_surface_points(problem.area_stretch() * problem.thickness_stretch())
+    js_delta = problem.sampler.at_surface_points(problem.area_stretch() * problem.thickness_stretch())
     return history, js_delta, m0
 
 
@@ -139,7 +139,7 @@ def _swelling_slab_run(with_solute):
         last[0] = p.time
         if with_solute:
             record["rate"].append(p.solutes[0].release_rate())
-            record["permeability"].append(p._at_surface_points(p.solutes[0].permeability))
+            record["permeability"].append(p.sampler.at_surface_points(p.solutes[0].permeability))
 
     m0 = problem.solutes[0].amount() if with_solute else None
     integrate(problem, TAU, StepControl(dt_initial=0.01 * TAU, dt_max=0.05 * TAU, growth=1.5), on_step=on_step)
@@ -215,7 +215,7 @@ def test_release_rate_is_the_discrete_outflow_when_the_permeability_varies_on_s(
 
     integrate(problem, 300.0, StepControl(dt_initial=6.0, growth=1.5), on_step=on_step)
     outflow = sum(outflow)
-    js_delta = problem._at_surface_points(problem.area_stretch() * problem.thickness_stretch())
+    js_delta = problem.sampler.at_surface_points(problem.area_stretch() * problem.thickness_stretch())
     assert np.ptp(js_delta) > 1e-5
     assert outflow == pytest.approx(m0 - solute.amount(), rel=1e-10, abs=0)
 
@@ -231,8 +231,8 @@ def swollen_run(n, steps):
     problem = slab([Clamp("xmin|xmax|ymin|ymax|zmin|zmax"), Bath("xmax", Constant(MU0 + DMU))],
                    Solute(D=D_SOLUTE, k=K, n=n, initial=2.0))
     history = released_history(problem, steps)
-    js_delta = problem._at_surface_points(problem.area_stretch() * problem.thickness_stretch())
-    permeability = problem._at_surface_points(problem.solutes[0].permeability)
+    js_delta = problem.sampler.at_surface_points(problem.area_stretch() * problem.thickness_stretch())
+    permeability = problem.sampler.at_surface_points(problem.solutes[0].permeability)
     return history, js_delta, permeability
 
 

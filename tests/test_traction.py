@@ -114,9 +114,9 @@ def check_end_state(problem, mesh, t, l, m, p):
         assert uy == pytest.approx((m - 1) * X[1], rel=1e-8, abs=1e-12 * L), X
         assert uz == pytest.approx((m - 1) * X[2], rel=1e-8, abs=1e-12 * L), X
     J_exact = l * m * m
-    J = problem._at_quadrature_points(problem.volume_ratio())
+    J = problem.sampler.at_quadrature_points(problem.volume_ratio())
     assert np.abs(J / J_exact - 1).max() < 1e-9
-    mu = problem._at_quadrature_points(problem.chemical_potential())
+    mu = problem.sampler.at_quadrature_points(problem.chemical_potential())
     assert np.abs(mu - MU0).max() < 1e-9 * abs(MU0)
     sigma = np.array(problem.cauchy_stress()(mesh(*SAMPLE))).reshape(3, 3)
     sigma_exact = G / LAMBDA_O * np.diag([l * l, m * m, m * m]) / J_exact - p * np.eye(3)

@@ -104,7 +104,7 @@ class Admissibility:
         self.problem, self.sampler = problem, sampler
         p = problem
         self.compressible = p.laws.body.compressible
-        self.fields = {"J": p.volume_ratio()}  # made once (anew, they took 2-4 ms per check)
+        self.fields = {"J": p.volume_ratio()}  # made once: anew at every check they cost a small run dearly
         if self.compressible:  # xi = Omega c, solvent volume per reference volume
             self.fields["xi"] = p.laws.body.material.omega * p.concentration()
         if p.membranes:

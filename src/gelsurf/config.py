@@ -178,7 +178,7 @@ class Schema:
     def check(self, data: dict) -> dict:
         """Validate a nested dict (as parsed from TOML) and fill defaults; values stay raw
         (parse-fields are not parsed yet) so the result is plain data."""
-        return self._check_flat(self._flatten(data))
+        return self.check_flat(self.flatten(data))
 
     def parse(self, checked: dict) -> dict:
         """Apply the fields' ``parse`` callables to a dict returned by :meth:`check`."""
@@ -236,13 +236,14 @@ class Schema:
                 break
         return ".".join(matched), len(matched)
 
-    def _flatten(self, data: dict, prefix: str = "") -> dict[str, Any]:
+    def flatten(self, data: dict, prefix: str = "") -> dict[str, Any]:
+        """A nested configuration (TOML tables) as {dotted key: value}, unknown keys refused."""
         flat: dict[str, Any] = {}
         for k, value in data.items():
             key = f"{prefix}{k}"
             pattern, count = self._pattern(key)
             if count != key.count(".") + 1:
-                raise self._unknown(key)
+                raise self.unknown(key)
             if pattern in self.fields:
                 flat[key] = value
                 continue
@@ -256,10 +257,11 @@ class Schema:
                                   f"its keys are {', '.join(self._children(pattern))}")
             if pattern.endswith(WILD):
                 flat[key] = _INSTANCE
-            flat.update(self._flatten(value, key + "."))
+            flat.update(self.flatten(value, key + "."))
         return flat
 
-    def _check_flat(self, flat: dict[str, Any]) -> dict:
+    def check_flat(self, flat: dict[str, Any]) -> dict:
+        """{dotted key: value} checked and completed with defaults, as nested plain data."""
         instances: dict[str, dict] = {}  # "materials" -> {"materials.gel": None, ...} in input order
         for key in flat:
             pattern = self._pattern(key)[0].split(".")
@@ -304,7 +306,8 @@ class Schema:
         names = [n for n in [*self.fields, *sorted(self._tables)] if n.startswith(table + ".")]
         return [n for n in names if "." not in n[len(table) + 1:]]
 
-    def _unknown(self, key: str) -> ConfigError:
+    def unknown(self, key: str) -> ConfigError:
+        """The error for an unknown ``key``, suggesting the closest known one."""
         pattern, count = self._pattern(key)
         parts = key.split(".")
         instance = dict(zip(pattern.split("."), parts)).get(WILD) if pattern else None
@@ -371,7 +374,7 @@ def load_raw(schema: Schema, path=None, overrides=()) -> dict:
     """File (optional) + ``--set`` overrides (which win, in order) checked against ``schema``,
     defaults filled, parse-fields still raw: plain data, fit to record in summary.json.
     An override is a ``"KEY=VALUE"`` text or an already parsed ``(key, value)`` pair."""
-    flat = schema._flatten(read_toml(path)) if path is not None else {}
+    flat = schema.flatten(read_toml(path)) if path is not None else {}
     for key, value in flat.items():
         field = schema.field(key)
         if field is not None and field.path and isinstance(value, str) and value:
@@ -379,9 +382,9 @@ def load_raw(schema: Schema, path=None, overrides=()) -> dict:
     for item in overrides:
         key, value = parse_override(item) if isinstance(item, str) else item
         if schema.field(key) is None:
-            raise schema._unknown(key)
+            raise schema.unknown(key)
         flat[key] = value
-    return schema._check_flat(flat)
+    return schema.check_flat(flat)
 
 
 def load_config(schema: Schema, path=None, overrides=()) -> dict:

@@ -103,7 +103,7 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False):
         # surface transport `eq:fluxsurf`, `eq:localmassbalsurf`
         Fs = kin.surface_F(u)
         Js = area_stretch(Fs)
-        cs_prev = history(lambda gf: fields.surface_concentration_on(i, gf), previous, stage, params.kappa)
+        cs_prev = history(lambda gf, i=i: fields.surface_concentration_on(i, gf), previous, stage, params.kappa)
         a += ng.Variation(compiled((law.grand_energy(Fs, trial[d], Js, mus * potential)
                                     + cs_prev * mus * potential) * w) * ds)
         a += compiled(-dt * mus**2 * law.mobility(law.concentration(trial[d], Js))

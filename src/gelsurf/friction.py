@@ -19,8 +19,8 @@ friction; the viscous term matters only where that solution is not unique.
 
 from __future__ import annotations
 
-import numpy as np
 import ngsolve as ng
+import numpy as np
 
 from . import parallel
 from .boundary import AXES

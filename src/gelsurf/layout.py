@@ -148,6 +148,22 @@ class FieldLayout:
             if isinstance(bc, BATHS):
                 self.bath_dofs |= self.dofs_on(self.potential_of(bc), region(mesh, bc))
 
+    def initial_state(self, gf, mu_hat, xi=None):
+        """Set ``gf`` to the uniform initial state: u = 0 (or a clamp's value), the scaled potential
+        ``mu_hat`` on every potential field, delta = 1, and ``xi = Omega c`` (compressible bodies)."""
+        gf.vec[:] = 0
+        gf.components[POTENTIAL].Set(mu_hat)
+        if self.concentration is not None:
+            gf.components[self.concentration].Set(xi)
+        for m, (d, s) in zip(self.membranes, self.surface):
+            on_s = self.mesh.Boundaries(m.region)
+            gf.components[d].Set(1.0, ng.BND, definedon=on_s)
+            if s is not None:
+                gf.components[s].Set(mu_hat, ng.BND, definedon=on_s)
+        for bc in self.bcs:
+            if isinstance(bc, Clamp) and bc.value is not None:
+                set_on_boundary(gf.components[DISPLACEMENT], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
+
     def potential_of(self, bc):
         """Index of the field a bath or flux acts on: mu, or the mu_s of the resistive membrane
         whose S it lies on (or whose ∂S an edge condition lies on)."""

@@ -55,9 +55,8 @@ REUSE_CONTRACTION = 1e-2
 FUTILE = 0.05
 # After this many futile refreshes in a row, a chord is kept at a rate down to CHORD_CONTRACTION
 # if the iterations it then needs cost less than a refresh: an assembly and a factorisation
-# cost about REFRESH_COST iterations with a reused tangent (a back-substitution and a
-# residual), 22 on the peer's 10^3 cube (2.7 s against 0.12 s, 30 445 DOFs, MUMPS) and 11 on its
-# 5^3 cube (0.17 s against 0.015 s, 4 425 DOFs; BENCHMARKS.md, session 16).
+# cost about REFRESH_COST iterations with a reused tangent (a back-substitution and a residual;
+# 11 to 22 on the peer's cubes, BENCHMARKS.md "Equal mesh and steps").
 FUTILE_STREAK = 3
 CHORD_CONTRACTION = 0.1
 REFRESH_COST = 10
@@ -88,8 +87,7 @@ def keeps_tangent(energy, previous, tolerance, futile_refreshes=0):
 def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_iterations=25,
            update_tolerance=None, line_search=False, stall_factor=None, divergence=None, linear=None):
     """Solve ``form(state) = 0``: see :func:`_newton`.  BLAS runs on one thread meanwhile:
-    a multi-threaded OpenBLAS made each UMFPACK factorisation 10-15x slower on the
-    2-core machine (0.12 s vs 0.008 s for 1 061 DOFs, measured).
+    a multi-threaded OpenBLAS makes small factorisations many times slower.
 
     Opt-in robustness (all off by default; off, the iteration is the same as without them):
     ``update_tolerance`` (e.g. 1e-10) also accepts a full fresh-tangent step whose correction
@@ -226,7 +224,8 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             continue
         if alpha == 1.0 and converged:
             return iteration
-        if blocks is not None and alpha == 1.0 and fresh and _small_update(du, x0, blocks, update_tolerance, state.space.mesh):
+        if (blocks is not None and alpha == 1.0 and fresh
+                and _small_update(du, x0, blocks, update_tolerance, state.space.mesh)):
             return iteration
         if stall_factor is not None and alpha == 1.0 and fresh:
             if energy <= stall_factor * tolerance and last_full is not None and energy >= 0.5 * last_full:

@@ -8,16 +8,19 @@ the same expressions serve the forms (of the previous state) and the output.
 from __future__ import annotations
 
 import ngsolve as ng
+import numpy as np
 
-from . import flory_rehner as fr
+from . import parallel
 from .body import area_stretch
-from .layout import DISPLACEMENT, POTENTIAL
+from .layout import DISPLACEMENT, FLUXES, POTENTIAL, region
 
 
 class StateFields:
     """The fields of a state, through its :class:`~gelsurf.layout.FieldLayout` and
     :class:`~gelsurf.laws.Laws`.  The base of :class:`gelsurf.problem.GelProblem`, which sets
-    ``mesh``, ``kin``, ``layout``, ``laws``, ``membranes``, ``mu_scale``, ``state`` and ``solutes``."""
+    ``mesh``, ``kin``, ``layout``, ``laws``, ``membranes``, ``mu_scale``, ``state`` and ``solutes``, and
+    for the solvent accounting ``bcs``, ``form``, ``params``, ``last_dt`` and ``_inflow`` (None: not yet
+    evaluated for the last step)."""
 
     def _gf(self, gf):
         return self.state if gf is None else gf
@@ -135,6 +138,44 @@ class StateFields:
             total += self.integrate(psi_s - mu_e * self.surface_concentration_on(i), boundary=m.region)
         return total
 
+    # --- solvent accounting: what entered in the last step ------------------------------
+
+    @property
+    def last_inflow(self):
+        """Solvent that entered during the last step (mol): through the baths (the reaction
+        of the solvent balance at their DOFs) and the prescribed fluxes.  Evaluated on
+        first use, valid until the next step."""
+        if self._inflow is None:
+            self._inflow = self.bath_inflow() + self.last_dt * self.flux_rate()
+        return self._inflow
+
+    def bath_inflow(self):
+        """Solvent that entered through the bath boundaries during the last solve (mol), from the
+        residual of the solvent balance at the prescribed-mu DOFs (summed over the ranks of a
+        distributed mesh: each holds its share of the residual)."""
+        bath = self.layout.bath_dofs
+        if self.mesh.comm.size == 1 and not bath.any():
+            return 0.0
+        if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
+            one = ng.GridFunction(self.space)
+            one.components[POTENTIAL].Set(1.0)
+            for m, (_, s) in zip(self.membranes, self.layout.surface):
+                if s is not None:
+                    one.components[s].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(m.region))
+            self._bath_ones = one.vec.FV().NumPy()[bath].copy()
+        r = self.state.vec.CreateVector()
+        self.form.Apply(self.state.vec, r)
+        inflow = -float(np.dot(r.FV().NumPy()[bath], self._bath_ones)) / self.mu_scale
+        return parallel.total(inflow, self.mesh)
+
+    def flux_rate(self):
+        """The prescribed fluxes' total supply rate now (mol/s)."""
+        rate = 0.0
+        for bc in self.bcs:
+            if isinstance(bc, FLUXES):
+                rate += float(self.params.of(bc).Get()) * self._integral(1.0, region(self.mesh, bc))
+        return rate
+
     # --- output ---------------------------------------------------------------------
 
     def surface_fields(self):
@@ -153,7 +194,7 @@ class StateFields:
         def flux(i):
             s = self.layout.surface[i][1]
             mobility = self.laws.membranes[i].mobility(self.surface_concentration_on(i))
-            return -mobility * self.mu_scale * self.kin.surface_grad(self.state.components[POTENTIAL if s is None else s])
+            return -mobility * self.mu_scale * self.kin.surface_grad(self.state.components[s or POTENTIAL])
 
         return {"delta": delta, "J_s": Js, "J_s_delta": Js * delta, "c_s": self.surface_concentration(),
                 "mu_s": self.surface_chemical_potential(), "p_s": self.surface_pressure(),

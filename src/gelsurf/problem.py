@@ -11,7 +11,8 @@ it is physical.
 
 from __future__ import annotations
 
-import numpy as np
+import math
+
 import ngsolve as ng
 
 from . import compressible as cm
@@ -19,18 +20,27 @@ from . import flory_rehner as fr
 from . import forms, parallel, schemes, solvers
 from .admissibility import Admissibility, PointSampler
 from .body import BodyMaterial, BodyRegions, Kinematics
-from .boundary import Clamp, DirectionalFriction, Traction
+from .boundary import DirectionalFriction, Traction
 from .errors import ConfigError
 from .friction import FrictionContacts
 from .history import Constant
 from .laws import Laws, reference_bath
-from .layout import BATHS, DISPLACEMENT, FLUXES, POTENTIAL, FieldLayout, as_membranes, check_boundaries, region, \
-    set_on_boundary
+from .layout import (
+    BATHS,
+    FLUXES,
+    FieldLayout,
+    as_membranes,
+    check_boundaries,
+    region,
+    set_on_boundary,
+)
 from .newton import DIVERGENCE, NewtonFailure, Tangent, newton, one_blas_thread
 from .observables import StateFields
 from .solute import SoluteField
 
 __all__ = ["GelProblem", "reference_bath"]
+
+ROOM_TEMPERATURE = Constant(298.0)  # the default T(t), K
 
 
 class GelProblem(StateFields):
@@ -74,7 +84,7 @@ class GelProblem(StateFields):
         Compile the forms' integrands to machine code (:mod:`gelsurf.native`).
     """
 
-    def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=Constant(298.0),
+    def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=ROOM_TEMPERATURE,
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None,
                  time_scheme="euler", time_tolerance=None, native_code=False):
@@ -87,7 +97,7 @@ class GelProblem(StateFields):
         self.temperature = temperature
         self.kin = Kinematics(mesh, axisymmetric)
         check_boundaries(mesh, self.bcs, self.membranes)
-        self.compressible = np.isfinite(self.body.bulk_modulus)
+        self.compressible = math.isfinite(self.body.bulk_modulus)
         self.time_scheme, self.time_tolerance = time_scheme, time_tolerance
         self.native_code = bool(native_code)
         if self.compressible and (self.membranes or solutes):
@@ -120,7 +130,10 @@ class GelProblem(StateFields):
                                        self.native_code)
         self.tolerance = tolerance**2 * self.energy_scale
         self.sampler = PointSampler(mesh, self.membrane_region, axisymmetric)
-        self._set_initial_state()
+        xi0 = self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega) if self.compressible \
+            else None
+        self.layout.initial_state(self.state, self.mu_initial / self.mu_scale, xi0)
+        self.previous.vec.data = self.state.vec
         self._inflow = 0.0
         self.last_assemblies = 0
         self.tangent = Tangent()
@@ -128,23 +141,6 @@ class GelProblem(StateFields):
         self.solutes = [SoluteField(self, s, order=solute_order or order, max_step=solute_step, scheme=solute_scheme)
                         for s in solutes]
         self.admissibility = Admissibility(self, self.sampler)
-
-    def _set_initial_state(self):
-        components, scale = self.state.components, self.mu_scale
-        self.state.vec[:] = 0
-        components[POTENTIAL].Set(self.mu_initial / scale)
-        if self.compressible:
-            components[self.layout.concentration].Set(
-                self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega))
-        for m, (d, s) in zip(self.membranes, self.layout.surface):
-            on_s = self.mesh.Boundaries(m.region)
-            components[d].Set(1.0, ng.BND, definedon=on_s)
-            if s is not None:
-                components[s].Set(self.mu_initial / scale, ng.BND, definedon=on_s)
-        for bc in self.bcs:
-            if isinstance(bc, Clamp) and bc.value is not None:
-                set_on_boundary(components[DISPLACEMENT], ng.CF(bc.value), self.mesh.Boundaries(bc.boundary))
-        self.previous.vec.data = self.state.vec
 
     def set_time(self, t, step=0.0):
         """Load the prescribed data at time ``t``: T, chi(T), bath potentials, fluxes, tractions.
@@ -243,44 +239,6 @@ class GelProblem(StateFields):
     def element_node_values(self, cf):
         """``cf`` at every element's vertices and edge midpoints (:meth:`PointSampler.at_element_nodes`)."""
         return self.sampler.at_element_nodes(cf)
-
-    # --- solvent accounting ---------------------------------------------------------
-
-    @property
-    def last_inflow(self):
-        """Solvent that entered during the last step (mol): through the baths (the reaction
-        of the solvent balance at their DOFs) and the prescribed fluxes.  Evaluated on
-        first use, valid until the next step."""
-        if self._inflow is None:
-            self._inflow = self.bath_inflow() + self.last_dt * self.flux_rate()
-        return self._inflow
-
-    def bath_inflow(self):
-        """Solvent that entered through the bath boundaries during the last solve (mol), from the
-        residual of the solvent balance at the prescribed-mu DOFs (summed over the ranks of a
-        distributed mesh: each holds its share of the residual)."""
-        bath = self.layout.bath_dofs
-        if self.mesh.comm.size == 1 and not bath.any():
-            return 0.0
-        if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
-            one = ng.GridFunction(self.space)
-            one.components[POTENTIAL].Set(1.0)
-            for m, (_, s) in zip(self.membranes, self.layout.surface):
-                if s is not None:
-                    one.components[s].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(m.region))
-            self._bath_ones = one.vec.FV().NumPy()[bath].copy()
-        r = self.state.vec.CreateVector()
-        self.form.Apply(self.state.vec, r)
-        inflow = -float(np.dot(r.FV().NumPy()[bath], self._bath_ones)) / self.mu_scale
-        return parallel.total(inflow, self.mesh)
-
-    def flux_rate(self):
-        """The prescribed fluxes' total supply rate now (mol/s)."""
-        rate = 0.0
-        for bc in self.bcs:
-            if isinstance(bc, FLUXES):
-                rate += float(self.params.of(bc).Get()) * self._integral(1.0, region(self.mesh, bc))
-        return rate
 
     # --- checkpoints ----------------------------------------------------------------
 

@@ -39,19 +39,14 @@ import ngsolve as ng
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from . import flory_rehner as fr
-from . import parallel
+from . import forms, parallel
 from .errors import ConfigError
 
 SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
 
-# "auto" takes the iterative path for 3-D problems of at least this many unknowns.  Measured on
-# the coated cube (BENCHMARKS.md "Solvers", benchmarks/scaling.py), per Newton iteration: the
-# iterative path is about as fast as UMFPACK up to ~4e4 DOFs and slower above (GMRES iterations
-# grow, 29 -> 179 from 2.6e3 to 2.3e5 DOFs), but needs less than half the memory.  UMFPACK's peak
-# memory (~DOFs^1.35: 3.8 GiB at 82 000 DOFs, 19.9 GiB at 229 000) reaches the machine's 24 GiB
-# near 2.5e5 DOFs, so "auto" is direct below that and iterative from there on.  Every test
-# problem is far smaller.
+# "auto" takes the iterative path for 3-D problems of at least this many unknowns: below it the
+# direct factorisation is faster per Newton iteration, near it its memory reaches 24 GiB, where
+# the iterative path needs less than half (BENCHMARKS.md, "Solvers and scaling").
 AUTO_MIN_DOFS = 250_000
 
 
@@ -66,11 +61,9 @@ def blas_threads(n):
     return _blas().limit(limits=n, user_api="blas")
 
 
-# MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on.  Measured
-# on the peer's cube, 2 threads against 1 (min and median of 5, idle machine): 10^3 boxes (28 791
-# free DOFs, 43 GFlop) 1.59-1.73 s against 1.96-2.06 s per factorisation; 5^3 boxes (4 425 DOFs)
-# lose: OpenBLAS's second thread spins for a while after each factorisation, and the whole run's
-# residuals took 8.1 s instead of 3.4 s (benchmarks/gel2_cube.py --threads 2).
+# MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on: smaller
+# factorisations lose, as OpenBLAS's second thread spins on after each (BENCHMARKS.md, "Solvers
+# and scaling").
 BLAS_THREADS_MIN_DOFS = 20_000
 
 
@@ -135,10 +128,8 @@ class Direct:
     factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
     new tangent costs the numerical factorisation alone.  From :data:`BLAS_THREADS_MIN_DOFS`
     free DOFs on, inside NGSolve's TaskManager, its BLAS runs on the TaskManager's threads,
-    which wait meanwhile; else on one thread (Newton's rule).  Measured on the peer's cube with one
-    BLAS thread (BENCHMARKS.md, docs/direct_solvers_gel2_5.json): 4 425 DOFs, 0.11 s against the
-    equilibrated UMFPACK's 0.21 s, a solve 0.004 s against 0.021 s; 30 445 DOFs (a scratch
-    measurement), 3.5 s against 16 s.
+    which wait meanwhile; else on one thread (Newton's rule).  It factorises the peer's cube in
+    about half UMFPACK's time (BENCHMARKS.md, docs/direct_solvers_gel2_5.json).
 
     ``inverse="umfpack"`` (the default without python-mumps, and the one NGSolve offers for a
     matrix gathered under MPI): a serial matrix K is factorised equilibrated, as ``S K S``
@@ -232,9 +223,10 @@ class _Sequence(_ShapedLikeK):
     """x = 0; for each block b: x += P_b (r - K x): a multiplicative (block Gauss–Seidel)
     preconditioner with the approximate block inverses P_b (each acting on full vectors)."""
 
-    def __init__(self, K, blocks):
+    def __init__(self, K, blocks, keep=()):
         super().__init__()
         self.K, self.blocks = K, blocks
+        self.keep = keep  # what the blocks need alive (their forms and preconditioners)
         self.res, self.tmp = K.CreateColVector(), K.CreateColVector()
 
     def Mult(self, r, x):
@@ -311,29 +303,10 @@ class Iterative:
         offsets = self._offsets()
         return ng.la.Embedding(int(offsets[-1]), ng.IntRange(int(offsets[k]), int(offsets[k + 1])))
 
-    def _moduli(self):
-        """(shear, drained longitudinal modulus (Pa), d mu/dJ (J/mol)) of the reference state, as
-        coefficient functions (regions of a BodyRegions body differ)."""
-        p = self.problem
-        b = p.body
-        jo = b.lambda_o**3
-        xi = jo - 1
-        curvature = (1 + xi - 2 * p._chi * xi) / (xi * (1 + xi) ** 3)
-        slope = fr.R_GAS * p._T * jo * curvature + b.omega * b.G / b.lambda_o
-        return b.G / b.lambda_o, slope / b.omega, slope
-
     def auxiliary_elasticity(self, symmetric=True, space=None):
-        """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled,
-        on the displacement's space (or on ``space``, a VectorH1 on the same mesh)."""
-        p = self.problem
-        V = p.space.components[0] if space is None else space
-        shear, longitudinal, _ = self._moduli()
-        u, v = V.TnT()
-        eps = lambda w: 0.5 * ((p.kin.F(w) - ng.Id(3)) + (p.kin.F(w) - ng.Id(3)).trans)  # noqa: E731
-        a = ng.BilinearForm(V, symmetric=symmetric)
-        a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
-              * ng.Trace(eps(v))) * p.kin.weight * ng.dx
-        return a
+        """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled
+        (:func:`gelsurf.forms.auxiliary_elasticity`)."""
+        return forms.auxiliary_elasticity(self.problem, symmetric, space)
 
     def _u_block(self):
         if self._u is None:
@@ -346,25 +319,8 @@ class Iterative:
 
     def schur_approximation(self, symmetric=True):
         """The form dt K + beta M that stands for minus the Schur complement (item 3 above), not
-        assembled."""
-        p = self.problem
-        Q = p.space.components[1]
-        _, _, slope = self._moduli()
-        b, mus = p.body, p.mu_scale
-        q, w = Q.TnT()
-        mobility = fr.concentration(p.volume_ratio(), b.lambda_o, b.omega) * b.D / (fr.R_GAS * p._T)
-        s = ng.BilinearForm(Q, symmetric=symmetric)
-        s += (p._dt * mus**2 * mobility * ng.InnerProduct(p.kin.grad(q), p.kin.grad(w))
-              + mus**2 / (b.omega * slope) * q * w) * p.kin.weight * ng.dx
-        for i, m in enumerate(p.membranes):
-            ds = ng.ds(definedon=p.mesh.Boundaries(m.region))
-            if m.k > 0:  # the interface exchange (mu - mu_s)/k: its mu-mu part
-                s += p._dt * mus**2 / m.k * q * w * p.kin.weight * ds
-            else:
-                cs = p._surface_concentration(i)
-                s += p._dt * mus**2 * cs * m.Ds / (fr.R_GAS * p._T) * ng.InnerProduct(
-                    p.kin.surface_grad(q), p.kin.surface_grad(w)) * p.kin.weight * ds
-        return s
+        assembled (:func:`gelsurf.forms.schur_approximation`)."""
+        return forms.schur_approximation(self.problem, self.problem.params, symmetric)
 
     def _mu_block(self):
         s = self.schur_approximation()
@@ -382,13 +338,12 @@ class Iterative:
         if surface:
             blocks.append(Direct().factor(mat, self._mask(freedofs, surface)))
         blocks.append(self._u_block())
-        mu, forms = self._mu_block()
+        mu, mu_forms = self._mu_block()
         blocks.append(mu)
-        keep.append(forms)
+        keep.append(mu_forms)
         if surface:
             blocks.append(blocks[0])
-        pre = _Sequence(mat, blocks)
-        pre._keep = keep
+        pre = _Sequence(mat, blocks, keep)
         return _Solve(self, mat, pre, freedofs)
 
 
@@ -404,7 +359,7 @@ class PetscMumps:
     def __init__(self):
         self.factorisations = 0
         self.factor_MB = 0  # the largest memory MUMPS allocated on this rank for a factorisation (its INFO(16))
-        self._current = None  # the PETSc objects of the last factorisation: KSP, matrix, vectors, scatter
+        self.current_factorisation = None  # the PETSc objects of the last factorisation: KSP, matrix, vectors, scatter
 
     def factor(self, mat, freedofs):
         from petsc4py import PETSc
@@ -425,14 +380,14 @@ class PetscMumps:
             self.factor_MB = max(self.factor_MB, ksp.getPC().getFactorMatrix().getMumpsInfo(16))
         x, b = A.createVecs()
         mapping = bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
-        self._current = (ksp, A, x, b, mapping.sVec, mapping.pVec, mapping.ngsToPETScScat)
+        self.current_factorisation = (ksp, A, x, b, mapping.sVec, mapping.pVec, mapping.ngsToPETScScat)
         return _PetscSolve(self, mat, mapping)
 
     def release(self):
         """Destroy the PETSc objects of the last factorisation (on every rank at once: collective)."""
-        for obj in self._current or ():
+        for obj in self.current_factorisation or ():
             obj.destroy()
-        self._current = None
+        self.current_factorisation = None
 
 
 class _PetscSolve(_ShapedLikeK):
@@ -441,10 +396,10 @@ class _PetscSolve(_ShapedLikeK):
 
     def __init__(self, owner, K, mapping):
         super().__init__()
-        self.owner, self.K, self.mapping, self.current = owner, K, mapping, owner._current
+        self.owner, self.K, self.mapping, self.current = owner, K, mapping, owner.current_factorisation
 
     def Mult(self, r, x):
-        if self.owner._current is not self.current:
+        if self.owner.current_factorisation is not self.current:
             raise RuntimeError("this factorisation was released or replaced by a later one of the same solver")
         ksp, _, px, pb = self.current[:4]
         self.mapping.petscVec(r, pb)

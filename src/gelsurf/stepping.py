@@ -8,22 +8,31 @@ from __future__ import annotations
 import contextlib
 import time as _time
 from dataclasses import asdict, dataclass
+from typing import Protocol, Sequence
 
 import ngsolve as ng
 
 from . import parallel
 from .errors import ConvergenceError
-from .newton import NewtonFailure
+from .newton import NewtonFailure, Tangent
+from .schemes import StepTooLarge
 
 
-class StepTooLarge(Exception):
-    """A converged step whose estimated time error exceeds the tolerance; ``factor`` is the
-    suggested step-size ratio for the retry (the problem's state is restored, as after a
-    NewtonFailure)."""
+class Steppable(Protocol):
+    """What :func:`integrate` needs of a problem (:class:`gelsurf.problem.GelProblem` is one):
+    ``advance(dt)`` takes a step and returns its Newton iterations, or raises NewtonFailure or
+    StepTooLarge with the state unchanged; ``last_assemblies`` of them assembled a tangent;
+    ``step_factor`` (or None) suggests the next step over this one; ``tangent.seconds`` and the
+    solutes' ``seconds`` add up where the time went."""
 
-    def __init__(self, error, factor):
-        super().__init__(f"estimated time error {error:.3g} times the tolerance")
-        self.error, self.factor = error, factor
+    time: float
+    step_factor: float | None
+    last_assemblies: int
+    tangent: Tangent
+    solutes: Sequence
+    space: object
+
+    def advance(self, dt: float) -> int: ...
 
 
 # Steps of problems with at least this many unknowns run inside ng.TaskManager(), smaller ones
@@ -35,8 +44,7 @@ def _threads(problem, threads=None):
     """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns, else nothing;
     ``threads`` (1: sequential), if given, sets the threads of every step whatever its size.
     The results are the same bit for bit."""
-    space = getattr(problem, "space", None)
-    threaded = getattr(space, "ndof", 0) >= TASK_MANAGER_MIN_DOFS if threads is None else threads > 1
+    threaded = problem.space.ndof >= TASK_MANAGER_MIN_DOFS if threads is None else threads > 1
     if not threaded:
         return contextlib.nullcontext()
     if threads is not None:
@@ -96,9 +104,8 @@ def _clocks(problem):
     """The ``seconds`` dicts that ``problem.advance`` adds to, each with a copy of its values
     now: the Newton tangent's (taken before the step: the problem replaces its tangent after
     a failed step) and the solutes'."""
-    tangent = getattr(problem, "_tangent", None)
-    clocks = [(getattr(tangent, "seconds", {}), False)]
-    clocks += [(solute.seconds, True) for solute in getattr(problem, "solutes", ())]
+    clocks = [(problem.tangent.seconds, False)]
+    clocks += [(solute.seconds, True) for solute in problem.solutes]
     return [(seconds, dict(seconds), solute) for seconds, solute in clocks]
 
 
@@ -115,11 +122,11 @@ def _add_seconds(stats, clocks):
 def _easy(problem, iterations, control):
     """At most ``control.easy`` Newton iterations, or up to three times as many that reused
     one tangent (one assembly at most: each costs a residual and a back-substitution)."""
-    assemblies = getattr(problem, "last_assemblies", iterations)
+    assemblies = problem.last_assemblies
     return iterations <= control.easy or (assemblies <= 1 and iterations <= 3 * control.easy)
 
 
-def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
+def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
               stats=None, checkpoint=None, threads=None):
     """Advance ``problem`` from its current time to ``t_end`` landing exactly on every time
     in ``stops`` (output times, history breakpoints) and on every time in ``restarts``,
@@ -170,10 +177,10 @@ def integrate(problem, t_end, control: StepControl, *, stops=(), restarts=(), on
             cuts = 0
             stats.steps += 1
             stats.newton_iterations += iterations
-            stats.tangent_assemblies += getattr(problem, "last_assemblies", iterations)
+            stats.tangent_assemblies += problem.last_assemblies
             if on_step is not None:
                 on_step(problem)
-            if getattr(problem, "step_factor", None) is not None:  # the step's time error sets the next,
+            if problem.step_factor is not None:  # the step's time error sets the next,
                 dt = step * problem.step_factor  # but a step cut short to land on a target keeps the one proposed
                 if step < proposed * (1 - 1e-9):
                     dt = max(dt, proposed)

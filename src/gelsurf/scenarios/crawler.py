@@ -106,8 +106,8 @@ class Crawler(Scenario):
             x, z = beam_axis.axis_points(p, z_axis, X)
             stretch, kappa = beam_axis.stretch_and_curvature(X[central], x[central], z[central])
             phase = p.time / tau
-            chi_s = float(p._chi_s[0].Get()) if p._chi_s else 0.0  # the coating's (0 for the layer model)
-            for key, value in (("t_s", p.time), ("t_over_tau", phase), ("T_K", float(p._T.Get())),
+            chi_s = float(p.laws.membranes[0].chi_s.Get()) if p.membranes else 0.0  # the coating's (0 for the layer model)
+            for key, value in (("t_s", p.time), ("t_over_tau", phase), ("T_K", float(p.laws.T.Get())),
                                ("chi_s", chi_s), ("x_p_m", p.contacts.position(EDGES["posterior"])),
                                ("x_a_m", p.contacts.position(EDGES["anterior"])), ("Lambda_o", stretch),
                                ("kappa_per_m", kappa)):

@@ -114,8 +114,8 @@ def _mesh_and_symmetry(cfg, level):
 
 
 def _problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False):
-    """The coated disk in its bath (mu_e from body.lambda_o, SPEC §2.2), carrying the drug
-    (``solver``, ``native_code``: GelProblem's)."""
+    """The coated disk in its bath (mu_e from body.lambda_o, docs/theory.md#reference-state-and-bath),
+    carrying the drug (``solver``, ``native_code``: GelProblem's)."""
     m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
     body = body_material(cfg["body"])
@@ -164,7 +164,7 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, optio
 
     def record(p):
         series["t_h"].append(p.time / HOUR)
-        series["T"].append(float(p._T.Get()))
+        series["T"].append(float(p.laws.T.Get()))
         series["released_percent"].append(100 * (1 - drug.amount() / volume))
         series["Js_delta_mean"].append(p.integrate(membrane_stretch, boundary="top|rim") / area)
         hour = round(p.time / HOUR, 9)

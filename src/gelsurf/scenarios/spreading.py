@@ -255,7 +255,7 @@ class Spreading(Scenario):
             series["body_over_V"].append(body.omega * b_ex / volume)
             series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
             series["J_max"].append(parallel.largest(p.element_node_values(p.volume_ratio()), p.mesh))
-            series["Js_delta_max"].append(parallel.largest(p._at_surface_points(p.thickness_stretch() * p.area_stretch()),
+            series["Js_delta_max"].append(parallel.largest(p.sampler.at_surface_points(p.thickness_stretch() * p.area_stretch()),
                                                            p.mesh))
 
         fields_base = out.file("fields")
@@ -300,7 +300,7 @@ class Spreading(Scenario):
         uptake = series["uptake_over_V"][-1]
         S_s = problem.surface_fields()["S_s"]  # in-plane: rr and hoop (axisymmetric), xx and yy (3-D)
         in_plane = (S_s[0, 0], S_s[2, 2]) if axisym else (S_s[0, 0], S_s[1, 1])
-        compression = max(parallel.largest(-problem._at_surface_points(N), mesh) for N in in_plane)
+        compression = max(parallel.largest(-problem.sampler.at_surface_points(N), mesh) for N in in_plane)
         summary = {
             "Ds_over_D": cfg["membrane"]["Ds_over_D"],
             "model": "axisymmetric" if axisym else "3-D quarter",
