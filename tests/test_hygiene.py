@@ -1,6 +1,7 @@
 """The repository names no path of one machine (issue 19): files refer to each other and to
 the peers' descriptions relative to the repository (``../shared/peers/gel2-cube.md``)."""
 
+import ast
 import re
 import subprocess
 from pathlib import Path
@@ -49,7 +50,6 @@ def package_imports():
     """{module: the package's modules it imports}, read with ``ast`` from every module of
     src/gelsurf: ``import gelsurf.x``, ``from gelsurf.x import y``, ``from . import x`` and
     ``from .x import y``, at module level or inside functions."""
-    import ast
 
     paths = {_module_name(path): path for path in PACKAGE.rglob("*.py")}
     graph = {}
@@ -130,3 +130,23 @@ def test_the_package_has_no_import_cycle():
 def test_the_cycle_finder_names_a_cycle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a", "d"}, "d": set(), "e": {"e"}}
     assert import_cycles(graph) == ["a -> b -> c -> a"]
+
+
+def _foreign_private_attributes(tree):
+    """``x._name`` in a module's syntax tree where ``x`` is not ``self`` or ``cls`` (and not the
+    os module, whose ``_exit`` is public): reading or writing another object's private state."""
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls", "os"))):
+            yield node.lineno, ast.unparse(node)
+
+
+def test_no_module_reaches_into_another_objects_private_attributes():
+    found = [f"{path.relative_to(ROOT)}:{line}: {text}" for path in sorted((ROOT / "src" / "gelsurf").rglob("*.py"))
+             for line, text in _foreign_private_attributes(ast.parse(path.read_text()))]
+    assert not found, "private attributes of other objects:\n" + "\n".join(found)
+
+
+def test_the_private_attribute_check_catches_one():
+    assert list(_foreign_private_attributes(ast.parse("problem._tangent.solver = None")))
+    assert not list(_foreign_private_attributes(ast.parse("self._tangent = None; os._exit(1)")))

@@ -274,7 +274,7 @@ class Design:
     def _stop_workers(self):
         """Terminate the worker processes: their runs stop after their current step."""
         if self.pool is not None:
-            for process in self.pool._processes.values():  # Python 3.14's terminate_workers()
+            for process in multiprocessing.active_children():  # the pool's workers (Python 3.14: terminate_workers)
                 process.terminate()
             self.pool.shutdown(cancel_futures=True)
             self.pool = None
