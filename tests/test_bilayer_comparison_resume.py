@@ -1,4 +1,4 @@
-"""Checkpoint and resume of ``run bilayer-comparison`` (issue 7): its two FE models run one
+"""Checkpoint and resume of ``run bilayer-comparison``: its two FE models run one
 after the other; a run stopped in either resumes from its last checkpoint without solving a
 finished model again, and reproduces the uninterrupted run's rows (measured: bit for bit;
 1e-10 asserted)."""

@@ -1,4 +1,4 @@
-"""Checkpoint and resume (issue 7): a run stopped by SIGTERM, SIGINT or SIGKILL and resumed
+"""Checkpoint and resume: a run stopped by SIGTERM, SIGINT or SIGKILL and resumed
 reproduces the uninterrupted run bit for bit; a damaged checkpoint is refused, never loaded."""
 
 import json

@@ -1,4 +1,4 @@
-"""Property-based (issue 7): random and malformed configurations, as ``--set`` overrides and as
+"""Property-based: random and malformed configurations, as ``--set`` overrides and as
 TOML files, through ``gelsurf run`` for both scenarios.  Each is either accepted or ends with
 exit status 2 and one line ``gelsurf: error: ...`` naming the key (or the file), never a
 traceback.  Nothing is solved: the scenarios run up to their GelProblem (so their own

@@ -1,4 +1,4 @@
-"""``gelsurf design`` (issue 18): bounded optimisation over a scenario's keys finds a known optimum,
+"""``gelsurf design``: bounded optimisation over a scenario's keys finds a known optimum,
 counts a failed run as a bad point, reuses complete evaluations, and refuses bad requests clearly."""
 
 import json

@@ -1,4 +1,4 @@
-"""The repository names no path of one machine (issue 19): files refer to each other and to
+"""The repository names no path of one machine: files refer to each other and to
 the peers' descriptions relative to the repository (``../shared/peers/gel2-cube.md``)."""
 
 import ast

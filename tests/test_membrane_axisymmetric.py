@@ -1,4 +1,4 @@
-"""3-D (1/8) and axisymmetric models of the same fully coated disk agree (issue 3)."""
+"""3-D (1/8) and axisymmetric models of the same fully coated disk agree."""
 
 import numpy as np
 

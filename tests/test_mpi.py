@@ -1,4 +1,4 @@
-"""GelProblem distributed with MPI (issue 8, item 5; docs/mpi.md): the same free-swelling and
+"""GelProblem distributed with MPI (docs/mpi.md): the same free-swelling and
 coated cube steps on 3 ranks (rank 0 keeps no elements, so 2 workers share the mesh) as
 serially, compared vertex by vertex, in volume, solvent and bath inflow (reduced over the
 ranks) by benchmarks/mpi_smoke.py; GelProblem's own admissibility check agrees across ranks.

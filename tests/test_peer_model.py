@@ -1,4 +1,4 @@
-"""The open peer's equations as options (issue 15): the mobility in the current metric and
+"""The open peer's equations as options: the mobility in the current metric and
 the compressible gel of :mod:`gelsurf.compressible` (neo-Hookean network, bulk modulus K).
 Checked against the algebra of free swelling, its incompressible limit, the solvent balance,
 and the tangent's mobility block under a homogeneous stretch."""

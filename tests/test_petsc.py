@@ -1,4 +1,4 @@
-"""MUMPS through PETSc (gelsurf.solvers.PetscMumps, issue 20) on one process: it solves the
+"""MUMPS through PETSc (gelsurf.solvers.PetscMumps) on one process: it solves the
 coated cube's tangent as gelsurf's own MUMPS does, an operator replaced by a later factorisation
 refuses to solve, and a run with it gives the run with the default solver.  The distributed runs
 are tests/test_mpi.py (on the PETSc route, "auto" is petsc-mumps under mpiexec).  Run by

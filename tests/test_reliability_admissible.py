@@ -1,8 +1,8 @@
-"""Admissibility (issue 7): each check of GelProblem.admissible() (J > 0, c > 0, finite; on
+"""Admissibility: each check of GelProblem.admissible() (J > 0, c > 0, finite; on
 the membrane delta > 0, J_s > 0, c_s > 0) is forced on a manufactured state, and the message
 names the quantity, the time and the worst point; a run whose step cuts are exhausted fails
 with that message.  Which bound a diverging Newton iterate crosses first depends on round-off
-(it differs between CPUs and library builds, issue 19), so the runs into an extreme bath assert
+(it differs between CPUs and library builds), so the runs into an extreme bath assert
 what is guaranteed: one of the bounds, the time, and a place inside the body."""
 
 import json

@@ -1,4 +1,4 @@
-"""Determinism (issue 7): the same run twice gives the same numbers.  The gel is bit for bit,
+"""Determinism: the same run twice gives the same numbers.  The gel is bit for bit,
 also when its steps run in NGSolve's TaskManager (2 threads); the drug agrees to round-off
 only: NGSolve's sparse Cholesky solve, which it uses, varies in the last bits from one
 factorisation of the same matrix to the next (measured: ~5e-16 relative per solve)."""

@@ -1,4 +1,4 @@
-"""``gelsurf run drug-release`` (issue 4): the paper's qualitative findings on the quick
+"""``gelsurf run drug-release``: the paper's qualitative findings on the quick
 axisymmetric model (coarse mesh), and bad input."""
 
 import json

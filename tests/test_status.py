@@ -1,4 +1,4 @@
-"""``gelsurf status`` (issue 19) on folders made by :class:`ResultDir` and then left as a
+"""``gelsurf status`` on folders made by :class:`ResultDir` and then left as a
 process leaves them: complete, failed, partial, still running here or on another host, dead
 (also when its pid now belongs to another process), and a sweep's folder with its runs.
 The end-to-end SIGKILL case, resumed bit for bit, is in test_checkpoint.py."""

@@ -1,4 +1,4 @@
-"""Second order in time (issue 15): ``time_scheme="sdirk2"`` (Alexander's two-stage L-stable
+"""Second order in time: ``time_scheme="sdirk2"`` (Alexander's two-stage L-stable
 SDIRK) converges at order 2 where backward Euler converges at order 1, keeps the solvent
 balance exact, and with a time tolerance steps by its error estimate, the error falling
 with the tolerance.  The gel is the open peer's (benchmarks/gel2_cube.py), 2 x 2 x 2 boxes,

@@ -1,4 +1,4 @@
-"""``gelsurf design SCENARIO``: the paper's "effective design tool" (its conclusion; issue 18).
+"""``gelsurf design SCENARIO``: the paper's "effective design tool" (its conclusion).
 
 It varies configuration keys within bounds (``--vary KEY=LOW:HIGH``, ``KEY=log:LOW:HIGH``) to
 minimise an objective of a scenario's results, on the keys scaled to [0, 1]: a misfit to a
