@@ -231,7 +231,8 @@ def test_no_usable_checkpoint_is_one_clear_error_and_nothing_is_touched(killed, 
 def test_checksum_catches_a_changed_array(tmp_path):
     """A file whose zip container is intact but whose content changed is refused too."""
     path = tmp_path / "c.npz"
-    checkpoint.write(path, {"x": np.arange(4.0), "t": (1.5, {2.0: "a"})}, {"run": {}, "config_hash": checkpoint.config_hash({})})
+    checkpoint.write(path, {"x": np.arange(4.0), "t": (1.5, {2.0: "a"})},
+                     {"run": {}, "config_hash": checkpoint.config_hash({})})
     meta, content = checkpoint.read(path)
     assert content["t"] == (1.5, {2.0: "a"}) and content["x"].tolist() == [0, 1, 2, 3]  # round trip
     with np.load(path) as data:

@@ -142,7 +142,8 @@ def test_run_writes_complete_summary(fake, tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text("[body]\nG = 2e4\n[time]\nsteps = 5\n")
     out = tmp_path / "res"
-    assert main(["run", "fake", "--config", str(cfg), "--set", "body.G=3e4", "--out", str(out), "--mesh", "coarse"]) == 0
+    argv = ["run", "fake", "--config", str(cfg), "--set", "body.G=3e4", "--out", str(out), "--mesh", "coarse"]
+    assert main(argv) == 0
     assert fake.calls == [({"body": {"G": 3e4}, "time": {"steps": 5}}, "coarse")]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "complete" and s["headline"] == 6e4 and s["dofs"] == 42

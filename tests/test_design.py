@@ -155,8 +155,8 @@ def test_drug_release_objectives_need_a_target(tmp_path, capsys):
 def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_sigterm(tmp_path):
     """The model file (a coarse cube taking up solvent through a face at a flux q): the flux that
     swelled it to a volume ratio is found again from that ratio, within 1 % of the flux's range
-    (whose centre is not the answer), by least squares.  The same design stopped by SIGTERM after two evaluations, then resumed,
-    reuses them and makes the uninterrupted design's evaluations and finds its flux."""
+    (whose centre is not the answer), by least squares.  The same design stopped by SIGTERM after two
+    evaluations, then resumed, reuses them and makes the uninterrupted design's evaluations and finds its flux."""
     side = 1e-3
     geometry.box(side, side, side, maxh=side / 2).ngmesh.Save(str(tmp_path / "cube.vol"))
     q = 3e-4

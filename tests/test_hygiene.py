@@ -31,7 +31,8 @@ def test_no_file_names_an_absolute_path_of_one_machine():
 
 def test_the_pattern_catches_such_a_path():
     root = "/"  # split, so that this file does not name such a path itself
-    assert MACHINE_PATH.search(f"see {root}work/shared/peers/gel2-cube.md") and MACHINE_PATH.search(f"({root}home/me/x)")
+    assert MACHINE_PATH.search(f"see {root}work/shared/peers/gel2-cube.md")
+    assert MACHINE_PATH.search(f"({root}home/me/x)")
     assert MACHINE_PATH.search(f"written to {root}tmp/wp/race")
     assert not MACHINE_PATH.search("../shared/peers/gel2-cube.md") and not MACHINE_PATH.search("a/work/b")
 

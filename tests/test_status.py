@@ -44,7 +44,8 @@ def test_summary_names_its_process_and_each_step_refreshes_it(tmp_path):
     assert first["pid"] == os.getpid() and first["host"] == socket.gethostname()
     out.progress(7.0, mode="continuous")
     running = json.loads((tmp_path / "run" / SUMMARY).read_text())
-    assert running["status"] == "running" and running["last_converged_time_s"] == 7.0 and running["mode"] == "continuous"
+    assert running["status"] == "running" and running["last_converged_time_s"] == 7.0
+    assert running["mode"] == "continuous"
     assert running["updated"] >= first["updated"]
     out.fail("it broke")
     failed = json.loads((tmp_path / "run" / SUMMARY).read_text())
@@ -72,7 +73,8 @@ def test_complete_failed_and_partial(tmp_path):
     with ResultDir(tmp_path / "cut") as out:
         out.partial("interrupted by SIGTERM", 40.0, resume="gelsurf run free-swelling --resume cut")
     cut = status.of_folder(tmp_path / "cut")
-    assert (cut.state, cut.last_converged_time_s, cut.resume) == ("partial", 40.0, "gelsurf run free-swelling --resume cut")
+    expected = ("partial", 40.0, "gelsurf run free-swelling --resume cut")
+    assert (cut.state, cut.last_converged_time_s, cut.resume) == expected
 
 
 def test_running_here_on_another_host_and_dead(tmp_path):
@@ -85,7 +87,8 @@ def test_running_here_on_another_host_and_dead(tmp_path):
     left_running(tmp_path / "dead", pid=dead_pid(), mpi_ranks=3)
     dead = status.of_folder(tmp_path / "dead")
     assert dead.state == "stopped" and dead.resume is None  # no checkpoint was written
-    assert "killed or crashed after the step to t = 25 s, mode onoff" in dead.detail and "cannot be resumed" in dead.detail
+    assert "killed or crashed after the step to t = 25 s, mode onoff" in dead.detail
+    assert "cannot be resumed" in dead.detail
 
 
 def test_a_pid_reused_by_another_process_is_stopped(tmp_path):
@@ -120,4 +123,5 @@ def test_a_folder_that_is_no_result_is_one_clear_error(tmp_path, capsys, make, m
     make(folder)
     assert main(["status", str(folder)]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith("gelsurf: error: ") and re.search(message, err[0]) and str(folder) in err[0]
+    assert len(err) == 1 and err[0].startswith("gelsurf: error: ")
+    assert re.search(message, err[0]) and str(folder) in err[0]

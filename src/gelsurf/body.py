@@ -11,7 +11,6 @@ import ngsolve as ng
 from .chi import ConstantChi
 from .errors import ConfigError, require_bounds
 
-
 MOBILITIES = ("reference", "current")
 
 

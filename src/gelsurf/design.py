@@ -22,9 +22,9 @@ import multiprocessing
 import os
 import signal
 import time
-from dataclasses import dataclass
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -259,7 +259,7 @@ class Design:
             ran = iter([self._result(future) for future in [self.pool.submit(_evaluate_run, *run) for run in runs]])
         else:
             ran = (_evaluate_run(*run) for run in runs)
-        for u, values, raw, folder, done in todo:
+        for u, values, _raw, folder, done in todo:
             self._record(u, values, folder, *((done, None, 0.0) if done else next(ran)), cached=done is not None)
         return [self.seen[u] for u in points]
 

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import ngsolve
-from netgen.occ import X, Y, Z, Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane
+import numpy as np
+from netgen.occ import Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane, X, Y, Z
 from ngsolve.meshes import MakeStructured3DMesh
 
 from . import parallel

@@ -26,7 +26,8 @@ def _table(times, values, where_t, where_v):
         if isinstance(seq, (str, bytes)) or not hasattr(seq, "__len__"):
             raise ConfigError(f"{where} = {seq!r} must be a list of numbers")
     if len(times) == 0 or len(times) != len(values):
-        raise ConfigError(f"{where_t} and {where_v} must be non-empty and of equal length ({len(times)} vs {len(values)})")
+        raise ConfigError(f"{where_t} and {where_v} must be non-empty and of equal length "
+                          f"({len(times)} vs {len(values)})")
     t = tuple(finite_number(x, f"{where_t}[{i}]") for i, x in enumerate(times))
     v = tuple(finite_number(x, f"{where_v}[{i}]") for i, x in enumerate(values))
     if any(b <= a for a, b in zip(t, t[1:])):

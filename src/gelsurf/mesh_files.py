@@ -138,7 +138,7 @@ def _read_gmsh(path, scale, dim):
     used = np.unique(np.concatenate([corners.ravel() for _, corners in elements[dim]]))
     renumber = np.full(len(points), -1, dtype=np.int64)
     renumber[used] = np.arange(len(used))
-    for d, named in elements.items():
+    for named in elements.values():
         for k, (name, corners) in enumerate(named):
             if (renumber[corners] < 0).any():
                 raise MeshError(f"Gmsh mesh {path}: elements of {name!r} are not on the {SIMPLEX[dim]}")

@@ -167,7 +167,8 @@ def _solve(setup, model, options, ck=None, finished=None):
     span = ends[0] if len(ends) == 1 else ends[1] - ends[0]  # the path's time per chi_s (ramp and hold)
     stats = integrate(problem, ends[-1], StepControl(dt_initial=span / 4, dt_max=span / 2), stops=ends,
                       on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
-    cost = {"elements": parallel.mesh_size(problem.mesh)["elements"], "dofs": problem.space.ndofglobal, "steps": stats.steps,
+    cost = {"elements": parallel.mesh_size(problem.mesh)["elements"], "dofs": problem.space.ndofglobal,
+            "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
             "tangent_assemblies": stats.tangent_assemblies, "wall_time_s": time.perf_counter() - started}
     return results, cost

@@ -26,8 +26,8 @@ import math
 import sys
 import time
 
-import numpy as np
 import ngsolve as ng
+import numpy as np
 
 from .. import geometry, parallel
 from ..body import BodyMaterial
@@ -99,14 +99,16 @@ class Crawler(Scenario):
         series = {k: [] for k in ("t_s", "t_over_tau", "T_K", "chi_s", "x_p_m", "x_a_m", "Lambda_o", "kappa_per_m")}
         snapshots, peaks = {}, []
         last = cyc["count"] - 1
-        fields = FieldWriter(problem, out.file("fields"), extra={"longitudinal_stretch": _longitudinal_stretch(problem)})
+        fields = FieldWriter(problem, out.file("fields"),
+                             extra={"longitudinal_stretch": _longitudinal_stretch(problem)})
         written = []
 
         def record(p):
             x, z = beam_axis.axis_points(p, z_axis, X)
             stretch, kappa = beam_axis.stretch_and_curvature(X[central], x[central], z[central])
             phase = p.time / tau
-            chi_s = float(p.laws.membranes[0].chi_s.Get()) if p.membranes else 0.0  # the coating's (0 for the layer model)
+            # the coating's chi_s (0 for the layer model)
+            chi_s = float(p.laws.membranes[0].chi_s.Get()) if p.membranes else 0.0
             for key, value in (("t_s", p.time), ("t_over_tau", phase), ("T_K", float(p.laws.T.Get())),
                                ("chi_s", chi_s), ("x_p_m", p.contacts.position(EDGES["posterior"])),
                                ("x_a_m", p.contacts.position(EDGES["anterior"])), ("Lambda_o", stretch),
@@ -188,7 +190,8 @@ def _problem(cfg, options):
     L, h0, beta, mu_e = beam["length"], beam["height"], beam["beta"], cfg["bath"]["mu_e"]
     T0, tau = c["T_0"], cyc["period"]
     if not cyc["T_max"] > T0:
-        raise ConfigError(f"cycle.T_max = {cyc['T_max']} must exceed coating.T_0 = {T0}: the coating shrinks on heating")
+        raise ConfigError(f"cycle.T_max = {cyc['T_max']} must exceed coating.T_0 = {T0}: "
+                          "the coating shrinks on heating")
     if not (fr["forward"] < fr["backward"] or fr["viscosity_number"] > 0):
         raise ConfigError("friction.viscosity_number must be > 0 when friction.forward >= friction.backward: "
                           "then both edges can slide at once")

@@ -26,8 +26,15 @@ from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .base import Scenario
-from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
-                     time_tolerance_field)
+from .common import (
+    body_fields,
+    body_material,
+    coating,
+    membrane_fields,
+    series_checkpoints,
+    time_stepping,
+    time_tolerance_field,
+)
 from .fields import FieldWriter
 
 MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
@@ -48,11 +55,13 @@ SCHEMA = Schema(
         Field("model.order", int, default=2, low=2, high=5,
               doc="displacement order, the chemical potential's one lower (BENCHMARKS.md: on a few boxes P3-P4 "
                   "reach a given error far sooner than P2)"),
-        Field("time.t_end", default=None, unit="s", low=0, low_open=True, doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
+        Field("time.t_end", default=None, unit="s", low=0, low_open=True,
+              doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
         time_tolerance_field(),
     ],
-    sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath", "geometry": "shape and size", "time": "time span"},
+    sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath",
+              "geometry": "shape and size", "time": "time span"},
 )
 
 

@@ -21,19 +21,25 @@ import ngsolve as ng
 import numpy as np
 
 from .. import parallel
-from ..boundary import (AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry,
-                        Traction)
+from ..boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
 from ..config import Field, Schema
 from ..errors import ConfigError
 from ..history import Constant, history_from_config
 from ..mesh_files import UNITS, load_mesh
 from ..problem import GelProblem, reference_bath
+from ..solute import Solute
 from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .base import Scenario
-from ..solute import Solute
-from .common import (body_fields, body_material, coating, membrane_fields, series_checkpoints, time_stepping,
-                     time_tolerance_field)
+from .common import (
+    body_fields,
+    body_material,
+    coating,
+    membrane_fields,
+    series_checkpoints,
+    time_stepping,
+    time_tolerance_field,
+)
 from .fields import FieldWriter
 
 # the kinds of condition: on boundaries, then on edges (of the mesh: supports and friction; of a
@@ -91,14 +97,16 @@ SCHEMA = Schema(
                                                 "TOML file"),
         Field("mesh.unit", str, default="m", choices=tuple(UNITS), doc="length unit of the mesh file"),
         Field("mesh.axisymmetric", bool, default=False, doc="a 2-D mesh of the r-z section (x = r, y = z)"),
-        Field("model.order", int, default=2, low=2, high=5, doc="displacement order, the chemical potential's one lower"),
+        Field("model.order", int, default=2, low=2, high=5,
+              doc="displacement order, the chemical potential's one lower"),
         Field("model.solute_order", int, default=None, low=1, high=5, doc="order of the solutes' fields "
                                                                              "(default model.order)"),
         *body_fields(table="materials.*"),
         Field("membrane.*.on", str, doc="the membrane's boundaries, joined by |"),
         *membrane_fields("membrane.*"),
         Field("bc.*.type", str, choices=CONDITIONS, doc="the kind of condition"),
-        Field("bc.*.on", str, doc="its boundaries (edges for edge_support, friction, edge_bath, edge_flux), joined by |"),
+        Field("bc.*.on", str,
+              doc="its boundaries (edges for edge_support, friction, edge_bath, edge_flux), joined by |"),
         Field("bc.*.axis", str, default=None, choices=("x", "y", "z", "r"),
               doc="symmetry: the normal axis; edge_support: the fixed component; friction: the sliding direction"),
         Field("bc.*.traction", "vector", default=None, unit="Pa", parse=_vector, doc="traction: the dead load t"),

@@ -31,8 +31,8 @@ import math
 import sys
 import time
 
-import numpy as np
 import ngsolve as ng
+import numpy as np
 
 from .. import flory_rehner as fr
 from .. import geometry, parallel
@@ -69,7 +69,8 @@ SCHEMA = Schema(
         Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi"),
         Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
         Field("body.D", default=1e-10, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity of the body"),
-        Field("bath.mu_e", default=0.0, unit="J/mol", doc="reference bath (lambda_o, lambda_so in equilibrium with it)"),
+        Field("bath.mu_e", default=0.0, unit="J/mol",
+              doc="reference bath (lambda_o, lambda_so in equilibrium with it)"),
         Field("membrane.Gs", default=4e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
         Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
         Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
@@ -255,8 +256,8 @@ class Spreading(Scenario):
             series["body_over_V"].append(body.omega * b_ex / volume)
             series["membrane_share"].append(m_ex / (m_ex + b_ex) if m_ex + b_ex else 0.0)
             series["J_max"].append(parallel.largest(p.element_node_values(p.volume_ratio()), p.mesh))
-            series["Js_delta_max"].append(parallel.largest(p.sampler.at_surface_points(p.thickness_stretch() * p.area_stretch()),
-                                                           p.mesh))
+            membrane_stretch = p.sampler.at_surface_points(p.thickness_stretch() * p.area_stretch())
+            series["Js_delta_max"].append(parallel.largest(membrane_stretch, p.mesh))
 
         fields_base = out.file("fields")
         fields = FieldWriter(problem, fields_base)
