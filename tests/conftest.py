@@ -32,6 +32,14 @@ CUBE_SIDE = 2e-4
 BATH_FACES = "xmax|ymax|zmax"  # the cube's outer faces; symmetry on xmin, ymin, zmin
 CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 
+# Tests marked slow here rather than by a decorator in their module: (file, test) -> what they run.
+SLOW = {
+    ("test_design.py", "test_a_release_curve_gives_back_the_switching_times_that_made_it"):
+        "a design over drug-release runs",
+    ("test_design.py", "test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_sigterm"):
+        "a design over model runs, stopped and resumed",
+}
+
 
 def _canonical(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
@@ -61,6 +69,12 @@ def _cpu() -> str:
         return platform.processor() or "unknown CPU"
     found = re.search(r"^model name\s*:\s*(.+)$", text, re.M)
     return found.group(1).strip() if found else "unknown CPU"
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if (item.path.name, getattr(item, "originalname", item.name)) in SLOW:
+            item.add_marker(pytest.mark.slow)
 
 
 def pytest_sessionstart(session):

@@ -34,6 +34,7 @@ def swollen_bilayer(body):
     return problem
 
 
+@pytest.mark.slow  # the bilayer beam swollen twice
 def test_regions_of_one_gel_give_the_single_gel_solution():
     """The same gel given per region (BodyRegions: piecewise-constant coefficient functions)
     and as one material: the same state to round-off (measured 4e-16 of max |x|)."""

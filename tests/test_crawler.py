@@ -88,6 +88,7 @@ def test_stretch_and_curvature_of_a_circular_arc():
     assert np.isnan(local[:3]).all() and np.nanmax(abs(local * R - 1)) < 1e-5
 
 
+@pytest.mark.slow  # a crawler run of its own
 def test_symmetric_friction_gives_no_advance(tmp_path):
     """Equal forward and backward friction: the edges slide towards each other while the
     beam bends and apart while it straightens, by equal amounts (the total friction force
@@ -110,6 +111,7 @@ def directional(tmp_path_factory):
             for f in (0.005, 0.05)]
 
 
+@pytest.mark.slow  # a crawler run of its own (module fixture)
 def test_directional_friction_advances_less_the_more_it_resists_forward(directional, ratchet):
     """With finite forward friction the sliding edge must first overcome it: the beam still
     inches forward, the less the larger the forward friction; no edge ever moves back."""
@@ -129,6 +131,7 @@ def test_bad_crawler_settings_name_their_key(tmp_path, capsys, setting, key):
     assert key in err and "Traceback" not in err
 
 
+@pytest.mark.slow  # a crawler run stopped and resumed
 def test_sigterm_then_resume_reproduces_the_run(ratchet, tmp_path, monkeypatch, capsys):
     out = tmp_path / "run"
     with monkeypatch.context() as patch:
@@ -145,6 +148,7 @@ def test_sigterm_then_resume_reproduces_the_run(ratchet, tmp_path, monkeypatch, 
     assert (resumed["steps"], resumed["newton_iterations"]) == (want["steps"], want["newton_iterations"])
 
 
+@pytest.mark.slow  # a run of the layer model
 def test_layer_model_agrees_on_the_stretch_and_advances_further(tmp_path, ratchet):
     """The coating meshed as a 0.2 mm gel layer (full 3-D): the axis stretch at the peak
     agrees with the membrane model's (as in bilayer-comparison, within 0.02 %), its
@@ -159,6 +163,7 @@ def test_layer_model_agrees_on_the_stretch_and_advances_further(tmp_path, ratche
     assert s["model"] == "coating as a layer"
 
 
+@pytest.mark.slow  # a run of several cycles
 def test_every_cycle_advances_the_crawler_alike(tmp_path):
     """The gait is periodic: the beam is straight again after each cycle, so a second cycle
     bends it to the same peak and advances it by the same amount (up to the quasi-static

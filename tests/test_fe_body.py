@@ -320,6 +320,7 @@ def disk_history(disk, axisymmetric, maxh):
     return out, (problem.volume() / V0) ** (1 / 3)
 
 
+@pytest.mark.slow  # a 3-D disk to 40 tau (test_axisymmetric_vs_3d compares the models cheaply)
 def test_eighth_disk_agrees_with_axisymmetric_section(disk):
     """Disk R = 0.5 mm, thickness 0.5 mm, bath on top and rim: the 1/8 3-D model (maxh =
     0.25 mm, 15 curved tets) and the axisymmetric section (maxh = 0.0625 mm, 70 triangles).

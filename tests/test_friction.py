@@ -67,6 +67,7 @@ def test_ratchet_swelling_cycle_advances_by_the_stretch(mesh):
     assert problem.contacts.states in ([STICK, STICK], [FORWARD, STICK])
 
 
+@pytest.mark.slow  # a second swelling cycle (the ratchet's stays fast)
 def test_symmetric_friction_gives_no_advance(mesh):
     """Equal forward and backward friction: both edges slide apart and back together by
     equal amounts (the viscous regularisation makes that unique), so the beam does not

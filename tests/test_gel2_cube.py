@@ -61,6 +61,7 @@ def test_long_time_limit_is_free_swelling_in_pure_solvent():
     assert history["corner_stretch"][-1] == pytest.approx(stretch, rel=1e-8)
 
 
+@pytest.mark.slow  # the peer's cube, twice
 def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_histories(monkeypatch):
     """The peer's cube (benchmarks/gel2_cube.py, its equations) on 3^3 boxes over 3 h: in the
     smooth late phase a refresh gives the chord's |du.r| to 5 %, step after step.  Kept

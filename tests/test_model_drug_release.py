@@ -15,6 +15,9 @@ from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 from gelsurf.scenarios.drug_release import HOUR, REPORT_HOURS, _mesh_and_symmetry
 
+# every test runs the drug-release scenario and its model file
+pytestmark = pytest.mark.slow
+
 LEVEL = "coarse"
 
 

@@ -163,7 +163,8 @@ def test_the_mesh_file_is_found_beside_the_model_file(tmp_path, capsys, cube_mes
     assert code == 0 and result["mesh"]["file"] == str(tmp_path / "models" / "cube.vol")
 
 
-@pytest.mark.parametrize("coated, edges", [(0, False), (1, False), (2, False), (0, True)])
+@pytest.mark.parametrize("coated, edges", [(0, False), (1, False), pytest.param(2, False, marks=pytest.mark.slow),
+                                           pytest.param(0, True, marks=pytest.mark.slow)])
 def test_a_gmsh_sphere_swells_freely_to_the_equilibrium_stretch(tmp_path, coated, edges):
     """A ball's octant (curved face, Gmsh 4.1) in a new bath ends at `eq:chemeq2`'s stretch, also when
     coated with a membrane of its own material (which then swells as the body does) or with two (the

@@ -46,6 +46,7 @@ def _mpiexec_env():
 
 
 @pytest.mark.parametrize("coated", [False, True], ids=["free-swelling", "coated"])
+@pytest.mark.slow  # runs under mpiexec
 def test_three_ranks_give_the_serial_steps(coated):
     env = _mpiexec_env()
     argv = [MPIEXEC, "-n", "3", sys.executable, str(ROOT / "benchmarks" / "mpi_smoke.py"), "--rtol", "1e-8"]
@@ -122,6 +123,7 @@ def _assert_agree(a, b, folder_a, folder_b):
     ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"]),
     ("model", ["time.t_end=50000.0", "time.outputs=5"])],
     ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading", "model"])
+@pytest.mark.slow  # each scenario under mpiexec and serially
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
     the serial run's summary and CSV files: the same steps, Newton iterations, mesh and DOF
@@ -161,6 +163,7 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
 
 
 @pytest.mark.parametrize("solver", ["direct", "petsc-mumps"] if PETSC else ["direct"])
+@pytest.mark.slow  # mpiexec runs, stopped and resumed
 def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path, solver):
     """SIGTERM to mpiexec (which passes it to every rank): the ranks agree to stop after the
     same step, each writes its part of the checkpoint, and ``mpiexec -n 3 gelsurf run --resume``

@@ -56,6 +56,7 @@ def assert_same_residual_and_tangent(interpreted, compiled, size):
 
 
 @pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
+@pytest.mark.slow  # compiles the coated gel's forms to C++
 def test_native_forms_are_the_interpreted_forms(coated_cube):
     interpreted, compiled = coated_gel(coated_cube, False), coated_gel(coated_cube, True)
     assert_same_residual_and_tangent(interpreted, compiled, 1e-3)
@@ -66,6 +67,7 @@ def test_native_forms_are_the_interpreted_forms(coated_cube):
 
 
 @pytest.mark.skipif(not HAS_COMPILER, reason="no C++ compiler on this machine")
+@pytest.mark.slow  # compiles the compressible gel's forms to C++
 def test_native_forms_of_a_compressible_body_are_the_interpreted_forms(cube):
     """Its potential excess and its transport are compiled to first derivatives only (maxderiv=1)."""
     assert_same_residual_and_tangent(compressible_gel(cube, False), compressible_gel(cube, True), 1e-6)

@@ -4,6 +4,7 @@ only: NGSolve's sparse Cholesky solve, which it uses, varies in the last bits fr
 factorisation of the same matrix to the next (measured: ~5e-16 relative per solve)."""
 
 import numpy as np
+import pytest
 
 from gelsurf import runner
 from gelsurf.config import load_config
@@ -25,6 +26,7 @@ def free_swelling(folder, threads=None):
                                                                               "stretch_fe", "solvent_balance_error")}
 
 
+@pytest.mark.slow  # the scenario three times, once threaded
 def test_free_swelling_twice_and_threaded_is_bit_for_bit(tmp_path):
     first, second = free_swelling(tmp_path / "a"), free_swelling(tmp_path / "b")
     threaded = free_swelling(tmp_path / "c", threads=2)  # every step inside ng.TaskManager(), as --threads 2

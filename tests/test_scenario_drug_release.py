@@ -17,6 +17,9 @@ from gelsurf.output import ResultDir
 from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
 
+# every test runs the drug-release scenario (the module fixture's run, or runs of its own)
+pytestmark = pytest.mark.slow
+
 HOURS = ("6", "12", "18", "24", "30", "36")
 
 

@@ -29,6 +29,7 @@ def test_run_reaches_the_free_swelling_equilibrium(coarse_run):
     assert summary["dofs"] > 0 and summary["newton_iterations"] >= summary["steps"] > 0
 
 
+@pytest.mark.slow  # another run, at P3
 def test_higher_order_reaches_the_same_equilibrium(coarse_run, tmp_path):
     """model.order = 3 (P3 displacement, P2 chemical potential) on the same mesh: more DOFs, the
     same `eq:chemeq2` state to the Newton tolerance, the solvent balance still exact."""
@@ -40,6 +41,7 @@ def test_higher_order_reaches_the_same_equilibrium(coarse_run, tmp_path):
     assert p3["stretch_relative_error"] < 1e-5 and p3["solvent_balance_error"] < 1e-9
 
 
+@pytest.mark.slow  # three more runs
 def test_time_tolerance_steps_by_the_error_estimate_and_converges(coarse_run, tmp_path):
     """time.tolerance: sdirk2 with steps sized by its error estimate.  Tightening it takes more
     steps, brings the volume history at the recorded times closer to a run at 1e-4 (by more

@@ -33,6 +33,7 @@ def sweep(tmp_path_factory):
     return tmp, {ds: _run(tmp, f"Ds={ds}", f"membrane.Ds_over_D={ds}") for ds in (1, 10, 100, 1000)}
 
 
+@pytest.mark.slow  # the sweep of spreading runs (module fixture)
 def test_uptake_equals_the_supply_to_solver_tolerance(sweep):
     _, runs = sweep
     for ds, s in runs.items():
@@ -41,6 +42,7 @@ def test_uptake_equals_the_supply_to_solver_tolerance(sweep):
         assert 0 < s["membrane_share"] < 1
 
 
+@pytest.mark.slow  # the sweep
 def test_larger_surface_diffusivity_spreads_further_and_more_uniformly(sweep):
     _, runs = sweep
     ds = sorted(runs)
@@ -66,6 +68,7 @@ def _wiggle(folder, a=10e-6):
     return np.sum(np.abs(np.diff(J))) - abs(J[-1] - J[0])
 
 
+@pytest.mark.slow  # the sweep and one more run
 def test_without_surface_tension_the_compressed_membrane_wrinkles(sweep, tmp_path):
     """The paper's membrane has no bending stiffness: compressed by its swelling (N < 0) on the
     gel, it is unstable at wavelengths below pi |N| / G, so J wrinkles at the element size.  A
@@ -79,6 +82,7 @@ def test_without_surface_tension_the_compressed_membrane_wrinkles(sweep, tmp_pat
     assert _wiggle(tmp_path / "gamma=0") > 2.0  # measured 13: J swings between 0.9 and 1.9 every ~2 um
 
 
+@pytest.mark.slow  # the sweep
 def test_outputs_written(sweep):
     tmp, runs = sweep
     folder = tmp / "Ds=1"
@@ -93,6 +97,7 @@ def test_outputs_written(sweep):
     assert json.loads((folder / "summary.json").read_text())["status"] == "complete"
 
 
+@pytest.mark.slow  # the sweep
 def test_sweep_figure(sweep, tmp_path):
     tmp, runs = sweep
 
@@ -145,6 +150,7 @@ def test_newton_options_default_is_unchanged(tmp_path):
     np.testing.assert_allclose(relaxed, state(None), rtol=1e-6, atol=1e-12)
 
 
+@pytest.mark.slow  # the sweep, and a run stopped and resumed
 def test_sigterm_then_resume_reproduces_the_run(sweep, tmp_path, monkeypatch, capsys):
     """A run stopped by SIGTERM mid-way resumes from its checkpoint to the uninterrupted
     run's result (the excesses are measured from the initial state, not from the resumed one)."""
@@ -166,6 +172,7 @@ def test_sigterm_then_resume_reproduces_the_run(sweep, tmp_path, monkeypatch, ca
         assert got[key] == pytest.approx(runs[100][key], rel=1e-8), key
 
 
+@pytest.mark.slow  # a spreading run to its failure
 def test_a_supply_the_gel_cannot_take_up_ends_with_one_clear_error_and_keeps_its_results(tmp_path, capsys):
     """The paper's V/8 in 1 s: accepted, then the run stops with one error line saying the supply
     outruns absorption, when and at which J_max; the results up to the stop stay, mass-balanced,
@@ -209,6 +216,7 @@ def test_the_admissible_fractions_are_the_committed_maps():
     assert absorbed_on_map(taus[0] / 10) == (taus[0], largest[taus[0]])
 
 
+@pytest.mark.slow  # the scenario on a 3-D quarter
 def test_the_axisymmetric_section_agrees_with_the_3d_quarter_on_a_coarse_case(tmp_path):
     """The same coarse graded grid (skin 0.5 um, edge 1 um) as the section and as the quarter
     (4 sectors; its square of side L/2 against the section's disc of equal area): the uptake is

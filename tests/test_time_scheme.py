@@ -63,6 +63,7 @@ def test_sdirk2_is_far_more_accurate_than_euler_at_the_peers_step(reference):
     assert sdirk < euler / 5  # measured 1 : 17
 
 
+@pytest.mark.slow  # two more adaptive runs of the peer's cube
 def test_a_smaller_tolerance_gives_a_smaller_error(reference):
     """From the peer's initial state, out of equilibrium: it first settles (the jump at t = 0+),
     then steps by the estimate; the balance stays exact, the settling uptake included."""

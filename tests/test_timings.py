@@ -137,6 +137,7 @@ def test_solute_times_are_added_and_counted_as_the_solutes():
     assert stats.solute_s <= split["assembly"] + split["factorisation"] + split["solve"]
 
 
+@pytest.mark.slow  # a free-swelling scenario run
 def test_free_swelling_scenario_writes_its_split(tmp_path):
     out = tmp_path / "out"
     assert main(["run", "free-swelling", "--mesh", "coarse", "--out", str(out), "--set", "time.t_end=3000",
