@@ -168,7 +168,7 @@ def at_report_times(history):
 
 def _threads_of_steps(p, threads=None):
     """The threads that the steps of ``p`` ran on (gelsurf.stepping's choice, or ``threads``)."""
-    with stepping._threads(p, threads):
+    with stepping.step_threads(p, threads):
         return ng.GetNumThreads()  # 1 outside a TaskManager
 
 

@@ -36,7 +36,7 @@ import mpi_smoke  # noqa: E402
 
 from gelsurf.newton import one_blas_thread  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
-from gelsurf.solvers import _petsc  # noqa: E402
+from gelsurf.solvers import petsc_bridge  # noqa: E402
 from gelsurf.stepping import StepControl, integrate  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "petsc_iterative.json"
@@ -75,7 +75,7 @@ def rigid_body_modes(p, free_u):
 def solve(p, K, r, free, u_pre):
     from petsc4py import PETSc
 
-    bridge = _petsc()
+    bridge = petsc_bridge()
     A = bridge.Matrix(K, (None, free, None)).mat
     scale = A.getDiagonal()  # S A S with S = |diag A|^-1/2: the u rows are ~1e6 times the others
     d = np.abs(scale.getArray())

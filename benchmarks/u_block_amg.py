@@ -47,7 +47,7 @@ import mpi_smoke  # noqa: E402  (the cube and the default body)
 import petsc_iterative  # noqa: E402  (the coupled tangents)
 
 from gelsurf.output import write_json  # noqa: E402
-from gelsurf.solvers import Direct, Iterative, _petsc, _ShapedLikeK  # noqa: E402
+from gelsurf.solvers import Direct, Iterative, _ShapedLikeK, petsc_bridge  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "u_block_amg.json"
 SYMMETRY = {"dirichletx": "xmin", "dirichlety": "ymin", "dirichletz": "zmin"}
@@ -61,7 +61,7 @@ class PetscPC(_ShapedLikeK):
         from petsc4py import PETSc
 
         super().__init__()
-        bridge = _petsc()
+        bridge = petsc_bridge()
         self.K, self.mapping = mat, bridge.VectorMapping((None, free, {"bsize": [1]}))
         A = bridge.Matrix(mat, (None, free, None)).mat
         if modes:
@@ -145,7 +145,7 @@ def gel_ratio():
     """(lambda + 2 mu)/mu of the auxiliary elasticity of gelsurf's Iterative for the default body."""
     mesh = ng.Mesh(mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L))
     mu0, tau = mpi_smoke.bath_and_time()
-    shear, longitudinal, _ = Iterative(mpi_smoke.make_problem(mesh, False, mu0, -50.0, tau))._moduli()
+    shear, longitudinal, _ = mpi_smoke.make_problem(mesh, False, mu0, -50.0, tau).laws.body.reference_moduli()
     centre = mesh(*(0.5 * mpi_smoke.L,) * 3)
     return float(ng.CoefficientFunction(longitudinal / shear)(centre))
 

@@ -68,8 +68,8 @@ def test_stopped_in_the_second_model_resumes_without_solving_the_first_again(ref
     assert (partial["last_converged_time_s"] > 0) == (steps > 0)
 
     built = []  # the models whose problems the resumed run sets up
-    real_problem = bilayer_comparison._problem
-    monkeypatch.setattr(bilayer_comparison, "_problem",
+    real_problem = bilayer_comparison.build_problem
+    monkeypatch.setattr(bilayer_comparison, "build_problem",
                         lambda setup, model, options: built.append(model) or real_problem(setup, model, options))
     assert main(["run", "bilayer-comparison", "--resume", str(out)]) == 0
     assert built == ["full3d"]  # the membrane model is not solved again ...

@@ -114,7 +114,7 @@ NOT_TOML = st.text(max_size=12)  # not a TOML literal: taken as a plain string
 
 def keys(name):
     schema = SCENARIOS[name].schema
-    known = sorted(schema.fields) + sorted(schema._tables)
+    known = sorted(schema.fields) + sorted(schema.tables)
     near = st.sampled_from(known).flatmap(lambda k: st.sampled_from([k.upper(), k + "x", k[:-1], k.replace(".", "_")]))
     return st.one_of(st.sampled_from(known), near, st.from_regex(r"[a-z_]{1,8}(\.[a-zA-Z_]{1,8}){0,2}", fullmatch=True))
 

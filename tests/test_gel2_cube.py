@@ -84,7 +84,7 @@ def test_after_futile_refreshes_the_peers_cube_factorises_less_for_the_same_hist
 
 
 def test_a_step_that_fails_from_a_reused_tangent_is_the_step_from_a_fresh_one(monkeypatch):
-    """GelProblem._solve: the first attempt from a reused tangent fails here after one iteration
+    """GelProblem.solve: the first attempt from a reused tangent fails here after one iteration
     (a stand-in for a divergence); the step solved again from its start with a fresh tangent
     is, bit for bit, the step of a problem that had no tangent to reuse."""
     from gelsurf import problem as problem_module

@@ -268,5 +268,5 @@ def test_each_condition_maps_to_its_python_condition(tmp_path, cube_mesh, free_s
 
     path = tmp_path / "bc.toml"
     path.write_text(f'[mesh]\nfile = "{cube_mesh}"\n[materials.default]\n[[bc]]\n{table}\n[time]\nt_end = 1.0\n')
-    (condition,) = model._conditions(load_config(model.SCHEMA, path), -40.0)
+    (condition,) = model.conditions(load_config(model.SCHEMA, path), -40.0)
     assert expected(condition)

@@ -12,7 +12,7 @@ import pytest
 from gelsurf import solvers
 from gelsurf.cli import main
 
-pytestmark = pytest.mark.skipif(solvers._petsc() is None, reason="no PETSc (make test-petsc builds it)")
+pytestmark = pytest.mark.skipif(solvers.petsc_bridge() is None, reason="no PETSc (make test-petsc builds it)")
 
 
 def test_petsc_mumps_solves_the_tangent_as_direct_and_a_replaced_factorisation_refuses():

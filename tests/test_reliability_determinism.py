@@ -51,8 +51,8 @@ def test_drug_release_gel_is_bit_for_bit_the_drug_equal_to_round_off():
     runs = []
     for _ in range(2):
         cfg = load_config(dr.SCHEMA, None, ["geometry.radius=1e-3", "geometry.thickness=5e-4", "drug.D=1e-11"])
-        mesh, symmetry = dr._mesh_and_symmetry(cfg, "coarse")
-        problem = dr._problem(cfg, mesh, symmetry, Constant(298.0))
+        mesh, symmetry = dr.mesh_and_symmetry(cfg, "coarse")
+        problem = dr.build_problem(cfg, mesh, symmetry, Constant(298.0))
         integrate(problem, 1800.0, StepControl(dt_initial=1.0, dt_max=60.0))
         runs.append((problem.state.vec.FV().NumPy().copy(), problem.solutes[0].c.vec.FV().NumPy().copy()))
     (gel_a, drug_a), (gel_b, drug_b) = runs

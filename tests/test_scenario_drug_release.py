@@ -108,8 +108,8 @@ def test_eighth_disk_in_3d_and_axisymmetric_section_release_alike():
         cfg = load_config(dr.SCHEMA, None, [f"model.axisymmetric={str(axisymmetric).lower()}",
                                             "geometry.radius=1e-3", "geometry.thickness=5e-4", "drug.D=1e-11",
                                             "drug.order=3"])
-        mesh, symmetry = dr._mesh_and_symmetry(cfg, "coarse")
-        problem = dr._problem(cfg, mesh, symmetry, Constant(298.0))
+        mesh, symmetry = dr.mesh_and_symmetry(cfg, "coarse")
+        problem = dr.build_problem(cfg, mesh, symmetry, Constant(298.0))
         volume, drug = problem.integrate(1.0), problem.solutes[0]
         released[axisymmetric] = []
         for hours in (0.25, 0.5, 1.0):

@@ -177,20 +177,11 @@ def test_cg_preconditioned_by_an_old_factorisation_equals_refactorising(monkeypa
     matrix by CG preconditioned with the last factorisation gives the concentrations of
     factorising every changed matrix (CG_MAX_ITERATIONS = 0) to 1e-12 of max |c|, with
     far fewer factorisations (measured: 6 instead of 23; difference 8.8e-15)."""
-    counts = []
-    solve = solute_module.SoluteField._solve
-
-    def counting_solve(self, rhs, mass_coefficient, permeability):
-        before = self._factorised
-        solve(self, rhs, mass_coefficient, permeability)
-        counts[-1] += self._factorised is not before
-
-    monkeypatch.setattr(solute_module.SoluteField, "_solve", counting_solve)
-    fields = []
+    counts, fields = [], []
     for max_iterations in (solute_module.CG_MAX_ITERATIONS, 0):
         monkeypatch.setattr(solute_module, "CG_MAX_ITERATIONS", max_iterations)
-        counts.append(0)
         problem = _swelling_slab_run(True)[0]
+        counts.append(problem.solutes[0].factorisations)
         fields.append(problem.solutes[0].c.vec.FV().NumPy().copy())
     with_cg, refactorising = counts
     assert refactorising > 10 and with_cg <= refactorising / 3, counts

@@ -75,7 +75,7 @@ def relative_residual(K, x, r, free):
     return np.linalg.norm(residual.FV().NumPy()[mask]) / np.linalg.norm(r.FV().NumPy()[mask])
 
 
-needs_mumps = pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps is not installed")
+needs_mumps = pytest.mark.skipif(solvers.mumps_module() is None, reason="python-mumps is not installed")
 
 
 @needs_mumps
@@ -106,10 +106,10 @@ def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay(swelling_
     mask = np.array(free, dtype=bool)
     direct = solvers.Direct("mumps")
     first = direct.factor(K, free)
-    analysis = direct._analysis[0]
+    analysis = direct.analysis[0]
     K.AsVector().FV().NumPy()[:] *= np.linspace(1.0, 2.0, len(K.AsVector()))  # new values, same pattern
     second = direct.factor(K, free)
-    assert direct._analysis[0] is analysis
+    assert direct.analysis[0] is analysis
     x = r.CreateVector()
     x.data = second * r
     assert relative_residual(K, x, r, free) <= 1e-12
@@ -118,11 +118,11 @@ def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay(swelling_
     fewer = ng.BitArray(free)
     fewer.Clear(int(np.flatnonzero(mask)[0]))
     direct.factor(K, fewer)
-    assert direct._analysis[0] is not analysis
+    assert direct.analysis[0] is not analysis
 
 
 def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
-    monkeypatch.setattr(solvers, "_mumps", lambda: None)
+    monkeypatch.setattr(solvers, "mumps_module", lambda: None)
     assert solvers.Direct().inverse == "umfpack"
     with pytest.raises(ConfigError, match=r"python-mumps: pip install 'gelsurf\[mumps\]'"):
         solvers.Direct("mumps")
@@ -207,7 +207,7 @@ def test_cli_flag_is_the_run_options_solver(monkeypatch):
 
 
 def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(solvers, "_petsc", lambda: None)
+    monkeypatch.setattr(solvers, "petsc_bridge", lambda: None)
     with pytest.raises(ConfigError, match="solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc"):
         solvers.choose("petsc-mumps", 10)
     out = tmp_path / "run"
@@ -217,12 +217,12 @@ def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch
     assert not out.exists()
 
 
-@pytest.mark.skipif(solvers._mumps() is None, reason="python-mumps is not installed")
+@pytest.mark.skipif(solvers.mumps_module() is None, reason="python-mumps is not installed")
 def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(monkeypatch):
     """The BLAS threads MUMPS factorises on: the TaskManager's from BLAS_THREADS_MIN_DOFS free DOFs on,
     one below it and outside a TaskManager (Newton's rule)."""
     def blas():
-        return max(lib["num_threads"] for lib in solvers._blas().info() if lib["user_api"] == "blas")
+        return max(lib["num_threads"] for lib in solvers.blas_controller().info() if lib["user_api"] == "blas")
 
     with solvers.blas_threads(2):
         if blas() < 2:
@@ -236,7 +236,7 @@ def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(mon
         def factor(self, A, reuse_analysis):
             seen.append(blas())
 
-    monkeypatch.setattr(solvers, "_mumps", lambda: type("mumps", (), {"Context": Context}))
+    monkeypatch.setattr(solvers, "mumps_module", lambda: type("mumps", (), {"Context": Context}))
 
     def factor(n):
         diagonal = ng.la.SparseMatrixd.CreateFromCOO(list(range(n)), list(range(n)), [1.0] * n, n, n)

@@ -160,14 +160,14 @@ class Schema:
             raise ValueError("duplicate field names in schema")
         if deep := [f.name for f in fields if f.name.split(".").count(WILD) > 1 or f.name.endswith(WILD)]:
             raise ValueError(f"one '*' per key, not at its end: {deep}")
-        self._tables = {f.name.rsplit(".", i)[0] for f in fields for i in range(1, f.name.count(".") + 1)}
-        if clash := self._tables & set(self.fields):
+        self.tables = {f.name.rsplit(".", i)[0] for f in fields for i in range(1, f.name.count(".") + 1)}
+        if clash := self.tables & set(self.fields):
             raise ValueError(f"names used both as key and as table: {sorted(clash)}")
         self.arrays = frozenset(arrays)
-        if stray := {a for a in self.arrays if f"{a}.{WILD}" not in self._tables}:
+        if stray := {a for a in self.arrays if f"{a}.{WILD}" not in self.tables}:
             raise ValueError(f"arrays without '<name>.*.<key>' fields: {sorted(stray)}")
         self.sections = dict(sections or {})
-        if stray := set(self.sections) - self._tables:
+        if stray := set(self.sections) - self.tables:
             raise ValueError(f"documented sections without fields: {sorted(stray)}")
 
     def field(self, key: str) -> Field | None:
@@ -224,7 +224,7 @@ class Schema:
         ``materials.gel.G`` -> (``materials.*.G``, 3); a segment under an array must be a
         number >= 1.  An unknown key matches fewer segments than it has."""
         matched: list[str] = []
-        names = self._tables | set(self.fields)
+        names = self.tables | set(self.fields)
         for part in key.split("."):
             here = ".".join(matched)
             exact, wild = (f"{here}.{part}", f"{here}.{WILD}") if here else (part, WILD)
@@ -303,7 +303,7 @@ class Schema:
         return [f"{table}.{label}.{tail}" for label in labels]
 
     def _children(self, table: str) -> list[str]:
-        names = [n for n in [*self.fields, *sorted(self._tables)] if n.startswith(table + ".")]
+        names = [n for n in [*self.fields, *sorted(self.tables)] if n.startswith(table + ".")]
         return [n for n in names if "." not in n[len(table) + 1:]]
 
     def unknown(self, key: str) -> ConfigError:
@@ -312,14 +312,14 @@ class Schema:
         parts = key.split(".")
         instance = dict(zip(pattern.split("."), parts)).get(WILD) if pattern else None
         wanted = ".".join(filter(None, [pattern, *parts[count:]]))
-        close = difflib.get_close_matches(wanted, [*self.fields, *self._tables], n=1)
+        close = difflib.get_close_matches(wanted, [*self.fields, *self.tables], n=1)
         if close:
             suggestion = close[0].replace(WILD, instance) if instance else close[0]
             hint = f"did you mean '{suggestion}'?"
         else:
             parent = wanted.rpartition(".")[0]
-            known = self._children(parent) if parent in self._tables else sorted(
-                n for n in [*self.fields, *self._tables] if "." not in n)
+            known = self._children(parent) if parent in self.tables else sorted(
+                n for n in [*self.fields, *self.tables] if "." not in n)
             hint = "known keys: " + ", ".join(k.replace(WILD, instance) if instance else k for k in known)
         return ConfigError(f"unknown key {key!r}; {hint}")
 

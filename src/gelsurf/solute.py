@@ -23,7 +23,7 @@ from . import parallel
 from .errors import ConfigError, require_bounds
 from .newton import one_blas_thread, timed
 
-# CG on a changed matrix, preconditioned by the last factorisation (SoluteField._solve):
+# CG on a changed matrix, preconditioned by the last factorisation (SoluteField.advance):
 # stop when the preconditioned residual is below CG_TOLERANCE |c|_A; refactorise
 # instead if that takes more than CG_MAX_ITERATIONS (0: always refactorise).
 CG_TOLERANCE = 1e-13
@@ -92,6 +92,7 @@ class SoluteField:
         self._sink = ng.LinearForm(self.permeability * solute.c_ext * v * w * ds) if solute.c_ext else None
         self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
         self.seconds = dict.fromkeys(("assembly", "factorisation", "solve"), 0.0)
+        self.factorisations = 0  # of the matrix, since the field was made
 
     @cached_property
     def permeability(self):
@@ -103,7 +104,7 @@ class SoluteField:
     def advance(self, dt):
         """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal sub-steps (one if
         ``max_step`` is None), with the release law at the end of the gel step.  The
-        factorisation is reused (see :meth:`_solve`)."""
+        factorisation is reused (a changed matrix is solved by CG preconditioned with it)."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
         dt = dt / substeps
         permeability = self.problem.sampler.at_surface_points(self.permeability)
@@ -156,6 +157,7 @@ class SoluteField:
         with timed(self.seconds, "factorisation"):
             self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
         self._factorised = step
+        self.factorisations += 1
         with timed(self.seconds, "solve"):
             self.c.vec.data = self._inverse * rhs
 

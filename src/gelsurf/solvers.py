@@ -51,14 +51,14 @@ AUTO_MIN_DOFS = 250_000
 
 
 @functools.cache
-def _blas():
+def blas_controller():
     """The ThreadpoolController, made once: its scan of the loaded libraries costs ~2 ms."""
     return ThreadpoolController()
 
 
 def blas_threads(n):
     """A ``with`` context in which BLAS runs on ``n`` threads."""
-    return _blas().limit(limits=n, user_api="blas")
+    return blas_controller().limit(limits=n, user_api="blas")
 
 
 # MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on: smaller
@@ -86,20 +86,20 @@ def choose(name, ndof, dim=3):
     (UMFPACK on the matrix gathered to rank 0); the iterative path's preconditioner works on
     serial matrices only."""
     name = check(name)
-    if name == "petsc-mumps" and _petsc() is None:
+    if name == "petsc-mumps" and petsc_bridge() is None:
         raise ConfigError("solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc "
                           "(docs/mpi.md: make test-petsc, or the site's PETSc on a cluster)")
     if parallel.world() is not None:
         if name == "iterative":
             raise ConfigError("solver 'iterative' runs on one MPI rank only; under mpiexec use 'direct', "
                               "'petsc-mumps' or 'auto'")
-        return ("petsc-mumps" if _petsc() else "direct") if name == "auto" else name
+        return ("petsc-mumps" if petsc_bridge() else "direct") if name == "auto" else name
     if name == "auto":
         return "iterative" if dim == 3 and ndof >= AUTO_MIN_DOFS else "direct"
     return name
 
 
-def _petsc():
+def petsc_bridge():
     """ngsPETSc (NGSolve's bridge to PETSc, with petsc4py), or None where it is not installed."""
     try:
         with warnings.catch_warnings():  # it warns that SLEPc, which gelsurf does not use, is missing
@@ -110,7 +110,7 @@ def _petsc():
     return ngsPETSc
 
 
-def _mumps():
+def mumps_module():
     """python-mumps (MUMPS 5 with METIS, in a wheel: the ``mumps`` extra, ``pip install
     gelsurf[mumps]``), or None where it is not installed."""
     try:
@@ -144,10 +144,10 @@ class Direct:
     name = "direct"
 
     def __init__(self, inverse=None):
-        self.inverse = inverse or ("mumps" if _mumps() else "umfpack")
-        if self.inverse == "mumps" and not _mumps():
+        self.inverse = inverse or ("mumps" if mumps_module() else "umfpack")
+        if self.inverse == "mumps" and not mumps_module():
             raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
-        self._analysis = None  # MUMPS: (context, free mask, rows, cols) of the last analysis
+        self.analysis = None  # MUMPS: (context, free mask, rows, cols) of the last analysis
         self.factorisations = 0
 
     def factor(self, mat, freedofs):
@@ -175,12 +175,12 @@ class Direct:
         i, j = number[rows[keep]], number[cols[keep]]
         n = int(free.sum())
         A = scipy.sparse.coo_array((values[keep], (i, j)), shape=(n, n))
-        kept = self._analysis
+        kept = self.analysis
         if kept is None or not (np.array_equal(kept[1], free) and np.array_equal(kept[2], i)
                                 and np.array_equal(kept[3], j)):
-            context = _mumps().Context()
+            context = mumps_module().Context()
             context.analyze(A, ordering="metis")
-            self._analysis = kept = (context, free, i, j)
+            self.analysis = kept = (context, free, i, j)
         with blas_threads(ng.GetNumThreads() if n >= BLAS_THREADS_MIN_DOFS else 1):
             kept[0].factor(A, reuse_analysis=True)
         return _Factorisation(self, mat, kept[0], free)
@@ -364,7 +364,7 @@ class PetscMumps:
     def factor(self, mat, freedofs):
         from petsc4py import PETSc
 
-        bridge = _petsc()
+        bridge = petsc_bridge()
         self.release()
         self.factorisations += 1
         dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix

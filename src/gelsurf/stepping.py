@@ -40,7 +40,7 @@ class Steppable(Protocol):
 TASK_MANAGER_MIN_DOFS = 10_000
 
 
-def _threads(problem, threads=None):
+def step_threads(problem, threads=None):
     """ng.TaskManager() for problems of at least TASK_MANAGER_MIN_DOFS unknowns, else nothing;
     ``threads`` (1: sequential), if given, sets the threads of every step whatever its size.
     The results are the same bit for bit."""
@@ -161,7 +161,7 @@ def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), rest
                 step = target - problem.time
             clocks = _clocks(problem)
             try:
-                with _threads(problem, threads):
+                with step_threads(problem, threads):
                     iterations = problem.advance(step)
             except (NewtonFailure, StepTooLarge) as why:
                 _add_seconds(stats, clocks)

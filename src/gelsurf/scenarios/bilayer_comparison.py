@@ -115,7 +115,7 @@ def _path(setup):
     return PiecewiseLinear(tuple(times), tuple(values)), ends
 
 
-def _problem(setup, model, options):
+def build_problem(setup, model, options):
     cfg = setup.cfg
     b, c, beam = cfg["body"], cfg["coating"], cfg["beam"]
     L, width, h0, beta = beam["length"], beam["width"], beam["height"], beam["beta"]
@@ -149,7 +149,7 @@ def _solve(setup, model, options, ck=None, finished=None):
     run's Checkpoints or None; ``finished``: the results and costs of the models solved before
     (see :func:`_model_state`), kept in each checkpoint."""
     started = time.perf_counter()
-    problem, z_axis, ends = _problem(setup, model, options)
+    problem, z_axis, ends = build_problem(setup, model, options)
     length = setup.cfg["beam"]["length"]
     results = []
 

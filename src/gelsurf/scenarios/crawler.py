@@ -90,7 +90,7 @@ class Crawler(Scenario):
 
     def run(self, cfg, out, options):
         started = time.perf_counter()
-        problem, temperature = _problem(cfg, options)
+        problem, temperature = build_problem(cfg, options)
         beam, cyc = cfg["beam"], cfg["cycle"]
         L, tau = beam["length"], cyc["period"]
         z_axis = beam["height"] / 2 - (beam["beta"] * beam["height"] if problem.membranes else 0.0)  # mid-height
@@ -184,7 +184,7 @@ class Crawler(Scenario):
         }
 
 
-def _problem(cfg, options):
+def build_problem(cfg, options):
     """The crawler on the half-width beam (membrane or layer model), and its T history."""
     b, c, beam, cyc, fr = cfg["body"], cfg["coating"], cfg["beam"], cfg["cycle"], cfg["friction"]
     L, h0, beta, mu_e = beam["length"], beam["height"], beam["beta"], cfg["bath"]["mu_e"]

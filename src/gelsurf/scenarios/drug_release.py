@@ -101,7 +101,7 @@ def _histories(cfg):
     return {"continuous": Constant(o["T_on"]), "onoff": onoff}
 
 
-def _mesh_and_symmetry(cfg, level):
+def mesh_and_symmetry(cfg, level):
     g, axisymmetric = cfg["geometry"], cfg["model"]["axisymmetric"]
     maxh, surface = MESHES[axisymmetric][level]
     maxh = min(maxh, g["thickness"] / 2)
@@ -113,7 +113,7 @@ def _mesh_and_symmetry(cfg, level):
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
 
 
-def _problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False):
+def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False):
     """The coated disk in its bath (mu_e from body.lambda_o, docs/theory.md#reference-state-and-bath),
     carrying the drug (``solver``, ``native_code``: GelProblem's)."""
     m, d = cfg["membrane"], cfg["drug"]
@@ -144,7 +144,7 @@ class Mode(NamedTuple):
 def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, options, ck=None, finished=None):
     """Run one mode with the run's ``options``; ``ck``: the run's Checkpoints or None, ``finished``:
     the states of the modes run before (see :func:`_mode_state`), kept in each checkpoint."""
-    problem = _problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
+    problem = build_problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
     t_end = cfg["time"]["t_end"]
@@ -204,7 +204,7 @@ def _mode_state(mode):
 
 def _restore_mode(cfg, mesh, symmetry, temperature, saved, options):
     """A finished mode from its :func:`_mode_state`, its problem built with the run's ``options``."""
-    problem = _problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
+    problem = build_problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
     problem.restore_state(saved["problem"])
     return Mode(problem, saved["series"], saved["snapshots"], RunStats(**saved["stats"]))
 
@@ -221,7 +221,7 @@ class DrugRelease(Scenario):
     def run(self, cfg, out, options):
         started = time.perf_counter()
         histories = _histories(cfg)
-        mesh, symmetry = _mesh_and_symmetry(cfg, options.mesh)
+        mesh, symmetry = mesh_and_symmetry(cfg, options.mesh)
         snapshot_hours = (6.0, 12.0, 24.0, 36.0)
         ck = getattr(out, "checkpoints", None)
         saved = ck.resumed["finished"] if ck and ck.resumed else {}

@@ -185,7 +185,7 @@ def _condition(kind, bc, mu_reference):
         on, mu_e if kind.endswith("bath") else bc["q"])
 
 
-def _conditions(cfg, mu_reference):
+def conditions(cfg, mu_reference):
     """The boundary conditions of ``[[bc]]``, each checked for its keys; a boundary (or an edge)
     in two conditions that cannot hold together is refused."""
     bcs, kinds = [], {}
@@ -318,7 +318,7 @@ def build(cfg, *, solver=None, native_code=False):
     temperature = cfg["temperature"]["T"]
     T0 = float(temperature(0.0))
     mu_reference = reference_bath(materials, T0)
-    bcs = _conditions(cfg, mu_reference)
+    bcs = conditions(cfg, mu_reference)
     membranes = _membranes(cfg, mu_reference, T0, next(iter(materials.values())).omega)
     solutes = _solutes(cfg, membranes)
     body = materials if len(materials) > 1 else next(iter(materials.values()))
