@@ -142,8 +142,9 @@ def _foreign_private_attributes(tree):
             yield node.lineno, ast.unparse(node)
 
 
-def test_no_module_reaches_into_another_objects_private_attributes():
-    found = [f"{path.relative_to(ROOT)}:{line}: {text}" for path in sorted((ROOT / "src" / "gelsurf").rglob("*.py"))
+def test_no_module_or_test_reaches_into_another_objects_private_attributes():
+    paths = sorted((ROOT / "src" / "gelsurf").rglob("*.py")) + sorted((ROOT / "tests").glob("*.py"))
+    found = [f"{path.relative_to(ROOT)}:{line}: {text}" for path in paths
              for line, text in _foreign_private_attributes(ast.parse(path.read_text()))]
     assert not found, "private attributes of other objects:\n" + "\n".join(found)
 
