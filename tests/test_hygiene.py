@@ -135,10 +135,14 @@ def test_the_cycle_finder_names_a_cycle():
 
 def _foreign_private_attributes(tree):
     """``x._name`` in a module's syntax tree where ``x`` is not ``self`` or ``cls`` (and not the
-    os module, whose ``_exit`` is public): reading or writing another object's private state."""
+    os module, whose ``_exit`` is public), and ``from gelsurf... import _name``: reading or writing
+    another object's private state."""
     for node in ast.walk(tree):
         if (isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__")
                 and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls", "os"))):
+            yield node.lineno, ast.unparse(node)
+        ours = isinstance(node, ast.ImportFrom) and (node.level > 0 or (node.module or "").startswith("gelsurf"))
+        if ours and any(alias.name.startswith("_") and not alias.name.startswith("__") for alias in node.names):
             yield node.lineno, ast.unparse(node)
 
 
@@ -151,4 +155,5 @@ def test_no_module_or_test_reaches_into_another_objects_private_attributes():
 
 def test_the_private_attribute_check_catches_one():
     assert list(_foreign_private_attributes(ast.parse("problem._tangent.solver = None")))
+    assert list(_foreign_private_attributes(ast.parse("from .output import _atomic_write")))
     assert not list(_foreign_private_attributes(ast.parse("self._tangent = None; os._exit(1)")))

@@ -13,7 +13,7 @@ from gelsurf.config import load_config
 from gelsurf.output import ResultDir
 from gelsurf.runner import RunOptions
 from gelsurf.scenarios import SCENARIOS
-from gelsurf.scenarios.drug_release import HOUR, REPORT_HOURS, _mesh_and_symmetry
+from gelsurf.scenarios.drug_release import HOUR, REPORT_HOURS, mesh_and_symmetry
 
 # every test runs the drug-release scenario and its model file
 pytestmark = pytest.mark.slow
@@ -30,7 +30,7 @@ def drug_release(tmp_path_factory):
     with ResultDir(folder / "run") as out:
         summary = scenario.run(cfg, out, RunOptions(mesh=LEVEL))
         out.complete(summary)
-    mesh, _ = _mesh_and_symmetry(cfg, LEVEL)
+    mesh, _ = mesh_and_symmetry(cfg, LEVEL)
     mesh.ngmesh.Save(str(folder / "disk.vol"))
     return cfg, summary, folder / "disk.vol"
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from . import parallel
 from .errors import GelsurfError
-from .output import _atomic_write
+from .output import atomic_write
 
 VERSION = 1
 LATEST, PREVIOUS = "checkpoint.npz", "checkpoint.prev.npz"
@@ -120,7 +120,7 @@ def write(path, content, meta: dict) -> None:
     text = json.dumps({**meta, "version": VERSION, "content": _encode(content, arrays)})  # keeps dict order
     blob = {"meta": np.frombuffer(text.encode(), np.uint8),
             "sha256": np.frombuffer(_digest(text, arrays).encode(), np.uint8), **arrays}
-    _atomic_write(path, lambda fh: np.savez(fh, **blob), binary=True)
+    atomic_write(path, lambda fh: np.savez(fh, **blob), binary=True)
 
 
 def read(path) -> tuple[dict, object]:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import ConfigError
-from .flory_rehner import R_GAS, _log, mixing_energy, mixing_potential
+from .flory_rehner import R_GAS, log_any, mixing_energy, mixing_potential
 
 
 def initial_concentration(lambda_o, omega):
@@ -40,24 +40,24 @@ def elastic_volume_ratio(J, c, omega):
 def pressure(J, c, *, K, omega):
     """``p = -K ln(J_e) / J_e`` (Pa), the peer's pressure equation ``p J_e / K + ln J_e = 0``."""
     Je = elastic_volume_ratio(J, c, omega)
-    return -K * _log(Je) / Je
+    return -K * log_any(Je) / Je
 
 
 def network_energy(I1, J, *, G):
     """``G/2 (I1 - 3 - 2 ln J)`` per mesh volume (J/m^3)."""
-    return 0.5 * G * (I1 - 3 - 2 * _log(J))
+    return 0.5 * G * (I1 - 3 - 2 * log_any(J))
 
 
 def volumetric_energy(J, c, *, K, omega):
     """``K (1 + Omega c) (ln J_e)^2 / 2`` per mesh volume (J/m^3): its J-derivative is ``-p``, its
     c-derivative the peer's ``Omega J_e p`` plus ``Omega K (ln J_e)^2 / 2`` (see above)."""
-    return 0.5 * K * (1 + omega * c) * _log(elastic_volume_ratio(J, c, omega)) ** 2
+    return 0.5 * K * (1 + omega * c) * log_any(elastic_volume_ratio(J, c, omega)) ** 2
 
 
 def potential_excess(J, c, *, K, omega):
     """``Omega K (ln J_e)^2 / 2`` (J/mol): by how much the c-derivative of
     :func:`volumetric_energy` exceeds the peer's volumetric potential ``Omega J_e p``."""
-    return 0.5 * omega * K * _log(elastic_volume_ratio(J, c, omega)) ** 2
+    return 0.5 * omega * K * log_any(elastic_volume_ratio(J, c, omega)) ** 2
 
 
 def mixing_energy_density(c, *, chi, omega, T):

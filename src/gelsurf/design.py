@@ -378,11 +378,11 @@ def _plot(result, path, variables, curve=None):
     """design.png: the objective against evaluation; beside it the best run's ``curve`` and the
     target ((hours, percent) pairs) if given, else for one key the objective against its value."""
     from .output import save_figure
-    from .scenarios.plots import _figure
+    from .scenarios.plots import figure
 
     done = [e for e in result["evaluations"] if e["objective"] is not None]
     beside = curve is not None or len(variables) == 1
-    fig = _figure(figsize=(11 if beside else 6, 4))
+    fig = figure(figsize=(11 if beside else 6, 4))
     ax, *bx = fig.subplots(1, 2 if beside else 1, squeeze=False)[0]
     k = [i + 1 for i, e in enumerate(result["evaluations"]) if e["objective"] is not None]
     f = [e["objective"] for e in done]

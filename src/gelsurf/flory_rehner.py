@@ -19,7 +19,7 @@ import numpy as np
 R_GAS = 8.314462618  # J / (mol K)
 
 
-def _log(x):
+def log_any(x):
     """Natural log for NumPy values and NGSolve coefficient functions alike."""
     if type(x).__module__.startswith("ngsolve"):
         import ngsolve
@@ -33,12 +33,12 @@ def _log(x):
 
 def mixing_energy(xi, chi):
     """Flory–Huggins mixing energy ``xi log(xi/(1+xi)) + chi xi/(1+xi)`` (bracket of `eq:flory3d`)."""
-    return xi * _log(xi / (1 + xi)) + chi * xi / (1 + xi)
+    return xi * log_any(xi / (1 + xi)) + chi * xi / (1 + xi)
 
 
 def mixing_potential(xi, chi):
     """``d(mixing_energy)/d(xi)``: the mixing chemical potential over RT (`eq:constbody`, `eq:constmusurf`)."""
-    return _log(xi / (1 + xi)) + 1 / (1 + xi) + chi / (1 + xi) ** 2
+    return log_any(xi / (1 + xi)) + 1 / (1 + xi) + chi / (1 + xi) ** 2
 
 
 # --- concentrations from the swelling constraints --------------------------------

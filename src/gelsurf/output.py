@@ -65,10 +65,10 @@ def _now() -> str:
     return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
 
 
-UNFINISHED_WRITE = ".*.tmp"  # the temporary file of an _atomic_write, while (or if killed while) writing
+UNFINISHED_WRITE = ".*.tmp"  # the temporary file of an atomic_write, while (or if killed while) writing
 
 
-def _atomic_write(path, write: Callable, binary: bool = False) -> None:
+def atomic_write(path, write: Callable, binary: bool = False) -> None:
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -87,7 +87,7 @@ def _atomic_write(path, write: Callable, binary: bool = False) -> None:
 def write_json(path, obj: Any) -> None:
     """Write ``obj`` as strict, indented JSON, atomically."""
     text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
-    _atomic_write(path, lambda fh: fh.write(text))
+    atomic_write(path, lambda fh: fh.write(text))
 
 
 def write_csv(path, columns: dict[str, Any]) -> None:
@@ -103,13 +103,13 @@ def write_csv(path, columns: dict[str, Any]) -> None:
         writer.writerow(cols)
         writer.writerows(zip(*(c.tolist() for c in cols.values())))
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def save_figure(fig, path, **savefig_kwargs) -> None:
     """``fig.savefig`` atomically; the format follows the file's suffix."""
     fmt = Path(path).suffix.lstrip(".") or "png"
-    _atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **savefig_kwargs), binary=True)
+    atomic_write(path, lambda fh: fig.savefig(fh, format=fmt, **savefig_kwargs), binary=True)
 
 
 def process_started(pid: int) -> int | None:

@@ -8,7 +8,7 @@ import numpy as np
 from .. import parallel
 
 
-def _figure(**kwargs):
+def figure(**kwargs):
     """A matplotlib Figure of its own (no pyplot state, no display; PNG through Agg)."""
     from matplotlib.figure import Figure
 
@@ -19,7 +19,7 @@ def free_swelling(series, tau, target, out, name):
     """Stretch and bath potential against t / (L^2/c_v), with the `eq:chemeq2` asymptote."""
     if not out.writes:
         return
-    fig = _figure(figsize=(10, 4))
+    fig = figure(figsize=(10, 4))
     ax, bx = fig.subplots(1, 2)
     t = [ti / tau for ti in series["t"]]
     ax.semilogx(t, series["stretch"], "o-", ms=3, label="finite elements: $(V/V_0)^{1/3}$")
@@ -42,7 +42,7 @@ def model(series, out, name):
     if not out.writes:
         return
     released = [key for key in series if key.endswith("_released_percent")]
-    fig = _figure(figsize=(15 if released else 10, 4))
+    fig = figure(figsize=(15 if released else 10, 4))
     ax, bx, *cx = fig.subplots(1, 3 if released else 2)
     ax.semilogx(series["t_s"], series["volume_ratio"], "o-", ms=3, label="$V/V_0$")
     for key in (key for key in series if key.endswith("_thickness_stretch_mean")):
@@ -103,7 +103,7 @@ def drug_release(series, snapshots, out, name):
 
     modes = list(series)
     hours = sorted(next(iter(snapshots.values())))
-    fig = _figure(figsize=(14, 3 + 1.6 * len(modes)))
+    fig = figure(figsize=(14, 3 + 1.6 * len(modes)))
     grid = fig.add_gridspec(len(modes), len(hours) + 2)
     ax = fig.add_subplot(grid[:, :2])
     for mode, style in zip(modes, ("-", "--")):
@@ -137,7 +137,7 @@ def bilayer_comparison(columns, models, out, name):
     """The paper's Figure fig:compmemb3d: Lambda_o and kappa of the crawler's axis against chi_s."""
     if not out.writes:
         return
-    fig = _figure(figsize=(10, 4))
+    fig = figure(figsize=(10, 4))
     ax, bx = fig.subplots(1, 2)
     for m in models:
         color, style, label = MODEL_STYLES[m]
@@ -159,7 +159,7 @@ def crawler(series, snapshots, length, out, name):
     if not out.writes:
         return
     times = sorted(snapshots)
-    fig = _figure(figsize=(13, 4.5), layout="constrained")
+    fig = figure(figsize=(13, 4.5), layout="constrained")
     grid = fig.add_gridspec(len(times), 2, width_ratios=(1.2, 1))
     values = np.concatenate([snapshots[s]["stretch"].ravel() for s in times])
     low, high = np.percentile(values, (1, 99))  # not the coating's edge corners, where it peaks
@@ -270,7 +270,7 @@ def spreading_run(views, series, r, J_top, z, J_axis, ds_over_d, out, name):
     the uptake split (membrane / body) against time."""
     if not out.writes:
         return
-    fig = _figure(figsize=(15, 5), layout="constrained")
+    fig = figure(figsize=(15, 5), layout="constrained")
     grid = fig.add_gridspec(2, 3, height_ratios=(1, SECTION_HEIGHT))
     shade, axes = _spreading_views(fig, grid[0, 0], grid[1, 0], views, _ds(ds_over_d))
     fig.colorbar(shade, ax=axes, label="J")
@@ -303,7 +303,7 @@ def spreading(runs, out, name):
     ends = [runs[0]] + runs[1:][-1:]  # the smallest and the largest Ds
     views = [json.loads((out.path / run["directory"] / "J_tau.json").read_text()) for run in ends]
     values = [v for view in views for key in ("top_field", "section_field") for v in view[key]["values"]]
-    fig = _figure(figsize=(4.5 * len(ends) + 5, 5.5), layout="constrained")
+    fig = figure(figsize=(4.5 * len(ends) + 5, 5.5), layout="constrained")
     grid = fig.add_gridspec(2, len(ends) + 1, height_ratios=(1, SECTION_HEIGHT), width_ratios=(*[1] * len(ends), 1.1))
     axes = []
     for col, (run, view) in enumerate(zip(ends, views)):
@@ -334,7 +334,7 @@ def spreading_sweep(runs, out, name):
         return
     runs = sorted(runs, key=lambda run: run["Ds_over_D"])
     ds = [run["Ds_over_D"] for run in runs]
-    fig = _figure(figsize=(12, 3.5), layout="constrained")
+    fig = figure(figsize=(12, 3.5), layout="constrained")
     for ax, key, label in zip(fig.subplots(1, 3), ("J_max", "front_radius_um", "membrane_share"),
                               ("largest J at t = τ", "front radius [µm]", "membrane's share of the uptake")):
         ax.semilogx(ds, [run[key] for run in runs], "o-")
