@@ -1,7 +1,9 @@
 """Mixing parameter laws ``chi(T)``: constant, `eq:chib` (tanh) and linear (crawler, docs/theory.md#crawler).
 
 Each law is a frozen dataclass callable on a float (float out) or an ndarray of
-temperatures in K.
+temperatures in K; ``range_values()`` lists its chi values as (key suffix, number) pairs,
+for a configuration field's range (:meth:`gelsurf.config.Field.check_parsed`): the
+constant, the tanh law's chi_L and chi_H (chi stays between them), the linear law's chi_0.
 """
 
 from __future__ import annotations
@@ -11,6 +13,15 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from .errors import ConfigError, finite_number
+
+# K: the range of a law's T_t and T_0, and of every temperature key (gelsurf.scenarios.common.RANGES)
+T_RANGE = (1.0, 1e4)
+
+
+def _check_temperature(name, value):
+    low, high = T_RANGE
+    if not low <= value <= high:
+        raise ConfigError(f"{name} = {value} is out of range: must be in [{low:g}, {high:g}] K")
 
 
 def _out(x):
@@ -27,6 +38,9 @@ class ConstantChi:
     def __call__(self, T):
         return _out(np.full(np.shape(T), self.value))
 
+    def range_values(self):
+        return [("", self.value)]
+
 
 @dataclass(frozen=True)
 class TanhChi:
@@ -41,6 +55,10 @@ class TanhChi:
     def __post_init__(self):
         if not self.delta_T > 0:
             raise ConfigError(f"delta_T = {self.delta_T} must be > 0")
+        _check_temperature("T_t", self.T_t)
+
+    def range_values(self):
+        return [(".chi_L", self.chi_L), (".chi_H", self.chi_H)]
 
     def __call__(self, T):
         T = np.asarray(T, dtype=float)
@@ -56,8 +74,14 @@ class LinearChi:
     T_0: float
     slope: float
 
+    def __post_init__(self):
+        _check_temperature("T_0", self.T_0)
+
     def __call__(self, T):
         return _out(self.chi_0 + self.slope * (np.asarray(T, dtype=float) - self.T_0))
+
+    def range_values(self):
+        return [(".chi_0", self.chi_0)]
 
 
 _LAWS = {"tanh": TanhChi, "linear": LinearChi}

@@ -40,9 +40,23 @@ _EXPECTED = {float: "a number", int: "an integer", str: "a string", bool: "true 
 
 
 def _show(value: Any) -> str:
-    """Short printable form of a configuration value for messages."""
-    text = ("true" if value else "false") if isinstance(value, bool) else repr(value)
+    """Short printable form of a configuration value for messages, in TOML's words
+    (``true``, ``false``; a value not given is "not given")."""
+    text = ("true" if value else "false") if isinstance(value, bool) else "not given" if value is None \
+        else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(x: float) -> str:
+    """``x`` as short text: 1e12, 1e-6, 0.5, 298 (``:g`` without its exponent's + and zeros)."""
+    text = f"{x:g}"
+    mantissa, e, exponent = text.partition("e")
+    return f"{mantissa}e{int(exponent)}" if e else text
+
+
+def _real(value: Any) -> bool:
+    """Whether ``value`` is a number (bools are not)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _what(value: Any) -> str:
@@ -66,7 +80,10 @@ class Field:
     ConfigError (best naming ``key``) or ValueError.  ``default=REQUIRED`` makes the key mandatory; ``default=None``
     makes it optional (absent -> None).  ``low``/``high`` bound numbers
     (inclusive unless ``low_open``/``high_open``); ``choices`` lists the
-    allowed values.
+    allowed values.  A field with a ``parse`` may have bounds too: they hold for every number
+    of the parsed value (:meth:`check_parsed`): a number, an array of numbers, or an object
+    whose ``range_values()`` lists its numbers as (key suffix, number) pairs (a history
+    table's values, a chi law's chi values).
     """
 
     name: str
@@ -85,11 +102,12 @@ class Field:
     def __post_init__(self):
         if self.kind not in _EXPECTED and self.parse is None:
             raise ValueError(f"field {self.name}: kind {self.kind!r} needs a parse callable")
-        if (self.low is not None or self.high is not None) and self.kind not in (float, int):
-            raise ValueError(f"field {self.name}: bounds need kind float or int")
+        if (self.low is not None or self.high is not None) and self.kind not in (float, int) and self.parse is None:
+            raise ValueError(f"field {self.name}: bounds need kind float or int, or a parse")
         if self.choices is not None:
             object.__setattr__(self, "choices", tuple(self.choices))
-        if self.default is not REQUIRED and self.default is not None and self.kind in _EXPECTED:
+        if self.default is not REQUIRED and self.default is not None and (self.kind in _EXPECTED
+                                                                          or _real(self.default)):
             try:
                 self.check(self.default)
             except ConfigError as err:
@@ -101,12 +119,12 @@ class Field:
         if self.choices is not None:
             return "one of " + ", ".join(_show(c) for c in self.choices)
         if self.low is not None and self.high is not None:
-            return (f"in {'(' if self.low_open else '['}{self.low:g}, "
-                    f"{self.high:g}{')' if self.high_open else ']'}{unit}")
+            return (f"in {'(' if self.low_open else '['}{_number(self.low)}, "
+                    f"{_number(self.high)}{')' if self.high_open else ']'}{unit}")
         if self.low is not None:
-            return f"{'>' if self.low_open else '>='} {self.low:g}{unit}"
+            return f"{'>' if self.low_open else '>='} {_number(self.low)}{unit}"
         if self.high is not None:
-            return f"{'<' if self.high_open else '<='} {self.high:g}{unit}"
+            return f"{'<' if self.high_open else '<='} {_number(self.high)}{unit}"
         return ""
 
     def check(self, value: Any, label: str | None = None) -> Any:
@@ -117,12 +135,34 @@ class Field:
             value = self._coerce(value, key)
         if self.choices is not None and value not in self.choices:
             raise ConfigError(f"{key} = {_show(value)} is not allowed: must be {self.range_text()}")
-        if self.low is not None or self.high is not None:
-            too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
-            too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
-            if too_low or too_high:
-                raise ConfigError(f"{key} = {_show(value)} is out of range: must be {self.range_text()}")
+        if self.kind in _EXPECTED or _real(value):  # a parse-field's other values: checked once parsed
+            self._check_range(value, key)
         return value
+
+    def check_parsed(self, value: Any, label: str | None = None) -> None:
+        """ConfigError naming ``label`` (and the part, e.g. ``temperature.T.value[2]``) unless
+        every number of the parsed ``value`` is within the bounds (see the class doc)."""
+        if self.low is None and self.high is None or value is None:
+            return
+        key = label or self.name
+        if _real(value):
+            parts = [("", value)]
+        elif hasattr(value, "range_values"):
+            parts = list(value.range_values())
+        elif isinstance(value, (list, tuple)) and all(_real(v) for v in value):
+            parts = [(f"[{i}]", v) for i, v in enumerate(value)]
+        else:
+            raise TypeError(f"field {self.name}: cannot bound a {type(value).__name__}")
+        for suffix, number in parts:
+            self._check_range(number, key + suffix)
+
+    def _check_range(self, value: Any, key: str) -> None:
+        if self.low is None and self.high is None:
+            return
+        too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
+        too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
+        if too_low or too_high:
+            raise ConfigError(f"{key} = {_show(value)} is out of range: must be {self.range_text()}")
 
     def _coerce(self, value: Any, key: str) -> Any:
         kind = self.kind
@@ -148,12 +188,27 @@ WILD = "*"  # a key segment that stands for a table the user names, or for one o
 _INSTANCE = object()  # marks, in a flat dict, a named or numbered table that the input holds
 
 
+def not_above(first: str, second: str, why: str) -> Callable[[dict], None]:
+    """A rule of a :class:`Schema` (its ``rules``): the number key ``first`` may not exceed the
+    number key ``second`` where both are given (``why`` says why, in the message)."""
+
+    def rule(checked: dict) -> None:
+        a, b = _get(checked, first), _get(checked, second)
+        if a is not None and b is not None and a > b:
+            raise ConfigError(f"{first} = {_show(a)} is larger than {second} = {_show(b)}: {why}")
+
+    rule.__doc__ = f"{first} <= {second} ({why})"
+    return rule
+
+
 class Schema:
     """The set of fields of one scenario.  ``sections`` optionally documents the
     tables (``{"body": "the gel body", ...}``) for :meth:`describe`; ``arrays`` names the
-    tables ``T`` whose fields ``T.*.key`` come from a TOML array of tables ``[[T]]``."""
+    tables ``T`` whose fields ``T.*.key`` come from a TOML array of tables ``[[T]]``;
+    ``rules`` are checks across keys (e.g. :func:`not_above`), each ``rule(checked)`` raising
+    ConfigError, run on every configuration once its keys are checked."""
 
-    def __init__(self, fields, sections: dict[str, str] | None = None, arrays=()):
+    def __init__(self, fields, sections: dict[str, str] | None = None, arrays=(), rules=()):
         fields = list(fields)
         self.fields: dict[str, Field] = {f.name: f for f in fields}
         if len(self.fields) != len(fields):
@@ -166,6 +221,7 @@ class Schema:
         self.arrays = frozenset(arrays)
         if stray := {a for a in self.arrays if f"{a}.{WILD}" not in self.tables}:
             raise ValueError(f"arrays without '<name>.*.<key>' fields: {sorted(stray)}")
+        self.rules = tuple(rules)
         self.sections = dict(sections or {})
         if stray := set(self.sections) - self.tables:
             raise ValueError(f"documented sections without fields: {sorted(stray)}")
@@ -197,6 +253,7 @@ class Schema:
                     if not message.startswith(key):
                         message = f"{key} = {_show(value)} is not valid: {message}"
                     raise ConfigError(message) from None
+                field.check_parsed(value, key)
                 _set(out, key, value)
         return out
 
@@ -215,6 +272,7 @@ class Schema:
                 lines.append(f"[{section}]  {self.sections[section]}")
             table = section
             lines.append("  ".join(c.ljust(w) for c, w in zip(row, widths)) + "  " + row[4])
+        lines += [f"checked across keys: {rule.__doc__}" for rule in self.rules if rule.__doc__]
         return "\n".join(line.rstrip() for line in lines)
 
     # --- internals ---------------------------------------------------------------
@@ -291,6 +349,8 @@ class Schema:
         for table in self.arrays:
             numbered = _get(out, table)
             _set(out, table, [numbered[str(n)] for n in range(1, len(numbered) + 1)])
+        for rule in self.rules:
+            rule(out)
         return out
 
     def _keys_of(self, name: str, data: dict) -> list[str]:

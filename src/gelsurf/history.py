@@ -2,7 +2,10 @@
 
 Each history is a frozen dataclass callable on a float (float out) or an ndarray of
 times, with ``breakpoints()`` listing the times of its kinks and jumps, for time
-stepping to land on them.
+stepping to land on them, and ``range_values()`` the numbers that bound its values at
+every time (as (key suffix, number) pairs, for a configuration field's range,
+:meth:`gelsurf.config.Field.check_parsed`): a linear or steps table never leaves its
+values' range, an exponential never leaves [start, end].
 """
 
 from __future__ import annotations
@@ -47,6 +50,9 @@ class Constant:
     def breakpoints(self):
         return ()
 
+    def range_values(self):
+        return [("", self.value)]
+
 
 @dataclass(frozen=True)
 class _Table:
@@ -59,6 +65,9 @@ class _Table:
         t, v = _table(self.times, self.values, "times", "values")
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "values", v)
+
+    def range_values(self):
+        return [(f".value[{i}]", v) for i, v in enumerate(self.values)]
 
 
 @dataclass(frozen=True)
@@ -106,6 +115,9 @@ class Exponential:
 
     def breakpoints(self):
         return ()
+
+    def range_values(self):
+        return [(".start", self.start), (".end", self.end)]
 
 
 _TABLE_KINDS = {"linear": PiecewiseLinear, "steps": Steps}

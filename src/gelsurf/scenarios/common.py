@@ -3,25 +3,77 @@
 from __future__ import annotations
 
 from ..body import MOBILITIES, BodyMaterial
-from ..chi import chi_law_from_config
-from ..config import Field
+from ..chi import T_RANGE, chi_law_from_config
+from ..config import REQUIRED, Field, not_above
 from ..equilibrium import bath_potential, reference_stretch
 from ..errors import ConfigError
 from ..flory_rehner import R_GAS
 from ..membrane import Membrane
+
+# The range of each kind of physical input: stated in --help-config (the range, and in the
+# key's description why) and checked as the configuration is read.  Beyond them the
+# algebra of eq:chemeq2 or the solves overflow, or report nonsense, long before a state is
+# reached: the bounds are generous, physical ones.
+RANGES = {
+    "modulus": (dict(unit="Pa", low=0, low_open=True, high=1e12), "at most 1e12 Pa: twice diamond's shear modulus"),
+    "chi": (dict(low=-10, high=10), "within +-10: real polymer-solvent pairs lie within about [-1, 3]"),
+    "stretch": (dict(low=1, low_open=True, high=100),
+                "at most 100: a million times the dry volume, beyond any gel's swelling"),
+    "molar_volume": (dict(unit="m^3/mol", low=1e-6, high=1e-2), "1 to 10^4 cm^3/mol: water's is 18"),
+    "diffusivity": (dict(unit="m^2/s", low=0, low_open=True, high=1e-3),
+                    "at most 1e-3 m^2/s: a hundred times a gas's"),
+    "diffusivity_or_0": (dict(unit="m^2/s", low=0, high=1e-3), "at most 1e-3 m^2/s: a hundred times a gas's"),
+    "thickness": (dict(unit="m", low=1e-9, high=1.0), "from a nanometre, a molecular layer, to a metre"),
+    "temperature": (dict(unit="K", low=T_RANGE[0], high=T_RANGE[1]),
+                    "1 K to 1e4 K: any solvent is liquid well inside"),
+    "time": (dict(unit="s", low=0, low_open=True, high=1e15), "at most 1e15 s, 30 million years"),
+    "potential": (dict(unit="J/mol", low=-1e7, high=1e7),
+                  "within +-1e7 J/mol, 4000 RT at 298 K: below -700 RT a gel is dry to machine precision"),
+    "exponent": (dict(low=-100, high=100), "within +-100: (J_s delta)^100 of a membrane swollen by 1.5 is 4e17"),
+    "permeability": (dict(unit="m/s", low=0, high=1e4), "at most 1e4 m/s: a gas's diffusivity over a nanometre"),
+    "concentration": (dict(low=0, high=1e12), "0 to 1e12, in the unit c is given in (a solid holds ~1e5 mol/m^3)"),
+    "flux": (dict(unit="mol/(m^2 s)", low=-1e6, high=1e6), "within +-1e6 mol/(m^2 s): water flowing at 18 m/s"),
+    "factor": (dict(low=-1e6, high=1e6), "within +-1e6"),
+    "traction": (dict(unit="Pa", low=-1e12, high=1e12), "each within +-1e12 Pa, as the moduli"),
+    "viscosity": (dict(unit="N s/m^2", low=0, high=1e15), "at most 1e15 N s/m^2: pitch's viscosity times a kilometre"),
+    "tolerance": (dict(low=0, low_open=True, high=1), "at most 1: a relative error of 100 %"),
+}
+
+
+def bounded(name, what, doc, default=REQUIRED, kind=float, parse=None, **field):
+    """The :class:`Field` ``name`` of a physical input of kind ``what`` (a key of
+    :data:`RANGES`): its unit and range, and ``doc`` followed by why the range is what it is."""
+    limits, why = RANGES[what]
+    return Field(name, kind, default=default, doc=f"{doc} ({why})", parse=parse, **{**limits, **field})
+
+
+def temperature_field(name, default, doc):
+    """A temperature key (K), a number."""
+    return bounded(name, "temperature", doc, default=default)
+
+
+def time_field(name, default, doc):
+    """A time key (s) > 0, a number (``default=None``: optional)."""
+    return bounded(name, "time", doc, default=default)
+
+
+def chi_field(name, default, doc):
+    """A mixing parameter: a number or a chi(T) law (chi.chi_law_from_config), its chi values bounded."""
+    return bounded(name, "chi", doc, default=default, kind="chi_law", parse=chi_law_from_config)
+
+
+FIRST_STEP_RULE = not_above("time.dt_initial", "time.dt_max", "the first step cannot exceed the largest")
 
 
 def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9, table="body"):
     """The keys of the gel of `eq:flory3d`, `eq:flux3d` in ``table`` (``body.*``, or e.g.
     ``materials.*`` for a table per region) with the given defaults."""
     return [
-        Field(f"{table}.G", default=G, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
-        Field(f"{table}.chi", "chi_law", default=chi, parse=chi_law_from_config,
-              doc="mixing parameter chi (or a chi(T) law)"),
-        Field(f"{table}.lambda_o", default=lambda_o, low=1, low_open=True,
-              doc="swelling stretch of the reference state"),
-        Field(f"{table}.omega", default=omega, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field(f"{table}.D", default=D, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity"),
+        bounded(f"{table}.G", "modulus", "shear modulus of the dry network", default=G),
+        chi_field(f"{table}.chi", chi, "mixing parameter chi, or a chi(T) law"),
+        bounded(f"{table}.lambda_o", "stretch", "swelling stretch of the reference state", default=lambda_o),
+        bounded(f"{table}.omega", "molar_volume", "solvent molar volume", default=omega),
+        bounded(f"{table}.D", "diffusivity", "solvent diffusivity", default=D),
         Field(f"{table}.mobility", str, default="reference", choices=MOBILITIES,
               doc="solvent mobility c D/RT in the reference metric (eq:flux3d) or c D/RT C^-1 (current, the peer's)"),
     ]
@@ -31,20 +83,21 @@ def membrane_fields(table="membrane"):
     """The keys of a swelling material surface in ``table`` (``membrane``, or ``membrane.*`` of an
     array of tables): Gs, chi_s, lambda_so, h, Ds (as :func:`coating` takes them)."""
     return [
-        Field(f"{table}.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
-        Field(f"{table}.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
-        Field(f"{table}.lambda_so", default=None, low=1, low_open=True,
-              doc="membrane reference stretch (default: in equilibrium with the body's reference bath)"),
-        Field(f"{table}.h", default=1e-5, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
-        Field(f"{table}.Ds", default=1e-9, unit="m^2/s", low=0, doc="membrane solvent diffusivity"),
+        bounded(f"{table}.Gs", "modulus", "membrane shear modulus (dry)", default=1e4),
+        chi_field(f"{table}.chi_s", 0.2, "membrane mixing parameter"),
+        bounded(f"{table}.lambda_so", "stretch",
+                "membrane reference stretch (default: in equilibrium with the body's reference bath)", default=None),
+        bounded(f"{table}.h", "thickness", "membrane reference thickness", default=1e-5),
+        bounded(f"{table}.Ds", "diffusivity_or_0", "membrane solvent diffusivity", default=1e-9),
     ]
 
 
 def time_tolerance_field():
     """``time.tolerance``: the steps sized by sdirk2's estimate of their time error, or as by default."""
-    return Field("time.tolerance", default=None, low=0, low_open=True,
-                 doc="time error allowed per step, relative to each field's size: sdirk2 (order 2) with steps sized "
-                     "by its error estimate (default none: backward Euler, steps grown while Newton converges easily)")
+    return bounded("time.tolerance", "tolerance",
+                   "time error allowed per step, relative to each field's size: sdirk2 (order 2) with steps sized "
+                   "by its error estimate (default none: backward Euler, steps grown while Newton converges easily)",
+                   default=None)
 
 
 def time_stepping(cfg):
@@ -80,16 +133,16 @@ def crawler_beam_fields():
     body's gel, the coating's linear chi_s(T), the bath (lambda_o, lambda_so follow from it,
     docs/theory.md#reference-state-and-bath) and the beam, whose height includes the coating."""
     return [
-        Field("body.G", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry body network"),
-        Field("body.chi", default=0.2, doc="body mixing parameter"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-9, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity (body and coating)"),
-        Field("coating.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry coating"),
-        Field("coating.chi_0", default=0.2, doc="coating chi_s at T_0 (the reference state)"),
-        Field("coating.T_0", default=298.0, unit="K", low=0, low_open=True, doc="reference temperature"),
-        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True,
-              doc="d chi_s / dT (docs/theory.md#crawler)"),
-        Field("bath.mu_e", default=0.0, unit="J/mol", doc="bath chemical potential (lambda_o, lambda_so follow)"),
+        bounded("body.G", "modulus", "shear modulus of the dry body network", default=1e4),
+        bounded("body.chi", "chi", "body mixing parameter", default=0.2),
+        bounded("body.omega", "molar_volume", "solvent molar volume", default=6e-5),
+        bounded("body.D", "diffusivity", "solvent diffusivity (body and coating)", default=1e-9),
+        bounded("coating.Gs", "modulus", "shear modulus of the dry coating", default=1e4),
+        bounded("coating.chi_0", "chi", "coating chi_s at T_0 (the reference state)", default=0.2),
+        temperature_field("coating.T_0", 298.0, "reference temperature"),
+        Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, high=10,
+              doc="d chi_s / dT (docs/theory.md#crawler; at most 10/K, the whole range of chi in a kelvin)"),
+        bounded("bath.mu_e", "potential", "bath chemical potential (lambda_o, lambda_so follow)", default=0.0),
         Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
         Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
         Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),

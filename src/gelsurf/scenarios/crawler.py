@@ -41,7 +41,13 @@ from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import beam_axis, plots
 from .base import Scenario
-from .common import CRAWLER_BEAM_SECTIONS, crawler_beam_fields, crawler_reference_stretches
+from .common import (
+    CRAWLER_BEAM_SECTIONS,
+    crawler_beam_fields,
+    crawler_reference_stretches,
+    temperature_field,
+    time_field,
+)
 from .fields import FieldWriter
 
 MESH_MAXH = {"coarse": 1e-3, "default": 5e-4, "fine": 2.5e-4}  # times h0 / 2 mm
@@ -64,17 +70,18 @@ def _friction_force(value, key):
 SCHEMA = Schema(
     [
         *crawler_beam_fields(),
-        Field("cycle.T_max", default=300.0, unit="K", low=0, low_open=True, doc="peak temperature"),
-        Field("cycle.period", default=4e9, unit="s", low=0, low_open=True,
-              doc="period tau of one temperature cycle (default: quasi-static, see docs/crawler.md)"),
-        Field("cycle.count", int, default=1, low=1, doc="number of cycles"),
-        Field("cycle.steps", int, default=24, low=4, doc="time steps per cycle"),
+        temperature_field("cycle.T_max", 300.0, "peak temperature"),
+        time_field("cycle.period", 4e9, "period tau of one temperature cycle (default: quasi-static, see "
+                                        "docs/crawler.md)"),
+        Field("cycle.count", int, default=1, low=1, high=1000, doc="number of cycles (at most 1000)"),
+        Field("cycle.steps", int, default=24, low=4, high=100000, doc="time steps per cycle (at most 1e5)"),
         Field("friction.forward", "force", default=0.0, parse=_friction_force, unit="N/m",
               doc="friction force per edge length against forward (+x) sliding"),
         Field("friction.backward", "force", default=math.inf, parse=_friction_force, unit="N/m",
               doc="friction force per edge length against backward sliding (inf: blocked, the ratchet)"),
-        Field("friction.viscosity_number", default=1e-4, low=0,
-              doc="viscous regularisation of sliding: viscosity = number G h0 tau / L (N s/m^2)"),
+        Field("friction.viscosity_number", default=1e-4, low=0, high=1e6,
+              doc="viscous regularisation of sliding: viscosity = number G h0 tau / L (N s/m^2; at most 1e6, "
+                  "where the viscosity holds the edges fast)"),
         Field("model.coating", str, default="membrane", choices=("membrane", "layer"),
               doc="the coating as a swelling material surface, or meshed as a gel layer (full 3-D)"),
     ],

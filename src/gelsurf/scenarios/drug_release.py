@@ -25,7 +25,6 @@ import numpy as np
 from .. import geometry, parallel
 from ..boundary import Bath, Symmetry
 from ..checkpoint import continue_fields
-from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import bath_potential
 from ..errors import ConfigError
@@ -35,7 +34,18 @@ from ..solute import Solute
 from ..stepping import RunStats, StepControl, integrate, time_split
 from . import plots
 from .base import Scenario
-from .common import body_fields, body_material, coating, time_stepping, time_tolerance_field
+from .common import (
+    FIRST_STEP_RULE,
+    body_fields,
+    body_material,
+    bounded,
+    chi_field,
+    coating,
+    temperature_field,
+    time_field,
+    time_stepping,
+    time_tolerance_field,
+)
 from .fields import FieldWriter
 
 HOUR = 3600.0
@@ -48,41 +58,42 @@ MESHES = {True: {"coarse": (5e-4, 2e-4), "default": (2.5e-4, 1e-4), "fine": (2.5
 SCHEMA = Schema(
     [
         *body_fields(),
-        Field("membrane.Gs", default=1e4, unit="Pa", low=0, low_open=True, doc="coating shear modulus (dry)"),
-        Field("membrane.chi_s", "chi_law", default={"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0,
-                                                    "delta_T": 0.5},
-              parse=chi_law_from_config, doc="coating mixing parameter chi_s(T), eq:chib"),
-        Field("membrane.lambda_so", default=1.5, low=1, low_open=True, doc="coating reference stretch"),
-        Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="coating thickness"),
-        Field("membrane.Ds", default=1e-9, unit="m^2/s", low=0, doc="coating solvent diffusivity"),
-        Field("drug.D", default=2e-12, unit="m^2/s", low=0, low_open=True, doc="drug diffusivity in the gel"),
-        Field("drug.k", default=None, unit="m/s", low=0, doc="coating permeability at J_s delta = 1 (default D/h)"),
-        Field("drug.n", default=10.0, doc="exponent of J_s delta in eq:drugflux"),
-        Field("drug.c_ext", default=0.0, doc="external drug concentration (0: perfect sink)"),
+        bounded("membrane.Gs", "modulus", "coating shear modulus (dry)", default=1e4),
+        chi_field("membrane.chi_s", {"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0, "delta_T": 0.5},
+                  "coating mixing parameter chi_s(T), eq:chib"),
+        bounded("membrane.lambda_so", "stretch", "coating reference stretch", default=1.5),
+        bounded("membrane.h", "thickness", "coating thickness", default=1e-6),
+        bounded("membrane.Ds", "diffusivity_or_0", "coating solvent diffusivity", default=1e-9),
+        bounded("drug.D", "diffusivity", "drug diffusivity in the gel", default=2e-12),
+        bounded("drug.k", "permeability", "coating permeability at J_s delta = 1 (default D/h)", default=None),
+        bounded("drug.n", "exponent", "exponent of J_s delta in eq:drugflux", default=10.0),
+        bounded("drug.c_ext", "concentration", "external drug concentration (0: perfect sink; the drug starts at 1)",
+                default=0.0),
         Field("drug.order", int, default=None, low=1, high=4,
               doc="polynomial order of the drug field (default 2 axisymmetric, 3 in 3-D)"),
         Field("geometry.radius", default=5e-3, unit="m", low=0, low_open=True, doc="disk radius"),
         Field("geometry.thickness", default=1e-3, unit="m", low=0, low_open=True, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=True, doc="solve the r-z section (false: the 1/8 disk in 3-D)"),
-        Field("onoff.T_on", default=298.0, unit="K", low=0, low_open=True, doc="temperature while releasing"),
-        Field("onoff.T_off", default=303.0, unit="K", low=0, low_open=True, doc="temperature while off"),
-        Field("onoff.off_at", default=12 * HOUR, unit="s", low=0, low_open=True, doc="switch-off time"),
-        Field("onoff.on_at", default=24 * HOUR, unit="s", low=0, low_open=True, doc="switch-on time"),
-        Field("onoff.switch_time", default=60.0, unit="s", low=0, low_open=True, doc="duration of a switch"),
-        Field("onoff.history", "history", default=None, parse=history_from_config,
-              doc="T(t) of the on-off mode as a table {kind = 'linear'|'steps', t = [...], value = [...]} "
-                  "(replaces the switches above; off_at and on_at still place the rate windows)"),
-        Field("time.t_end", default=36 * HOUR, unit="s", low=0, low_open=True, doc="end time (>= 36 h)"),
-        Field("time.dt_max", default=3600.0, unit="s", low=0, low_open=True, doc="largest gel time step"),
-        Field("time.solute_step", default=300.0, unit="s", low=0, low_open=True, doc="largest drug time step"),
+        temperature_field("onoff.T_on", 298.0, "temperature while releasing"),
+        temperature_field("onoff.T_off", 303.0, "temperature while off"),
+        time_field("onoff.off_at", 12 * HOUR, "switch-off time"),
+        time_field("onoff.on_at", 24 * HOUR, "switch-on time"),
+        time_field("onoff.switch_time", 60.0, "duration of a switch"),
+        bounded("onoff.history", "temperature",
+                "T(t) of the on-off mode as a table {kind = 'linear'|'steps', t = [...], value = [...]} "
+                "(replaces the switches above; off_at and on_at still place the rate windows; each of its values)",
+                default=None, kind="history", parse=history_from_config),
+        time_field("time.t_end", 36 * HOUR, "end time (>= 36 h)"),
+        time_field("time.dt_max", 3600.0, "largest gel time step"),
+        time_field("time.solute_step", 300.0, "largest drug time step"),
         Field("time.solute_scheme", str, default="bdf2", choices=("euler", "bdf2"),
               doc="drug time stepping: backward Euler or BDF2"),
-        Field("time.dt_initial", default=10.0, unit="s", low=0, low_open=True,
-              doc="first step, and first step after each switch"),
+        time_field("time.dt_initial", 10.0, "first step, and first step after each switch"),
         time_tolerance_field(),
     ],
     sections={"body": "the gel disk", "membrane": "the thermo-responsive coating", "drug": "the drug",
               "onoff": "the on-off temperature history", "geometry": "the disk", "time": "time span and steps"},
+    rules=(FIRST_STEP_RULE,),
 )
 
 

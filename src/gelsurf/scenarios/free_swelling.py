@@ -29,9 +29,12 @@ from .base import Scenario
 from .common import (
     body_fields,
     body_material,
+    bounded,
     coating,
     membrane_fields,
     series_checkpoints,
+    temperature_field,
+    time_field,
     time_stepping,
     time_tolerance_field,
 )
@@ -42,12 +45,11 @@ MESH_DIVISIONS = {"coarse": 3, "default": 5, "fine": 8}
 SCHEMA = Schema(
     [
         *body_fields(),
-        Field("bath.mu_e", default=-50.0, unit="J/mol", doc="chemical potential of the new bath"),
-        Field("bath.ramp_time", default=None, unit="s", low=0, low_open=True,
-              doc="time constant of the bath exchange (default 0.1 L^2/c_v)"),
+        bounded("bath.mu_e", "potential", "chemical potential of the new bath", default=-50.0),
+        time_field("bath.ramp_time", None, "time constant of the bath exchange (default 0.1 L^2/c_v)"),
         Field("membrane.coated", bool, default=False, doc="coat the bath faces with a swelling material surface"),
         *membrane_fields(),
-        Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
+        temperature_field("temperature.T", 298.0, "temperature"),
         Field("geometry.shape", str, default="cube", choices=("cube", "disk"), doc="body shape"),
         Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
         Field("geometry.thickness", default=5e-4, unit="m", low=0, low_open=True, doc="disk thickness"),
@@ -55,8 +57,7 @@ SCHEMA = Schema(
         Field("model.order", int, default=2, low=2, high=5,
               doc="displacement order, the chemical potential's one lower (BENCHMARKS.md: on a few boxes P3-P4 "
                   "reach a given error far sooner than P2)"),
-        Field("time.t_end", default=None, unit="s", low=0, low_open=True,
-              doc="end time (default 4 L^2/c_v, L = cube side or disk radius)"),
+        time_field("time.t_end", None, "end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
         time_tolerance_field(),
     ],

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import parallel
 from ..boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
-from ..config import Field, Schema
+from ..config import REQUIRED, Field, Schema
 from ..errors import ConfigError
 from ..history import Constant, history_from_config
 from ..mesh_files import UNITS, load_mesh
@@ -32,11 +32,14 @@ from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .base import Scenario
 from .common import (
+    FIRST_STEP_RULE,
     body_fields,
     body_material,
+    bounded,
     coating,
     membrane_fields,
     series_checkpoints,
+    time_field,
     time_stepping,
     time_tolerance_field,
 )
@@ -109,39 +112,40 @@ SCHEMA = Schema(
               doc="its boundaries (edges for edge_support, friction, edge_bath, edge_flux), joined by |"),
         Field("bc.*.axis", str, default=None, choices=("x", "y", "z", "r"),
               doc="symmetry: the normal axis; edge_support: the fixed component; friction: the sliding direction"),
-        Field("bc.*.traction", "vector", default=None, unit="Pa", parse=_vector, doc="traction: the dead load t"),
-        Field("bc.*.scale", "history", default=None, parse=history_from_config,
-              doc="traction: its factor in time (default 1)"),
-        Field("bc.*.mu_e", "history", default=None, unit="J/mol", parse=history_from_config,
-              doc="bath, edge_bath: chemical potential, a number or a history table (default: the reference bath)"),
-        Field("bc.*.q", "history", default=None, unit="mol/(m^2 s)", parse=history_from_config,
-              doc="flux: solvent inflow per reference area (edge_flux: per reference length of the edge, "
-                  "mol/(m s)), a number or a history table"),
+        bounded("bc.*.traction", "traction", "traction: the dead load t", default=None, kind="vector",
+                parse=_vector),
+        bounded("bc.*.scale", "factor", "traction: its factor in time (default 1)", default=None, kind="history",
+                parse=history_from_config),
+        bounded("bc.*.mu_e", "potential", "bath, edge_bath: chemical potential, a number or a history table "
+                                          "(default: the reference bath)",
+                default=None, kind="history", parse=history_from_config),
+        bounded("bc.*.q", "flux", "flux: solvent inflow per reference area (edge_flux: per reference length of the "
+                                  "edge, mol/(m s)), a number or a history table",
+                default=None, kind="history", parse=history_from_config),
         Field("bc.*.forward", "resistance", default=None, unit="N/m", parse=_resistance,
               doc="friction: force per edge length resisting sliding along +axis"),
         Field("bc.*.backward", "resistance", default=None, unit="N/m", parse=_resistance,
               doc="friction: force per edge length resisting sliding along -axis (inf: blocked)"),
-        Field("bc.*.viscosity", default=None, unit="N s/m^2", low=0,
-              doc="friction: viscous force per sliding velocity (default 0)"),
-        Field("solute.*.D", unit="m^2/s", low=0, low_open=True, doc="diffusivity of a solute carried by the gel"),
-        Field("solute.*.k", unit="m/s", low=0, doc="its permeability through the membranes at J_s delta = 1 "
-                                                    "(eq:drugflux; e.g. D/h)"),
-        Field("solute.*.n", default=10.0, doc="exponent of J_s delta in eq:drugflux"),
-        Field("solute.*.initial", default=1.0, doc="its uniform initial concentration"),
-        Field("solute.*.c_ext", default=0.0, doc="its concentration outside (0: a perfect sink)"),
+        bounded("bc.*.viscosity", "viscosity", "friction: viscous force per sliding velocity (default 0)",
+                default=None),
+        bounded("solute.*.D", "diffusivity", "diffusivity of a solute carried by the gel"),
+        bounded("solute.*.k", "permeability", "its permeability through the membranes at J_s delta = 1 "
+                                              "(eq:drugflux; e.g. D/h)"),
+        bounded("solute.*.n", "exponent", "exponent of J_s delta in eq:drugflux", default=10.0),
+        bounded("solute.*.initial", "concentration", "its uniform initial concentration", default=1.0),
+        bounded("solute.*.c_ext", "concentration", "its concentration outside (0: a perfect sink)", default=0.0),
         Field("probe.*.point", "point", parse=_point,
               doc="a point whose u, mu and J go to timeseries.csv as NAME_u_x, ..., NAME_mu, NAME_J (mesh units)"),
-        Field("temperature.T", "history", default=298.0, unit="K", parse=history_from_config,
-              doc="temperature, a number or a history table"),
-        Field("time.t_end", unit="s", low=0, low_open=True, doc="end time"),
-        Field("time.dt_initial", default=None, unit="s", low=0, low_open=True,
-              doc="first step and first recorded time (default 1e-4 t_end)"),
-        Field("time.dt_max", default=None, unit="s", low=0, low_open=True, doc="largest step (default none)"),
+        bounded("temperature.T", "temperature", "temperature, a number or a history table (each of its values)",
+                default=298.0, kind="history", parse=history_from_config),
+        time_field("time.t_end", REQUIRED, "end time"),
+        time_field("time.dt_initial", None, "first step and first recorded time (default 1e-4 t_end)"),
+        time_field("time.dt_max", None, "largest step (default none)"),
         Field("time.outputs", "outputs", default=40, parse=_output_times,
               doc="recorded times: a count, spaced geometrically from dt_initial, or an array of times (s); "
                   "t_end is always recorded"),
-        Field("time.solute_step", default=None, unit="s", low=0, low_open=True,
-              doc="largest step of the solutes (sub-steps of the gel's; default: the gel's)"),
+        time_field("time.solute_step", None,
+                   "largest step of the solutes (sub-steps of the gel's; default: the gel's)"),
         Field("time.solute_scheme", str, default="bdf2", choices=("euler", "bdf2"),
               doc="the solutes' time stepping: backward Euler or BDF2"),
         time_tolerance_field(),
@@ -151,6 +155,7 @@ SCHEMA = Schema(
               "solute": "solutes released through the membranes: [solute.NAME]", "probe": "named points: [probe.NAME]",
               "temperature": "the temperature", "time": "time span"},
     arrays=("membrane", "bc"),
+    rules=(FIRST_STEP_RULE,),
 )
 
 

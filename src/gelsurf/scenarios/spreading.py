@@ -38,7 +38,6 @@ from .. import flory_rehner as fr
 from .. import geometry, parallel
 from ..body import BodyMaterial
 from ..boundary import Clamp, Flux, Symmetry
-from ..chi import chi_law_from_config
 from ..config import Field, Schema
 from ..equilibrium import reference_stretch
 from ..errors import ConfigError, ConvergenceError, RunStopped
@@ -48,7 +47,15 @@ from ..problem import GelProblem
 from ..stepping import StepControl, integrate, time_split
 from . import plots
 from .base import Scenario
-from .common import series_checkpoints, time_stepping, time_tolerance_field
+from .common import (
+    bounded,
+    chi_field,
+    series_checkpoints,
+    temperature_field,
+    time_field,
+    time_stepping,
+    time_tolerance_field,
+)
 from .fields import FieldWriter
 
 # mesh level -> (skin / thickness, edge / disc radius, sectors of the 3-D quarter), docs/spreading.md
@@ -65,23 +72,25 @@ def _even(n, key):
 
 SCHEMA = Schema(
     [
-        Field("body.G", default=4e4, unit="Pa", low=0, low_open=True, doc="shear modulus of the dry network"),
-        Field("body.chi", "chi_law", default=0.2, parse=chi_law_from_config, doc="mixing parameter chi"),
-        Field("body.omega", default=6e-5, unit="m^3/mol", low=0, low_open=True, doc="solvent molar volume"),
-        Field("body.D", default=1e-10, unit="m^2/s", low=0, low_open=True, doc="solvent diffusivity of the body"),
-        Field("bath.mu_e", default=0.0, unit="J/mol",
-              doc="reference bath (lambda_o, lambda_so in equilibrium with it)"),
-        Field("membrane.Gs", default=4e4, unit="Pa", low=0, low_open=True, doc="membrane shear modulus (dry)"),
-        Field("membrane.chi_s", "chi_law", default=0.2, parse=chi_law_from_config, doc="membrane mixing parameter"),
-        Field("membrane.h", default=1e-6, unit="m", low=0, low_open=True, doc="membrane reference thickness"),
-        Field("membrane.surface_tension", default=0.072, unit="N/m", low=0,
+        bounded("body.G", "modulus", "shear modulus of the dry network", default=4e4),
+        chi_field("body.chi", 0.2, "mixing parameter chi"),
+        bounded("body.omega", "molar_volume", "solvent molar volume", default=6e-5),
+        bounded("body.D", "diffusivity", "solvent diffusivity of the body", default=1e-10),
+        bounded("bath.mu_e", "potential", "reference bath (lambda_o, lambda_so in equilibrium with it)", default=0.0),
+        bounded("membrane.Gs", "modulus", "membrane shear modulus (dry)", default=4e4),
+        chi_field("membrane.chi_s", 0.2, "membrane mixing parameter"),
+        bounded("membrane.h", "thickness", "membrane reference thickness", default=1e-6),
+        Field("membrane.surface_tension", default=0.072, unit="N/m", low=0, high=1e3,
               doc="tension gamma of the coating's outer face (water's; not in the paper, whose 0 lets the "
-                  "compressed membrane wrinkle at the element size: docs/spreading.md)"),
-        Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, doc="surface diffusivity Ds in units of D"),
-        Field("supply.uptake_fraction", default=0.002, low=0, low_open=True,
-              doc="solvent volume supplied over tau, in units of the layer's reference volume V (the paper's: 1/8)"),
+                  "compressed membrane wrinkle at the element size: docs/spreading.md; at most 1e3 N/m, "
+                  "2000 times mercury's)"),
+        Field("membrane.Ds_over_D", default=1.0, low=0, low_open=True, high=1e6,
+              doc="surface diffusivity Ds in units of D (at most 1e6)"),
+        Field("supply.uptake_fraction", default=0.002, low=0, low_open=True, high=10,
+              doc="solvent volume supplied over tau, in units of the layer's reference volume V (the paper's: 1/8; "
+                  "at most 10)"),
         Field("supply.radius", default=10e-6, unit="m", low=0, low_open=True, doc="radius a of the supply disc"),
-        Field("supply.duration", default=1.0, unit="s", low=0, low_open=True, doc="supply time tau"),
+        time_field("supply.duration", 1.0, "supply time tau"),
         Field("geometry.L", default=100e-6, unit="m", low=0, low_open=True, doc="edge length of the full layer"),
         Field("geometry.thickness", default=12.5e-6, unit="m", low=0, low_open=True, doc="layer thickness (L/8)"),
         Field("model.axisymmetric", bool, default=True,
@@ -92,13 +101,14 @@ SCHEMA = Schema(
               doc="element width at the disc's edge r = a (default by --mesh: a/20, a/50, a/100)"),
         Field("mesh.growth", default=1.2, low=1, low_open=True, high=2,
               doc="largest ratio of neighbouring element sizes away from the skin and the edge"),
-        Field("mesh.sectors", int, default=None, low=2, parse=_even,
-              doc="3-D quarter: elements around the quarter (even; default by --mesh: 4, 6, 8)"),
-        Field("temperature.T", default=298.0, unit="K", low=0, low_open=True, doc="temperature"),
+        Field("mesh.sectors", int, default=None, low=2, high=1000, parse=_even,
+              doc="3-D quarter: elements around the quarter (even, at most 1000; default by --mesh: 4, 6, 8)"),
+        temperature_field("temperature.T", 298.0, "temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
         time_tolerance_field(),
-        Field("solver.stall_factor", default=1e4, low=1,
-              doc="Newton also stops on a stalled |du.r| below this times its tolerance (gelsurf.newton)"),
+        Field("solver.stall_factor", default=1e4, low=1, high=1e12,
+              doc="Newton also stops on a stalled |du.r| below this times its tolerance (gelsurf.newton; at most "
+                  "1e12)"),
         Field("output.front_level", default=0.05, low=0, low_open=True, high=1, high_open=True,
               doc="the front is where c_s - c_so falls to this fraction of its value on the axis"),
     ],
