@@ -262,7 +262,7 @@ def test_resume_refuses_a_different_configuration(killed, tmp_path, capsys, argv
 def test_resume_refuses_another_scenario_a_complete_run_and_a_missing_folder(killed, reference, tmp_path, capsys):
     out = copy(killed, tmp_path)
     for argv, message in ((["run", "drug-release", "--resume", str(out)], "holds a 'free-swelling' run"),
-                          (["run", "free-swelling", "--resume", str(reference)], "has no usable checkpoint"),
+                          (["run", "free-swelling", "--resume", str(reference)], "holds a complete run: nothing"),
                           (["run", "free-swelling", "--resume", str(tmp_path / "nope")], "no such result folder")):
         assert main(argv) == 2
         assert message in capsys.readouterr().err

@@ -52,8 +52,8 @@ def test_the_design_finds_the_optimum_and_keeps_every_evaluation(tmp_path, toy):
     assert design(tmp_path / "d") == 0
     result = json.loads((tmp_path / "d" / "design.json").read_text())
     best = result["best"]
-    assert best["toy.x=0:1"] == pytest.approx(OPTIMUM["toy.x"], abs=0.01)  # 1 % of the range
-    assert abs(__import__("math").log10(best["toy.y=log:1e-3:1"] / OPTIMUM["toy.y"])) < 0.03  # 1 % of 3 decades
+    assert best["toy.x"] == pytest.approx(OPTIMUM["toy.x"], abs=0.01)  # 1 % of the range
+    assert abs(__import__("math").log10(best["toy.y"] / OPTIMUM["toy.y"])) < 0.03  # 1 % of 3 decades
     assert result["objective"] == pytest.approx(1.0, abs=1e-4)
     evaluations = result["evaluations"]
     assert result["evaluation_count"] == len(evaluations) <= 40
@@ -72,8 +72,8 @@ def test_two_starting_points_reach_the_same_optimum(tmp_path, toy):
         assert result["evaluations"][0]["parameters"] == pytest.approx(
             {key: float(value) for key, value in (s.split("=") for s in start)}, rel=1e-12)
         bests.append(result["best"])
-    assert bests[0]["toy.x=0:1"] == pytest.approx(bests[1]["toy.x=0:1"], abs=0.01)
-    assert abs(__import__("math").log10(bests[0]["toy.y=log:1e-3:1"] / bests[1]["toy.y=log:1e-3:1"])) < 0.03
+    assert bests[0]["toy.x"] == pytest.approx(bests[1]["toy.x"], abs=0.01)
+    assert abs(__import__("math").log10(bests[0]["toy.y"] / bests[1]["toy.y"])) < 0.03
 
 
 def test_a_failed_run_is_a_bad_point_not_a_crash(tmp_path, toy):
@@ -84,7 +84,7 @@ def test_a_failed_run_is_a_bad_point_not_a_crash(tmp_path, toy):
     failed = [e for e in result["evaluations"] if e["objective"] is None]
     assert failed and all(e["parameters"]["toy.x"] > 0.9 and e["status"] == "failed: toy: no run at x = "
                           f"{e['parameters']['toy.x']}" for e in failed)
-    assert result["best"]["toy.x=0.8:1"] == pytest.approx(0.8, abs=0.002)
+    assert result["best"]["toy.x"] == pytest.approx(0.8, abs=0.002)
 
 
 def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys):
@@ -171,7 +171,7 @@ def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_s
             "--objective", f"volume_ratio={ratio!r}", "--budget", "30"]
     assert main([*argv, "--out", str(tmp_path / "d")]) == 0
     result = json.loads((tmp_path / "d" / "design.json").read_text())
-    assert result["best"]["bc.4.q=0:8e-4"] == pytest.approx(q, abs=0.01 * 8e-4)
+    assert result["best"]["bc.4.q"] == pytest.approx(q, abs=0.01 * 8e-4)
     assert result["optimizer"]["method"].startswith("least squares")
     assert result["evaluation_count"] > 3  # so that the SIGTERM below comes while the design still runs
 
@@ -213,7 +213,7 @@ def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
         assert main(["design", "drug-release", "--mesh", "coarse", "--objective", "release_profile", "--target",
                      str(tmp_path / "target.csv"), "--jobs", "2", *vary, *start, "--out", str(tmp_path / name)]) == 0
         result = json.loads((tmp_path / name / "design.json").read_text())
-        best = {text.partition("=")[0]: value for text, value in result["best"].items()}
+        best = result["best"]
         for key, (lo, hi) in ranges.items():
             assert abs(best[key] - true[key]) < 0.01 * (hi - lo), (name, key, best[key])
         assert result["objective"] < 0.05  # percentage points, root mean square over the 36 hours

@@ -192,11 +192,13 @@ class Checkpoints:
     mesh_level, parameters, checkpoint_every = the ``every`` steps between checkpoints, 0:
     only on a signal).  ``saved`` is (meta, content, file name) of the checkpoint it resumes
     from, or None for a fresh run (which removes any old checkpoints in the folder).
-    Scenarios read :attr:`resumed` (their saved state, or None) and ask :meth:`hook`."""
+    Scenarios read :attr:`resumed` (their saved state, or None) and ask :meth:`hook`;
+    :attr:`stepped` says whether this run has taken an accepted time step."""
 
     def __init__(self, out, run: dict, saved=None):
         self.out, self.run, self.every = out, dict(run), int(run["checkpoint_every"])
         self.stop: int | None = None
+        self.stepped = False
         self.resumed = saved[1]["scenario"] if saved else None
         self._stepping = saved[1]["stepping"] if saved else None
         self._names = names(parallel.rank())
@@ -277,6 +279,7 @@ class Hook:
 
     def __call__(self, problem, stepping: dict, stepped: bool = True) -> None:
         ck = self.checkpoints
+        ck.stepped = ck.stepped or stepped
         ck.out.progress(problem.time, **self.details)  # summary.json: alive, and how far
         stop = ck.stop  # read once: a signal may set it at any moment
         if parallel.ranks() > 1:  # a signal that reached any rank stops all of them after this step

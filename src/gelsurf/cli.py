@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 import traceback
 from pathlib import Path
 
@@ -90,6 +91,24 @@ def _add(parser, *flags, **defaults):
             else f" (default {default})"
         parser.add_argument(flag, dest=field.name, type=_number(flag), default=default,
                             metavar="X", help=f"{field.doc}{unit}{shown}")
+
+
+class _Unbroken(argparse.HelpFormatter):
+    """Help text wrapped between words only, so that no name (bilayer-comparison) is split at its hyphen."""
+
+    def _split_lines(self, text, width):
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
+class _ScenarioNames:
+    """The registered scenarios' names, as ``run --help`` prints them: the registry (which imports
+    NGSolve) is read only when the help is printed."""
+
+    def __str__(self) -> str:
+        try:
+            return ", ".join(runner.scenarios())
+        except GelsurfError:
+            return "none (module gelsurf.scenarios is missing)"
 
 
 def _print_table(rows, header=None) -> None:
@@ -181,6 +200,7 @@ def _cmd_run(args) -> int:
         if default:
             print(f"default sweep (without --sweep): {default[0]} = {', '.join(map(str, default[1]))}")
         return 0
+    runner.check_mesh_level(scenario, args.mesh)
     if args.solver or parallel.ranks() > 1:  # refused before the result folder is made; PETSc, if
         solvers.choose(args.solver, 0)      # chosen, is initialised on every rank at once
     options = _options(args)
@@ -238,20 +258,27 @@ def build_parser() -> argparse.ArgumentParser:
     bl.set_defaults(func=_cmd_bilayer)
 
     run = sub.add_parser("run", help="run a scenario (or a sweep over one key) into a result folder",
+                         formatter_class=_Unbroken,
                          description="Run SCENARIO into the result folder DIR; with --sweep (or the "
                                      "scenario's default sweep) once per value into DIR/KEY=VALUE/, "
                                      "DIR/summary.json listing the runs.")
-    run.add_argument("scenario", metavar="SCENARIO")
+    names = run.add_argument("scenario", metavar="SCENARIO",
+                             help="the scenario: %(scenarios)s ('model': your own model file, "
+                                  "docs/model-file.md)")
+    names.scenarios = _ScenarioNames()  # argparse fills %(scenarios)s from the argument's attributes
     run.add_argument("--config", metavar="FILE.toml", help="TOML configuration file")
     run.add_argument("--out", metavar="DIR", help="result folder (default: SCENARIO-output)")
-    run.add_argument("--mesh", choices=MESH_LEVELS, help="mesh refinement level (default: default)")
+    run.add_argument("--mesh", choices=MESH_LEVELS, help="mesh refinement level (default: default); not for "
+                                                         "'model', whose model file brings its own mesh")
     run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="override one configuration key (TOML literal), e.g. --set body.G=2e4")
     run.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                      help="run once per value (TOML literals, applied after --set) into DIR/KEY=VALUE/, "
                           "e.g. --sweep membrane.Ds_over_D=1,10,100 or --sweep geometry.shape='cube','disk'; "
                           "replaces the scenario's default sweep")
-    run.add_argument("--force", action="store_true", help="overwrite an existing result")
+    run.add_argument("--force", action="store_true",
+                     help="overwrite an existing result; not needed for a folder whose run failed before its "
+                          "first time step (summary.json: before_first_step), which holds no result")
     run.add_argument("--checkpoint-every", type=_whole(0), metavar="N",
                      help=f"write a checkpoint (DIR/{checkpoint.LATEST}) every N accepted time steps "
                           f"(default {checkpoint.DEFAULT_EVERY}; 0: only when stopped by SIGINT/SIGTERM)")
@@ -264,8 +291,9 @@ def build_parser() -> argparse.ArgumentParser:
                           f"auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D; under mpiexec "
                           "petsc-mumps where PETSc is installed, else direct)")
     run.add_argument("--native-code", action="store_true",
-                     help="compile the forms to machine code: assembly about 2x faster, for a compile of ~25 s "
-                          "when the run starts (~5 s with ccache installed); needs a C++ compiler")
+                     help="compile the forms to machine code: a tangent of a 5^3 cube assembles in 0.21 s "
+                          "against 0.27 s (BENCHMARKS.md), for a C++ compile of 20-30 s when the run starts "
+                          "(5-6 s with ccache installed), so it pays only in runs of minutes; needs a C++ compiler")
     run.add_argument("--threads", type=_whole(1), metavar="N",
                      help=f"run every time step on N threads (1: sequential; default: all cores from "
                           f"{stepping.TASK_MANAGER_MIN_DOFS} DOFs on, sequential below); the results are the same")

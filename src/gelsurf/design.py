@@ -38,6 +38,7 @@ from .output import write_json
 
 FAILED = 1e30  # the objective of an evaluation whose run failed
 REQUEST = "design_request.json"  # the design's arguments, for --resume
+EVALUATIONS = "evaluations"  # the folder of the evaluations' result folders
 KEYS = {"scenario", "vary", "objective", "target", "config", "set", "mesh", "budget", "start", "method",
         "jobs"}  # of a request
 
@@ -247,7 +248,7 @@ class Design:
         for u in new:
             values = {v.key: v.at(x) for v, x in zip(self.variables, u)}
             raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
-            folder = self.out / "evaluations" / config_hash(
+            folder = self.out / EVALUATIONS / config_hash(
                 {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw})[:16]
             summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}
             todo.append((u, values, raw, folder, summary if summary.get("status") == "complete" else None))
@@ -448,6 +449,8 @@ def run(args):
                    "set": args.set, "mesh": args.mesh or "default", "budget": args.budget,
                    "start": dict(_start(text) for text in args.start), "method": args.method, "jobs": args.jobs}
     scenario = runner.find_scenario(request["scenario"])
+    if args.resume is None:
+        runner.check_mesh_level(scenario, args.mesh)
     variables = [parse_vary(text, scenario.schema) for text in request["vary"]]
     goal = objective(scenario.name, request["objective"], request["target"])
     method = request["method"] or ("least-squares" if goal.residual else "powell")
@@ -466,7 +469,8 @@ def run(args):
     with _stopped_by_signals():
         result = Design(scenario, variables, goal, request, out, jobs).optimise(method, request["start"])
     result["vary"], result["objective_name"] = request["vary"], request["objective"]
-    result["best"] = {text: result["best"][v.key] for text, v in zip(request["vary"], variables)}
+    result["best"] = {v.key: result["best"][v.key] for v in variables}
+    result["bounds"] = {v.key: {"low": v.low, "high": v.high, "log": v.log} for v in variables}
     write_json(out / "design.json", result)
     _plot(result, out / "design.png", variables, _best_curve(request, out, result))
     print(f"gelsurf design: best {result['best']} -> {result['objective']:.6g} after "

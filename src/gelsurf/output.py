@@ -37,6 +37,9 @@ SUMMARY = "summary.json"
 LOCK = ".gelsurf.lock"
 # what summary.json says of the process that writes it, and when it last did: not results
 PROCESS_KEYS = ("pid", "host", "pid_started", "updated")
+# true in the summary of a run that failed before its first time step: it holds no result, and a
+# new run may reuse its folder without force (set by gelsurf.runner)
+BEFORE_FIRST_STEP = "before_first_step"
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -180,12 +183,13 @@ class ResultDir:
             summary = self.path / SUMMARY
             if summary.exists() and (resume or not force):
                 try:
-                    old = json.loads(summary.read_text()).get("status", "unknown")
+                    recorded = json.loads(summary.read_text())
+                    old = recorded.get("status", "unknown")
                 except (OSError, ValueError, AttributeError):
-                    old = "unreadable"
+                    recorded, old = {}, "unreadable"
                 if resume and old == "complete":
                     raise GelsurfError(f"result folder '{self.path}' holds a complete result: nothing to resume")
-                if not resume:
+                if not resume and not (old == "failed" and recorded.get(BEFORE_FIRST_STEP) is True):
                     hint = ", or --resume to continue it" if old in ("partial", "running") else ""
                     raise GelsurfError(f"result folder '{self.path}' already holds a result "
                                        f"(summary.json, status {old}); use --force to overwrite it{hint}")

@@ -28,7 +28,7 @@ from . import checkpoint, parallel, solvers
 from .checkpoint import Checkpoints, Interrupted
 from .config import Schema, load_raw, parse_override
 from .errors import ConfigError, GelsurfError
-from .output import SUMMARY, ResultDir
+from .output import BEFORE_FIRST_STEP, SUMMARY, ResultDir
 
 MESH_LEVELS = ("coarse", "default", "fine")
 
@@ -63,6 +63,17 @@ class RunOptions:
     force: bool = False
 
 
+def scenarios() -> dict:
+    """The registry ``gelsurf.scenarios.SCENARIOS`` ({name: scenario}), imported on the first call
+    (it imports NGSolve); a :class:`~gelsurf.errors.GelsurfError` if no scenarios are installed."""
+    try:
+        return importlib.import_module("gelsurf.scenarios").SCENARIOS
+    except ModuleNotFoundError as err:
+        if err.name != "gelsurf.scenarios":
+            raise
+        raise GelsurfError("no scenarios are installed (module gelsurf.scenarios is missing)") from None
+
+
 def find_scenario(name: str):
     """The registered scenario ``name`` (registry: ``gelsurf.scenarios.SCENARIOS``).
 
@@ -72,12 +83,7 @@ def find_scenario(name: str):
         The scenario's name, as ``gelsurf run NAME`` takes it; an unknown one is a
         :class:`~gelsurf.errors.GelsurfError` suggesting the closest.
     """
-    try:
-        registry = importlib.import_module("gelsurf.scenarios").SCENARIOS
-    except ModuleNotFoundError as err:
-        if err.name != "gelsurf.scenarios":
-            raise
-        raise GelsurfError("no scenarios are installed (module gelsurf.scenarios is missing)") from None
+    registry = scenarios()
     if name not in registry:
         close = difflib.get_close_matches(name, list(registry), n=1)
         hint = f"did you mean '{close[0]}'? " if close else ""
@@ -87,6 +93,20 @@ def find_scenario(name: str):
 
 def _scenario_of(scenario):
     return find_scenario(scenario) if isinstance(scenario, str) else scenario
+
+
+def check_mesh_level(scenario, mesh: str | None) -> None:
+    """Refuse a mesh level (``--mesh``; None: not given) for a scenario whose configuration names
+    its own mesh file (a ``mesh.file`` key: the model file), which has no mesh levels."""
+    if mesh is not None and "mesh.file" in scenario.schema.fields:
+        raise ConfigError(f"--mesh {mesh}: scenario '{scenario.name}' takes its mesh from its configuration "
+                          f"([mesh] file), which has no mesh levels: leave out --mesh (refine the mesh file "
+                          f"instead)")
+
+
+def _default_mesh(options: RunOptions):
+    """``options.mesh`` if it is not the default level, else None (for :func:`check_mesh_level`)."""
+    return None if options.mesh == "default" else options.mesh
 
 
 def run(scenario, raw: dict | None = None, folder=None, options: RunOptions = RunOptions()) -> dict:
@@ -109,6 +129,7 @@ def run(scenario, raw: dict | None = None, folder=None, options: RunOptions = Ru
         How the run is carried out.
     """
     scenario = _scenario_of(scenario)
+    check_mesh_level(scenario, _default_mesh(options))
     raw = load_raw(scenario.schema) if raw is None else raw
     folder = f"{scenario.name}-output" if folder is None else folder
     return _run(scenario, raw, scenario.schema.parse(raw), folder, options)
@@ -135,12 +156,24 @@ def _run(scenario, raw: dict, config: dict, path, options: RunOptions, saved=Non
         except Interrupted as stop:
             out.partial(**stop.summary)
             raise
+        except BaseException:
+            if not saved and not (out.checkpoints.stepped if resumable else out.files):
+                out.info[BEFORE_FIRST_STEP] = True  # the failed summary says so: the folder may be reused
+            raise
         out.complete(summary)
     if resumable:
         out.checkpoints.remove()
     if parallel.is_root():
         print(f"gelsurf: {scenario.name} complete, results in {out.path}")
     return json.loads((out.path / SUMMARY).read_text())
+
+
+def _recorded_status(folder: Path) -> str | None:
+    """The status summary.json records in ``folder``, or None if it has none that can be read."""
+    try:
+        return json.loads((folder / SUMMARY).read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def _flat(data: dict, prefix: str = "") -> dict:
@@ -174,8 +207,12 @@ def resume(scenario, folder, options: RunOptions = RunOptions(), *, config_file=
     scenario, folder = _scenario_of(scenario), Path(folder)
     if not getattr(scenario, "resumable", False):
         raise ConfigError(f"scenario '{scenario.name}' writes no checkpoints, so it cannot be resumed")
+    check_mesh_level(scenario, mesh)
     if not folder.is_dir():
         raise ConfigError(f"--resume {folder}: no such result folder")
+    if _recorded_status(folder) == "complete":
+        raise ConfigError(f"'{folder}' holds a complete run: nothing to resume (run it again with --force "
+                          f"to overwrite it)")
     meta, content, name, problems = checkpoint.latest(folder)
     for problem in problems:  # under MPI each rank's own files
         print(f"gelsurf: warning: {problem}; resuming from {folder / name}", file=sys.stderr)
@@ -288,6 +325,7 @@ def sweep(scenario, key: str, values: list, folder=None, options: RunOptions = R
         the swept value is applied after the overrides.
     """
     scenario = _scenario_of(scenario)
+    check_mesh_level(scenario, _default_mesh(options))
     schema: Schema = scenario.schema
     plans = []  # (checked value, folder name, raw, config)
     for value in values:

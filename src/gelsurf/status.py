@@ -1,5 +1,6 @@
-"""``gelsurf status DIR``: what became of the run in a result folder, and of every run in
-its sub-folders (a sweep's, a design's).
+"""``gelsurf status DIR``: what became of the run in a result folder, of every run of a sweep
+(``DIR/KEY=VALUE/``, its folder's summary.json says "sweep") and of every evaluation of a design
+(``DIR/evaluations/*/``).  A folder that is none of these is refused, whatever its sub-folders hold.
 
 summary.json says ``running`` until its run ends (:class:`gelsurf.output.ResultDir`); a
 process killed by SIGKILL, or a machine that went down, never changes it.  So a
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from . import checkpoint
 from .errors import GelsurfError
-from .output import LOCK, SUMMARY, lock_owner, process_alive
+from .output import BEFORE_FIRST_STEP, LOCK, SUMMARY, lock_owner, process_alive
 
 STATES = ("running", "stopped", "partial", "failed", "complete")
 
@@ -93,6 +94,9 @@ def of_folder(folder) -> RunStatus:
     t = summary.get("last_converged_time_s")
     if state == "complete":
         return RunStatus(folder, state, f"finished {summary.get('finished', '?')}")
+    if state == "failed" and summary.get(BEFORE_FIRST_STEP) is True:
+        return RunStatus(folder, state, f"{summary.get('reason', 'no reason recorded')} (before its first time "
+                                        f"step: no result, a new run may reuse the folder without --force)", t)
     if state == "failed":
         return RunStatus(folder, state, f"{summary.get('reason', 'no reason recorded')} (last converged "
                                         f"state at {_time(t)})", t)
@@ -113,14 +117,55 @@ def of_folder(folder) -> RunStatus:
     return _stopped(folder, summary)
 
 
+def _has_summary(folder: Path) -> bool:
+    try:
+        return (folder / SUMMARY).is_file()
+    except OSError:  # a folder this user may not enter
+        return False
+
+
+def _subfolders(folder: Path) -> list[Path]:
+    try:
+        return sorted(p for p in folder.iterdir() if p.is_dir())
+    except OSError as err:
+        raise GelsurfError(f"cannot read the folder '{folder}': {err.strerror or err}") from None
+
+
+def _sweep_key(folder: Path) -> str | None:
+    """The key of the sweep whose summary.json is in ``folder``, or None if that is no sweep's."""
+    try:
+        sweep = json.loads((folder / SUMMARY).read_text()).get("sweep")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return sweep.get("key") if isinstance(sweep, dict) and isinstance(sweep.get("key"), str) else None
+
+
 def report(folder) -> list[RunStatus]:
-    """The status of ``folder`` (if it holds a summary) and of every run in its sub-folders,
-    in order of their names; GelsurfError if there is none."""
+    """The status of the result folder ``folder``, followed, for a sweep's folder (its summary.json
+    has "sweep"), by that of each of its runs ``KEY=VALUE/`` in order of their names; for a design's
+    folder (it holds ``design_request.json``, no summary.json), that of each of its evaluations.
+    A GelsurfError if ``folder`` is neither.
+    """
+    from .design import EVALUATIONS, REQUEST
+
     folder = Path(folder)
     if not folder.is_dir():
         raise GelsurfError(f"'{folder}': no such result folder")
-    runs = sorted(p for p in folder.iterdir() if (p / SUMMARY).is_file())
-    found = ([of_folder(folder)] if (folder / SUMMARY).exists() else []) + [of_folder(p) for p in runs]
-    if not found:
+    if (folder / SUMMARY).exists():
+        own = of_folder(folder)
+        key = _sweep_key(folder)
+        runs = [p for p in _subfolders(folder) if p.name.startswith(f"{key}=") and _has_summary(p)] if key else []
+        return [own, *(of_folder(p) for p in runs)]
+    if (folder / REQUEST).is_file():
+        evaluations = folder / EVALUATIONS
+        runs = [p for p in _subfolders(evaluations) if _has_summary(p)] if evaluations.is_dir() else []
+        if not runs:
+            raise GelsurfError(f"'{folder}' is a design folder with no evaluation yet (none in {evaluations})")
+        return [of_folder(p) for p in runs]
+    held = [p for p in _subfolders(folder) if _has_summary(p)]
+    if not held:
         raise GelsurfError(f"'{folder}' is not a gelsurf result folder: neither it nor a sub-folder has a {SUMMARY}")
-    return found
+    names = ", ".join(p.name for p in held[:3]) + (f" and {len(held) - 3} more" if len(held) > 3 else "")
+    raise GelsurfError(f"'{folder}' is not a gelsurf result folder: it has no {SUMMARY} (of its sub-folders, "
+                       f"{names} {'holds' if len(held) == 1 else 'hold'} a result: give one of them, e.g. "
+                       f"gelsurf status {shlex.quote(str(held[0]))})")
