@@ -419,7 +419,7 @@ def test_run_help_mentions_sweep(capsys):
 
 
 @pytest.mark.parametrize("scenario, setting, pattern", [
-    ("free-swelling", "body.omega=1e10", r"bath\.mu_e = .*body\.omega"),
+    ("free-swelling", "bath.mu_e=1e5", r"bath\.mu_e = 100000\.0 with .*body\.omega.*swell without bound"),
     ("free-swelling", "body.chi=1.33", r"body\.chi = 1\.33.*unstable"),
     ("drug-release", "onoff.switch_time=2e-224", r"onoff\.switch_time = 2e-224 s is too short"),
 ])

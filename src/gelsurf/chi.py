@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .config import toml_text
 from .errors import ConfigError, finite_number
 
 # K: the range of a law's T_t and T_0, and of every temperature key (gelsurf.scenarios.common.RANGES)
@@ -96,7 +97,7 @@ def chi_law_from_config(value, name="chi"):
         return ConstantChi(finite_number(value, name))
     law = value.get("law")
     if law not in _LAWS:
-        raise ConfigError(f"{name}.law = {law!r}: expected one of {sorted(_LAWS)}")
+        raise ConfigError(f"{name}.law = {toml_text(law)}: expected one of {', '.join(sorted(_LAWS))}")
     cls = _LAWS[law]
     keys = [f.name for f in fields(cls)]
     unknown = sorted(set(value) - set(keys) - {"law"})

@@ -18,6 +18,7 @@ must give.
 from __future__ import annotations
 
 import copy
+import datetime
 import difflib
 import math
 import tomllib
@@ -39,11 +40,25 @@ REQUIRED = _Required()
 _EXPECTED = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
 
 
+def toml_text(value: Any) -> str:
+    """A configuration value as a message shows it, in TOML's words: ``true``, ``false``,
+    ``[1, true]``, ``{kind = "linear"}``, ``nan``; a value not given (None) is "not given"."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "not given"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_text(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {toml_text(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (datetime.date, datetime.time)):  # datetime.datetime is a date
+        return value.isoformat()
+    return repr(value)
+
+
 def _show(value: Any) -> str:
-    """Short printable form of a configuration value for messages, in TOML's words
-    (``true``, ``false``; a value not given is "not given")."""
-    text = ("true" if value else "false") if isinstance(value, bool) else "not given" if value is None \
-        else repr(value)
+    """Short printable form of a configuration value for messages (:func:`toml_text`, cut at 60 characters)."""
+    text = toml_text(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 

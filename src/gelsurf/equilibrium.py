@@ -69,9 +69,14 @@ def _xi_roots(mu_e, G, chi, omega, T):
     # mu(xi)/RT <= log(xi) + 1 + max(chi, 0) + G Omega/RT, so the residual is negative below:
     log_lo = mu_e / rt - 1 - max(chi, 0.0) - G * omega / rt - np.log(2.0)
     if log_lo < _LOG_TINY:
+        network = G * omega / rt
+        cause = ("mu_e is too negative" if mu_e / rt <= -max(network, chi, 0.0) else
+                 "the network is too stiff for its solvent (G Omega/RT too large)" if network >= max(chi, 0.0) else
+                 "chi is too large")
         raise ConfigError(
-            f"free swelling: mu_e = {mu_e} J/mol is too negative (mu_e/RT = {mu_e / rt:.4g}): "
-            "the gel is dry to machine precision"
+            f"free swelling: at mu_e = {mu_e:.6g} J/mol the gel is dry to machine precision: {cause} "
+            f"(mu_e/RT = {mu_e / rt:.4g}, G Omega/RT = {network:.4g} with G = {G:g} Pa, Omega = {omega:g} m^3/mol, "
+            f"T = {T:g} K; chi = {chi:g})"
         )
     log_hi = 3 * np.log(S_MAX)
     n = max(2, int(np.ceil((log_hi - log_lo) / np.log(10) * _POINTS_PER_DECADE)))
@@ -83,6 +88,9 @@ def _xi_roots(mu_e, G, chi, omega, T):
     from scipy.optimize import brentq  # imported when needed: it takes 0.5 s, and most runs never get here
 
     f = residual(xi)
+    if not np.all(np.isfinite(f)):
+        raise ConfigError(f"free swelling: eq:chemeq2 is not finite for G = {G:g} Pa, chi = {chi:g}, "
+                          f"Omega = {omega:g} m^3/mol, T = {T:g} K, mu_e = {mu_e:.6g} J/mol (a number too large)")
     roots = list(xi[f == 0])
     for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0]:
         roots.append(brentq(residual, xi[i], xi[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps))

@@ -49,6 +49,7 @@ def finite_number(value, where):
     except OverflowError:
         ok = False
     if not ok:
-        shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+        shown = ("true" if value else "false") if isinstance(value, bool) else repr(value)  # TOML's words
+        shown = shown if len(shown) <= 40 else shown[:37] + "..."
         raise ConfigError(f"{where} = {shown} must be a finite number")
     return float(value)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import toml_text
 from .errors import ConfigError, finite_number
 
 
@@ -27,7 +28,7 @@ def _table(times, values, where_t, where_v):
     """Validated ``(times, values)`` tuples: equal non-zero length, finite, strictly increasing times."""
     for seq, where in ((times, where_t), (values, where_v)):
         if isinstance(seq, (str, bytes)) or not hasattr(seq, "__len__"):
-            raise ConfigError(f"{where} = {seq!r} must be a list of numbers")
+            raise ConfigError(f"{where} = {toml_text(seq)} must be a list of numbers")
     if len(times) == 0 or len(times) != len(values):
         raise ConfigError(f"{where_t} and {where_v} must be non-empty and of equal length "
                           f"({len(times)} vs {len(values)})")
@@ -150,4 +151,4 @@ def history_from_config(value, name):
             return Exponential(**params)
         except ConfigError as err:
             raise ConfigError(f"{name}.{err}") from None
-    raise ConfigError(f"{name}.kind = {kind!r}: expected one of exponential, linear, steps")
+    raise ConfigError(f"{name}.kind = {toml_text(kind)}: expected one of exponential, linear, steps")

@@ -25,11 +25,15 @@ def reference_bath(materials, T):
     they agree (to 1e-6 RT).  docs/theory.md#reference-state-and-bath"""
     from .equilibrium import bath_potential
 
+    if not (math.isfinite(T) and T > 0):
+        raise ConfigError(f"the temperature T = {T:g} K must be a finite number > 0")
     baths = {name: float(bath_potential(m.lambda_o, G=m.G, chi=float(m.chi(T)), omega=m.omega, T=T))
              for name, m in materials.items()}
     if max(baths.values()) - min(baths.values()) > 1e-6 * fr.R_GAS * T:
+        listed = ", ".join(f"{name}: {mu:.6g}" for name, mu in baths.items())
         raise ConfigError(f"the body materials' reference states are not in equilibrium with one bath "
-                          f"(eq:chemeq2 gives mu_e = {baths} J/mol): give mu_initial, or lambda_o that agree")
+                          f"(eq:chemeq2 at lambda = 1 gives mu_e = {listed} J/mol at T = {T:g} K): give them "
+                          f"lambda_o that agree ('gelsurf equilibrium --mu-e MU_E' gives each one's lambda_o)")
     return next(iter(baths.values()))
 
 

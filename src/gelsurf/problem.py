@@ -104,6 +104,8 @@ class GelProblem(StateFields):
             raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
                               "(body.bulk_modulus = inf)")
         T0 = float(temperature(0.0))
+        if not (math.isfinite(T0) and T0 > 0):
+            raise ConfigError(f"the temperature T = {T0:g} K at t = 0 must be a finite number > 0")
         self.mu_scale = fr.R_GAS * T0
         if mu_initial is None and self.compressible:  # the peer's: the mixing part alone
             mu_initial = cm.bath_potential(self.body.lambda_o, chi=float(self.body.chi(T0)), T=T0)

@@ -40,7 +40,7 @@ from ..bilayer import bilayer_axis
 from ..body import BodyMaterial
 from ..boundary import Bath, EdgeSupport, Symmetry
 from ..chi import ConstantChi, LinearChi
-from ..config import Field, Schema
+from ..config import Field, Schema, toml_text
 from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
@@ -56,12 +56,11 @@ HOLD_DIFFUSION_TIMES = 1e4
 
 
 def _chi_values(value, key):
-    try:
-        values = [float(v) for v in value]
-    except (TypeError, ValueError):
-        raise ConfigError(f"{key} = {value!r}: expected an array of numbers") from None
+    if not (isinstance(value, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ConfigError(f"{key} = {toml_text(value)}: expected an array of numbers")
+    values = [float(v) for v in value]
     if not values or any(not 0 <= v < 1 for v in values) or values != sorted(set(values)):
-        raise ConfigError(f"{key} = {value!r}: expected increasing values in [0, 1)")
+        raise ConfigError(f"{key} = {toml_text(value)}: expected increasing values in [0, 1)")
     return values
 
 

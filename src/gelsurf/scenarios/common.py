@@ -118,12 +118,21 @@ def coating(m, region, mu_e, T, omega, name="membrane"):
     state is in equilibrium with the body's bath ``mu_e`` (docs/theory.md#reference-state-and-bath):
     without ``lambda_so`` it is computed, a given one that disagrees is refused."""
     props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=omega, T=T)
+    given = (f"{name}.Gs = {m['Gs']:g} Pa and {name}.chi_s = {props['chi']:g} at {T:g} K, in the body's reference "
+             f"bath mu_e = {mu_e:.6g} J/mol")
+    try:
+        needed = reference_stretch(mu_e, **props)
+    except ConfigError as err:  # no swollen state of the membrane in that bath
+        needed, why = None, str(err).removeprefix("free swelling: ")
     lambda_so = m["lambda_so"]
+    if lambda_so is None and needed is None:
+        raise ConfigError(f"{name}: no reference state of the membrane with {given}: {why}")
     if lambda_so is None:
-        lambda_so = reference_stretch(mu_e, **props)
+        lambda_so = needed
     elif abs(bath_potential(lambda_so, **props) - mu_e) > 1e-6 * R_GAS * T:
+        need = f"needs lambda_so = {needed:.6g}" if needed is not None else f"admits no lambda_so: {why}"
         raise ConfigError(f"{name}.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
-                          f"(mu_e = {mu_e:.6g} J/mol needs lambda_so = {reference_stretch(mu_e, **props):.6g})")
+                          f"(with {given}, it {need})")
     return Membrane(region, Gs=m["Gs"], lambda_so=float(lambda_so), h=m["h"], Ds=m["Ds"], omega=omega,
                     chi_s=m["chi_s"])
 

@@ -33,7 +33,7 @@ from .. import geometry, parallel
 from ..body import BodyMaterial
 from ..boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from ..chi import ConstantChi, LinearChi
-from ..config import Field, Schema
+from ..config import Field, Schema, toml_text
 from ..errors import ConfigError
 from ..history import Constant, PiecewiseLinear
 from ..membrane import Membrane
@@ -63,7 +63,7 @@ def _friction_force(value, key):
     if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
         return math.inf
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-        raise ConfigError(f"{key} = {value!r}: expected a force per length >= 0 (N/m) or inf")
+        raise ConfigError(f"{key} = {toml_text(value)}: expected a force per length >= 0 (N/m) or inf")
     return float(value)
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import parallel
 from ..boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
-from ..config import REQUIRED, Field, Schema
+from ..config import REQUIRED, Field, Schema, toml_text
 from ..errors import ConfigError
 from ..history import Constant, history_from_config
 from ..mesh_files import UNITS, load_mesh
@@ -59,7 +59,7 @@ KEYS = ("axis", "traction", "scale", "mu_e", "q", "forward", "backward", "viscos
 def _triple(value, key, what):
     if not (isinstance(value, list) and len(value) == 3
             and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise ConfigError(f"{key} = {value!r}: expected an array of 3 numbers ({what})")
+        raise ConfigError(f"{key} = {toml_text(value)}: expected an array of 3 numbers ({what})")
     return tuple(float(v) for v in value)
 
 
@@ -71,7 +71,7 @@ def _vector(value, key):
 def _resistance(value, key):
     """A friction force per edge length (N/m): a number >= 0, or inf (blocked)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-        raise ConfigError(f"{key} = {value!r}: expected a number >= 0 (N/m), or inf")
+        raise ConfigError(f"{key} = {toml_text(value)}: expected a number >= 0 (N/m), or inf")
     return float(value)
 
 
@@ -83,7 +83,7 @@ def _output_times(value, key):
         return value
     if not (isinstance(value, list) and value and all(isinstance(t, (int, float)) and not isinstance(t, bool)
                                                       and 0 < t < float("inf") for t in value)):
-        raise ConfigError(f"{key} = {value!r}: expected a count in [2, 10000] or an array of times > 0 (s)")
+        raise ConfigError(f"{key} = {toml_text(value)}: expected a count in [2, 10000] or an array of times > 0 (s)")
     if any(b <= a for a, b in zip(value, value[1:])):
         raise ConfigError(f"{key} = {value!r}: the times must increase")
     return [float(t) for t in value]
