@@ -114,7 +114,9 @@ def run(scenario, raw: dict | None = None, folder=None, options: RunOptions = Ru
 
     A resumable scenario checkpoints every ``options.checkpoint_every`` steps and stops cleanly
     on SIGINT or SIGTERM (status "partial", then :class:`~gelsurf.checkpoint.Interrupted` is
-    raised).  A run that fails leaves status "failed" and its error propagates.
+    raised).  A run that fails leaves status "failed" and its error propagates; one that failed
+    before its first time step (a resumable scenario's, else one that wrote no file) also records
+    ``before_first_step``, and a new run may reuse its folder without ``force``.
 
     Parameters
     ----------
