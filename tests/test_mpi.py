@@ -140,7 +140,8 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
         sets += ["--config", str(Path(__file__).resolve().parents[1] / "examples" / "drug-capsule" / "capsule.toml")]
     serial, distributed = tmp_path / "serial", tmp_path / "mpi"
     for folder, ranks in ((serial, None), (distributed, 3)):
-        proc = _gelsurf("run", scenario, "--mesh", "coarse", *sets, "--out", str(folder), ranks=ranks)
+        mesh = [] if scenario == "model" else ["--mesh", "coarse"]  # a model file brings its own mesh
+        proc = _gelsurf("run", scenario, *mesh, *sets, "--out", str(folder), ranks=ranks)
         assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stdout.count(f"{scenario} complete") == 1  # rank 0 alone reports
     a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))

@@ -11,14 +11,22 @@ import pytest
 
 from gelsurf import solvers
 from gelsurf.cli import main
+from gelsurf.history import Exponential
 
 pytestmark = pytest.mark.skipif(solvers.petsc_bridge() is None, reason="no PETSc (make test-petsc builds it)")
 
 
-def test_petsc_mumps_solves_the_tangent_as_direct_and_a_replaced_factorisation_refuses():
-    from test_solvers import cube, relative_residual, run, tangent_of_the_next_step
+def _coated_cube(coated_cube):
+    """test_solvers' coated cube in its bath, on PETSc's MUMPS."""
+    from test_solvers import MU0, TAU
 
-    problem = cube("petsc-mumps", membrane=True)
+    return coated_cube(Exponential(MU0, MU0 / 2, 0.3 * TAU), solver="petsc-mumps")
+
+
+def test_petsc_mumps_solves_the_tangent_as_direct_and_a_replaced_factorisation_refuses(coated_cube):
+    from test_solvers import relative_residual, run, tangent_of_the_next_step
+
+    problem = _coated_cube(coated_cube)
     assert isinstance(problem.linear_solver, solvers.PetscMumps)
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
@@ -53,14 +61,14 @@ def test_a_run_with_petsc_mumps_gives_the_run_with_the_default_solver(tmp_path):
             assert b[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
 
 
-def test_petsc_options_reach_the_factorisation():
+def test_petsc_options_reach_the_factorisation(coated_cube):
     """PETSc's options database (as PETSC_OPTIONS fills it) chooses the factor package:
     SuperLU_dist then solves the tangent as MUMPS does, MUMPS's memory count stays unset, and
     once released the factorisation refuses to solve."""
     from petsc4py import PETSc
-    from test_solvers import cube, relative_residual, run, tangent_of_the_next_step
+    from test_solvers import relative_residual, run, tangent_of_the_next_step
 
-    problem = cube("petsc-mumps", membrane=True)
+    problem = _coated_cube(coated_cube)
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     options = PETSc.Options()
