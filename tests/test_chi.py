@@ -64,7 +64,7 @@ def test_from_config():
         ({"law": "cubic"}, r"chi_s\.law = 'cubic'"),
         ({"chi_0": 0.2}, r"chi_s\.law"),
         (float("inf"), r"chi_s = inf"),
-        (True, r"chi_s = True"),
+        (True, r"chi_s = true must be a finite number"),
         ("0.2", r"chi_s = '0.2'"),
     ],
 )

@@ -74,7 +74,7 @@ def test_from_config():
         ({"kind": "exponential", "start": 1.0, "end": 0.0, "tau": -4.0}, r"T\.tau = -4\.0 must be > 0"),
         ({"kind": "exponential", "start": 1.0, "end": 0.0}, r"T\.tau: missing"),
         ({"kind": "sine", "t": [0]}, r"T\.kind = 'sine'"),
-        ({"t": [0], "value": [1]}, r"T\.kind = None"),
+        ({"t": [0], "value": [1]}, r"T\.kind = not given"),
         (float("nan"), r"T = nan"),
         ("298*2", r"T = '298\*2'"),  # data, never eval
     ],

@@ -79,6 +79,12 @@ def _xi_roots(mu_e, G, chi, omega, T):
             f"T = {T:g} K; chi = {chi:g})"
         )
     log_hi = 3 * np.log(S_MAX)
+    if log_lo >= log_hi:  # the residual is negative up to the largest stretch explored
+        raise ConfigError(
+            f"free swelling: no equilibrium for mu_e = {mu_e:.6g} J/mol (mu_e/RT = {mu_e / rt:.4g}; G = {G:g} Pa, "
+            f"chi = {chi:g}, T = {T:g} K, Omega = {omega:g} m^3/mol): the gel would swell without bound "
+            f"(beyond a stretch of {S_MAX:g} from dry)"
+        )
     n = max(2, int(np.ceil((log_hi - log_lo) / np.log(10) * _POINTS_PER_DECADE)))
     xi = np.exp(np.linspace(log_lo, log_hi, n))
 
@@ -87,7 +93,8 @@ def _xi_roots(mu_e, G, chi, omega, T):
 
     from scipy.optimize import brentq  # imported when needed: it takes 0.5 s, and most runs never get here
 
-    f = residual(xi)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # a number too large: the message says so
+        f = residual(xi)
     if not np.all(np.isfinite(f)):
         raise ConfigError(f"free swelling: eq:chemeq2 is not finite for G = {G:g} Pa, chi = {chi:g}, "
                           f"Omega = {omega:g} m^3/mol, T = {T:g} K, mu_e = {mu_e:.6g} J/mol (a number too large)")

@@ -3,7 +3,8 @@
 Every file is written atomically (temporary file in the same folder, fsync,
 ``os.replace``), so a reader sees the old file or the new one, never half of
 one.  ``summary.json`` says ``"status": "running"`` from the moment a run
-starts, and only :meth:`ResultDir.complete` turns it into ``"complete"``; a
+starts, and only :meth:`ResultDir.complete` turns it into ``"complete"`` (for a summary
+whose numbers are finite: one that is not is a failed run); a
 run that raises (or ends without completing) leaves ``"failed"`` with a
 ``"reason"``, one stopped by a signal ``"partial"`` (:meth:`ResultDir.partial`).
 A process killed outright (SIGKILL, a crash) leaves ``"running"``: the summary names
@@ -62,6 +63,39 @@ def to_jsonable(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return to_jsonable(dataclasses.asdict(obj))
     raise TypeError(f"cannot write {type(obj).__name__} to JSON: {obj!r}")
+
+
+def first_non_finite(obj: Any, allowed=frozenset(), key: str = "") -> tuple[str, float] | None:
+    """(dotted key, number) of the first number in ``obj`` (nested dicts and lists, NumPy
+    scalars and arrays) that is not finite, or None; an infinity in ``allowed`` is accepted."""
+    if isinstance(obj, dict):
+        items = ((f"{key}.{k}" if key else str(k), v) for k, v in obj.items())
+    elif isinstance(obj, (list, tuple, np.ndarray)):
+        items = ((f"{key}[{i}]", v) for i, v in enumerate(obj))
+    elif isinstance(obj, (float, np.floating)):
+        number = float(obj)
+        return None if math.isfinite(number) or number in allowed else (key, number)
+    else:
+        return None
+    for child_key, value in items:
+        if (found := first_non_finite(value, allowed, child_key)) is not None:
+            return found
+    return None
+
+
+def _numbers(obj: Any):
+    """Every float of ``obj`` (nested dicts and lists)."""
+    if isinstance(obj, dict):
+        obj = list(obj.values())
+    if isinstance(obj, (list, tuple)):
+        for value in obj:
+            yield from _numbers(value)
+    elif isinstance(obj, (float, np.floating)):
+        yield float(obj)
+
+
+class NonFiniteResult(GelsurfError):
+    """A run's result holds a number that is not finite: the run failed (see :meth:`ResultDir.complete`)."""
 
 
 def _now() -> str:
@@ -268,7 +302,20 @@ class ResultDir:
             save_figure(fig, path, **savefig_kwargs)
 
     def complete(self, summary: dict) -> None:
-        """Write the final summary with status "complete" and release the folder."""
+        """Write the final summary with status "complete" and release the folder.  A summary
+        holding a number that is not finite is no result: NonFiniteResult (a GelsurfError)
+        names it and the last converged time, and the folder stays running (a ``with`` block
+        then marks it failed with that reason).  An infinity is accepted only where the run's
+        configuration holds one too (``info["parameters"]``, e.g. a friction force ``inf``:
+        blocked, echoed in the summary)."""
+        allowed = frozenset(v for v in _numbers(self.info.get("parameters", {})) if math.isinf(v))
+        found = first_non_finite(summary, allowed)
+        if found is not None:
+            key, number = found
+            at = self._progress.get("last_converged_time_s")
+            when = f" (the last converged state was at t = {at:.6g} s)" if at is not None else ""
+            raise NonFiniteResult(f"the run's result {key} = {number} is not a finite number{when}: "
+                                  f"no valid result, the run failed")
         self._finish("complete", summary)
 
     def fail(self, reason: str, **items) -> None:

@@ -20,7 +20,7 @@ import numpy as np
 from ngsolve.krylovspace import CGSolver
 
 from . import parallel
-from .errors import ConfigError, require_bounds
+from .errors import ConfigError, ConvergenceError, require_bounds
 from .newton import one_blas_thread, timed
 
 # CG on a changed matrix, preconditioned by the last factorisation (SoluteField.advance):
@@ -34,13 +34,14 @@ CG_MAX_ITERATIONS = 8
 class Solute:
     """Diffusivity ``D`` (m^2/s), uniform ``initial`` value, release law `eq:drugflux` through
     the membrane: permeability ``k`` (m/s) at ``J_s delta = 1``, exponent ``n``, external
-    concentration ``c_ext``."""
+    concentration ``c_ext``; ``name`` is what messages call it (a model file's ``solute.NAME``)."""
 
     D: float
     k: float
     n: float = 10.0
     initial: float = 1.0
     c_ext: float = 0.0
+    name: str = "solute"
 
     def __post_init__(self):
         require_bounds(self, "solute", {"D": (0.0, True), "k": (0.0, False), "n": (None, False),
@@ -106,8 +107,9 @@ class SoluteField:
         ``max_step`` is None), with the release law at the end of the gel step.  The
         factorisation is reused (a changed matrix is solved by CG preconditioned with it)."""
         substeps = 1 if self.max_step is None else max(1, math.ceil(dt / self.max_step * (1 - 1e-12)))
-        dt = dt / substeps
+        t_end, dt = self.problem.time + dt, dt / substeps
         permeability = self.problem.sampler.at_surface_points(self.permeability)
+        self._require_finite(permeability, "its permeability k (J_s delta)^n at the membranes", t_end)
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()
@@ -126,6 +128,15 @@ class SoluteField:
                 self._older.data = self.c.vec
                 self._solve(rhs, a0, permeability)
                 self._last_step = dt
+        self._require_finite(self.c.vec.FV().NumPy(), "its concentration", t_end)
+
+    def _require_finite(self, values, what, t):
+        """ConvergenceError naming the solute, ``what`` and the time ``t`` unless every one of
+        ``values`` (this rank's; decided on all ranks alike) is finite."""
+        if parallel.maximum(float(not np.all(np.isfinite(values))), self.problem.mesh) > 0:
+            s = self.solute
+            raise ConvergenceError(f"{s.name}: {what} is not finite in the step to t = {t:.6g} s (release law "
+                                   f"eq:drugflux with k = {s.k:g} m/s, n = {s.n:g}, D = {s.D:g} m^2/s)")
 
     def _solve(self, rhs, mass_coefficient, permeability):
         """``c = A^-1 rhs`` for the step's matrix A.  The last factorisation serves as it is

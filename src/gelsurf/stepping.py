@@ -6,6 +6,7 @@ run never returns unconverged states."""
 from __future__ import annotations
 
 import contextlib
+import math
 import time as _time
 from dataclasses import asdict, dataclass
 from typing import Protocol, Sequence
@@ -13,7 +14,7 @@ from typing import Protocol, Sequence
 import ngsolve as ng
 
 from . import parallel
-from .errors import ConvergenceError
+from .errors import ConfigError, ConvergenceError
 from .newton import NewtonFailure, Tangent
 from .schemes import StepTooLarge
 
@@ -64,6 +65,21 @@ class StepControl:
     cut: float = 0.25
     max_cuts: int = 12
     easy: int = 5
+
+    def __post_init__(self):
+        """ConfigError naming the rule that does not hold (a step size that is not a finite
+        positive number, a growth below 1, a cut outside (0, 1), a negative count)."""
+        rules = {"dt_initial": (self.dt_initial, math.isfinite(self.dt_initial) and self.dt_initial > 0,
+                                "a finite number > 0 (s)"),
+                 "dt_max": (self.dt_max, self.dt_max > 0, "a number > 0 (s), or inf"),
+                 "dt_min": (self.dt_min, math.isfinite(self.dt_min) and self.dt_min >= 0, "a finite number >= 0 (s)"),
+                 "growth": (self.growth, math.isfinite(self.growth) and self.growth >= 1, "a finite number >= 1"),
+                 "cut": (self.cut, 0 < self.cut < 1, "in (0, 1)"),
+                 "max_cuts": (self.max_cuts, self.max_cuts >= 0, "a whole number >= 0"),
+                 "easy": (self.easy, self.easy >= 0, "a whole number >= 0")}
+        for name, (value, ok, need) in rules.items():
+            if not ok:
+                raise ConfigError(f"step control: {name} = {value!r} must be {need}")
 
 
 @dataclass

@@ -71,8 +71,8 @@ SCHEMA = Schema(
                 default=0.0),
         Field("drug.order", int, default=None, low=1, high=4,
               doc="polynomial order of the drug field (default 2 axisymmetric, 3 in 3-D)"),
-        Field("geometry.radius", default=5e-3, unit="m", low=0, low_open=True, doc="disk radius"),
-        Field("geometry.thickness", default=1e-3, unit="m", low=0, low_open=True, doc="disk thickness"),
+        Field("geometry.radius", default=5e-3, unit="m", low=1e-6, high=1, doc="disk radius"),
+        Field("geometry.thickness", default=1e-3, unit="m", low=1e-6, high=1, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=True, doc="solve the r-z section (false: the 1/8 disk in 3-D)"),
         temperature_field("onoff.T_on", 298.0, "temperature while releasing"),
         temperature_field("onoff.T_off", 303.0, "temperature while off"),
@@ -132,7 +132,8 @@ def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=
     body = body_material(cfg["body"])
     mu_e = bath_potential(body.lambda_o, G=body.G, chi=float(body.chi(T0)), omega=body.omega, T=T0)
     membrane = coating(cfg["membrane"], "top|rim", mu_e, T0, body.omega)
-    drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"])
+    drug = Solute(D=d["D"], k=d["k"] if d["k"] is not None else d["D"] / m["h"], n=d["n"], c_ext=d["c_ext"],
+                  name="drug")
     problem = GelProblem(mesh, body, symmetry + [Bath("top|rim", Constant(mu_e))],
                          axisymmetric=cfg["model"]["axisymmetric"], temperature=temperature, mu_initial=mu_e,
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],

@@ -202,24 +202,32 @@ def conditions(cfg, mu_reference):
             if bc[key] is not None and key not in NEEDS[kind] + MAY.get(kind, ()):
                 raise ConfigError(f"bc.{k}.{key}: a {kind} condition takes no {key}")
         for name in bc["on"].split("|"):
-            kinds.setdefault((kind in ON_EDGES, name), []).append((kind, k))
+            kinds.setdefault((kind in ON_EDGES, name), []).append((kind, k, bc["axis"]))
         bcs.append(_condition(kind, bc, mu_reference))
     clashes = [({"bath", "flux"}, "a bath fixes mu, a flux its gradient"),
                ({"edge_bath", "edge_flux"}, "a bath fixes mu_s, a flux its gradient"),
                ({"clamp", "traction"}, "a clamp fixes u, a traction loads it"),
                ({"clamp", "symmetry"}, "a clamp already fixes every component")]
     for (edge, name), held in kinds.items():
-        types = [kind for kind, _ in held]
+        types = [kind for kind, _, _ in held]
         place = f"{'edge' if edge else 'boundary'} {name!r}"
         for pair, why in clashes:
             if pair <= set(types):
-                first, second = (k for kind, k in held if kind in pair)
+                first, second = (k for kind, k, _ in held if kind in pair)
                 raise ConfigError(f"{place} is in bc.{first} and bc.{second}: {' and '.join(sorted(pair))} "
                                   f"cannot both hold ({why})")
-        for kind in ("bath", "flux", "traction", "friction", "edge_bath", "edge_flux"):
+        for kind in ("bath", "flux", "traction", "friction", "edge_bath", "edge_flux", "clamp"):
             if types.count(kind) > 1:
-                first, second = [k for t, k in held if t == kind][:2]
+                first, second = [k for t, k, _ in held if t == kind][:2]
                 raise ConfigError(f"{place} is in two {kind} conditions, bc.{first} and bc.{second}")
+        for kind in ("symmetry", "edge_support"):  # one per component (the axes r and x are one)
+            same = {}
+            for t, k, axis in held:
+                if t == kind:
+                    same.setdefault(AXES[axis], []).append((k, axis))
+            for (first, a), (second, b), *_ in (ks for ks in same.values() if len(ks) > 1):
+                along = f"along {a}" if a == b else f"along {a} and {b}, one component"
+                raise ConfigError(f"{place} is in two {kind} conditions {along}, bc.{first} and bc.{second}")
     return bcs
 
 
@@ -287,7 +295,7 @@ def _membranes(cfg, mu_reference, T0, omega):
 
 def _solutes(cfg, membranes):
     """{name: Solute} of the ``[solute.NAME]`` tables; they leave through the membranes (eq:drugflux)."""
-    solutes = {name: Solute(D=s["D"], k=s["k"], n=s["n"], initial=s["initial"], c_ext=s["c_ext"])
+    solutes = {name: Solute(D=s["D"], k=s["k"], n=s["n"], initial=s["initial"], c_ext=s["c_ext"], name=f"solute.{name}")
                for name, s in cfg["solute"].items()}
     if solutes and not membranes:
         raise ConfigError(f"solute.{next(iter(solutes))}: a solute is released through the membranes "

@@ -6,6 +6,19 @@ from __future__ import annotations
 import numpy as np
 
 from .. import parallel
+from ..errors import GelsurfError
+
+
+def require_finite(series, time_key, unit="s", what=""):
+    """GelsurfError naming the column of ``series`` (a dict of equally long columns) and the
+    first of its times ``series[time_key]`` (in ``unit``) where a value is not finite: no
+    figure is drawn from such data.  ``what`` names the series in the message."""
+    times = np.asarray(series[time_key], dtype=float)
+    for key, values in series.items():
+        bad = np.flatnonzero(~np.isfinite(np.asarray(values, dtype=float)))
+        if bad.size:
+            raise GelsurfError(f"{what}{key} is not finite from {time_key} = {times[bad[0]]:.6g} {unit} on "
+                               f"({np.asarray(values)[bad[0]]}): no valid result, the run failed")
 
 
 def figure(**kwargs):
@@ -17,6 +30,7 @@ def figure(**kwargs):
 
 def free_swelling(series, tau, target, out, name):
     """Stretch and bath potential against t / (L^2/c_v), with the `eq:chemeq2` asymptote."""
+    require_finite(series, "t")
     if not out.writes:
         return
     fig = figure(figsize=(10, 4))
@@ -39,6 +53,7 @@ def free_swelling(series, tau, target, out, name):
 def model(series, out, name):
     """A model file's histories: volume ratio (and the membranes' mean thickness stretch), the
     solvent, and the solutes' released percent, against time."""
+    require_finite(series, "t_s")
     if not out.writes:
         return
     released = [key for key in series if key.endswith("_released_percent")]
@@ -97,6 +112,8 @@ def section_values(problem, cf):
 def drug_release(series, snapshots, out, name):
     """The paper's Figure fig:drug: released percent of both modes on one axis, and the
     drug concentration c_dr on the r–z section at several times for each mode."""
+    for mode in series:  # (a field c_dr that is not finite makes its released percent so)
+        require_finite(series[mode], "t_h", "h", what=f"the {mode} mode's ")
     if not out.writes:
         return
     import matplotlib.tri as mtri
