@@ -35,7 +35,8 @@ RANGES = {
     "flux": (dict(unit="mol/(m^2 s)", low=-1e6, high=1e6), "within +-1e6 mol/(m^2 s): water flowing at 18 m/s"),
     "factor": (dict(low=-1e6, high=1e6), "within +-1e6"),
     "traction": (dict(unit="Pa", low=-1e12, high=1e12), "each within +-1e12 Pa, as the moduli"),
-    "viscosity": (dict(unit="N s/m^2", low=0, high=1e15), "at most 1e15 N s/m^2: pitch's viscosity times a kilometre"),
+    "viscosity": (dict(unit="N s/m^2", low=0, high=1e15),
+                  "at most 1e15 N s/m^2, five million times pitch's viscosity (2e8 Pa s)"),
     "tolerance": (dict(low=0, low_open=True, high=1), "at most 1: a relative error of 100 %"),
 }
 
@@ -150,7 +151,7 @@ def crawler_beam_fields():
         bounded("coating.chi_0", "chi", "coating chi_s at T_0 (the reference state)", default=0.2),
         temperature_field("coating.T_0", 298.0, "reference temperature"),
         Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, high=10,
-              doc="d chi_s / dT (docs/theory.md#crawler; at most 10/K, the whole range of chi in a kelvin)"),
+              doc="d chi_s / dT (docs/theory.md#crawler; at most 10/K: half the range of chi in a kelvin)"),
         bounded("bath.mu_e", "potential", "bath chemical potential (lambda_o, lambda_so follow)", default=0.0),
         Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
         Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
