@@ -192,15 +192,18 @@ def test_step_control_refuses_steps_that_are_no_steps():
     StepControl(dt_initial=1.0, dt_max=math.inf, max_cuts=0, growth=1.0)  # all allowed
 
 
-def test_a_temperature_that_is_not_positive_is_one_error_of_the_library():
+def test_a_temperature_that_is_not_positive_is_one_error_of_the_library(cube):
     """T = 0 once divided the potential by RT = 0; T = -1 asked for mu_initial."""
     from gelsurf.body import BodyMaterial
+    from gelsurf.history import Constant
     from gelsurf.laws import reference_bath
 
     gel = BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9)
     for T in (0.0, -1.0):
         with pytest.raises(ConfigError, match=r"the temperature T = -?[01] K must be a finite number > 0"):
             reference_bath({"gel": gel}, T)
+        with pytest.raises(ConfigError, match=r"the temperature T = -?[01] K at t = 0 must be a finite number > 0"):
+            cube(Constant(0.0), temperature=Constant(T))
 
 
 # --- 3. a result that is not finite: failed, with the quantity and the time, never complete ----------
