@@ -4,20 +4,28 @@ Every builder returns an ``ngsolve.Mesh``; its boundary names are listed in the
 builder's docstring.  Curved geometry is curved with ``mesh.Curve(order)`` so
 that quadratic elements see the true boundary.  Meshes read from files:
 :mod:`gelsurf.mesh_files`.
+
+A builder refuses with one MeshError, naming its dimensions, a body it cannot mesh: one whose
+OpenCASCADE shape or Netgen mesh fails, or one that would need more than ``LARGEST_MESH``
+elements by a lower estimate (the volume over maxh^3, a refined face's area over its size
+squared; Netgen makes about five times as many, and a mesh that large would take it hours).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import ngsolve
 import numpy as np
+from netgen.meshing import NgException
 from netgen.occ import Box, Cylinder, Glue, OCCGeometry, Pnt, WorkPlane, X, Y, Z
 from ngsolve.meshes import MakeStructured3DMesh
 
 from . import parallel
 from .errors import MeshError
 
+LARGEST_MESH = 1e6  # elements, by the lower estimate of the module's docstring
 BOX_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
 BEAM_FACES = ("posterior", "anterior", "side_front", "side_back", "bottom", "top")
 
@@ -30,6 +38,33 @@ def _require_positive(**values):
     for name, value in values.items():
         if not value > 0:
             raise MeshError(f"{name} must be positive, got {value!r}")
+        if not math.isfinite(value):
+            raise MeshError(f"{name} must be finite, got {value!r}")
+
+
+def _body(shape, maxh, **lengths):
+    """How a message names the body ``shape`` of ``lengths`` meshed with elements up to ``maxh``."""
+    return f"the {shape} of {', '.join(f'{k} {v:.4g} m' for k, v in lengths.items())} (elements up to {maxh:.4g} m)"
+
+
+def _require_size(body, elements):
+    """MeshError unless ``elements`` (a lower estimate of the count the mesh of ``body`` needs) is
+    at most LARGEST_MESH."""
+    if not elements <= LARGEST_MESH:
+        count = f"{elements:.2g} elements or more" if math.isfinite(elements) else "more than 1e+308 elements"
+        raise MeshError(f"cannot mesh {body}: it would need {count} (at most "
+                        f"{LARGEST_MESH:.0e} are meshed, estimated alike): make the body smaller or its "
+                        f"elements larger")
+
+
+@contextlib.contextmanager
+def _failures(body):
+    """An OpenCASCADE or Netgen error (building, meshing or curving ``body``) as one MeshError."""
+    try:
+        yield
+    except (RuntimeError, NgException) as err:
+        reason = (str(err).strip().splitlines() or [type(err).__name__])[0].strip().rstrip(":")
+        raise MeshError(f"cannot mesh {body}: {reason or type(err).__name__}") from err
 
 
 def _require_count(**values):
@@ -46,19 +81,32 @@ def _name_faces(shape, names):
         face.name = name
 
 
-def _occ_mesh(shape, *, maxh, dim=3, **options):
-    """The mesh of ``shape``; under MPI made on rank 0 and distributed (:func:`parallel.mesh`)."""
-    geometry = OCCGeometry(shape, dim=dim)
-    return parallel.mesh(lambda: geometry.GenerateMesh(maxh=maxh, **options), geometry)
+def _occ_mesh(shape, body, *, maxh, dim=3, **options):
+    """The mesh of ``shape`` (``body``: its name in a message); under MPI made on rank 0 and
+    distributed (:func:`parallel.mesh`).  A failure, or no elements, is a MeshError."""
+    with _failures(body):
+        geometry = OCCGeometry(shape, dim=dim)
+
+    def make():
+        with _failures(body):
+            ngmesh = geometry.GenerateMesh(maxh=maxh, **options)
+        if len(ngmesh.Elements3D() if dim == 3 else ngmesh.Elements2D()) == 0:
+            raise MeshError(f"cannot mesh {body}: Netgen made no elements")
+        return ngmesh
+
+    return parallel.mesh(make, geometry)
 
 
 def box(lx, ly, lz, *, maxh, origin=(0.0, 0.0, 0.0)):
     """Box ``origin + [0,lx]x[0,ly]x[0,lz]``; faces xmin, xmax, ymin, ymax, zmin, zmax."""
     _require_positive(lx=lx, ly=ly, lz=lz, maxh=maxh)
+    body = _body("box", maxh, lx=lx, ly=ly, lz=lz)
+    _require_size(body, lx * ly * lz / maxh**3)
     x0, y0, z0 = origin
-    shape = Box(Pnt(x0, y0, z0), Pnt(x0 + lx, y0 + ly, z0 + lz))
-    _name_faces(shape, BOX_FACES)
-    return _occ_mesh(shape, maxh=maxh)
+    with _failures(body):
+        shape = Box(Pnt(x0, y0, z0), Pnt(x0 + lx, y0 + ly, z0 + lz))
+        _name_faces(shape, BOX_FACES)
+    return _occ_mesh(shape, body, maxh=maxh)
 
 
 def structured_box(lx, ly, lz, nx, ny, nz):
@@ -66,6 +114,7 @@ def structured_box(lx, ly, lz, nx, ny, nz):
     6 tetrahedra (6000 tets, 1331 vertices for 10x10x10); faces xmin, xmax, ymin, ymax, zmin, zmax."""
     _require_positive(lx=lx, ly=ly, lz=lz)
     _require_count(nx=nx, ny=ny, nz=nz)
+    _require_size(f"the structured box of {nx} x {ny} x {nz} cells", 6 * nx * ny * nz)
     mesh = MakeStructured3DMesh(hexes=False, nx=nx, ny=ny, nz=nz,
                                 mapping=lambda x, y, z: (lx * x, ly * y, lz * z))
     ngmesh = mesh.ngmesh
@@ -93,18 +142,23 @@ def disk_eighth(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, gr
     _require_count(curve_order=curve_order)
     options = _surface_size(surface_maxh, maxh, grading)
     half = thickness / 2
-    shape = Cylinder(Pnt(0, 0, 0), Z, r=radius, h=half) * Box(Pnt(0, 0, 0), Pnt(radius, radius, half))
-    shape.faces.name = "rim"  # the one face not renamed below
-    shape.faces.Min(X).name = "xsym"
-    shape.faces.Min(Y).name = "ysym"
-    shape.faces.Min(Z).name = "zsym"
-    shape.faces.Max(Z).name = "top"
-    if surface_maxh is not None:
-        for face in shape.faces:
-            if face.name in ("top", "rim"):
-                face.maxh = surface_maxh
-    mesh = _occ_mesh(shape, maxh=maxh, **options)
-    mesh.Curve(curve_order)
+    body = _body("disk eighth", maxh, radius=radius, thickness=thickness)
+    fine = (math.pi / 4 * radius**2 + math.pi / 2 * radius * half) / surface_maxh**2 if surface_maxh else 0
+    _require_size(body, max(math.pi / 4 * radius**2 * half / maxh**3, fine))
+    with _failures(body):
+        shape = Cylinder(Pnt(0, 0, 0), Z, r=radius, h=half) * Box(Pnt(0, 0, 0), Pnt(radius, radius, half))
+        shape.faces.name = "rim"  # the one face not renamed below
+        shape.faces.Min(X).name = "xsym"
+        shape.faces.Min(Y).name = "ysym"
+        shape.faces.Min(Z).name = "zsym"
+        shape.faces.Max(Z).name = "top"
+        if surface_maxh is not None:
+            for face in shape.faces:
+                if face.name in ("top", "rim"):
+                    face.maxh = surface_maxh
+    mesh = _occ_mesh(shape, body, maxh=maxh, **options)
+    with _failures(body):
+        mesh.Curve(curve_order)
     return mesh
 
 
@@ -115,15 +169,20 @@ def disk_section(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, g
     _require_positive(radius=radius, thickness=thickness, maxh=maxh)
     _require_count(curve_order=curve_order)
     options = _surface_size(surface_maxh, maxh, grading)
-    face = WorkPlane().Rectangle(radius, thickness / 2).Face()
-    face.edges.Min(X).name = "axis"
-    face.edges.Max(X).name = "rim"
-    face.edges.Min(Y).name = "zsym"
-    face.edges.Max(Y).name = "top"
-    if surface_maxh is not None:
-        face.edges.Max(X).maxh = face.edges.Max(Y).maxh = surface_maxh
-    mesh = _occ_mesh(face, maxh=maxh, dim=2, **options)
-    mesh.Curve(curve_order)
+    half = thickness / 2
+    body = _body("disk section", maxh, radius=radius, thickness=thickness)
+    _require_size(body, max(radius * half / maxh**2, (radius + half) / surface_maxh if surface_maxh else 0))
+    with _failures(body):
+        face = WorkPlane().Rectangle(radius, half).Face()
+        face.edges.Min(X).name = "axis"
+        face.edges.Max(X).name = "rim"
+        face.edges.Min(Y).name = "zsym"
+        face.edges.Max(Y).name = "top"
+        if surface_maxh is not None:
+            face.edges.Max(X).maxh = face.edges.Max(Y).maxh = surface_maxh
+    mesh = _occ_mesh(face, body, maxh=maxh, dim=2, **options)
+    with _failures(body):
+        mesh.Curve(curve_order)
     return mesh
 
 
@@ -144,11 +203,14 @@ def beam(length, width, height, *, maxh):
     anterior (x=length), side_front (y=0), side_back (y=width), bottom (z=0), top
     (z=height); edges contact_posterior and contact_anterior (see :func:`_name_contact_edges`)."""
     _require_positive(length=length, width=width, height=height, maxh=maxh)
-    shape = Box(Pnt(0, 0, 0), Pnt(length, width, height))
-    _name_faces(shape, BEAM_FACES)
-    shape.mat("body")
-    _name_contact_edges(shape, length)
-    return _occ_mesh(shape, maxh=maxh)
+    body = _body("beam", maxh, length=length, width=width, height=height)
+    _require_size(body, length * width * height / maxh**3)
+    with _failures(body):
+        shape = Box(Pnt(0, 0, 0), Pnt(length, width, height))
+        _name_faces(shape, BEAM_FACES)
+        shape.mat("body")
+        _name_contact_edges(shape, length)
+    return _occ_mesh(shape, body, maxh=maxh)
 
 
 def beam_bilayer(length, width, height, coating, *, maxh):
@@ -158,15 +220,18 @@ def beam_bilayer(length, width, height, coating, *, maxh):
     _require_positive(length=length, width=width, height=height, coating=coating, maxh=maxh)
     if not coating < height:
         raise MeshError(f"coating ({coating!r}) must be thinner than the beam height ({height!r})")
-    lower = Box(Pnt(0, 0, 0), Pnt(length, width, coating))
-    upper = Box(Pnt(0, 0, coating), Pnt(length, width, height))
-    _name_faces(lower, BEAM_FACES[:5] + ("interface",))
-    _name_faces(upper, BEAM_FACES[:4] + ("interface", "top"))
-    lower.mat("coating")
-    upper.mat("body")
-    shape = Glue([lower, upper])
-    _name_contact_edges(shape, length)
-    return _occ_mesh(shape, maxh=maxh)
+    body = _body("two-layer beam", maxh, length=length, width=width, height=height, coating=coating)
+    _require_size(body, length * width * height / maxh**3)
+    with _failures(body):
+        lower = Box(Pnt(0, 0, 0), Pnt(length, width, coating))
+        upper = Box(Pnt(0, 0, coating), Pnt(length, width, height))
+        _name_faces(lower, BEAM_FACES[:5] + ("interface",))
+        _name_faces(upper, BEAM_FACES[:4] + ("interface", "top"))
+        lower.mat("coating")
+        upper.mat("body")
+        shape = Glue([lower, upper])
+        _name_contact_edges(shape, length)
+    return _occ_mesh(shape, body, maxh=maxh)
 
 
 def bar(length, side, *, maxh, refine_end=None, grading=0.3):
@@ -174,12 +239,16 @@ def bar(length, side, *, maxh, refine_end=None, grading=0.3):
     ``refine_end=h`` meshes the xmax face with size ``h``; the size grows away from it at the rate
     set by Netgen's ``grading`` (0 < grading <= 1, smaller means a gentler growth)."""
     _require_positive(length=length, side=side, maxh=maxh, grading=grading)
-    shape = Box(Pnt(0, 0, 0), Pnt(length, side, side))
-    _name_faces(shape, BOX_FACES)
     if refine_end is not None:
         _require_positive(refine_end=refine_end)
-        shape.faces.Max(X).maxh = refine_end
-    return _occ_mesh(shape, maxh=maxh, grading=grading)
+    body = _body("bar", maxh, length=length, side=side)
+    _require_size(body, max(length * side**2 / maxh**3, side**2 / refine_end**2 if refine_end else 0))
+    with _failures(body):
+        shape = Box(Pnt(0, 0, 0), Pnt(length, side, side))
+        _name_faces(shape, BOX_FACES)
+        if refine_end is not None:
+            shape.faces.Max(X).maxh = refine_end
+    return _occ_mesh(shape, body, maxh=maxh, grading=grading)
 
 
 def graded_nodes(length, sizes, *, growth, maxh):
@@ -206,6 +275,10 @@ def graded_nodes(length, sizes, *, growth, maxh):
         x = np.linspace(x0, x1, 4001)
         density = 1 / size(x)
         elements = np.concatenate([[0.0], np.cumsum(np.diff(x) * (density[1:] + density[:-1]) / 2)])
+        if not elements[-1] <= LARGEST_MESH:
+            raise MeshError(f"cannot place nodes on a length of {length:.4g} m with elements down to "
+                            f"{min(h for _, h in sizes) if sizes else maxh:.4g} m: it would need more than "
+                            f"{LARGEST_MESH:.0e} of them")
         n = math.ceil(elements[-1] - 1e-9)
         nodes.extend(np.interp(np.arange(1, n + 1) * elements[-1] / n, elements, x))
         nodes[-1] = x1

@@ -12,7 +12,8 @@ from __future__ import annotations
 import ngsolve as ng
 import numpy as np
 
-from .boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry
+from . import parallel
+from .boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
 from .errors import ConfigError, MeshError
 from .membrane import Membrane
 
@@ -59,9 +60,23 @@ def as_membranes(membrane):
     return () if membrane is None else (membrane,) if isinstance(membrane, Membrane) else tuple(membrane)
 
 
+def on_axis(mesh, names):
+    """The boundaries among ``names`` of an axisymmetric section (a 2-D mesh, x = r) that lie on
+    the axis r = 0: every vertex of their elements within 1e-9 of the section's size of it."""
+    points = mesh.ngmesh.Coordinates()  # this rank's (none on rank 0 of a distributed mesh)
+    size = parallel.largest(np.abs(points), mesh)
+    found = []
+    for name in names:
+        r = [mesh[v].point[0] for element in mesh.Boundaries(name).Elements() for v in element.vertices]
+        if parallel.largest(np.abs(r), mesh, empty=np.inf) <= 1e-9 * size:
+            found.append(name)
+    return found
+
+
 def check_boundaries(mesh, bcs, membranes):
     """ConfigError or MeshError unless every condition and membrane names regions the mesh has,
-    membranes share no face, and edge conditions of ∂S have a membrane."""
+    membranes share no face, edge conditions of ∂S have a membrane, and no membrane, bath, flux
+    or traction lies on the axis of an axisymmetric section (a 2-D mesh)."""
     for i, a in enumerate(membranes):
         for b in membranes[i + 1:]:
             shared = sorted(set(a.region.split("|")) & set(b.region.split("|")))
@@ -78,6 +93,15 @@ def check_boundaries(mesh, bcs, membranes):
         if missing:
             raise MeshError(f"{type(bc).__name__} names {kind} {missing[0]!r}, which the mesh does not have "
                             f"(it has: {', '.join(sorted(known)) or 'none named'})")
+    if mesh.dim == 2:  # an axisymmetric section: its boundaries on r = 0 are the axis, not a surface
+        surfaces = [bc for bc in list(membranes) + list(bcs) if isinstance(bc, (Membrane, Bath, Flux, Traction))]
+        axis = on_axis(mesh, sorted({n for bc in surfaces for n in where(bc).split("|")}))
+        for bc in surfaces:
+            if held := [n for n in where(bc).split("|") if n in axis]:
+                what = "membrane" if isinstance(bc, Membrane) else type(bc).__name__.lower()
+                raise ConfigError(f"the {what} on {where(bc)!r} names the boundary {held[0]!r}, which lies on the "
+                                  f"symmetry axis r = 0 of the axisymmetric section: the axis is not a surface of the "
+                                  f"body (it has no area; a symmetry along r or a clamp may hold it)")
 
 
 def _union(names):

@@ -20,6 +20,10 @@ m, mm or um.
 from __future__ import annotations
 
 import contextlib
+import gzip
+import itertools
+import math
+import tempfile
 from pathlib import Path
 
 import netgen.meshing
@@ -83,12 +87,157 @@ def _curve(mesh, offsets):
     mesh.SetDeformation(field)
 
 
-def _read_netgen(path, scale, dim):
-    ngmesh = netgen.meshing.Mesh()
+def _finite(path, numbers, points):
+    """MeshError naming the first node (its number in the file and its coordinates) of ``points``
+    (rows of coordinates, the nodes numbered ``numbers``) that has a NaN or infinite coordinate."""
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if bad.size:
+        where = ", ".join(f"{c:.6g}" for c in points[bad[0]])
+        more = f"; {bad.size} nodes have one" if bad.size > 1 else ""
+        raise MeshError(f"mesh file {path}: node {numbers[bad[0]]} has a non-finite coordinate ({where}){more}")
+
+
+# Netgen's .vol reader (Mesh::Load) trusts its file: a truncated section, a point number out of range
+# or a word that is not a number makes it read zeros or crash.  _VolFile reads the sections it reads,
+# as it does (whitespace-separated words, names by lines), and refuses what it would misread.  A row's
+# fields: i an integer, p a point number (1 to the count of points), f a number, n the count of the
+# nodes after it (0 meaning 3) and then P that many point numbers, I that many integers, F twice that
+# many numbers.
+_VOL_ROWS = {"facedescriptors": "iiiii", "surfaceelements": "iiiinP", "surfaceelementsgi": "iiiinPI",
+             "surfaceelementsuv": "iiiinPF", "volumeelements": "inP", "edgesegments": "iipp",
+             "edgesegmentsgi": "iippii", "edgesegmentsgi2": "iippiiiiifif", "edgesegmentsgi3": "ppiiffi",
+             "points": "fff", "pointelements": "pi", "identifications": "ppi", "identificationtypes": "i",
+             "singular_points": "pf", "singular_edge_left": "if", "singular_edge_right": "if",
+             "singular_face_inside": "if", "singular_face_outside": "if", "face_colours": "ifff",
+             "face_transparencies": "if"}
+_VOL_NAMES = ("materials", "bcnames", "cd2names", "cd3names")
+
+
+class _VolFile:
+    """The mesh part of a Netgen .vol file, checked as Netgen's reader reads it; ``points``: the
+    rows of its points section (numbered from 1; NaN and inf are left to :func:`_finite`), ``mesh``:
+    the file's text up to its ``endmesh`` (None if it has curved elements, which are not read here)."""
+
+    def __init__(self, path, text):
+        self.path, self.lines, self.line, self.words = path, text.splitlines(), 0, []
+        self.points, used, faces = np.zeros((0, 3)), [], 0  # used: (point number, section, row)
+        while (word := self.word(None)) not in (None, "endmesh", "curvedelements"):  # (a binary archive)
+            if word in ("dimension", "geomtype"):
+                self.number("i", f"its {word}")
+            elif word in _VOL_NAMES:
+                for row in range(1, self.count(word) + 1):
+                    self.name_line(word, row)
+            elif word == "identificationnames":
+                for row in range(1, self.count(word) + 1):
+                    self.word(f"row {row} of its {word}")
+            elif word == "edgedescriptors":
+                for row in range(1, self.count(word) + 1):
+                    for kind in "iiiffi":
+                        self.number(kind, f"row {row} of its {word}")
+                    self.words = []  # the rest of the line: a name, or domains and a name
+            elif word in _VOL_ROWS:
+                count = self.count(word)
+                if word in ("face_colours", "face_transparencies") and count != faces:
+                    continue  # Netgen reads their rows only if there is one per face descriptor
+                rows = [self.row(word, k) for k in range(1, count + 1)]
+                faces += count if word == "facedescriptors" else 0
+                if word == "points":
+                    self.points = np.array([values for values, _ in rows], dtype=float).reshape(-1, 3)
+                used += [(p, word, k) for k, (_, numbers) in enumerate(rows, 1) for p in numbers]
+        for p, section, row in used:
+            if not 1 <= p <= len(self.points):
+                raise self.error(f"row {row} of its {section} names point {p}, and it has {len(self.points)} points")
+        self.mesh = None if word == "curvedelements" else "\n".join(self.lines[:self.line]) + "\n"
+
+    def error(self, what):
+        return MeshError(f"cannot read Netgen mesh {self.path}: {what}")
+
+    def word(self, where):
+        """The next word (None at the end of the file, or a MeshError naming ``where`` there)."""
+        while not self.words:
+            if self.line == len(self.lines):
+                if where is None:
+                    return None
+                raise self.error(f"the file ends in {where}")
+            self.words, self.line = self.lines[self.line].split()[::-1], self.line + 1
+        word = self.words.pop()
+        if len(word) >= 100:  # Netgen reads its keywords into 100 characters
+            raise self.error(f"line {self.line} holds a word of {len(word)} characters")
+        return word
+
+    def number(self, kind, where, points=False):
+        """The next word as a number of the field ``kind`` (``points``: NaN and inf are let through)."""
+        word = self.word(where)
+        try:
+            value = int(word) if kind in "ipnPI" and word.lstrip("+-").isdigit() else float(word)
+        except ValueError:
+            value = None
+        if value is None or (kind in "ipnPI" and not isinstance(value, int)) or not (points or math.isfinite(value)):
+            need = "an integer" if kind in "ipnPI" else "a finite number"
+            raise self.error(f"line {self.line}: {word[:40]!r} in {where} is not {need}")
+        return value
+
+    def count(self, section):
+        count = self.number("i", f"the count of its {section}")
+        if count < 0:
+            raise self.error(f"line {self.line}: its {section} has the count {count}")
+        return count
+
+    def row(self, section, k):
+        """The values of row ``k`` of ``section`` and the point numbers among them."""
+        values, points, nodes = [], [], 0
+        for kind in _VOL_ROWS[section]:
+            for _ in range(1 if kind in "ipfn" else nodes * (2 if kind == "F" else 1)):
+                value = self.number(kind, f"row {k} of its {section}", points=section == "points")
+                if kind == "n":
+                    nodes = value or 3
+                    if not 1 <= nodes <= 20:
+                        raise self.error(f"line {self.line}: row {k} of its {section} has {value} nodes")
+                values.append(value)
+                if kind in "pP":
+                    points.append(value)
+        return values, points
+
+    def name_line(self, section, row):
+        """Row ``row`` of a names section: the next line that starts with an integer (Netgen skips others)."""
+        rest, self.words = self.words[::-1], []
+        while not (rest and rest[0].lstrip("+-")[:1].isdigit()):
+            if self.line == len(self.lines):
+                raise self.error(f"the file ends in row {row} of its {section}")
+            rest, self.line = self.lines[self.line].split(), self.line + 1
+
+
+def _netgen_file(path):
+    """The checked :class:`_VolFile` of the Netgen mesh file ``path`` (.vol or .vol.gz)."""
     try:
-        ngmesh.Load(str(path))
-    except Exception as err:  # netgen raises NgException for unreadable files
+        with (gzip.open if path.name.endswith(".gz") else open)(path, "rt", errors="replace") as file:
+            text = file.read()
+    except (OSError, EOFError) as err:  # gzip.BadGzipFile is an OSError
         raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
+    return _VolFile(path, text)
+
+
+def _read_netgen(path, scale, dim):
+    """The mesh of a Netgen file, its mesh part checked first (:class:`_VolFile`) and read alone:
+    the geometry a .vol file may carry after it (Netgen's OCC shape) is not used, and a broken one
+    would crash the reader."""
+    checked = _netgen_file(path)
+    _finite(path, np.arange(1, len(checked.points) + 1), checked.points)
+    ngmesh = netgen.meshing.Mesh()
+    with tempfile.TemporaryDirectory() as folder:
+        mesh_part = Path(folder) / "mesh.vol"
+        if checked.mesh is not None:
+            mesh_part.write_text(checked.mesh)
+        try:
+            ngmesh.Load(str(path if checked.mesh is None else mesh_part))
+        except Exception as err:  # netgen raises NgException for unreadable files
+            raise MeshError(f"cannot read Netgen mesh {path}: {err}") from err
+    if ngmesh.dim in (2, 3):  # (another dimension is refused by _checked)
+        elements = (ngmesh.Elements3D() if ngmesh.dim == 3 else ngmesh.Elements2D()).NumPy()
+        simplices = elements[elements["type"] == (20 if ngmesh.dim == 3 else 10)]  # Netgen's TET, TRIG
+        if len(simplices):  # (prisms and other elements are Netgen's own)
+            _require_shapes(simplices["nodes"][:, :ngmesh.dim + 1] - 1, ngmesh.Coordinates()[:, :ngmesh.dim], path,
+                            one_orientation=True)
     if scale != 1.0:
         ngmesh.Scale(scale)
     return ngmesh, None
@@ -119,6 +268,7 @@ def _read_gmsh(path, scale, dim):
             raise MeshError(f"cannot read Gmsh mesh {path}: {err}") from err
         if len(tags) == 0:
             raise MeshError(f"mesh file {path} contains no elements")
+        _finite(path, tags, coordinates.reshape(-1, 3))
         number = np.zeros(int(tags.max()) + 1, dtype=np.int64)
         number[tags] = np.arange(len(tags))
         points = coordinates.reshape(-1, 3) * scale
@@ -133,6 +283,14 @@ def _read_gmsh(path, scale, dim):
         elements = {d: [(name, _corners(gmsh, path, d, entities, number)) for name, entities in named.items()]
                     for d, named in parts.items()}
         mid_nodes = _mid_edge_nodes(gmsh, dim, number)
+    if not any(len(corners) for _, corners in elements[dim]):
+        raise MeshError(f"mesh file {path} has no {SIMPLEX[dim]}")
+    for d, named in elements.items():
+        for name, corners in named:
+            if not len(corners):
+                raise MeshError(f"Gmsh mesh {path}: the physical group {name!r} has no {SIMPLEX[d]}")
+            if d < dim:
+                _require_sides(path, name, corners, elements[dim], tags)
     # the points are the corners of the top-dimensional elements (a second-order file's other nodes
     # would be vertices of no element), numbered anew
     used = np.unique(np.concatenate([corners.ravel() for _, corners in elements[dim]]))
@@ -214,6 +372,50 @@ def _corners(gmsh, path, d, entities, number):
     return np.ascontiguousarray(np.concatenate(rows) if rows else np.zeros((0, d + 1), dtype=np.int64))
 
 
+def _sides(corners, k):
+    """The sorted ``k``-node sides (faces, edges) of the elements ``corners``, one row each."""
+    combos = list(itertools.combinations(range(corners.shape[1]), k))
+    return np.sort(corners[:, combos].reshape(-1, k), axis=1)
+
+
+def _require_sides(path, name, corners, top, tags):
+    """MeshError unless every element ``corners`` of the group ``name`` is a side (a face or an edge)
+    of the top-dimensional elements ``top`` ([(name, corners)]): one with a repeated node, or
+    across them, bounds nothing.  ``tags``: the file's node numbers.  (Skipped for meshes of more
+    than 2e6 nodes, whose sides do not fit the int64 keys.)"""
+    k = corners.shape[1]
+    n = int(max(c.max() for _, c in top if len(c))) + 1
+    if n ** k >= 2**63:
+        return
+    weights = n ** np.arange(k - 1, -1, -1, dtype=np.int64)
+    known = np.unique(np.concatenate([_sides(c, k) for _, c in top]) @ weights)
+    rows = np.sort(corners, axis=1)
+    stray = np.flatnonzero(~np.isin(rows @ weights, known))
+    if stray.size:
+        top_name = SIMPLEX[top[0][1].shape[1] - 1]
+        raise MeshError(f"Gmsh mesh {path}: {stray.size} of the {len(rows)} {SIMPLEX[k - 1]} of {name!r} are no "
+                        f"{'faces' if k == 3 else 'edges'} of its {top_name} (the first on the nodes "
+                        f"{', '.join(str(tags[c]) for c in corners[stray[0]])})")
+
+
+def _require_shapes(corners, points, path, *, one_orientation):
+    """Whether each simplex ``corners`` (rows of point numbers from 0) has a positive signed volume;
+    MeshError if one is degenerate or, with ``one_orientation``, if they are not all of one
+    orientation (the fewer are inverted)."""
+    dim = points.shape[1]
+    edges = points[corners[:, 1:]] - points[corners[:, :1]]
+    size = np.linalg.det(edges) / np.max(np.linalg.norm(edges, axis=2), axis=1) ** dim
+    positive = size > 0
+    odd = np.flatnonzero(~(np.abs(size) > 1e-12))
+    if one_orientation and not odd.size:
+        odd = np.flatnonzero(positive != (np.count_nonzero(positive) >= len(size) / 2))
+    if odd.size:
+        where = ", ".join(f"{c:.4g}" for c in points[corners[odd[0]]].mean(axis=0))
+        raise MeshError(f"mesh file {path} has {odd.size} inverted or degenerate {SIMPLEX[dim]} of {len(size)} "
+                        f"(the first at ({where}) m)")
+    return positive
+
+
 def _oriented(corners, points, path):
     """The top-dimensional elements' ``corners`` in Netgen's orientation (tetrahedra of negative,
     triangles of positive signed volume).  Gmsh writes its own tetrahedra positive (Netgen's
@@ -221,18 +423,17 @@ def _oriented(corners, points, path):
     inverted ones, and is refused, as is one with a degenerate element.  Triangles may come in
     either orientation (that of their Gmsh surface)."""
     dim = points.shape[1]
-    edges = points[corners[:, 1:]] - points[corners[:, :1]]
-    size = np.linalg.det(edges) / np.max(np.linalg.norm(edges, axis=2), axis=1) ** dim
-    positive = size > 0
-    odd = np.flatnonzero(np.abs(size) <= 1e-12)
-    if dim == 3 and not odd.size:
-        odd = np.flatnonzero(positive != (np.count_nonzero(positive) >= len(size) / 2))
-    if odd.size:
-        where = ", ".join(f"{c:.4g}" for c in points[corners[odd[0]]].mean(axis=0))
-        raise MeshError(f"mesh file {path} has {odd.size} inverted or degenerate {SIMPLEX[dim]} of {len(size)} "
-                        f"(the first at ({where}) m)")
+    positive = _require_shapes(corners, points, path, one_orientation=dim == 3)
     flip = positive if dim == 3 else ~positive
     corners[flip] = corners[flip][:, [0, 2, 1] + list(range(3, dim + 1))]
+    if dim == 2:  # once all counter-clockwise, a triangle folded over its neighbour runs their edge alike
+        keys = corners[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2) @ np.array([len(points), 1], dtype=np.int64)
+        unique, first, count = np.unique(keys, return_index=True, return_counts=True)
+        if (count > 1).any():
+            folded = corners[first[count > 1][0] // 3]
+            where = ", ".join(f"{c:.4g}" for c in points[folded].mean(axis=0))
+            raise MeshError(f"mesh file {path} has overlapping (folded) triangles: {int(np.sum(count > 1))} "
+                            f"edges are run alike by two of them (the first triangle at ({where}) m)")
     return corners
 
 

@@ -153,9 +153,9 @@ def crawler_beam_fields():
         Field("coating.slope", default=0.1, unit="1/K", low=0, low_open=True, high=10,
               doc="d chi_s / dT (docs/theory.md#crawler; at most 10/K: half the range of chi in a kelvin)"),
         bounded("bath.mu_e", "potential", "bath chemical potential (lambda_o, lambda_so follow)", default=0.0),
-        Field("beam.length", default=20e-3, unit="m", low=0, low_open=True, doc="beam length L"),
-        Field("beam.width", default=1e-3, unit="m", low=0, low_open=True, doc="beam width b"),
-        Field("beam.height", default=2e-3, unit="m", low=0, low_open=True, doc="total height h0, coating included"),
+        Field("beam.length", default=20e-3, unit="m", low=1e-6, high=1, doc="beam length L"),
+        Field("beam.width", default=1e-3, unit="m", low=1e-6, high=1, doc="beam width b"),
+        Field("beam.height", default=2e-3, unit="m", low=1e-6, high=1, doc="total height h0, coating included"),
         Field("beam.beta", default=0.1, low=0, high=0.5, low_open=True, high_open=True, doc="coating share of h0"),
     ]
 

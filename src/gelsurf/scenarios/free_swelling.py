@@ -51,8 +51,8 @@ SCHEMA = Schema(
         *membrane_fields(),
         temperature_field("temperature.T", 298.0, "temperature"),
         Field("geometry.shape", str, default="cube", choices=("cube", "disk"), doc="body shape"),
-        Field("geometry.size", default=1e-3, unit="m", low=0, low_open=True, doc="cube side or disk radius"),
-        Field("geometry.thickness", default=5e-4, unit="m", low=0, low_open=True, doc="disk thickness"),
+        Field("geometry.size", default=1e-3, unit="m", low=1e-6, high=1, doc="cube side or disk radius"),
+        Field("geometry.thickness", default=5e-4, unit="m", low=1e-6, high=1, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=False, doc="disk only: solve the r-z section"),
         Field("model.order", int, default=2, low=2, high=5,
               doc="displacement order, the chemical potential's one lower (BENCHMARKS.md: on a few boxes P3-P4 "

@@ -226,8 +226,8 @@ def conditions(cfg, mu_reference):
                 if t == kind:
                     same.setdefault(AXES[axis], []).append((k, axis))
             for (first, a), (second, b), *_ in (ks for ks in same.values() if len(ks) > 1):
-                along = f"along {a}" if a == b else f"along {a} and {b}, one component"
-                raise ConfigError(f"{place} is in two {kind} conditions {along}, bc.{first} and bc.{second}")
+                along = a if a == b else f"{a} (= {b})"
+                raise ConfigError(f"{place} is in two {kind} conditions along {along}, bc.{first} and bc.{second}")
     return bcs
 
 
