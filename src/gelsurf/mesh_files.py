@@ -15,6 +15,13 @@ volume and area errors falling as h^3 or faster.  Other meshes are straight-side
 files; higher orders are read by their corners): the gap to a curved face is ~h^2/(8 R) for
 elements of size h on a face of radius R.  ``unit`` is the length unit of the file's coordinates:
 m, mm or um.
+
+A file that cannot make a body is one MeshError naming it: unreadable or truncated, a node with a
+NaN or infinite coordinate (named by its number in the file and its coordinates), no elements of the
+top dimension, an empty physical group, a boundary element that is no side of the body's elements, an
+inverted, degenerate or folded element.  A Netgen file's mesh part is checked as Netgen reads it (a
+truncated section or a point number out of range would make Netgen read zeros or crash) and read
+without the geometry that may follow it.
 """
 
 from __future__ import annotations
