@@ -9,6 +9,7 @@ import math
 import re
 
 import gmsh
+import numpy as np
 import pytest
 
 from gelsurf import geometry
@@ -189,7 +190,7 @@ def test_a_mesh_too_large_to_make_names_the_dimensions(capsys, tmp_path):
     one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.thickness=1e-6",
                        "--set", "model.axisymmetric=false", "--out", str(tmp_path / "o")],
               r"cannot mesh the disk eighth of radius 0\.005 m, thickness 1e-06 m \(elements up to 5e-07 m\): "
-              r"it would need 3\.1e\+08 elements or more \(at most 1e\+06 are meshed")
+              r"it would need 3\.1e\+08 elements or more, over the limit of 1e\+06: make the body smaller")
 
 
 @pytest.mark.parametrize("build, pattern", [
@@ -201,6 +202,10 @@ def test_a_mesh_too_large_to_make_names_the_dimensions(capsys, tmp_path):
     (lambda: geometry.disk_section(1e-300, 1e-3, maxh=5e-4),
      r"cannot mesh the disk section of radius 1e-300 m, thickness 0\.001 m \(elements up to 0\.0005 m\): \S"),
     (lambda: geometry.beam(math.inf, 1.0, 1.0, maxh=0.5), r"length must be finite, got inf"),
+    (lambda: geometry.graded_layer_section(1.0, 1.0, 0.5, r_nodes=np.linspace(0, 1, 1001),
+                                           z_nodes=np.linspace(0, 1, 1001)),
+     r"cannot mesh the layer section of radius 1 m, thickness 1 m on 1001 x 1001 nodes: it would need 2e\+06 "
+     r"elements or more, over the limit of 1e\+06"),
     (lambda: geometry.graded_nodes(1.0, [(0.0, 1e-300)], growth=1.2, maxh=0.1),
      r"cannot place nodes on a length of 1 m with elements down to 1e-300 m: it would need more than 1e\+06"),
 ])

@@ -52,9 +52,8 @@ def _require_size(body, elements):
     at most LARGEST_MESH."""
     if not elements <= LARGEST_MESH:
         count = f"{elements:.2g} elements or more" if math.isfinite(elements) else "more than 1e+308 elements"
-        raise MeshError(f"cannot mesh {body}: it would need {count} (at most "
-                        f"{LARGEST_MESH:.0e} are meshed, estimated alike): make the body smaller or its "
-                        f"elements larger")
+        raise MeshError(f"cannot mesh {body}: it would need {count}, over the limit of {LARGEST_MESH:.0e}: "
+                        f"make the body smaller or its elements larger")
 
 
 @contextlib.contextmanager
@@ -300,6 +299,8 @@ def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
     edge = np.flatnonzero(np.isclose(r, disc_radius, rtol=0, atol=1e-12 * radius))
     if len(edge) != 1 or not 0 < edge[0] < len(r) - 1:
         raise MeshError(f"disc_radius ({disc_radius!r}) must be an inner node of r_nodes")
+    _require_size(f"the layer section of radius {radius:.4g} m, thickness {thickness:.4g} m on {len(r)} x {len(z)} "
+                  f"nodes", 2 * (len(r) - 1) * (len(z) - 1))
 
     def make():
         from netgen.meshing import Element1D, Element2D, Mesh, MeshPoint
@@ -351,6 +352,8 @@ def graded_layer_quarter(side, thickness, disc_radius, *, r_nodes, z_nodes, arc_
         raise MeshError(f"disc_radius ({disc_radius!r}) must be an inner node of r_nodes")
     if not (isinstance(arc_elements, int) and arc_elements >= 2 and arc_elements % 2 == 0):
         raise MeshError(f"arc_elements must be an even integer >= 2, got {arc_elements!r}")
+    _require_size(f"the layer quarter of side {side:.4g} m, thickness {thickness:.4g} m on {len(r)} radii, "
+                  f"{arc_elements} sectors and {len(z)} heights", arc_elements * (2 * len(r) - 3) * (len(z) - 1))
     n = arc_elements
     half_angle = math.pi / (4 * n)  # half a sector's angle
     area_factor = math.sqrt(half_angle / math.sin(half_angle) / math.cos(half_angle))
