@@ -318,3 +318,11 @@ def test_values_at_the_bounds_name_the_parameter(capsys, tmp_path, setting, patt
 def test_messages_say_toml_words(capsys, tmp_path, edit, pattern):
     line = one_error(capsys, run_model(tmp_path, edit), pattern)
     assert not re.search(r"\b(True|False|None)\b", line), line
+
+
+def test_a_supply_disc_larger_than_the_layer_is_refused_before_any_run(capsys, tmp_path):
+    """Checked with the configuration, so the default sweep over Ds/D runs nothing and leaves no folder."""
+    out = tmp_path / "out"
+    one_error(capsys, ["run", "spreading", "--mesh", "coarse", "--set", "supply.radius=1e-4", "--out", str(out)],
+              r"supply\.radius = 0\.0001 must be smaller than half the layer, L/2 = 5e-05")
+    assert not out.exists()

@@ -70,6 +70,14 @@ def _even(n, key):
     return n
 
 
+def _supply_on_the_layer(checked):
+    a, L = checked["supply"]["radius"], checked["geometry"]["L"]
+    if not a < L / 2:  # checked with the configuration: before a sweep's runs, and before the mesh
+        raise ConfigError(f"supply.radius = {a!r} must be smaller than half the layer, L/2 = {L / 2!r}")
+
+
+_supply_on_the_layer.__doc__ = "supply.radius < geometry.L / 2 (the disc lies on the layer)"
+
 SCHEMA = Schema(
     [
         bounded("body.G", "modulus", "shear modulus of the dry network", default=4e4),
@@ -116,6 +124,7 @@ SCHEMA = Schema(
               "supply": "the liquid supply on the disc", "geometry": "layer size", "model": "model",
               "mesh": "mesh grading", "temperature": "temperature", "time": "time", "solver": "Newton",
               "output": "post-processing"},
+    rules=[_supply_on_the_layer],
 )
 
 
@@ -221,12 +230,10 @@ class Spreading(Scenario):
     def run(self, cfg, out, options):
         started = time.perf_counter()
         T, sup, g = cfg["temperature"]["T"], cfg["supply"], cfg["geometry"]
+        a, tau, H = sup["radius"], sup["duration"], g["thickness"]
         body, membrane, mu_e = _materials(cfg)
         mesh, bcs = _mesh(cfg, options.mesh)
         axisym = cfg["model"]["axisymmetric"]
-        a, tau, H = sup["radius"], sup["duration"], g["thickness"]
-        if not a < g["L"] / 2:
-            raise ConfigError(f"supply.radius = {a!r} must be smaller than half the layer, L/2 = {g['L'] / 2!r}")
         full_volume = g["L"] ** 2 * H
         q = sup["uptake_fraction"] * full_volume / (body.omega * tau * math.pi * a**2)  # mol / (m^2 s)
         supply = Steps((0.0, tau), (q, 0.0))
