@@ -29,8 +29,9 @@ Each run is classified:
 The JSON (``--out``) holds the command, the seed, the counts per kind and class, the machine,
 every case that is not clean (complete or error) in full and a short list of the clean ones.
 ``--only 12,40 --keep DIR`` runs those cases again and keeps their folders; ``--list`` prints the
-cases without running them.  The exit status is 1 if a case is not clean.  docs/reliability.md
-("Bad input") states what is promised.
+cases without running them, ``--table JSON`` the counts of a JSON as docs/reliability.md's table.
+The exit status is 1 if a case is not clean.  docs/reliability.md ("Bad input") states what is
+promised.
 """
 
 from __future__ import annotations
@@ -1105,6 +1106,19 @@ def report(results, args, command, wall, machine):
             "clean_columns": ["index", "kind", "target", "description", "class"], "clean": clean}
 
 
+def table(data):
+    """The counts of a fuzz JSON as the Markdown table of docs/reliability.md ("Bad input")."""
+    label = {"model": "model file", "mesh": "mesh file", "set": "`--set`", "total": "all"}
+    lines = [f"({data['cases']} cases, {data['wall_time_s']:.0f} s, --jobs {data['jobs']})", "",
+             "| kind | cases | " + " | ".join(CLASSES) + " |", "|---|---|" + "---|" * len(CLASSES)]
+    kinds = [k for k in data["counts"] if k != "total"] + ["total"]
+    for kind in kinds:
+        counts = data["counts"][kind]
+        cells = [label[kind], str(sum(counts.values()))] + [str(counts[c]) for c in CLASSES]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1121,7 +1135,12 @@ def main(argv=None):
     parser.add_argument("--verbose", action="store_true", help="print each run's last line of stderr")
     parser.add_argument("--reading-only", action="store_true",
                         help="only inputs refused while reading (as tests/test_fuzz.py runs)")
+    parser.add_argument("--table", metavar="JSON", default=None,
+                        help="print the counts of a written JSON as docs/reliability.md's table, run nothing")
     args = parser.parse_args(argv)
+    if args.table:
+        print(table(json.loads(Path(args.table).read_text())))
+        return 0
     args.kinds = tuple(k for k in args.kinds.split(",") if k)
     if not args.kinds or set(args.kinds) - set(KINDS):
         parser.error(f"--kinds: give some of {','.join(KINDS)}")
