@@ -83,7 +83,8 @@ SHORT = {
 SCENARIO_NAMES = tuple(SHORT)
 
 
-def _example(name):
+def example(name):
+    """The example model file ``name`` as data, with its short run."""
     toml_name, mesh_name, short = MODELS[name]
     data = tomllib.loads((EXAMPLES / name / toml_name).read_text())
     data["time"].update(short)
@@ -255,7 +256,7 @@ def _model_case(rng, reading_only):
     """(target, description, files, names) of one mutated model file."""
     target = rng.choice(sorted(MODELS))
     toml_name, mesh_name, _ = MODELS[target]
-    data = _example(target)
+    data = example(target)
     ops = list(_MODEL_READING) + ([] if reading_only else list(_MODEL_RUNNING))
     count = 1 if reading_only else rng.choice([1, 1, 1, 2])
     parts, names, text = [], [toml_name], None
@@ -547,7 +548,7 @@ def _converted(target, how):
         if how == "vol":
             from gelsurf.mesh_files import load_mesh
 
-            data = _example(target)
+            data = example(target)
             load_mesh(source, unit=data["mesh"].get("unit", "m"),
                       axisymmetric=data["mesh"].get("axisymmetric", False)).ngmesh.Save(str(out))
         else:
@@ -570,7 +571,7 @@ def _converted(target, how):
 def _mesh_case(rng, reading_only):
     target = rng.choice(sorted(MODELS))
     toml_name, mesh_name, _ = MODELS[target]
-    data = _example(target)
+    data = example(target)
     fmt = rng.choice(["msh4", "msh4", "msh4", "msh2", "msh2", "binary", "vol"])
     text = (EXAMPLES / target / mesh_name).read_bytes() if fmt == "msh4" else _converted(target, fmt)
     name = mesh_name if fmt != "vol" else mesh_name.replace(".msh", ".vol")

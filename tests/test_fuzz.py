@@ -29,7 +29,7 @@ def test_the_cases_depend_on_seed_and_number_alone():
 def test_toml_text_round_trips():
     import tomllib
 
-    data = fuzz._example("drug-capsule")
+    data = fuzz.example("drug-capsule")
     data["materials"]["gel"]["G"] = math.inf
     again = tomllib.loads(fuzz.toml_dumps(data))
     assert again["materials"]["gel"]["G"] == math.inf
