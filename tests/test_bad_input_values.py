@@ -326,3 +326,23 @@ def test_a_supply_disc_larger_than_the_layer_is_refused_before_any_run(capsys, t
     one_error(capsys, ["run", "spreading", "--mesh", "coarse", "--set", "supply.radius=1e-4", "--out", str(out)],
               r"supply\.radius = 0\.0001 must be smaller than half the layer, L/2 = 5e-05")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("setting, pattern", [
+    ("time.solute_step=1e-6", r"time\.solute_step = 1e-06 is below 0\.0001 x time\.t_end = 12\.96: more than 10 000"),
+    ("time.dt_initial=1e-300", r"time\.dt_initial = 1e-300 is below 1e-09 x time\.t_end"),
+])
+def test_steps_that_could_not_reach_the_end_are_refused(capsys, tmp_path, setting, pattern):
+    one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", setting, "--out", str(tmp_path / "x")],
+              pattern)
+
+
+def test_a_table_given_a_value_names_its_keys(capsys, tmp_path):
+    one_error(capsys, ["run", "free-swelling", "--set", "membrane=1", "--out", str(tmp_path / "x")],
+              r"'membrane' is a table, not a key: set one of its keys \(membrane\.coated, ")
+
+
+def test_nan_in_a_vector_is_refused_naming_its_component(capsys, tmp_path):
+    one_error(capsys, ["run", "model", "--config", str(capsule(tmp_path, lambda text: text + (
+        '\n[[bc]]\ntype = "traction"\non = "side"\ntraction = [nan, 0.0, 0.0]\n'))), "--out", str(tmp_path / "x")],
+        r"bc\.4\.traction\[0\] = nan is not a number")

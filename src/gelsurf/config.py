@@ -50,7 +50,8 @@ def toml_text(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_text(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {toml_text(v)}" for k, v in value.items()) + "}"
+        bare = lambda k: str(k) if str(k).replace("_", "").replace("-", "").isalnum() else repr(str(k))  # noqa: E731
+        return "{" + ", ".join(f"{bare(k)} = {toml_text(v)}" for k, v in value.items()) + "}"
     if isinstance(value, (datetime.date, datetime.time)):  # datetime.datetime is a date
         return value.isoformat()
     return repr(value)
@@ -174,6 +175,8 @@ class Field:
     def _check_range(self, value: Any, key: str) -> None:
         if self.low is None and self.high is None:
             return
+        if isinstance(value, float) and math.isnan(value):  # every comparison with NaN is false
+            raise ConfigError(f"{key} = nan is not a number: must be {self.range_text()}")
         too_low = self.low is not None and (value <= self.low if self.low_open else value < self.low)
         too_high = self.high is not None and (value >= self.high if self.high_open else value > self.high)
         if too_low or too_high:
@@ -213,6 +216,19 @@ def not_above(first: str, second: str, why: str) -> Callable[[dict], None]:
             raise ConfigError(f"{first} = {_show(a)} is larger than {second} = {_show(b)}: {why}")
 
     rule.__doc__ = f"{first} <= {second} ({why})"
+    return rule
+
+
+def not_below(first: str, second: str, fraction: float, why: str) -> Callable[[dict], None]:
+    """A rule of a :class:`Schema`: the number key ``first`` is at least ``fraction`` times the number
+    key ``second`` where both are given (``why`` says why, in the message)."""
+
+    def rule(checked: dict) -> None:
+        a, b = _get(checked, first), _get(checked, second)
+        if a is not None and b is not None and a < fraction * b:
+            raise ConfigError(f"{first} = {_show(a)} is below {fraction:g} x {second} = {_show(fraction * b)}: {why}")
+
+    rule.__doc__ = f"{first} >= {fraction:g} {second} ({why})"
     return rule
 
 
@@ -387,6 +403,9 @@ class Schema:
         parts = key.split(".")
         instance = dict(zip(pattern.split("."), parts)).get(WILD) if pattern else None
         wanted = ".".join(filter(None, [pattern, *parts[count:]]))
+        if wanted in self.tables:  # a table given a value
+            children = [k.replace(WILD, instance) if instance else k for k in self._children(wanted)]
+            return ConfigError(f"{key!r} is a table, not a key: set one of its keys ({', '.join(children)})")
         close = difflib.get_close_matches(wanted, [*self.fields, *self.tables], n=1)
         if close:
             suggestion = close[0].replace(WILD, instance) if instance else close[0]

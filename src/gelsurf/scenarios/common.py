@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from ..body import MOBILITIES, BodyMaterial
 from ..chi import T_RANGE, chi_law_from_config
-from ..config import REQUIRED, Field, not_above
+from ..config import REQUIRED, Field, not_above, not_below
 from ..equilibrium import bath_potential, reference_stretch
 from ..errors import ConfigError
 from ..flory_rehner import R_GAS
@@ -64,6 +64,13 @@ def chi_field(name, default, doc):
 
 
 FIRST_STEP_RULE = not_above("time.dt_initial", "time.dt_max", "the first step cannot exceed the largest")
+# Steps that could not reach time.t_end in a run of reasonable length: the steps grow by a factor
+# from the first, the largest bounds their number, the solute takes sub-steps of at most its own.
+STEP_SIZE_RULES = (
+    not_below("time.dt_initial", "time.t_end", 1e-9, "the steps would grow from it for long"),
+    not_below("time.dt_max", "time.t_end", 1e-4, "more than 10 000 steps"),
+    not_below("time.solute_step", "time.t_end", 1e-4, "more than 10 000 solute sub-steps"),
+)
 
 
 def body_fields(*, G=1e4, chi=0.2, lambda_o=1.5, omega=6e-5, D=1e-9, table="body"):

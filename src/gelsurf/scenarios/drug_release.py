@@ -36,6 +36,7 @@ from . import plots
 from .base import Scenario
 from .common import (
     FIRST_STEP_RULE,
+    STEP_SIZE_RULES,
     body_fields,
     body_material,
     bounded,
@@ -93,7 +94,7 @@ SCHEMA = Schema(
     ],
     sections={"body": "the gel disk", "membrane": "the thermo-responsive coating", "drug": "the drug",
               "onoff": "the on-off temperature history", "geometry": "the disk", "time": "time span and steps"},
-    rules=(FIRST_STEP_RULE,),
+    rules=(FIRST_STEP_RULE, *STEP_SIZE_RULES),
 )
 
 

@@ -58,7 +58,7 @@ SCHEMA = Schema(
               doc="displacement order, the chemical potential's one lower (BENCHMARKS.md: on a few boxes P3-P4 "
                   "reach a given error far sooner than P2)"),
         time_field("time.t_end", None, "end time (default 4 L^2/c_v, L = cube side or disk radius)"),
-        Field("time.outputs", int, default=40, low=2, high=10000, doc="number of recorded times"),
+        Field("time.outputs", int, default=40, low=2, high=1000, doc="number of recorded times"),
         time_tolerance_field(),
     ],
     sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath",

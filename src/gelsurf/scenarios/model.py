@@ -33,6 +33,7 @@ from . import plots
 from .base import Scenario
 from .common import (
     FIRST_STEP_RULE,
+    STEP_SIZE_RULES,
     body_fields,
     body_material,
     bounded,
@@ -155,7 +156,7 @@ SCHEMA = Schema(
               "solute": "solutes released through the membranes: [solute.NAME]", "probe": "named points: [probe.NAME]",
               "temperature": "the temperature", "time": "time span"},
     arrays=("membrane", "bc"),
-    rules=(FIRST_STEP_RULE,),
+    rules=(FIRST_STEP_RULE, *STEP_SIZE_RULES),
 )
 
 
