@@ -346,3 +346,12 @@ def test_nan_in_a_vector_is_refused_naming_its_component(capsys, tmp_path):
     one_error(capsys, ["run", "model", "--config", str(capsule(tmp_path, lambda text: text + (
         '\n[[bc]]\ntype = "traction"\non = "side"\ntraction = [nan, 0.0, 0.0]\n'))), "--out", str(tmp_path / "x")],
         r"bc\.4\.traction\[0\] = nan is not a number")
+
+
+@pytest.mark.parametrize("old, new, pattern", [
+    ('on = "zsym"', 'on = "zsym|"', r"bc\.2\.on = 'zsym\|' holds an empty name"),
+    ('on = "axis"', 'on = "|"', r"bc\.1\.on = '\|' holds an empty name"),
+    ('on = "zsym"', 'on = "zsym|zsym"', r"bc\.2\.on = 'zsym\|zsym' names 'zsym' twice"),
+])
+def test_an_empty_or_repeated_boundary_name_is_refused_naming_the_key(capsys, tmp_path, old, new, pattern):
+    one_error(capsys, run_model(tmp_path, replace(old, new)), pattern)

@@ -202,7 +202,7 @@ def conditions(cfg, mu_reference):
                 raise ConfigError(f"bc.{k}: a {kind} condition needs bc.{k}.{key}")
             if bc[key] is not None and key not in NEEDS[kind] + MAY.get(kind, ()):
                 raise ConfigError(f"bc.{k}.{key}: a {kind} condition takes no {key}")
-        for name in bc["on"].split("|"):
+        for name in boundary_names(f"bc.{k}.on", bc["on"]):
             kinds.setdefault((kind in ON_EDGES, name), []).append((kind, k, bc["axis"]))
         bcs.append(_condition(kind, bc, mu_reference))
     clashes = [({"bath", "flux"}, "a bath fixes mu, a flux its gradient"),
@@ -230,6 +230,16 @@ def conditions(cfg, mu_reference):
                 along = a if a == b else f"{a} (= {b})"
                 raise ConfigError(f"{place} is in two {kind} conditions along {along}, bc.{first} and bc.{second}")
     return bcs
+
+
+def boundary_names(key, text):
+    """The names of ``text`` ("top|rim"), each named once; ConfigError naming ``key`` otherwise."""
+    names = text.split("|")
+    if "" in (n.strip() for n in names):
+        raise ConfigError(f"{key} = {text!r} holds an empty name: join the mesh's names with '|', e.g. \"top|rim\"")
+    if twice := sorted({n for n in names if names.count(n) > 1}):
+        raise ConfigError(f"{key} = {text!r} names {twice[0]!r} twice")
+    return names
 
 
 RIGID = {3: [("translation along x", (1, 0, 0)), ("translation along y", (0, 1, 0)),
@@ -290,7 +300,8 @@ def _probes(cfg, problem):
 
 def _membranes(cfg, mu_reference, T0, omega):
     """The :class:`Membrane` of each ``[[membrane]]``, its reference state in the reference bath."""
-    return [coating(m, m["on"], mu_reference, T0, omega, name=f"membrane.{k}")
+    return [coating(m, "|".join(boundary_names(f"membrane.{k}.on", m["on"])), mu_reference, T0, omega,
+                    name=f"membrane.{k}")
             for k, m in enumerate(cfg["membrane"], 1)]
 
 
