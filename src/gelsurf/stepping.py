@@ -55,8 +55,22 @@ def step_threads(problem, threads=None):
 
 @dataclass
 class StepControl:
-    """Step-size rules (seconds).  An easy step (``easy`` Newton iterations or fewer, see
-    :func:`_easy`) lets dt grow by ``growth``."""
+    """Step-size rules of :func:`integrate` (seconds).
+
+    Parameters
+    ----------
+    dt_initial : float
+        The first step, and the first after each restart.
+    dt_max, dt_min : float
+        The largest step; a step cut below ``dt_min`` gives up.
+    growth : float
+        An easy step (``easy`` Newton iterations or fewer, see :func:`_easy`) lets dt grow by it.
+    cut : float
+        A failed step is retried this much smaller (or at the size a time-error estimate suggests).
+    max_cuts : int
+        Failed attempts in a row before the run gives up (ConvergenceError).
+    easy : int
+    """
 
     dt_initial: float
     dt_max: float = float("inf")
@@ -144,15 +158,31 @@ def _easy(problem, iterations, control):
 
 def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
               stats=None, checkpoint=None, threads=None):
-    """Advance ``problem`` from its current time to ``t_end`` landing exactly on every time
-    in ``stops`` (output times, history breakpoints) and on every time in ``restarts``,
-    after which dt starts again from ``control.dt_initial`` (a jump in the data).
-    ``on_step(problem)`` is called after every accepted step.  ``progress`` is a stream
-    for one-line progress reports (or None).  ``checkpoint`` (a
-    :class:`gelsurf.checkpoint.Hook`) is called with the stepping state at the start and
-    after every accepted step (after ``on_step``); its ``stepping``, if not None, is such
-    a state to continue from.  ``threads``: the threads of every step (1: sequential), or None:
-    all cores from :data:`TASK_MANAGER_MIN_DOFS` unknowns on, sequential below."""
+    """Advance ``problem`` from its current time to ``t_end``; returns its :class:`RunStats`.
+
+    Parameters
+    ----------
+    problem : Steppable
+        A :class:`gelsurf.problem.GelProblem`, or anything with its ``advance(dt)``.
+    t_end : float
+    control : StepControl
+    stops : sequence of float
+        Times landed on exactly (output times, history breakpoints).
+    restarts : sequence of float
+        Times landed on after which dt starts again from ``control.dt_initial`` (a jump in the data).
+    on_step : callable, optional
+        ``on_step(problem)`` after every accepted step.
+    progress : file, optional
+        A stream for one-line progress reports.
+    stats : RunStats, optional
+        Counts to add to.
+    checkpoint : gelsurf.checkpoint.Hook, optional
+        Called with the stepping state at the start and after every accepted step (after
+        ``on_step``); its ``stepping``, if not None, is such a state to continue from.
+    threads : int, optional
+        The threads of every step (1: sequential); None: all cores from
+        :data:`TASK_MANAGER_MIN_DOFS` unknowns on, sequential below.
+    """
     saved = getattr(checkpoint, "stepping", None)
     if saved is not None:  # a resumed run: the same targets, dt and counts as when it was saved
         stats, dt, first = RunStats(**saved["stats"]), saved["dt"], saved["target"]
