@@ -361,3 +361,11 @@ def test_a_netgen_file_is_read_without_the_geometry_after_its_mesh(capsys, tmp_p
     path.write_text(cube_vol + "\nnetgen::OCCGeometry\nDBRep_DrawableShape\n\n"
                                "CASCADE Topology V1, (c) Matra-Datavision\nLocations 3\n1\n")
     assert load_mesh(path).ne == geometry.box(1e-3, 1e-3, 1e-3, maxh=1e-3).ne
+
+
+@pytest.mark.parametrize("version, binary", [(2.2, False), (4.1, True)])
+def test_a_node_beyond_any_gel_is_named(capsys, tmp_path, version, binary):
+    """1e308 is finite, but its square is not: the rigid-motion check and the forms would overflow."""
+    mesh, node = gmsh_section(tmp_path / "section.msh", version=version, binary=binary, bad=1e308)
+    run_model(capsys, tmp_path, section_model(mesh),
+              rf"mesh file \S*section\.msh: node {node} has a coordinate beyond ±1e\+30 \(1e\+308, [-0-9.e]+, 0\)$")

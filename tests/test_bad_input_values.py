@@ -91,9 +91,9 @@ def test_help_config_shows_the_temperature_range(capsys):
     (replace("T = {", 'T = { kind = "exponential", start = 298, end = 0, tau = 100 }'),
      r"temperature\.T\.end = 0\.0 is out of range"),
     (replace("T = {", "T = 1e308"), r"temperature\.T = 1e\+308 is out of range: must be in \[1, 10000\] K"),
-    (replace("G = 1e4", "G = 1e308"), r"materials\.gel\.G = 1e\+308 is out of range: must be in \(0, 1e12\] Pa"),
-    (replace("G = 1e4", "G = 0"), r"materials\.gel\.G = 0\.0 is out of range: must be in \(0, 1e12\] Pa"),
-    (replace("Gs = 1e4", "Gs = 1e308"), r"membrane\.1\.Gs = 1e\+308 is out of range: must be in \(0, 1e12\] Pa"),
+    (replace("G = 1e4", "G = 1e308"), r"materials\.gel\.G = 1e\+308 is out of range: must be in \[1, 1e12\] Pa"),
+    (replace("G = 1e4", "G = 0"), r"materials\.gel\.G = 0\.0 is out of range: must be in \[1, 1e12\] Pa"),
+    (replace("Gs = 1e4", "Gs = 1e308"), r"membrane\.1\.Gs = 1e\+308 is out of range: must be in \[1, 1e12\] Pa"),
     (replace("chi = 0.2", "chi = 1e308"), r"materials\.gel\.chi = 1e\+308 is out of range: must be in \[-10, 10\]"),
     (replace("chi_s = {", 'chi_s = { law = "tanh", chi_L = 1e308, chi_H = 0.6, T_t = 301.0, delta_T = 0.5 }'),
      r"membrane\.1\.chi_s\.chi_L = 1e\+308 is out of range: must be in \[-10, 10\]"),
@@ -132,8 +132,8 @@ def test_model_file_value_out_of_range(capsys, tmp_path, edit, pattern):
 
 @pytest.mark.parametrize("scenario, setting, pattern", [
     ("drug-release", "drug.n=1e308", r"drug\.n = 1e\+308 is out of range: must be in \[-100, 100\]"),
-    ("drug-release", "membrane.Gs=1e308", r"membrane\.Gs = 1e\+308 is out of range: must be in \(0, 1e12\] Pa"),
-    ("drug-release", "body.G=1e308", r"body\.G = 1e\+308 is out of range: must be in \(0, 1e12\] Pa"),
+    ("drug-release", "membrane.Gs=1e308", r"membrane\.Gs = 1e\+308 is out of range: must be in \[1, 1e12\] Pa"),
+    ("drug-release", "body.G=1e308", r"body\.G = 1e\+308 is out of range: must be in \[1, 1e12\] Pa"),
     ("drug-release", "membrane.chi_s={law='tanh', chi_L=1e308, chi_H=0.6, T_t=301.0, delta_T=0.5}",
      r"membrane\.chi_s\.chi_L = 1e\+308 is out of range: must be in \[-10, 10\]"),
     ("drug-release", "onoff.T_on=0", r"onoff\.T_on = 0\.0 is out of range: must be in \[1, 10000\] K"),
@@ -355,3 +355,30 @@ def test_nan_in_a_vector_is_refused_naming_its_component(capsys, tmp_path):
 ])
 def test_an_empty_or_repeated_boundary_name_is_refused_naming_the_key(capsys, tmp_path, old, new, pattern):
     one_error(capsys, run_model(tmp_path, replace(old, new)), pattern)
+
+
+def test_a_chi_law_that_is_a_table_is_refused_naming_it(capsys, tmp_path):
+    one_error(capsys, run_model(tmp_path, replace("chi_s = {", 'chi_s = { law = { a = 1 } }')),
+              r"membrane\.1\.chi_s\.law = \{a = 1\}: expected one of linear, tanh")
+
+
+def test_a_model_that_can_move_names_its_conditions(capsys, tmp_path):
+    def edit(text):  # the capsule without its two symmetries: it can slide along its axis
+        for table in ('[[bc]]\ntype = "symmetry"\non = "axis"\naxis = "r"\n\n',
+                      '[[bc]]\ntype = "symmetry"\non = "zsym"\naxis = "y"\n\n'):
+            assert table in text
+            text = text.replace(table, "")
+        return text
+    one_error(capsys, run_model(tmp_path, edit), r"can move as a rigid body \(translation along the axis \(z\)\): "
+              r"its conditions \(bc\.1 bath on 'side\|end'\) do not hold it; add \[\[bc\]\] symmetry or clamp")
+
+
+def test_a_bath_that_jumps_at_t0_is_named_when_the_first_step_fails(capsys, tmp_path):
+    """The bath of the capsule set 390 J/mol above its reference: no mesh resolves that boundary layer."""
+    def jump(text):
+        bath = 'type = "bath"                # the bath it was prepared in (mu_e omitted: the reference bath)\n'
+        assert bath in text
+        return text.replace(bath, bath + "mu_e = 298.0\n")
+    one_error(capsys, run_model(tmp_path, jump),
+              r"bc\.3\.mu_e\(0\) = 298 J/mol differs from the reference bath of the body's materials "
+              r"\(materials\.gel\), -92\.6214 J/mol: a jump at t = 0")

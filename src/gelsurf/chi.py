@@ -96,7 +96,7 @@ def chi_law_from_config(value, name="chi"):
     if not isinstance(value, dict):
         return ConstantChi(finite_number(value, name))
     law = value.get("law")
-    if law not in _LAWS:
+    if not isinstance(law, str) or law not in _LAWS:
         raise ConfigError(f"{name}.law = {toml_text(law)}: expected one of {', '.join(sorted(_LAWS))}")
     cls = _LAWS[law]
     keys = [f.name for f in fields(cls)]

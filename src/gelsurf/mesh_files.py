@@ -94,14 +94,21 @@ def _curve(mesh, offsets):
     mesh.SetDeformation(field)
 
 
+LARGEST_COORDINATE = 1e30  # in the file's unit: no gel is that large, and squares of it still fit a float
+
+
 def _finite(path, numbers, points):
     """MeshError naming the first node (its number in the file and its coordinates) of ``points``
-    (rows of coordinates, the nodes numbered ``numbers``) that has a NaN or infinite coordinate."""
-    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
-    if bad.size:
-        where = ", ".join(f"{c:.6g}" for c in points[bad[0]])
-        more = f"; {bad.size} nodes have one" if bad.size > 1 else ""
-        raise MeshError(f"mesh file {path}: node {numbers[bad[0]]} has a non-finite coordinate ({where}){more}")
+    (rows of coordinates, the nodes numbered ``numbers``) that has a NaN or infinite coordinate, or
+    one beyond :data:`LARGEST_COORDINATE`."""
+    for bad, what in ((~np.isfinite(points).all(axis=1), "a non-finite coordinate"),
+                      (np.abs(np.nan_to_num(points)).max(axis=1) > LARGEST_COORDINATE,
+                       f"a coordinate beyond ±{LARGEST_COORDINATE:g}")):
+        bad = np.flatnonzero(bad)
+        if bad.size:
+            where = ", ".join(f"{c:.6g}" for c in points[bad[0]])
+            more = f"; {bad.size} nodes have one" if bad.size > 1 else ""
+            raise MeshError(f"mesh file {path}: node {numbers[bad[0]]} has {what} ({where}){more}")
 
 
 # Netgen's .vol reader (Mesh::Load) trusts its file: a truncated section, a point number out of range

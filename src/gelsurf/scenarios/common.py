@@ -15,7 +15,8 @@ from ..membrane import Membrane
 # algebra of eq:chemeq2 or the solves overflow, or report nonsense, long before a state is
 # reached: the bounds are generous, physical ones.
 RANGES = {
-    "modulus": (dict(unit="Pa", low=0, low_open=True, high=1e12), "at most 1e12 Pa: twice diamond's shear modulus"),
+    "modulus": (dict(unit="Pa", low=1, high=1e12),
+                "from 1 Pa, softer than any gel network, to 1e12 Pa, twice diamond's shear modulus"),
     "chi": (dict(low=-10, high=10), "within +-10: real polymer-solvent pairs lie within about [-1, 3]"),
     "stretch": (dict(low=1, low_open=True, high=100),
                 "at most 100: a million times the dry volume, beyond any gel's swelling"),
@@ -120,14 +121,15 @@ def body_material(b):
                         mobility=b["mobility"])
 
 
-def coating(m, region, mu_e, T, omega, name="membrane"):
+def coating(m, region, mu_e, T, omega, name="membrane", bath_of="the body"):
     """The :class:`Membrane` of a parsed table ``m`` of :func:`membrane_fields`' keys (named
-    ``name`` in messages) on ``region``, for the body's solvent volume ``omega``.  Its reference
+    ``name`` in messages; ``bath_of`` names what sets the bath) on ``region``, for the body's solvent
+    volume ``omega``.  Its reference
     state is in equilibrium with the body's bath ``mu_e`` (docs/theory.md#reference-state-and-bath):
     without ``lambda_so`` it is computed, a given one that disagrees is refused."""
     props = dict(G=m["Gs"], chi=float(m["chi_s"](T)), omega=omega, T=T)
-    given = (f"{name}.Gs = {m['Gs']:g} Pa and {name}.chi_s = {props['chi']:g} at {T:g} K, in the body's reference "
-             f"bath mu_e = {mu_e:.6g} J/mol")
+    given = (f"{name}.Gs = {m['Gs']:g} Pa and {name}.chi_s = {props['chi']:g} at {T:g} K, in the reference bath "
+             f"of {bath_of}, mu_e = {mu_e:.6g} J/mol")
     try:
         needed = reference_stretch(mu_e, **props)
     except ConfigError as err:  # no swollen state of the membrane in that bath
@@ -139,7 +141,7 @@ def coating(m, region, mu_e, T, omega, name="membrane"):
         lambda_so = needed
     elif abs(bath_potential(lambda_so, **props) - mu_e) > 1e-6 * R_GAS * T:
         need = f"needs lambda_so = {needed:.6g}" if needed is not None else f"admits no lambda_so: {why}"
-        raise ConfigError(f"{name}.lambda_so = {lambda_so!r} is not in equilibrium with the body's reference bath "
+        raise ConfigError(f"{name}.lambda_so = {lambda_so!r} is not in equilibrium with its reference bath "
                           f"(with {given}, it {need})")
     return Membrane(region, Gs=m["Gs"], lambda_so=float(lambda_so), h=m["h"], Ds=m["Ds"], omega=omega,
                     chi_s=m["chi_s"])

@@ -23,7 +23,8 @@ import numpy as np
 from .. import parallel
 from ..boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
 from ..config import REQUIRED, Field, Schema, toml_text
-from ..errors import ConfigError
+from ..errors import ConfigError, ConvergenceError, MeshError
+from ..flory_rehner import R_GAS
 from ..history import Constant, history_from_config
 from ..mesh_files import UNITS, load_mesh
 from ..problem import GelProblem, reference_bath
@@ -242,6 +243,20 @@ def boundary_names(key, text):
     return names
 
 
+def _baths_that_jump(cfg, mu_reference):
+    """The baths whose mu_e at t = 0 differs from the reference bath by more than 1e-6 RT, as text
+    naming their keys ("" if none)."""
+    T0 = float(cfg["temperature"]["T"](0.0))
+    jumps = [f"bc.{k}.mu_e(0) = {float(bc['mu_e'](0.0)):.6g} J/mol" for k, bc in enumerate(cfg["bc"], 1)
+             if bc["type"] in ("bath", "edge_bath") and bc["mu_e"] is not None
+             and abs(float(bc["mu_e"](0.0)) - mu_reference) > 1e-6 * R_GAS * T0]
+    if not jumps:
+        return ""
+    materials = ", ".join(f"materials.{name}" for name in cfg["materials"])
+    return (f"{', '.join(jumps)} {'differs' if len(jumps) == 1 else 'differ'} from the reference bath of the "
+            f"body's materials ({materials}), {mu_reference:.6g} J/mol")
+
+
 RIGID = {3: [("translation along x", (1, 0, 0)), ("translation along y", (0, 1, 0)),
              ("translation along z", (0, 0, 1)), ("rotation about the x axis", (0, -ng.z, ng.y)),
              ("rotation about the y axis", (ng.z, 0, -ng.x)), ("rotation about the z axis", (-ng.y, ng.x, 0))],
@@ -274,7 +289,11 @@ def _free_motions(problem):
     matrix = np.concatenate([np.reshape(part, (-1, len(names))) for part in parallel.gather(np.array(columns).T, mesh)])
     if matrix.shape[0] == 0:
         return names
-    _, singular, vt = np.linalg.svd(matrix, full_matrices=True)
+    try:
+        _, singular, vt = np.linalg.svd(matrix, full_matrices=True)
+    except np.linalg.LinAlgError:
+        raise MeshError("the mesh's node coordinates make its rigid motions incomputable "
+                        "(look for nodes far from the others)") from None
     rank = int(np.sum(singular > 1e-8 * max(singular.max(), 1e-300)))
     free = vt[rank:]
     return [" + ".join(n for n, c in zip(names, vector) if abs(c) > 0.1 * abs(vector).max()) for vector in free]
@@ -300,8 +319,9 @@ def _probes(cfg, problem):
 
 def _membranes(cfg, mu_reference, T0, omega):
     """The :class:`Membrane` of each ``[[membrane]]``, its reference state in the reference bath."""
+    bath_of = "the body's materials (" + ", ".join(f"materials.{name}" for name in cfg["materials"]) + ")"
     return [coating(m, "|".join(boundary_names(f"membrane.{k}.on", m["on"])), mu_reference, T0, omega,
-                    name=f"membrane.{k}")
+                    name=f"membrane.{k}", bath_of=bath_of)
             for k, m in enumerate(cfg["membrane"], 1)]
 
 
@@ -354,8 +374,10 @@ def build(cfg, *, solver=None, native_code=False):
                          solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
                          solver=solver, native_code=native_code, **time_stepping(cfg))
     if free := _free_motions(problem):
-        raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): add symmetry or clamp "
-                          f"conditions that remove it")
+        given = ", ".join(f"bc.{k} {bc['type']} on {bc['on']!r}" for k, bc in enumerate(cfg["bc"], 1))
+        raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): "
+                          + (f"its conditions ({given}) do not hold it" if given else "it has no [[bc]] conditions")
+                          + "; add [[bc]] symmetry or clamp conditions that remove it")
     return Setup(problem, solutes, materials)
 
 
@@ -404,8 +426,14 @@ class Model(Scenario):
 
         hook, resumed = series_checkpoints(out, problem, series, [0.0], fields, fields_base, written)
         control = StepControl(dt_initial=dt0, dt_max=t["dt_max"] or float("inf"))
-        stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
-                          on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
+        try:
+            stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
+                              on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
+        except ConvergenceError as err:
+            if problem.time > 0 or not (jumps := _baths_that_jump(cfg, problem.mu_initial)):
+                raise
+            raise ConvergenceError(f"{err}; {jumps}: a jump at t = 0, which no mesh resolves; start its history "
+                                   f"at the reference bath (docs/model-file.md)") from None
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {
