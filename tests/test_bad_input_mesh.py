@@ -11,37 +11,14 @@ import re
 import gmsh
 import numpy as np
 import pytest
+from test_bad_input_values import one_error
+from test_mesh_files import ONE_TET as TET
 
 from gelsurf import geometry
-from gelsurf.cli import main
 from gelsurf.errors import MeshError
 
-# a tetrahedron (Gmsh 2.2): the region gel, the boundaries bath (z = 0) and wall
-ONE_TET = """$MeshFormat
-2.2 0 8
-$EndMeshFormat
-$PhysicalNames
-3
-2 1 "bath"
-2 2 "wall"
-3 10 "gel"
-$EndPhysicalNames
-$Nodes
-4
-1 0 0 0
-2 {x} 0 0
-3 0 1 0
-4 0 0 1
-$EndNodes
-$Elements
-5
-1 2 2 1 1 1 3 2
-2 2 2 2 2 1 2 4
-3 2 2 2 3 1 4 3
-4 2 2 2 4 2 3 4
-5 4 2 10 1 1 2 3 4
-$EndElements
-"""
+# test_mesh_files' tetrahedron (Gmsh 2.2: the region gel, the boundaries bath and wall), node 2 at x = {x}
+ONE_TET = TET.replace("\n2 1 0 0\n", "\n2 {x} 0 0\n").replace("{tet}", "1 2 3 4")
 CUBE_MODEL = '[mesh]\nfile = "{mesh}"\n[materials.{region}]\n[time]\nt_end = 1.0\n'
 # the r-z section [0, 1 mm] x [0, 1 mm] (gmsh_section), coated on its outer sides, held on its axis and base
 SECTION_MODEL = """[mesh]
@@ -71,16 +48,6 @@ on = "{bath}"
 t_end = 1.0
 """
 
-
-def one_error(capsys, argv, pattern):
-    """``gelsurf ARGV`` exits 2 with exactly one ``gelsurf: error:`` line, matching ``pattern``."""
-    code = main(argv)
-    captured = capsys.readouterr()
-    errors = [line for line in captured.err.splitlines() if line.startswith("gelsurf: error:")]
-    assert code == 2, captured.err
-    assert len(errors) == 1 and "Traceback" not in captured.err, captured.err
-    assert re.search(pattern, errors[0]), errors[0]
-    return errors[0]
 
 
 def run_model(capsys, tmp_path, text, pattern):
