@@ -160,7 +160,7 @@ def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
     proc = _gelsurf("run", "free-swelling", "--set", "body.G=-1", "--out", str(tmp_path / "bad"), ranks=3,
                     timeout=120)
     assert proc.returncode == 2
-    assert _own_lines(proc.stderr) == ["gelsurf: error: body.G = -1.0 is out of range: must be > 0 Pa"]
+    assert _own_lines(proc.stderr) == ["gelsurf: error: body.G = -1.0 is out of range: must be in [1, 1e12] Pa"]
 
 
 @pytest.mark.parametrize("solver", ["direct", "petsc-mumps"] if PETSC else ["direct"])
