@@ -12,6 +12,8 @@
 
 import platform
 import re
+import sys
+import types
 from importlib import metadata
 from pathlib import Path
 
@@ -136,3 +138,16 @@ def disk():
         return GelProblem(mesh, body, symmetry + [Bath(on, bath)], axisymmetric=axisymmetric, **options)
 
     return build
+
+
+@pytest.fixture
+def use_scenarios(monkeypatch):
+    """``use_scenarios(name=scenario, ...)``: for this test the scenario registry
+    ``gelsurf.scenarios.SCENARIOS`` holds these (stand-ins for the command line's tests)."""
+
+    def install(**scenarios):
+        module = types.ModuleType("gelsurf.scenarios")
+        module.SCENARIOS = scenarios
+        monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+
+    return install

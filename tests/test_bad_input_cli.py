@@ -61,11 +61,9 @@ class Resumable:
 
 
 @pytest.fixture
-def fake(monkeypatch):
+def fake(use_scenarios):
     scenario = Resumable()
-    module = types.ModuleType("gelsurf.scenarios")
-    module.SCENARIOS = {"fake": scenario}
-    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+    use_scenarios(fake=scenario)
     return scenario
 
 

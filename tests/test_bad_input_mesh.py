@@ -11,7 +11,7 @@ import re
 import gmsh
 import numpy as np
 import pytest
-from test_bad_input_values import one_error
+from test_bad_input_values import error_line
 from test_mesh_files import ONE_TET as TET
 
 from gelsurf import geometry
@@ -50,10 +50,11 @@ t_end = 1.0
 
 
 
-def run_model(capsys, tmp_path, text, pattern):
+def model_error(capsys, tmp_path, text):
+    """The one error line of ``gelsurf run model`` on the model file ``text`` (:func:`error_line`)."""
     (tmp_path / "model.toml").write_text(text)
-    return one_error(capsys, ["run", "model", "--config", str(tmp_path / "model.toml"),
-                              "--out", str(tmp_path / "out")], pattern)
+    argv = ["run", "model", "--config", str(tmp_path / "model.toml"), "--out", str(tmp_path / "out")]
+    return error_line(capsys, argv)
 
 
 def gmsh_section(path, *, version=4.1, binary=False, bad=None, empty=None):
@@ -116,14 +117,15 @@ def vol_lines(text, section):
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
 def test_a_node_that_is_not_finite_is_named_in_every_gmsh_format(capsys, tmp_path, version, binary, bad):
     mesh, node = gmsh_section(tmp_path / "section.msh", version=version, binary=binary, bad=bad)
-    run_model(capsys, tmp_path, section_model(mesh),
-              rf"mesh file \S*section\.msh: node {node} has a non-finite coordinate \({bad}, [-0-9.e]+, 0\)$")
+    line = model_error(capsys, tmp_path, section_model(mesh))
+    pattern = rf"mesh file \S*section\.msh: node {node} has a non-finite coordinate \({bad}, [-0-9.e]+, 0\)$"
+    assert re.search(pattern, line), line
 
 
 def test_a_node_that_is_not_finite_is_named_in_a_hand_written_3d_file(capsys, tmp_path):
     (tmp_path / "tet.msh").write_text(ONE_TET.format(x="nan"))
-    run_model(capsys, tmp_path, CUBE_MODEL.format(mesh="tet.msh", region="gel"),
-              r"mesh file \S*tet\.msh: node 2 has a non-finite coordinate \(nan, 0, 0\)$")
+    line = model_error(capsys, tmp_path, CUBE_MODEL.format(mesh="tet.msh", region="gel"))
+    assert re.search(r"mesh file \S*tet\.msh: node 2 has a non-finite coordinate \(nan, 0, 0\)$", line), line
 
 
 @pytest.mark.parametrize("word, shown", [("nan", "nan"), ("inf", "inf"), ("-inf", "-inf"), ("1e400", "inf")])
@@ -134,8 +136,9 @@ def test_a_node_that_is_not_finite_is_named_in_a_netgen_file(capsys, tmp_path, c
     text = "\n".join(lines) + "\n"
     path = tmp_path / f"box{suffix}"
     path.write_bytes(gzip.compress(text.encode()) if suffix.endswith(".gz") else text.encode())
-    run_model(capsys, tmp_path, CUBE_MODEL.format(mesh=path.name, region="default"),
-              rf"mesh file \S*box\.vol(\.gz)?: node 3 has a non-finite coordinate \({shown}, 0, 0\)$")
+    line = model_error(capsys, tmp_path, CUBE_MODEL.format(mesh=path.name, region="default"))
+    pattern = rf"mesh file \S*box\.vol(\.gz)?: node 3 has a non-finite coordinate \({shown}, 0, 0\)$"
+    assert re.search(pattern, line), line
 
 
 # --- 2. geometry that cannot be built or meshed ----------------------------------------------------
@@ -148,16 +151,19 @@ def test_a_node_that_is_not_finite_is_named_in_a_netgen_file(capsys, tmp_path, c
                                            ("crawler", "beam.width")])
 @pytest.mark.parametrize("value, shown", [("1e308", r"1e\+308"), ("1e-300", "1e-300"), ("1e30", r"1e\+30")])
 def test_a_length_out_of_its_physical_range_names_the_key(capsys, tmp_path, scenario, key, value, shown):
-    one_error(capsys, ["run", scenario, "--mesh", "coarse", "--set", f"{key}={value}", "--out", str(tmp_path / "o")],
-              rf"^gelsurf: error: {re.escape(key)} = {shown} is out of range: must be in \[1e-6, 1\] m$")
+    argv = ["run", scenario, "--mesh", "coarse", "--set", f"{key}={value}", "--out", str(tmp_path / "o")]
+    line = error_line(capsys, argv)
+    pattern = rf"^gelsurf: error: {re.escape(key)} = {shown} is out of range: must be in \[1e-6, 1\] m$"
+    assert re.search(pattern, line), line
 
 
 def test_a_mesh_too_large_to_make_names_the_dimensions(capsys, tmp_path):
     """A thin disk in 3-D: the drug-release mesh sizes follow the thickness, the elements would be billions."""
-    one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.thickness=1e-6",
-                       "--set", "model.axisymmetric=false", "--out", str(tmp_path / "o")],
-              r"cannot mesh the disk eighth of radius 0\.005 m, thickness 1e-06 m \(elements up to 5e-07 m\): "
-              r"it would need 3\.1e\+08 elements or more, over the limit of 1e\+06: make the body smaller")
+    line = error_line(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.thickness=1e-6",
+                       "--set", "model.axisymmetric=false", "--out", str(tmp_path / "o")])
+    pattern = (r"cannot mesh the disk eighth of radius 0\.005 m, thickness 1e-06 m \(elements up to 5e-07 m\): "
+               r"it would need 3\.1e\+08 elements or more, over the limit of 1e\+06: make the body smaller")
+    assert re.search(pattern, line), line
 
 
 @pytest.mark.parametrize("build, pattern", [
@@ -197,7 +203,8 @@ def test_a_builder_that_cannot_mesh_says_which_dimensions(build, pattern):
 ])
 def test_a_condition_twice_on_a_boundary_is_refused_naming_both(capsys, tmp_path, more, pattern):
     mesh, _ = gmsh_section(tmp_path / "section.msh")
-    run_model(capsys, tmp_path, section_model(mesh, more=more), pattern)
+    line = model_error(capsys, tmp_path, section_model(mesh, more=more))
+    assert re.search(pattern, line), line
 
 
 def test_symmetries_of_two_components_on_one_boundary_hold_together():
@@ -217,9 +224,10 @@ def test_symmetries_of_two_components_on_one_boundary_hold_together():
 ])
 def test_a_surface_condition_on_the_axis_is_refused_saying_why(capsys, tmp_path, membrane, bath, more, what, on):
     mesh, _ = gmsh_section(tmp_path / "section.msh")
-    run_model(capsys, tmp_path, section_model(mesh, membrane, bath, more),
-              rf"the {what} on '{re.escape(on)}' names the boundary 'axis', which lies on the symmetry axis r = 0 "
-              r"of the axisymmetric section: the axis is not a surface of the body")
+    line = model_error(capsys, tmp_path, section_model(mesh, membrane, bath, more))
+    pattern = (rf"the {what} on '{re.escape(on)}' names the boundary 'axis', which lies on the symmetry axis r = 0 "
+               r"of the axisymmetric section: the axis is not a surface of the body")
+    assert re.search(pattern, line), line
 
 
 # --- 5. truncated, garbage, folded and empty mesh files -------------------------------------------
@@ -268,14 +276,16 @@ def first_inner_node(text):
      r"\(the first on the nodes (\d+), \1\)"),
 ])
 def test_a_broken_gmsh_file_is_one_error_naming_it(capsys, tmp_path, edit, pattern):
-    run_model(capsys, tmp_path, edited_section(tmp_path, edit), pattern)
+    line = model_error(capsys, tmp_path, edited_section(tmp_path, edit))
+    assert re.search(pattern, line), line
 
 
 def test_a_gmsh_4_file_with_nodes_and_no_elements_has_no_triangles(capsys, tmp_path):
     mesh, _ = gmsh_section(tmp_path / "section.msh")
     text = mesh.read_text()
     mesh.write_text(text[:text.index("$Elements")])
-    run_model(capsys, tmp_path, section_model(mesh), r"mesh file \S*section\.msh has no triangles$")
+    line = model_error(capsys, tmp_path, section_model(mesh))
+    assert re.search(r"mesh file \S*section\.msh has no triangles$", line), line
 
 
 @pytest.mark.parametrize("version", [2.2, 4.1])
@@ -285,7 +295,8 @@ def test_an_empty_physical_group_is_named(capsys, tmp_path, version):
     mesh, _ = gmsh_section(tmp_path / "section.msh", version=version, empty="top")
     pattern = (r"Gmsh mesh \S*section\.msh: the physical group 'top' has no line segments$" if version == 4.1 else
                r"names boundary 'top', which the mesh does not have \(it has: axis, base, rim\)")
-    run_model(capsys, tmp_path, section_model(mesh, membrane="rim", bath="rim|top"), pattern)
+    line = model_error(capsys, tmp_path, section_model(mesh, membrane="rim", bath="rim|top"))
+    assert re.search(pattern, line), line
 
 
 def swapped(row):
@@ -317,7 +328,8 @@ def test_a_broken_netgen_file_is_one_error_naming_it(capsys, tmp_path, cube_vol,
         return "\n".join(lines[:k + 1] + [str(len(rows))] + rows + lines[k + 2 + count:]) + "\n"
 
     (tmp_path / "bad.vol").write_text(edit(cube_vol, section))
-    run_model(capsys, tmp_path, CUBE_MODEL.format(mesh="bad.vol", region="default"), pattern)
+    line = model_error(capsys, tmp_path, CUBE_MODEL.format(mesh="bad.vol", region="default"))
+    assert re.search(pattern, line), line
 
 
 def test_a_netgen_file_is_read_without_the_geometry_after_its_mesh(capsys, tmp_path, cube_vol):
@@ -334,5 +346,6 @@ def test_a_netgen_file_is_read_without_the_geometry_after_its_mesh(capsys, tmp_p
 def test_a_node_beyond_any_gel_is_named(capsys, tmp_path, version, binary):
     """1e308 is finite, but its square is not: the rigid-motion check and the forms would overflow."""
     mesh, node = gmsh_section(tmp_path / "section.msh", version=version, binary=binary, bad=1e308)
-    run_model(capsys, tmp_path, section_model(mesh),
-              rf"mesh file \S*section\.msh: node {node} has a coordinate beyond ±1e\+30 \(1e\+308, [-0-9.e]+, 0\)$")
+    line = model_error(capsys, tmp_path, section_model(mesh))
+    pattern = rf"mesh file \S*section\.msh: node {node} has a coordinate beyond ±1e\+30 \(1e\+308, [-0-9.e]+, 0\)$"
+    assert re.search(pattern, line), line

@@ -24,15 +24,14 @@ CAPSULE = Path(__file__).resolve().parents[1] / "examples" / "drug-capsule"
 KEYS_OF_GEOMETRY = ("geometry.", "beam.", "mesh.", "supply.radius", "probe.")  # their bounds: tests/test_geometry*
 
 
-def one_error(capsys, argv, pattern):
-    """``gelsurf ARGV`` exits 2 with exactly one ``gelsurf: error:`` line, which matches ``pattern``;
-    returns that line."""
+def error_line(capsys, argv):
+    """The one ``gelsurf: error:`` line of ``gelsurf ARGV``, which must exit 2 with no traceback and
+    report nothing complete (each test asserts what the line names)."""
     code = main(argv)
     captured = capsys.readouterr()
     errors = [line for line in captured.err.splitlines() if line.startswith("gelsurf: error:")]
     assert code == 2, captured.err
     assert len(errors) == 1 and "Traceback" not in captured.err, captured.err
-    assert re.search(pattern, errors[0]), errors[0]
     assert "complete" not in captured.out, captured.out
     return errors[0]
 
@@ -126,7 +125,8 @@ def test_help_config_shows_the_temperature_range(capsys):
     (replace("[time]", "[time]\ntolerance = 2.0"), r"time\.tolerance = 2\.0 is out of range: must be in \(0, 1\]"),
 ])
 def test_model_file_value_out_of_range(capsys, tmp_path, edit, pattern):
-    one_error(capsys, run_model(tmp_path, edit), pattern)
+    line = error_line(capsys, run_model(tmp_path, edit))
+    assert re.search(pattern, line), line
     assert not (tmp_path / "out").exists()  # refused while the configuration was read
 
 
@@ -162,8 +162,8 @@ def test_model_file_value_out_of_range(capsys, tmp_path, edit, pattern):
     ("bilayer-comparison", "body.chi=-1e308", r"body\.chi = -1e\+308 is out of range: must be in \[-10, 10\]"),
 ])
 def test_scenario_value_out_of_range(capsys, tmp_path, scenario, setting, pattern):
-    one_error(capsys, ["run", scenario, "--mesh", "coarse", "--set", setting, "--out", str(tmp_path / "out")],
-              pattern)
+    line = error_line(capsys, ["run", scenario, "--mesh", "coarse", "--set", setting, "--out", str(tmp_path / "out")])
+    assert re.search(pattern, line), line
     assert not (tmp_path / "out").exists()
 
 
@@ -225,7 +225,8 @@ def test_model_file_solute_that_overflows_fails_naming_it_and_the_time(capsys, t
     unbounded(monkeypatch, model.SCHEMA, "solute.*.n")
     pattern = (r"solute\.drug: its permeability k \(J_s delta\)\^n at the membranes is not finite in the step "
                r"to t = 43210 s \(release law eq:drugflux with k = 2e-06 m/s, n = 1e\+308")
-    one_error(capsys, run_model(tmp_path, replace("n = 10", "n = 1e308")), pattern)
+    line = error_line(capsys, run_model(tmp_path, replace("n = 10", "n = 1e308")))
+    assert re.search(pattern, line), line
     assert_failed(tmp_path / "out", pattern)
     assert not (tmp_path / "out" / "timeseries.csv").exists() and not (tmp_path / "out" / "model.png").exists()
 
@@ -235,8 +236,8 @@ def test_drug_release_that_overflows_fails_without_a_figure(capsys, tmp_path, mo
     unbounded(monkeypatch, drug_release.SCHEMA, "drug.n")
     out = tmp_path / "out"
     pattern = r"drug: its permeability k \(J_s delta\)\^n at the membranes is not finite in the step to t = \d+ s"
-    one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", "drug.n=1e308", "--out", str(out)],
-              pattern)
+    line = error_line(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", "drug.n=1e308", "--out", str(out)])
+    assert re.search(pattern, line), line
     assert_failed(out, pattern)
     assert not (out / "drug_release.png").exists()
 
@@ -256,7 +257,8 @@ def test_a_summary_that_is_not_finite_is_a_failed_run(capsys, tmp_path, monkeypa
     out = tmp_path / "out"
     pattern = (r"the run's result released_percent\.12 = nan is not a finite number \(the last converged state "
                r"was at t = 12\.5 s\): no valid result, the run failed")
-    one_error(capsys, ["run", "not-finite", "--out", str(out)], pattern)
+    line = error_line(capsys, ["run", "not-finite", "--out", str(out)])
+    assert re.search(pattern, line), line
     summary = assert_failed(out, pattern)
     assert "released_percent" not in summary
 
@@ -303,8 +305,9 @@ def test_a_solute_field_that_is_not_finite_names_the_solute(coated_cube):
 def test_values_at_the_bounds_name_the_parameter(capsys, tmp_path, setting, pattern):
     """What once read 'mu_e = -92.62 J/mol is too negative ... the gel is dry' or 'the largest
     potential is nan' (values now out of range) names, at the range's end, the key and the cause."""
-    line = one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", setting, "--out",
-                              str(tmp_path / "out")], pattern)
+    line = error_line(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", setting, "--out",
+                              str(tmp_path / "out")])
+    assert re.search(pattern, line), line
     assert "nan" not in line and "too negative" not in line
 
 
@@ -316,15 +319,17 @@ def test_values_at_the_bounds_name_the_parameter(capsys, tmp_path, setting, patt
     (replace("T = {", 'T = { kind = "linear", t = true, value = [298] }'), r"temperature\.T\.t = true must be a list"),
 ])
 def test_messages_say_toml_words(capsys, tmp_path, edit, pattern):
-    line = one_error(capsys, run_model(tmp_path, edit), pattern)
+    line = error_line(capsys, run_model(tmp_path, edit))
+    assert re.search(pattern, line), line
     assert not re.search(r"\b(True|False|None)\b", line), line
 
 
 def test_a_supply_disc_larger_than_the_layer_is_refused_before_any_run(capsys, tmp_path):
     """Checked with the configuration, so the default sweep over Ds/D runs nothing and leaves no folder."""
     out = tmp_path / "out"
-    one_error(capsys, ["run", "spreading", "--mesh", "coarse", "--set", "supply.radius=1e-4", "--out", str(out)],
-              r"supply\.radius = 0\.0001 must be smaller than half the layer, L/2 = 5e-05")
+    argv = ["run", "spreading", "--mesh", "coarse", "--set", "supply.radius=1e-4", "--out", str(out)]
+    line = error_line(capsys, argv)
+    assert re.search(r"supply\.radius = 0\.0001 must be smaller than half the layer, L/2 = 5e-05", line), line
     assert not out.exists()
 
 
@@ -333,19 +338,20 @@ def test_a_supply_disc_larger_than_the_layer_is_refused_before_any_run(capsys, t
     ("time.dt_initial=1e-300", r"time\.dt_initial = 1e-300 is below 1e-09 x time\.t_end"),
 ])
 def test_steps_that_could_not_reach_the_end_are_refused(capsys, tmp_path, setting, pattern):
-    one_error(capsys, ["run", "drug-release", "--mesh", "coarse", "--set", setting, "--out", str(tmp_path / "x")],
-              pattern)
+    argv = ["run", "drug-release", "--mesh", "coarse", "--set", setting, "--out", str(tmp_path / "x")]
+    line = error_line(capsys, argv)
+    assert re.search(pattern, line), line
 
 
 def test_a_table_given_a_value_names_its_keys(capsys, tmp_path):
-    one_error(capsys, ["run", "free-swelling", "--set", "membrane=1", "--out", str(tmp_path / "x")],
-              r"'membrane' is a table, not a key: set one of its keys \(membrane\.coated, ")
+    line = error_line(capsys, ["run", "free-swelling", "--set", "membrane=1", "--out", str(tmp_path / "x")])
+    assert re.search(r"'membrane' is a table, not a key: set one of its keys \(membrane\.coated, ", line), line
 
 
 def test_nan_in_a_vector_is_refused_naming_its_component(capsys, tmp_path):
-    one_error(capsys, ["run", "model", "--config", str(capsule(tmp_path, lambda text: text + (
-        '\n[[bc]]\ntype = "traction"\non = "side"\ntraction = [nan, 0.0, 0.0]\n'))), "--out", str(tmp_path / "x")],
-        r"bc\.4\.traction\[0\] = nan is not a number")
+    line = error_line(capsys, ["run", "model", "--config", str(capsule(tmp_path, lambda text: text + (
+        '\n[[bc]]\ntype = "traction"\non = "side"\ntraction = [nan, 0.0, 0.0]\n'))), "--out", str(tmp_path / "x")])
+    assert re.search(r"bc\.4\.traction\[0\] = nan is not a number", line), line
 
 
 @pytest.mark.parametrize("old, new, pattern", [
@@ -354,12 +360,13 @@ def test_nan_in_a_vector_is_refused_naming_its_component(capsys, tmp_path):
     ('on = "zsym"', 'on = "zsym|zsym"', r"bc\.2\.on = 'zsym\|zsym' names 'zsym' twice"),
 ])
 def test_an_empty_or_repeated_boundary_name_is_refused_naming_the_key(capsys, tmp_path, old, new, pattern):
-    one_error(capsys, run_model(tmp_path, replace(old, new)), pattern)
+    line = error_line(capsys, run_model(tmp_path, replace(old, new)))
+    assert re.search(pattern, line), line
 
 
 def test_a_chi_law_that_is_a_table_is_refused_naming_it(capsys, tmp_path):
-    one_error(capsys, run_model(tmp_path, replace("chi_s = {", 'chi_s = { law = { a = 1 } }')),
-              r"membrane\.1\.chi_s\.law = \{a = 1\}: expected one of linear, tanh")
+    line = error_line(capsys, run_model(tmp_path, replace("chi_s = {", 'chi_s = { law = { a = 1 } }')))
+    assert re.search(r"membrane\.1\.chi_s\.law = \{a = 1\}: expected one of linear, tanh", line), line
 
 
 def test_a_model_that_can_move_names_its_conditions(capsys, tmp_path):
@@ -369,8 +376,10 @@ def test_a_model_that_can_move_names_its_conditions(capsys, tmp_path):
             assert table in text
             text = text.replace(table, "")
         return text
-    one_error(capsys, run_model(tmp_path, edit), r"can move as a rigid body \(translation along the axis \(z\)\): "
-              r"its conditions \(bc\.1 bath on 'side\|end'\) do not hold it; add \[\[bc\]\] symmetry or clamp")
+    line = error_line(capsys, run_model(tmp_path, edit))
+    pattern = (r"can move as a rigid body \(translation along the axis \(z\)\): "
+               r"its conditions \(bc\.1 bath on 'side\|end'\) do not hold it; add \[\[bc\]\] symmetry or clamp")
+    assert re.search(pattern, line), line
 
 
 def test_a_bath_that_jumps_at_t0_is_named_when_the_first_step_fails(capsys, tmp_path):
@@ -379,6 +388,7 @@ def test_a_bath_that_jumps_at_t0_is_named_when_the_first_step_fails(capsys, tmp_
         bath = 'type = "bath"                # the bath it was prepared in (mu_e omitted: the reference bath)\n'
         assert bath in text
         return text.replace(bath, bath + "mu_e = 298.0\n")
-    one_error(capsys, run_model(tmp_path, jump),
-              r"bc\.3\.mu_e\(0\) = 298 J/mol differs from the reference bath of the body's materials "
-              r"\(materials\.gel\), -92\.6214 J/mol: a jump at t = 0")
+    line = error_line(capsys, run_model(tmp_path, jump))
+    pattern = (r"bc\.3\.mu_e\(0\) = 298 J/mol differs from the reference bath of the body's materials "
+               r"\(materials\.gel\), -92\.6214 J/mol: a jump at t = 0")
+    assert re.search(pattern, line), line

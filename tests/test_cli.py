@@ -5,7 +5,6 @@ import os
 import re
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -130,11 +129,9 @@ class FakeScenario:
 
 
 @pytest.fixture
-def fake(monkeypatch):
+def fake(use_scenarios):
     scenario = FakeScenario()
-    module = types.ModuleType("gelsurf.scenarios")
-    module.SCENARIOS = {"fake": scenario}
-    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+    use_scenarios(fake=scenario)
     return scenario
 
 
@@ -275,11 +272,9 @@ def test_sweep_runs_each_value_into_its_own_result(fake, tmp_path, capsys):
     assert str(out / "body.G=2.5") in stdout and "sweep over body.G complete (2 runs)" in stdout
 
 
-def test_sweep_splits_strings_booleans_and_arrays(monkeypatch, tmp_path):
+def test_sweep_splits_strings_booleans_and_arrays(use_scenarios, tmp_path):
     scenario = ShapeScenario()
-    module = types.ModuleType("gelsurf.scenarios")
-    module.SCENARIOS = {"fake": scenario}
-    monkeypatch.setitem(sys.modules, "gelsurf.scenarios", module)
+    use_scenarios(fake=scenario)
     cases = [
         ("geometry.shape='a,b',\"c/d\",disk", ["a,b", "c/d", "disk"],
          ["geometry.shape=a,b", "geometry.shape=c_d", "geometry.shape=disk"]),

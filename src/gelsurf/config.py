@@ -40,6 +40,12 @@ REQUIRED = _Required()
 _EXPECTED = {float: "a number", int: "an integer", str: "a string", bool: "true or false"}
 
 
+def _toml_key(key) -> str:
+    """A table's key as TOML writes it: bare if it is letters, digits, ``_`` and ``-``, else quoted."""
+    text = str(key)
+    return text if text.replace("_", "").replace("-", "").isalnum() else repr(text)
+
+
 def toml_text(value: Any) -> str:
     """A configuration value as a message shows it, in TOML's words: ``true``, ``false``,
     ``[1, true]``, ``{kind = "linear"}``, ``nan``; a value not given (None) is "not given"."""
@@ -50,8 +56,7 @@ def toml_text(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_text(v) for v in value) + "]"
     if isinstance(value, dict):
-        bare = lambda k: str(k) if str(k).replace("_", "").replace("-", "").isalnum() else repr(str(k))  # noqa: E731
-        return "{" + ", ".join(f"{bare(k)} = {toml_text(v)}" for k, v in value.items()) + "}"
+        return "{" + ", ".join(f"{_toml_key(k)} = {toml_text(v)}" for k, v in value.items()) + "}"
     if isinstance(value, (datetime.date, datetime.time)):  # datetime.datetime is a date
         return value.isoformat()
     return repr(value)

@@ -131,6 +131,9 @@ class FieldLayout:
         The index of ``xi = Omega c`` (compressible bodies only).
     bath_dofs : numpy.ndarray of bool
         The DOFs whose potential a bath prescribes.
+    bath_weights : numpy.ndarray
+        The potential fields = 1 at the bath DOFs: the residual there, weighted so, is the
+        solvent taken up through the baths.
     """
 
     def __init__(self, mesh, bcs, membranes, *, order, compressible):
@@ -171,6 +174,12 @@ class FieldLayout:
         for bc in self.bcs:
             if isinstance(bc, BATHS):
                 self.bath_dofs |= self.dofs_on(self.potential_of(bc), region(mesh, bc))
+        one = ng.GridFunction(self.space)
+        one.components[POTENTIAL].Set(1.0)
+        for m, (_, s) in zip(self.membranes, self.surface):
+            if s is not None:
+                one.components[s].Set(1.0, ng.BND, definedon=mesh.Boundaries(m.region))
+        self.bath_weights = one.vec.FV().NumPy()[self.bath_dofs].copy()
 
     def initial_state(self, gf, mu_hat, xi=None):
         """Set ``gf`` to the uniform initial state: u = 0 (or a clamp's value), the scaled potential

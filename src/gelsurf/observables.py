@@ -156,16 +156,9 @@ class StateFields:
         bath = self.layout.bath_dofs
         if self.mesh.comm.size == 1 and not bath.any():
             return 0.0
-        if not hasattr(self, "_bath_ones"):  # the potential fields = 1 at the bath DOFs
-            one = ng.GridFunction(self.space)
-            one.components[POTENTIAL].Set(1.0)
-            for m, (_, s) in zip(self.membranes, self.layout.surface):
-                if s is not None:
-                    one.components[s].Set(1.0, ng.BND, definedon=self.mesh.Boundaries(m.region))
-            self._bath_ones = one.vec.FV().NumPy()[bath].copy()
         r = self.state.vec.CreateVector()
         self.form.Apply(self.state.vec, r)
-        inflow = -float(np.dot(r.FV().NumPy()[bath], self._bath_ones)) / self.mu_scale
+        inflow = -float(np.dot(r.FV().NumPy()[bath], self.layout.bath_weights)) / self.mu_scale
         return parallel.total(inflow, self.mesh)
 
     def flux_rate(self):
