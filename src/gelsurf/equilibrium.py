@@ -63,6 +63,22 @@ def _check_inputs(mu_e, G, chi, lambda_o, omega, T):
             raise ConfigError(f"free swelling: {name} = {v} must be {need}")
 
 
+def _bisect(residual, a, b, fa, fb):
+    """The roots of ``residual`` in the brackets ``[a, b]`` (arrays; its values ``fa``, ``fb``
+    there differ in sign) to the last bit: bisected until ``a`` and ``b`` are neighbouring
+    floats, then the end where ``|residual|`` is smaller."""
+    while True:
+        m = 0.5 * (a + b)
+        inside = (a < m) & (m < b)
+        if not inside.any():
+            return np.where(np.abs(fa) <= np.abs(fb), a, b)
+        fm = residual(m)
+        right = inside & (np.sign(fm) == np.sign(fa))  # the sign changes in [m, b]
+        left = inside & ~right
+        a, fa = np.where(right, m, a), np.where(right, fm, fa)
+        b, fb = np.where(left, m, b), np.where(left, fm, fb)
+
+
 def _xi_roots(mu_e, G, chi, omega, T):
     """All roots ``xi`` of `eq:chemeq2` with ``s`` in (1, S_MAX], ascending."""
     rt = R_GAS * T
@@ -91,16 +107,13 @@ def _xi_roots(mu_e, G, chi, omega, T):
     def residual(x):
         return _potential_of_xi(x, G, chi, omega, T) - mu_e
 
-    from scipy.optimize import brentq  # imported when needed: it takes 0.5 s, and most runs never get here
-
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # a number too large: the message says so
         f = residual(xi)
     if not np.all(np.isfinite(f)):
         raise ConfigError(f"free swelling: eq:chemeq2 is not finite for G = {G:g} Pa, chi = {chi:g}, "
                           f"Omega = {omega:g} m^3/mol, T = {T:g} K, mu_e = {mu_e:.6g} J/mol (a number too large)")
-    roots = list(xi[f == 0])
-    for i in np.nonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)[0]:
-        roots.append(brentq(residual, xi[i], xi[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps))
+    brackets = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
+    roots = [*xi[f == 0], *_bisect(residual, xi[brackets], xi[brackets + 1], f[brackets], f[brackets + 1])]
     if not roots:
         raise ConfigError(
             f"free swelling: no equilibrium for mu_e = {mu_e} J/mol (G = {G} Pa, chi = {chi}, "
