@@ -16,6 +16,12 @@ from . import parallel
 _ELEMENT_TYPES = {1: (ng.ET.SEGM,), 2: (ng.ET.TRIG, ng.ET.QUAD), 3: (ng.ET.TET, ng.ET.PRISM, ng.ET.HEX)}
 
 
+def _values(cf, points):
+    """``cf`` at ``points`` (flat), through its compiled form: the same numbers, bit for bit (each
+    shared subexpression, e.g. F on a membrane, evaluated once), several times faster."""
+    return np.asarray(cf.Compile()(points)).ravel()
+
+
 def _worst(*arrays):
     """(index, finite): the first index where an array is not finite, else where their
     minimum is smallest."""
@@ -44,7 +50,7 @@ class PointSampler:
         if self._volume is None:
             rules = {et: ng.IntegrationRule(et, 4) for et in _ELEMENT_TYPES[self.mesh.dim]}
             self._volume = self.mesh.MapToAllElements(rules, ng.VOL)
-        return np.asarray(cf(self._volume)).ravel()
+        return _values(cf, self._volume)
 
     def at_element_nodes(self, cf):
         """Values of ``cf`` at every element's vertices and the midpoints between any two of
@@ -60,7 +66,7 @@ class PointSampler:
                 nodes = centroid + (1 - 1e-9) * (np.vstack([vertices, pairs]) - centroid)
                 rules[et] = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
             self._nodes = self.mesh.MapToAllElements(rules, ng.VOL)
-        return np.asarray(cf(self._nodes)).ravel()
+        return _values(cf, self._nodes)
 
     def at_surface_points(self, cf):
         """``cf`` at the quadrature points of the boundary elements of :attr:`surface`."""
@@ -70,7 +76,7 @@ class PointSampler:
             on_s = self.mesh.BoundaryCF({self.surface: 1.0}, default=0.0)
             self._boundary = (pts, np.asarray(on_s(pts)).ravel() > 0.5)
         pts, mask = self._boundary
-        return np.asarray(cf(pts)).ravel()[mask]
+        return _values(cf, pts)[mask]
 
     def describe(self, k, surface=False):
         """'at (x, y, z) = (...) m (reference), region ...': where point ``k`` of
