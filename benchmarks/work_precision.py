@@ -1,15 +1,20 @@
-"""Work-precision on the open peer's gel cube (docs/theory.md#work-precision): wall time against error,
-gelsurf and the peer side by side, in one run on one machine.
+"""Work-precision on the open peers' gel cube (docs/theory.md#work-precision): time against error,
+gelsurf and the two peers side by side, in one run on one machine.
 
     PEER_REPO=<git dir of SolidMechanicsCoupledTheories/example_codes> \\
-        python benchmarks/work_precision.py [--peer N:DT ...] [--gelsurf boxes=N,dt=S[,KEY=VALUE...] ...]
+    FENICSX_REPO=<git dir of SolidMechanicsCoupledTheories/FEniCSx_codes> \\
+        python benchmarks/work_precision.py [--peer N:DT ...] [--fenicsx-peer N:DT[:CELL] ...]
+                                            [--gelsurf boxes=N,dt=S[,KEY=VALUE...] ...]
                                             [--reference BOXES:ORDER ...] [--reference-dt S]
                                             [--reference-grid DT0:GROWTH] [--space-from JSON]
                                             [--reference-from JSON] [--out docs/work_precision.json]
 
-Both codes solve the same equations: the peer's (GEL2_3d_swell.py, legacy FEniCS, run
-unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh) and gelsurf's
-``benchmarks/gel2_cube.py --peer-model`` (gelsurf.compressible, mobility c D/RT C^-1).
+The three codes solve the same equations: the legacy-FEniCS peer's (GEL2_3d_swell.py, run
+unchanged but for diagnostics by ../shared/peers/run_peer_gel2.sh; tetrahedra), the FEniCSx
+peer's (GEL02_3d_swell.ipynb, the same authors' port, run by
+../shared/peers/run_peer_fenicsx_gel02.sh; hexahedra as published, CELL=tetrahedron on request)
+and gelsurf's ``benchmarks/gel2_cube.py --peer-model`` (gelsurf.compressible, mobility c D/RT C^-1).
+``--peer`` or ``--fenicsx-peer`` without runs leaves that peer out (and its repository unneeded).
 The error of a run is the largest relative error of V/L^3 and of the corner stretch over
 t = 0.5, 1, ..., 3 h (a peer run whose grid misses a time is compared at the times it
 has), against a reference: gelsurf's sdirk2 on the next-to-last of a sequence of ever more
@@ -18,14 +23,29 @@ sequence's distances at a fixed step, its time error from a run on twice its ste
 :func:`reference_solution`), and the bound must be at least 10 times below the smallest
 error it judges (``reference_ok``).  ``--space-from`` takes the sequence's histories, and
 ``--reference-from`` the whole reference, from an earlier output (they are gelsurf's
-converged solution, not timings).  Every run is a separate process,
-timed whole (start-up and meshing included); the peer's FEniCS forms are compiled once
-beforehand by a small run (its cache), which is not counted, and so are gelsurf's native forms
-where a gelsurf run asks for them (kept by ccache where it is installed, ``apt-get install ccache``;
-without it every native run compiles its forms, about 25 s).
+converged solution, not timings).  Every run is a separate process, timed two ways: whole
+(``wall_s``: start-up, meshing and form compilation included) and its time-stepping loop alone
+(``loop_s``, first step to last: the peers' ``loop_wall_s`` of their SUMMARY line, gelsurf's
+``wall_time_s``, which excludes its ``setup_s``).  The peers' forms (FFC, FFCx) are compiled
+once beforehand by a small run of each (their caches), which is not counted, and so are
+gelsurf's native forms where a gelsurf run asks for them (kept by ccache where it is installed,
+``apt-get install ccache``; without it every native run compiles its forms, about 25 s).
 
-Writes the JSON (reference: times_h, volume_ratio, corner_stretch, how, error estimates;
-runs: code, settings, command, wall_s, max_rel_error) and a log-log PNG beside it.
+The JSON:
+
+- ``reference``: times_h, volume_ratio, corner_stretch, how, mesh_error, time_error,
+  error_bound, distances, runs, time_runs, command (:func:`reference_solution`);
+- ``runs``: one a run, each with ``code`` ("peer": the legacy-FEniCS peer, "fenicsx-peer",
+  "gelsurf"), ``settings`` (the peers': boxes, dt_s, steps, newton_iterations, and the FEniCSx
+  peer's cell; gelsurf's: its options, dofs, steps, newton_iterations), ``command``, ``wall_s``,
+  ``loop_s``, ``max_rel_error``, ``history``;
+- ``speedups``: at each peer's published run present in the race (legacy 10^3, FEniCSx 5^3
+  hexahedra, both 200 s steps), the fastest gelsurf run (least ``wall_s``) whose error is at
+  most that run's, and the ratios peer/gelsurf of ``wall_s`` and of ``loop_s``
+  (:func:`speedups`; gelsurf fields null where no gelsurf run is as accurate);
+- ``reference_ok``, ``started``, ``machine``, ``command``.
+
+Beside it a PNG: error against ``wall_s`` and against ``loop_s``, log-log.
 """
 
 from __future__ import annotations
@@ -45,7 +65,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-PEER_SCRIPT = ROOT.parent / "shared" / "peers" / "run_peer_gel2.sh"
+PEERS = {"peer": "run_peer_gel2.sh", "fenicsx-peer": "run_peer_fenicsx_gel02.sh"}  # in ../shared/peers
+PUBLISHED = {"peer": {"boxes": 10, "dt_s": 200.0}, "fenicsx-peer": {"boxes": 5, "dt_s": 200.0, "cell": "hexahedron"}}
 TIMES_H = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0)
 DIAG = re.compile(r"^DIAG t=([\d.]+) .*?stretch_corner=([\d.]+) vol_ratio=([\d.]+)", re.M)
 
@@ -80,28 +101,42 @@ def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tole
                 "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]
     command[command.index("--out") + 1] = f"work_precision_gelsurf_{boxes}_{dt:g}.json"
-    record = {"code": "gelsurf", "settings": settings, "command": command, "wall_s": wall}
+    record = {"code": "gelsurf", "settings": settings, "command": command, "wall_s": wall,
+              "loop_s": result["wall_time_s"]}
     return record, result["history"]
 
 
-def run_peer(boxes, dt, peer_repo):
-    """(record, history) of one peer run through run_peer_gel2.sh, timed as a whole process."""
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, PEER_REPO=str(peer_repo), DT=f"{dt:g}", WRITE_XDMF="0", WORKDIR=tmp)
-        start = time.perf_counter()
-        subprocess.run(["bash", str(PEER_SCRIPT), str(boxes)], env=env, check=True, capture_output=True, text=True)
-        wall = time.perf_counter() - start
-        log = (Path(tmp) / "run.log").read_text()
+def peer_log(log):
+    """(history at the report times, SUMMARY fields as strings, steps) of a peer runner's run.log:
+    its DIAG lines (one a converged step) and its SUMMARY line."""
     rows = [(float(t), float(s), float(v)) for t, s, v in DIAG.findall(log)]
     t = np.array([r[0] for r in rows])
     keep = [(h, i) for h in TIMES_H for i in np.flatnonzero(np.abs(t - 3600 * h) < 1e-6)[:1]]
     history = {"times_h": [h for h, _ in keep], "volume_ratio": [rows[i][2] for _, i in keep],
                "corner_stretch": [rows[i][1] for _, i in keep]}
-    settings = {"boxes": boxes, "dt_s": dt, "steps": len(rows),
-                "newton_iterations": int(re.search(r"newton_total=(\d+)", log).group(1))}
-    command = ["env", "PEER_REPO=<git dir>", f"DT={dt:g}", "WRITE_XDMF=0", "bash", "../shared/peers/run_peer_gel2.sh",
-               str(boxes)]
-    return {"code": "peer", "settings": settings, "command": command, "wall_s": wall}, history
+    summary = dict(item.split("=", 1) for item in re.search(r"^SUMMARY (.*)$", log, re.M).group(1).split())
+    return history, summary, len(rows)
+
+
+def run_peer(code, boxes, dt, repo, cell="hexahedron"):
+    """(record, history) of one run of the peer ``code`` (a key of PEERS) through its runner, timed as a
+    whole process; ``cell`` is the FEniCSx peer's.  A run that stops before 3 h (its Newton failed) is an error."""
+    extra = {"WRITE_XDMF": "0"} if code == "peer" else {"CELL": cell, "WRITE": "0"}
+    script = Path("..") / "shared" / "peers" / PEERS[code]
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, PEER_REPO=str(repo), DT=f"{dt:g}", WORKDIR=tmp, **extra)
+        start = time.perf_counter()
+        subprocess.run(["bash", str(ROOT / script), str(boxes)], env=env, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        history, summary, steps = peer_log((Path(tmp) / "run.log").read_text())
+    if float(summary["final_t"]) < 3600 * TIMES_H[-1] - 1e-6:
+        raise SystemExit(f"work_precision.py: {code} {boxes}^3 dt {dt:g} s stopped at t = {summary['final_t']} s")
+    settings = {"boxes": boxes, "dt_s": dt, **({"cell": summary["cell"]} if code != "peer" else {}), "steps": steps,
+                "newton_iterations": int(summary["newton_total"])}
+    command = ["env", "PEER_REPO=<git dir>", f"DT={dt:g}", *(f"{k}={v}" for k, v in extra.items()), "bash",
+               str(script), str(boxes)]
+    return {"code": code, "settings": settings, "command": command, "wall_s": wall,
+            "loop_s": float(summary["loop_wall_s"])}, history
 
 
 def max_rel_error(history, reference):
@@ -148,41 +183,67 @@ def reference_solution(meshes, dt, grid, space_runs=None):
             "command": fine_record["command"]}
 
 
+def speedups(runs):
+    """At each peer's published run among ``runs`` (PUBLISHED), the fastest gelsurf run (least wall_s)
+    whose error is at most the peer run's, and the ratios peer/gelsurf of wall_s and loop_s
+    (gelsurf and the ratios null where no gelsurf run is as accurate)."""
+    def brief(run):
+        return {k: run[k] for k in ("code", "settings", "max_rel_error", "wall_s", "loop_s")}
+
+    out = []
+    for code, published in PUBLISHED.items():
+        for peer in (r for r in runs if r["code"] == code
+                     and all(r["settings"].get(k) == v for k, v in published.items())):
+            rivals = [r for r in runs if r["code"] == "gelsurf" and r["max_rel_error"] <= peer["max_rel_error"]]
+            best = min(rivals, key=lambda r: r["wall_s"], default=None)
+            ratios = {f"{key[:-2]}_ratio": peer[key] / best[key] if best else None for key in ("wall_s", "loop_s")}
+            out.append({"peer": brief(peer), "gelsurf": brief(best) if best else None, **ratios})
+    return out
+
+
+def _label(settings):
+    """A run's settings, short: boxes, order or cell, step (growth), scheme, native."""
+    s = settings
+    label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + (
+        f" {s['cell'][:3]}" if "cell" in s else "") + f", {s['dt_s']:g} s"
+    return label + (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
+        f", {s['scheme']}" if "scheme" in s else "") + (", native" if s.get("native_code") else "")
+
+
 def plot(result, path):
-    """Error against wall time, log-log: every run a marker, each code's best error so far as a
-    line (its work-precision front).  An error below the reference's bound is not resolved:
-    drawn at the bound, as a downward triangle."""
+    """Error against wall time and against loop time, log-log: every run a marker, each code's best
+    error so far as a line (its work-precision front).  An error below the reference's bound is not
+    resolved: drawn at the bound, as a downward triangle."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     bound = result["reference"]["error_bound"]
-    fig, ax = plt.subplots(figsize=(7.4, 5.0))
-    for code, marker, color in (("peer", "s", "C0"), ("gelsurf", "o", "C1")):
-        runs = sorted((r for r in result["runs"] if r["code"] == code), key=lambda r: r["wall_s"])
-        if not runs:
-            continue
-        walls = [r["wall_s"] for r in runs]
-        errors = [max(r["max_rel_error"], bound) for r in runs]
-        front = np.minimum.accumulate(errors)
-        ax.step(walls, front, where="post", color=color, alpha=0.6, label=f"{code}: best error so far")
-        for k, (r, wall, error) in enumerate(zip(runs, walls, errors)):
-            ax.plot(wall, error, "v" if r["max_rel_error"] < bound else marker, color=color, ms=6)
-            s = r["settings"]
-            label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + f", {s['dt_s']:g} s"
-            label += (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
-                f", {s['scheme']}" if "scheme" in s else "") + (", native" if s.get("native_code") else "")
-            ax.annotate(label, (wall, error), fontsize=6, xytext=(4, 2 - 8 * (k % 3)), textcoords="offset points",
-                        color=color)
-    ax.axhline(bound, color="gray", ls=":", label="reference's error bound")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("wall time (s), each run its own process")
-    ax.set_ylabel("largest relative error of V/L³, corner stretch (0.5–3 h)")
-    ax.set_title("gel cube of the peer (GEL2_3d_swell.py), its equations: work–precision")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(13.0, 5.2), sharey=True)
+    codes = (("peer", "legacy-FEniCS peer", "s", "C0"), ("fenicsx-peer", "FEniCSx peer", "D", "C2"),
+             ("gelsurf", "gelsurf", "o", "C1"))
+    for ax, key, what in zip(axes, ("wall_s", "loop_s"), ("whole process", "time-stepping loop alone")):
+        for code, name, marker, color in codes:
+            runs = sorted((r for r in result["runs"] if r["code"] == code), key=lambda r: r[key])
+            if not runs:
+                continue
+            times = [r[key] for r in runs]
+            errors = [max(r["max_rel_error"], bound) for r in runs]
+            ax.step(times, np.minimum.accumulate(errors), where="post", color=color, alpha=0.6,
+                    label=f"{name}: best error so far")
+            for k, (r, x, error) in enumerate(zip(runs, times, errors)):
+                ax.plot(x, error, "v" if r["max_rel_error"] < bound else marker, color=color, ms=6)
+                ax.annotate(_label(r["settings"]), (x, error), fontsize=6, xytext=(4, 2 - 8 * (k % 3)),
+                            textcoords="offset points", color=color)
+        ax.axhline(bound, color="gray", ls=":", label="reference's error bound")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"{key} (s): {what}, each run its own process")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("largest relative error of V/L³, corner stretch (0.5–3 h)")
+    fig.suptitle("gel cube of the peers (GEL2_3d_swell.py, GEL02_3d_swell.ipynb), their equations: work–precision")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
 
@@ -226,7 +287,9 @@ def _gelsurf_spec(text):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--peer", nargs="*", default=["3:200", "5:200", "8:200", "10:200", "5:100"],
-                        help="peer runs N:DT")
+                        help="legacy-FEniCS peer runs N:DT")
+    parser.add_argument("--fenicsx-peer", nargs="*", default=["5:200"],
+                        help="FEniCSx peer runs N:DT[:CELL] (CELL hexahedron, as published, or tetrahedron)")
     parser.add_argument("--gelsurf", nargs="*", default=["boxes=2,dt=100,growth=1.05,order=3,newton_tolerance=1e-5",
                                                          "boxes=3,dt=100,growth=1.05,order=3,newton_tolerance=1e-5"],
                         help="gelsurf runs, each boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P]"
@@ -240,12 +303,21 @@ def main(argv=None):
                         help="take the space sequence's histories from this earlier output instead of running them")
     parser.add_argument("--reference-from", type=Path,
                         help="take the whole reference of this earlier output instead of computing it")
-    parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"), help="git dir of the peer's repository")
+    parser.add_argument("--peer-repo", default=os.environ.get("PEER_REPO"),
+                        help="git dir of the legacy peer's repository (SolidMechanicsCoupledTheories/example_codes)")
+    parser.add_argument("--fenicsx-repo", default=os.environ.get("FENICSX_REPO"),
+                        help="git dir of the FEniCSx peer's repository (SolidMechanicsCoupledTheories/FEniCSx_codes)")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "work_precision.json")
     args = parser.parse_args(argv)
     if args.peer and not args.peer_repo:
         parser.error("the peer runs need --peer-repo or PEER_REPO "
                      "(the fetched SolidMechanicsCoupledTheories/example_codes)")
+    if args.fenicsx_peer and not args.fenicsx_repo:
+        parser.error("the FEniCSx peer runs need --fenicsx-repo or FENICSX_REPO "
+                     "(the fetched SolidMechanicsCoupledTheories/FEniCSx_codes)")
+    if any(text.count(":") > 1 and text.rsplit(":", 1)[1] not in ("hexahedron", "tetrahedron")
+           for text in args.fenicsx_peer):
+        parser.error(f"--fenicsx-peer {' '.join(args.fenicsx_peer)}: CELL is hexahedron or tetrahedron")
     started = time.strftime("%Y-%m-%d %H:%M")
     if args.reference_from:
         reference = json.loads(args.reference_from.read_text())["reference"]
@@ -258,22 +330,26 @@ def main(argv=None):
         reference = reference_solution(meshes, args.reference_dt, grid, space_runs)
     print(f"reference error bound {reference['error_bound']:.3g}", file=sys.stderr, flush=True)
     runs = []
-    if args.peer:  # FEniCS compiles its forms on first use: warm its cache, uncounted
-        run_peer(2, 3600.0, args.peer_repo)
+    fenicsx = [(*spec, "hexahedron")[:3] for spec in _specs(args.fenicsx_peer, (int, float, str))]
+    if args.peer:  # FEniCS and FEniCSx compile their forms on first use: warm their caches, uncounted
+        run_peer("peer", 2, 3600.0, args.peer_repo)
+    for cell in sorted({cell for _, _, cell in fenicsx}):
+        run_peer("fenicsx-peer", 2, 3600.0, args.fenicsx_repo, cell)
     if any(_gelsurf_spec(text).get("native") for text in args.gelsurf):  # the same for gelsurf's native code,
         run_gelsurf(1, 3600.0, scheme="euler", native=True)  # kept by ccache where it is installed
-    for boxes, dt in _specs(args.peer, (int, float)):
-        record, history = run_peer(boxes, dt, args.peer_repo)
+    peers = [("peer", n, dt, args.peer_repo) for n, dt in _specs(args.peer, (int, float))]
+    for code, boxes, dt, *rest in peers + [("fenicsx-peer", n, dt, args.fenicsx_repo, c) for n, dt, c in fenicsx]:
+        record, history = run_peer(code, boxes, dt, *rest)
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
-        print(f"peer {boxes}^3 dt {dt:g}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
-              file=sys.stderr, flush=True)
+        print(f"{code} {boxes}^3 dt {dt:g}: {record['wall_s']:.1f} s (loop {record['loop_s']:.1f} s), "
+              f"error {runs[-1]['max_rel_error']:.3g}", file=sys.stderr, flush=True)
     for text in args.gelsurf:
         record, history = run_gelsurf(**_gelsurf_spec(text))
         runs.append({**record, "max_rel_error": max_rel_error(history, reference), "history": history})
-        print(f"gelsurf {text}: {record['wall_s']:.1f} s, error {runs[-1]['max_rel_error']:.3g}",
-              file=sys.stderr, flush=True)
+        print(f"gelsurf {text}: {record['wall_s']:.1f} s (loop {record['loop_s']:.1f} s), "
+              f"error {runs[-1]['max_rel_error']:.3g}", file=sys.stderr, flush=True)
     judged = min(r["max_rel_error"] for r in runs) if runs else float("nan")
-    result = {"reference": reference, "runs": runs, "started": started,
+    result = {"reference": reference, "runs": runs, "speedups": speedups(runs), "started": started,
               "reference_ok": reference["error_bound"] <= 0.1 * judged,
               "machine": f"{platform.machine()} {os.cpu_count()} cores, Python {platform.python_version()}",
               "command": ["python", "benchmarks/work_precision.py",
@@ -282,7 +358,8 @@ def main(argv=None):
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     if runs:
         plot(result, args.out.with_suffix(".png"))
-    print(json.dumps([{k: r[k] for k in ("code", "settings", "wall_s", "max_rel_error")} for r in runs], indent=1))
+    print(json.dumps({"runs": [{k: r[k] for k in ("code", "settings", "wall_s", "loop_s", "max_rel_error")}
+                               for r in runs], "speedups": result["speedups"]}, indent=1))
     return 0
 
 
