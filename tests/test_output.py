@@ -160,3 +160,24 @@ def test_partial_status_records_the_last_converged_time_and_can_be_resumed(tmp_p
     assert summary(tmp_path)["value"] == 3
     with pytest.raises(GelsurfError, match="holds a complete result: nothing to resume"):
         ResultDir(tmp_path, resume=True)
+
+
+def test_only_the_refreshes_of_a_running_summary_skip_fsync_and_an_empty_summary_can_be_resumed(tmp_path,
+                                                                                               monkeypatch):
+    """The summary that opens and the one that ends a run are on the disk before their rename; the
+    refresh after each step is not (docs/reliability.md#signals).  A summary left empty (a crash of
+    the machine on a file system that does not write a renamed file's data first) does not keep
+    ``--resume`` out."""
+    synced = []
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(os.readlink(f"/proc/self/fd/{fd}")))
+    with ResultDir(tmp_path, info={"scenario": "demo"}) as rd:
+        rd.progress(1.0)
+        rd.progress(2.0)
+        assert summary(tmp_path)["last_converged_time_s"] == 2.0 and len(synced) == 1
+        rd.write_csv("ts.csv", {"t": [0.0]})
+        rd.partial("interrupted by SIGTERM", 2.0)
+    assert [os.path.basename(p).split(".")[1] for p in synced] == ["summary", "ts", "summary"]
+    (tmp_path / "summary.json").write_text("")
+    with ResultDir(tmp_path, resume=True) as rd:
+        rd.complete({"value": 4})
+    assert summary(tmp_path)["value"] == 4

@@ -2,7 +2,12 @@
 
 Every file is written atomically (temporary file in the same folder, fsync,
 ``os.replace``), so a reader sees the old file or the new one, never half of
-one.  ``summary.json`` says ``"status": "running"`` from the moment a run
+one, also after a crash of the machine.  The refreshes of a running summary after
+each step (:meth:`ResultDir.progress`) skip the fsync: a reader still sees a whole
+file, but a crash of the machine (not of the process) may lose them, or, on a file
+system that does not write a renamed file's data first, leave the summary empty
+(``gelsurf status`` then says it cannot be read; ``--resume`` still continues from the
+checkpoint, which is durable).  ``summary.json`` says ``"status": "running"`` from the moment a run
 starts, and only :meth:`ResultDir.complete` turns it into ``"complete"`` (for a summary
 whose numbers are finite: one that is not is a failed run); a
 run that raises (or ends without completing) leaves ``"failed"`` with a
@@ -105,7 +110,10 @@ def _now() -> str:
 UNFINISHED_WRITE = ".*.tmp"  # the temporary file of an atomic_write, while (or if killed while) writing
 
 
-def atomic_write(path, write: Callable, binary: bool = False) -> None:
+def atomic_write(path, write: Callable, binary: bool = False, durable: bool = True) -> None:
+    """Write ``path`` by ``write(fh)`` into a temporary file renamed over it; ``durable``: on
+    the disk (fsync) before the rename, so that a crash of the machine leaves the old file or
+    the new one."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -113,7 +121,8 @@ def atomic_write(path, write: Callable, binary: bool = False) -> None:
         with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
             write(fh)
             fh.flush()
-            os.fsync(fh.fileno())
+            if durable:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -121,10 +130,10 @@ def atomic_write(path, write: Callable, binary: bool = False) -> None:
         raise
 
 
-def write_json(path, obj: Any) -> None:
-    """Write ``obj`` as strict, indented JSON, atomically."""
+def write_json(path, obj: Any, durable: bool = True) -> None:
+    """Write ``obj`` as strict, indented JSON, atomically (``durable``: see :func:`atomic_write`)."""
     text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False) + "\n"
-    atomic_write(path, lambda fh: fh.write(text))
+    atomic_write(path, lambda fh: fh.write(text), durable=durable)
 
 
 def write_csv(path, columns: dict[str, Any]) -> None:
@@ -253,7 +262,7 @@ class ResultDir:
             raise GelsurfError(f"cannot lock result folder '{self.path}': {err.strerror or err}") from None
         raise GelsurfError(f"cannot lock result folder '{self.path}': lock file {LOCK} keeps reappearing")
 
-    def _write_summary(self, items: dict) -> None:
+    def _write_summary(self, items: dict, durable: bool = True) -> None:
         if not self._writer:
             return
         progress = self._progress if self.status != "complete" else {}
@@ -265,14 +274,15 @@ class ResultDir:
             summary["finished"] = summary["updated"]
             summary["wall_time_s"] = time.perf_counter() - self._t0
             summary["files"] = sorted(set(self.files))
-        write_json(self.path / SUMMARY, summary)
+        write_json(self.path / SUMMARY, summary, durable)
 
     def progress(self, time_s: float, **details) -> None:
         """Record a converged state at ``time_s`` (``details`` such as mode="onoff" say of
-        which stage) in the running summary: ``last_converged_time_s`` and ``updated``."""
+        which stage) in the running summary: ``last_converged_time_s`` and ``updated``, without
+        fsync (one write per step; the summary that ends the run is durable)."""
         self._progress = {"last_converged_time_s": time_s, **details}
         if self.status == "running":
-            self._write_summary({})
+            self._write_summary({}, durable=False)
 
     def file(self, name: str) -> Path:
         """Path of an output file in the folder (recorded in the summary's "files")."""
