@@ -117,6 +117,7 @@ def drug_release(series, snapshots, out, name):
     if not out.writes:
         return
     import matplotlib.tri as mtri
+    from matplotlib.ticker import MaxNLocator
 
     modes = list(series)
     hours = sorted(next(iter(snapshots.values())))
@@ -129,15 +130,19 @@ def drug_release(series, snapshots, out, name):
     ax.set_ylabel("drug released [%]")
     ax.legend()
     ax.grid(alpha=0.3)
+    first = None  # the sections share their axes, labelled on the left column and the bottom row only
     for row, mode in enumerate(modes):
         for col, hour in enumerate(hours):
             r, z, triangles, values = snapshots[mode][hour]
-            bx = fig.add_subplot(grid[row, col + 2])
+            bx = fig.add_subplot(grid[row, col + 2], sharex=first, sharey=first)
+            if first is None:
+                first = bx
+                bx.yaxis.set_major_locator(MaxNLocator(3))
             tc = bx.tricontourf(mtri.Triangulation(r * 1e3, z * 1e3, triangles), values,
                                 levels=np.linspace(0, 1, 11), extend="both", cmap="viridis")
             bx.set_title(f"{mode}, {hour:g} h", fontsize=9)
             bx.set_aspect("auto")
-            bx.tick_params(labelsize=7)
+            bx.tick_params(labelsize=7, labelleft=col == 0, labelbottom=row == len(modes) - 1)
             if col == 0:
                 bx.set_ylabel("z [mm]", fontsize=8)
             if row == len(modes) - 1:
