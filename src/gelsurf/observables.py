@@ -108,15 +108,17 @@ class StateFields:
     # --- integrals ------------------------------------------------------------------
 
     def integrate(self, cf, boundary=None, edge=None):
-        """Integral over the body, a named boundary or a named edge, with the axisymmetric weight."""
+        """Integral over the body, a named boundary or a named edge, with the axisymmetric weight
+        (of the compiled integrand: the same number, bit for bit, each shared subexpression
+        evaluated once)."""
         if edge is not None:
             return self._integral(cf, self.mesh.BBoundaries(edge))
         if boundary is not None:
             return self._integral(cf, self.mesh.Boundaries(boundary))
-        return float(ng.Integrate(ng.CF(cf) * self.kin.weight, self.mesh))
+        return float(ng.Integrate((ng.CF(cf) * self.kin.weight).Compile(), self.mesh))
 
     def _integral(self, cf, region):
-        return float(ng.Integrate(ng.CF(cf) * self.kin.weight, self.mesh, region.VB(), definedon=region))
+        return float(ng.Integrate((ng.CF(cf) * self.kin.weight).Compile(), self.mesh, region.VB(), definedon=region))
 
     def total_solvent(self):
         """Solvent in the body plus in the membranes (mol)."""
