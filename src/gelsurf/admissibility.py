@@ -16,10 +16,11 @@ from . import parallel
 _ELEMENT_TYPES = {1: (ng.ET.SEGM,), 2: (ng.ET.TRIG, ng.ET.QUAD), 3: (ng.ET.TET, ng.ET.PRISM, ng.ET.HEX)}
 
 
-def _values(cf, points):
-    """``cf`` at ``points`` (flat), through its compiled form: the same numbers, bit for bit (each
-    shared subexpression, e.g. F on a membrane, evaluated once), several times faster."""
-    return np.asarray(cf.Compile()(points)).ravel()
+def _values(cf, points, compiled):
+    """``cf`` at ``points`` (flat), through its compiled form (``compiled``: ``cf`` is one, made once
+    by a caller that samples it at every check): the same numbers, bit for bit (each shared
+    subexpression, e.g. F on a membrane, evaluated once), several times faster."""
+    return np.asarray((cf if compiled else cf.Compile())(points)).ravel()
 
 
 def _worst(*arrays):
@@ -45,14 +46,14 @@ class PointSampler:
         self.mesh, self.surface, self.axisymmetric = mesh, surface, axisymmetric
         self._volume = self._nodes = self._boundary = None
 
-    def at_quadrature_points(self, cf):
+    def at_quadrature_points(self, cf, compiled=False):
         """``cf`` at the points of an order-4 rule in every volume element."""
         if self._volume is None:
             rules = {et: ng.IntegrationRule(et, 4) for et in _ELEMENT_TYPES[self.mesh.dim]}
             self._volume = self.mesh.MapToAllElements(rules, ng.VOL)
-        return _values(cf, self._volume)
+        return _values(cf, self._volume, compiled)
 
-    def at_element_nodes(self, cf):
+    def at_element_nodes(self, cf, compiled=False):
         """Values of ``cf`` at every element's vertices and the midpoints between any two of
         them (its edges' among them), taken 1e-9 of the element inside it: each element's own
         value of a field that jumps between elements (J), finite on the axis of a section
@@ -66,9 +67,9 @@ class PointSampler:
                 nodes = centroid + (1 - 1e-9) * (np.vstack([vertices, pairs]) - centroid)
                 rules[et] = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
             self._nodes = self.mesh.MapToAllElements(rules, ng.VOL)
-        return _values(cf, self._nodes)
+        return _values(cf, self._nodes, compiled)
 
-    def at_surface_points(self, cf):
+    def at_surface_points(self, cf, compiled=False):
         """``cf`` at the quadrature points of the boundary elements of :attr:`surface`."""
         if self._boundary is None:
             rules = {et: ng.IntegrationRule(et, 4) for et in _ELEMENT_TYPES[self.mesh.dim - 1]}
@@ -76,7 +77,7 @@ class PointSampler:
             on_s = self.mesh.BoundaryCF({self.surface: 1.0}, default=0.0)
             self._boundary = (pts, np.asarray(on_s(pts)).ravel() > 0.5)
         pts, mask = self._boundary
-        return _values(cf, pts)[mask]
+        return _values(cf, pts, compiled)[mask]
 
     def describe(self, k, surface=False):
         """'at (x, y, z) = (...) m (reference), region ...': where point ``k`` of
@@ -110,11 +111,13 @@ class Admissibility:
         self.problem, self.sampler = problem, sampler
         p = problem
         self.compressible = p.laws.body.compressible
-        self.fields = {"J": p.volume_ratio()}  # made once: anew at every check they cost a small run dearly
+        fields = {"J": p.volume_ratio()}
         if self.compressible:  # xi = Omega c, solvent volume per reference volume
-            self.fields["xi"] = p.laws.body.material.omega * p.concentration()
+            fields["xi"] = p.laws.body.material.omega * p.concentration()
         if p.membranes:
-            self.fields.update(delta=p.thickness_stretch(), J_s=p.area_stretch())
+            fields.update(delta=p.thickness_stretch(), J_s=p.area_stretch())
+        # made and compiled once: anew at every check they cost a small run dearly
+        self.fields = {name: cf.Compile() for name, cf in fields.items()}
         self._jo = self._jso = None
         self._membrane_faces = None
 
@@ -131,9 +134,9 @@ class Admissibility:
 
     def _here(self, time):
         sample, p = self.sampler, self.problem
-        J = sample.at_quadrature_points(self.fields["J"])
+        J = sample.at_quadrature_points(self.fields["J"], compiled=True)
         if self.compressible:
-            xi = sample.at_quadrature_points(self.fields["xi"])
+            xi = sample.at_quadrature_points(self.fields["xi"], compiled=True)
         else:
             if self._jo is None:  # lambda_o^3 at the quadrature points (per region)
                 self._jo = sample.at_quadrature_points(ng.CF(p.laws.body.material.lambda_o**3))
@@ -146,8 +149,8 @@ class Admissibility:
             return False, f"inadmissible state in the step from t = {time:.6g} s: {what} {sample.describe(k)}"
         if not p.membranes or not self._has_membrane_faces():
             return True, ""
-        delta = sample.at_surface_points(self.fields["delta"])
-        Js = sample.at_surface_points(self.fields["J_s"])
+        delta = sample.at_surface_points(self.fields["delta"], compiled=True)
+        Js = sample.at_surface_points(self.fields["J_s"], compiled=True)
         if self._jso is None:  # lambda_so^3 at the surface points (per membrane)
             self._jso = sample.at_surface_points(p.on_membranes(lambda i: ng.CF(p.membranes[i].lambda_so**3)))
         xi_s = self._jso * delta * Js - 1
