@@ -54,7 +54,7 @@ from pathlib import Path
 import ngsolve as ng
 import numpy as np
 
-from gelsurf import compressible, stepping
+from gelsurf import compressible, schemes, stepping
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential, swelling_stretch
@@ -219,8 +219,9 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
 
 
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
-        time_tolerance=None, newton_tolerance=TOLERANCE, native_code=False, growth=1.0):
-    """The benchmark: the record written to JSON."""
+        time_tolerance=None, newton_tolerance=None, native_code=False, growth=1.0):
+    """The benchmark: the record written to JSON (``newton_tolerance`` None: GelProblem's default,
+    TOLERANCE or under a ``time_tolerance`` a hundredth of it)."""
     started = time.perf_counter()
     p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,
                 time_tolerance=time_tolerance, native_code=native_code)
@@ -249,7 +250,8 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "material": {"G_Pa": G, "chi": CHI, "omega_m3_per_mol": OMEGA, "D_m2_per_s": D, "T_K": T,
                      "phi0": PHI0, "lambda_o": LAMBDA_O, "mu0_J_per_mol": mu0(peer_model), "bath_tau_s": TAU_BATH,
                      **({"K_Pa": K_PEER} if peer_model else {})},
-        "dt_s": dt, "t_end_s": T_END, "tolerance": newton_tolerance, "newton_tolerance_J": p.tolerance,
+        "dt_s": dt, "t_end_s": T_END, "tolerance": schemes.newton_tolerance(newton_tolerance, time_tolerance),
+        "newton_tolerance_J": p.tolerance,
         "native_code": native_code, "dt_growth": growth,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "factorisations": p.linear_solver.factorisations,
@@ -282,8 +284,9 @@ def main(argv=None):
                         help="each step of the grid this many times the one before (default 1: the peer's grid)")
     parser.add_argument("--scheme", choices=("euler", "sdirk2"), default="euler", help="time scheme (default euler)")
     parser.add_argument("--tolerance", type=float, help="sdirk2: step by the error estimate to this tolerance")
-    parser.add_argument("--newton-tolerance", type=float, default=TOLERANCE,
-                        help=f"Newton's tolerance, in strain (default {TOLERANCE:g}, see TOLERANCE)")
+    parser.add_argument("--newton-tolerance", type=float,
+                        help=f"Newton's tolerance, in strain (default {TOLERANCE:g}, see TOLERANCE; with --tolerance "
+                             "a hundredth of it)")
     parser.add_argument("--native-code", action="store_true", help="compile the forms to machine code (gelsurf.native)")
     parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
     parser.add_argument("--threads", type=int, help="run every step on N threads (default: all cores from "

@@ -121,6 +121,35 @@ def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay(swelling_
     assert direct.analysis[0] is not analysis
 
 
+@needs_mumps
+def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
+    """The default direct solver's dense LU (here of the whole free block) leaves a relative
+    residual below 1e-12 and agrees with MUMPS to 1e-10, zero on the fixed DOFs; it refuses to
+    solve once replaced, and a singular tangent is a LinearSolverFailure."""
+    problem = swelling_cube("direct", membrane=True)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    mask = np.array(free, dtype=bool)
+    dense = solvers.Direct()
+    dense.dense_max_dofs = int(mask.sum())
+    x, y = r.CreateVector(), r.CreateVector()
+    first = dense.factor(K, free)
+    x.data = first * r
+    y.data = solvers.Direct("mumps").factor(K, free) * r
+    a, b = x.FV().NumPy(), y.FV().NumPy()
+    assert relative_residual(K, x, r, free) <= 1e-12
+    assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    dense.factor(K, free)
+    with pytest.raises(RuntimeError, match="replaced by a later one"):
+        x.data = first * r
+    n = 4
+    singular = ng.la.SparseMatrixd.CreateFromCOO([0, 1, 2], [0, 1, 2], [1.0, 2.0, 3.0], n, n)  # row 3 empty
+    everything = ng.BitArray(n)
+    everything.Set()
+    with pytest.raises(solvers.LinearSolverFailure, match="singular tangent"):
+        solvers.Direct().factor(singular, everything)
+
+
 def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
     monkeypatch.setattr(solvers, "mumps_module", lambda: None)
     assert solvers.Direct().inverse == "umfpack"

@@ -55,6 +55,16 @@ def set_on_boundary(gf, value, region):
     gf.vec.FV().NumPy()[mask] = tmp.vec.FV().NumPy()[mask]
 
 
+def as_mask(bits):
+    """An NGSolve BitArray (free DOFs) as a numpy bool mask, through a Projector: converting it
+    element by element in Python costs about a microsecond per DOF."""
+    ones = ng.BaseVector(len(bits))
+    ones.FV().NumPy()[:] = 1.0
+    kept = ones.CreateVector()
+    kept.data = ng.Projector(bits, True) * ones
+    return kept.FV().NumPy() > 0.5
+
+
 def as_membranes(membrane):
     """``membrane`` (None, a Membrane or a sequence of them) as a tuple."""
     return () if membrane is None else (membrane,) if isinstance(membrane, Membrane) else tuple(membrane)
@@ -134,6 +144,8 @@ class FieldLayout:
     bath_weights : numpy.ndarray
         The potential fields = 1 at the bath DOFs: the residual there, weighted so, is the
         solvent taken up through the baths.
+    free : numpy.ndarray of bool
+        The space's free DOFs (those no condition prescribes).
     """
 
     def __init__(self, mesh, bcs, membranes, *, order, compressible):
@@ -170,6 +182,7 @@ class FieldLayout:
             self.concentration = len(spaces)
             spaces.append(ng.H1(mesh, order=order - 1))
         self.space = ng.FESpace(spaces)
+        self.free = as_mask(self.space.FreeDofs())
         self.bath_dofs = np.zeros(self.space.ndof, dtype=bool)
         for bc in self.bcs:
             if isinstance(bc, BATHS):
@@ -204,7 +217,7 @@ class FieldLayout:
 
     def is_potential(self, index):
         """Whether field ``index`` is a chemical potential (mu or a membrane's mu_s)."""
-        return index == POTENTIAL or any(index in fields for fields in self.surface)
+        return index == POTENTIAL or any(index == s for _, s in self.surface)
 
     def dofs_on(self, index, region):
         """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""

@@ -10,6 +10,7 @@ import ngsolve as ng
 import numpy as np
 
 from . import parallel
+from .layout import as_mask
 from .solvers import Direct, blas_threads
 
 
@@ -77,7 +78,7 @@ def keeps_tangent(energy, previous, tolerance, futile_refreshes=0):
     if previous is None:
         return True
     rate = energy / previous
-    if rate <= REUSE_CONTRACTION:
+    if rate <= REUSE_CONTRACTION or (energy <= tolerance and rate < 1):
         return True
     if futile_refreshes < FUTILE_STREAK or rate > CHORD_CONTRACTION:
         return False
@@ -116,7 +117,7 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
 def _blocks(state, freedofs):
     """(start, stop, free-mask) index ranges of the components of ``state``'s product space."""
     sizes = [c.ndof for c in getattr(state.space, "components", ())] or [state.space.ndof]
-    free = np.array(freedofs, dtype=bool)
+    free = as_mask(freedofs)
     blocks, start = [], 0
     for n in sizes:
         blocks.append((start, start + n, free[start:start + n]))

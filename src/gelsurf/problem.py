@@ -69,8 +69,9 @@ class GelProblem(StateFields):
         (:class:`gelsurf.solute.SoluteField`); their fields are ``problem.solutes[i].c``.
     order : int
         Polynomial order of the displacement (the potentials take ``order - 1``).
-    tolerance : float
-        Newton's tolerance on |du.r|, relative to the energy scale (squared).
+    tolerance : float, optional
+        Newton's tolerance on |du.r|, relative to the energy scale (squared); by default 1e-9,
+        or under a ``time_tolerance`` a hundredth of it (:func:`gelsurf.schemes.newton_tolerance`).
     newton_options : dict, optional
         Passed on to :func:`gelsurf.newton.newton` (``update_tolerance``, ``line_search``).
     solver : str, optional
@@ -86,7 +87,7 @@ class GelProblem(StateFields):
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=ROOM_TEMPERATURE,
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
-                 solute_scheme="euler", order=2, tolerance=1e-9, newton_options=None, solver=None,
+                 solute_scheme="euler", order=2, tolerance=None, newton_options=None, solver=None,
                  time_scheme="euler", time_tolerance=None, native_code=False):
         schemes.check(time_scheme, time_tolerance, bcs)
         materials = body if isinstance(body, dict) else {None: body}
@@ -130,7 +131,7 @@ class GelProblem(StateFields):
         with forms.symbolic_derivatives(on=not self.native_code):
             self.form = forms.residual(self, self.params, self.previous, self.stage, self.contacts,
                                        self.native_code)
-        self.tolerance = tolerance**2 * self.energy_scale
+        self.tolerance = schemes.newton_tolerance(tolerance, time_tolerance)**2 * self.energy_scale
         self.sampler = PointSampler(mesh, self.membrane_region, axisymmetric)
         xi0 = self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega) if self.compressible \
             else None
@@ -228,6 +229,20 @@ class GelProblem(StateFields):
         except NewtonFailure:
             self.tangent.solver = None
             return attempt(freedofs)
+
+    def chord_energy(self):
+        """``|du.r|`` of the Newton correction at the current state with the kept tangent (inf
+        without one, or where the residual is not finite): how far the state is from the
+        current solve's solution, at the cost of a residual and a back-substitution."""
+        if self.tangent.solver is None:
+            return math.inf
+        r = self.state.vec.CreateVector()
+        du = self.state.vec.CreateVector()
+        with one_blas_thread():
+            self.form.Apply(self.state.vec, r)
+            du.data = self.tangent.solver * r
+        energy = abs(ng.InnerProduct(du, r))
+        return energy if math.isfinite(energy) else math.inf
 
     def freedofs(self):
         """The unknowns Newton solves for: the space's free DOFs less the sticking friction edges'."""

@@ -29,6 +29,19 @@ from .newton import NewtonFailure, Tangent
 
 TIME_SCHEMES = ("euler", "sdirk2")
 GAMMA = 1 - 2**-0.5
+# Newton's tolerance (in strain, relative to the energy scale) unless a problem is given one: under
+# a time tolerance this share of it, as an iteration below the step's own error buys nothing (a
+# tenth made the peer's cube refuse more steps; a hundredth left its error as at 1e-9,
+# BENCHMARKS.md), else NEWTON_TOLERANCE.
+NEWTON_TOLERANCE = 1e-9
+NEWTON_SHARE = 1e-2
+
+
+def newton_tolerance(tolerance, time_tolerance):
+    """Newton's tolerance: ``tolerance``, or if it is None the default under ``time_tolerance`` (or None)."""
+    if tolerance is not None:
+        return tolerance
+    return NEWTON_TOLERANCE if time_tolerance is None else max(NEWTON_TOLERANCE, NEWTON_SHARE * time_tolerance)
 
 
 class StepTooLarge(Exception):
@@ -68,6 +81,10 @@ class Solvable(Protocol):
     def admissible(self) -> tuple[bool, str]: ...
 
     def bath_inflow(self) -> float: ...
+
+    def chord_energy(self) -> float: ...
+
+    def freedofs(self): ...
 
     def flux_rate(self) -> float: ...
 
@@ -124,14 +141,15 @@ class SDIRK2:
         for k, (reach, kappa) in enumerate([(GAMMA * dt, 0.0), (dt, (1 - GAMMA) / GAMMA)]):
             params.kappa.Set(kappa)
             params.dt.Set(dt_eff)
-            predicted = k == 1 and self._predict_second_stage(problem)
             problem.set_time(t0 + reach, dt)
+            predicted = k == 1 and self._predict_second_stage(problem)
             try:
                 iterations += problem.solve()
             except NewtonFailure:
                 if not predicted:
                     raise
-                problem.state.vec.data = self.stage.vec  # from the first stage itself instead
+                problem.state.vec.data = self.stage.vec  # from the first stage itself instead,
+                problem.set_time(t0 + reach, dt)  # with the data at t + dt
                 iterations += problem.solve()
             # this solve's uptake (baths' reaction, fluxes); the second holds kappa x the first's
             first = inflow - settled
@@ -162,39 +180,48 @@ class SDIRK2:
         return problem.bath_inflow()
 
     def _predict_second_stage(self, problem):
-        """The second solve starts from the first stage extrapolated linearly to t + dt, if that
-        is admissible (returns whether it is; :meth:`step` solves again from the first stage if
-        Newton fails from there: near a diffusion front the extrapolated c can be admissible at
-        the vertices and still leave Newton no finite residual to step to).  A step's first
-        solve starts from the last state (extrapolating the last step costs more than it saves,
-        BENCHMARKS.md)."""
-        problem.state.vec.data += ((1 - GAMMA) / GAMMA) * (self.stage.vec - problem.previous.vec)
-        if problem.admissible()[0]:
+        """The second solve starts from the first stage extrapolated linearly to t + dt (its free
+        DOFs; the prescribed ones hold the data at t + dt), if that is admissible and its Newton
+        correction with the first stage's tangent (both solves take ``GAMMA dt``) is smaller in
+        ``|du.r|`` than the first stage's own; returns whether it does.  Near a diffusion front,
+        or in a fast swelling from the nearly dry state, the extrapolation can overshoot so far
+        that Newton from there diverges; :meth:`step` also solves again from the first stage
+        if Newton fails from the extrapolation.  A step's first solve starts from the last state
+        (extrapolating the last step costs more than it saves, BENCHMARKS.md)."""
+        free = self.layout.free  # no friction under sdirk2: the space's free DOFs are Newton's
+        at_stage = problem.chord_energy()
+        increment = ((1 - GAMMA) / GAMMA) * (self.stage.vec.FV().NumPy() - problem.previous.vec.FV().NumPy())
+        problem.state.vec.FV().NumPy()[free] += increment[free]
+        if problem.admissible()[0] and problem.chord_energy() < at_stage:
             return True
-        problem.state.vec.data = self.stage.vec
+        problem.state.vec.FV().NumPy()[free] -= increment[free]
         return False
 
     def _time_error(self, problem, dt):
-        """The step error over the tolerance: the largest over the fields of the root mean
-        square over its DOFs of the distance from the first stage extrapolated to t + dt,
-        relative to the field's largest value (chemical potentials in units of RT, and
-        absolutely below 1 RT).  StepTooLarge above 1, else the suggested next dt / dt (error ~ dt^2,
-        safety 0.9, within [0.2, 2]).  A mean, not the largest DOF: a diffusion front's few DOFs
-        would otherwise set every step."""
+        """The step error over the tolerance: the largest over the fields that carry the time
+        derivative (the displacement, through c(J); a compressible body's concentration; the
+        membranes' thickness stretch) of the root mean square over their unknown DOFs of the
+        distance from the first stage extrapolated to t + dt, relative to the field's largest
+        value (docs/theory.md#time-schemes).  The chemical potentials are left out: algebraic
+        fields, fixed at each instant by the state (as differential-algebraic integrators
+        leave them out, SUNDIALS IDA's ``suppressalg``), which near the nearly dry state
+        swing by several RT for a small change of c.  StepTooLarge above 1, else the suggested
+        next dt / dt (error ~ dt^2, safety 0.9, within [0.2, 2]).  A mean, not the largest
+        DOF: a diffusion front's few DOFs would otherwise set every step."""
         now, before, stage = (v.FV().NumPy() for v in (problem.state.vec, problem.previous.vec, self.stage.vec))
         estimate = now - before - (stage - before) / GAMMA
+        free = self.layout.free
         error, offset = 0.0, 0
         mesh = self.layout.mesh
         for k, component in enumerate(self.layout.space.components):
             part = slice(offset, offset + component.ndof)
             offset = part.stop
-            count = parallel.total(part.stop - part.start, mesh)
-            if count == 0:
+            unknown = free[part]
+            count = parallel.total(int(unknown.sum()), mesh)
+            if count == 0 or self.layout.is_potential(k):
                 continue
             size = parallel.largest(np.abs(np.concatenate([now[part], before[part]])), mesh)
-            if self.layout.is_potential(k):
-                size = max(size, 1.0)
-            mean_square = parallel.total(float(np.sum(estimate[part] ** 2)), mesh) / count
+            mean_square = parallel.total(float(np.sum(estimate[part][unknown] ** 2)), mesh) / count
             error = max(error, math.sqrt(mean_square) / max(size, 1e-300))
         error /= self.tolerance
         factor = float(np.clip(0.9 / max(error, 1e-10) ** 0.5, 0.2, 2.0))

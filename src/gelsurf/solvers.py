@@ -34,6 +34,7 @@ from __future__ import annotations
 import functools
 import time
 import warnings
+from typing import NamedTuple
 
 import ngsolve as ng
 import numpy as np
@@ -41,6 +42,7 @@ from threadpoolctl import ThreadpoolController
 
 from . import forms, parallel
 from .errors import ConfigError
+from .layout import as_mask
 
 SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
 
@@ -60,6 +62,11 @@ def blas_threads(n):
     """A ``with`` context in which BLAS runs on ``n`` threads."""
     return blas_controller().limit(limits=n, user_api="blas")
 
+
+# Below this many free DOFs the default direct solver factorises the tangent as a dense matrix
+# (LAPACK's LU): a 3-D tangent of high order that small is 20-40 % full, and the dense LU
+# takes half MUMPS's time (391 free DOFs: 2.5 ms against 5.2 ms; at 729 it is 19 ms against 16).
+DENSE_MAX_DOFS = 500
 
 # MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on: smaller
 # factorisations lose, as OpenBLAS's second thread spins on after each (BENCHMARKS.md, "Solvers
@@ -121,42 +128,54 @@ def mumps_module():
 
 
 class Direct:
-    """A sparse direct factorisation of the tangent, kept while Newton reuses it.
+    """A direct factorisation of the tangent, kept while Newton reuses it.
 
-    ``inverse="mumps"`` (the default where python-mumps is installed): MUMPS with METIS
-    ordering, on the free rows and columns.  Its analysis (ordering and symbolic
-    factorisation) is kept while the tangent's sparsity and the free DOFs stay the same, so a
-    new tangent costs the numerical factorisation alone.  From :data:`BLAS_THREADS_MIN_DOFS`
-    free DOFs on, inside NGSolve's TaskManager, its BLAS runs on the TaskManager's threads,
-    which wait meanwhile; else on one thread (Newton's rule).  It factorises the peer's cube in
-    about half UMFPACK's time (BENCHMARKS.md, docs/direct_solvers_gel2_5.json).
+    By default (``inverse=None``) a tangent of at most :data:`DENSE_MAX_DOFS` free DOFs is
+    factorised as a dense matrix (LAPACK's LU with partial pivoting), a larger one by MUMPS
+    where python-mumps is installed, else by UMFPACK.
 
-    ``inverse="umfpack"`` (the default without python-mumps, and the one NGSolve offers for a
-    matrix gathered under MPI): a serial matrix K is factorised equilibrated, as ``S K S``
-    with ``S = |diag K|^(-1/2)`` (1 where the diagonal is 0), and ``K^-1 = S (S K S)^-1 S``:
-    the displacement rows of the tangent are ~1e6 times larger than the chemical
-    potential's, and UMFPACK's pivoting on the raw matrix filled it in 3-4x more (peer cube,
-    5^3 boxes at 1 h: factorisation 0.67 s -> 0.23 s, BENCHMARKS.md).  Under MPI NGSolve
-    gathers the parallel matrix as it is.
+    ``inverse="mumps"``: MUMPS with METIS ordering, on the free rows and columns.  Its
+    analysis (ordering and symbolic factorisation) is kept while the tangent's sparsity and
+    the free DOFs stay the same, so a new tangent costs the numerical factorisation alone.
+    From :data:`BLAS_THREADS_MIN_DOFS` free DOFs on, inside NGSolve's TaskManager, its BLAS
+    runs on the TaskManager's threads, which wait meanwhile; else on one thread (Newton's
+    rule).  It factorises the peer's cube in about half UMFPACK's time (BENCHMARKS.md,
+    docs/direct_solvers_gel2_5.json).
 
+    ``inverse="umfpack"`` (the one NGSolve offers for a matrix gathered under MPI): a serial
+    matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)`` (1 where
+    the diagonal is 0), and ``K^-1 = S (S K S)^-1 S``: the displacement rows of the tangent
+    are ~1e6 times larger than the chemical potential's, and UMFPACK's pivoting on the raw
+    matrix filled it in 3-4x more (peer cube, 5^3 boxes at 1 h: factorisation 0.67 s -> 0.23 s,
+    BENCHMARKS.md).  Under MPI NGSolve gathers the parallel matrix as it is.
+
+    The free block's pattern (which entries of the matrix it keeps, and where) is found once
+    per matrix and set of free DOFs: Newton assembles every tangent into the same matrix.
     Each factorisation replaces the one before: an operator returned earlier refuses to solve."""
 
     name = "direct"
 
     def __init__(self, inverse=None):
+        self.dense_max_dofs = DENSE_MAX_DOFS if inverse is None else 0
         self.inverse = inverse or ("mumps" if mumps_module() else "umfpack")
         if self.inverse == "mumps" and not mumps_module():
             raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
-        self.analysis = None  # MUMPS: (context, free mask, rows, cols) of the last analysis
+        self.analysis = None  # MUMPS: (context, free block) of the last analysis
+        self.block = None  # the free block of the last matrix factorised (see _free_block)
         self.factorisations = 0
 
     def factor(self, mat, freedofs):
         self.factorisations += 1
         if not isinstance(mat, ng.la.SparseMatrixd):
             return mat.Inverse(freedofs, inverse="umfpack" if self.inverse == "mumps" else self.inverse)
+        free = as_mask(freedofs)
+        if self.inverse == "mumps" or free.sum() <= self.dense_max_dofs:
+            block = self._free_block(mat, free)
+            values = mat.AsVector().FV().NumPy()[block.keep]
+            if block.size <= self.dense_max_dofs:
+                return _dense_factorisation(self, mat, block, values)
+            return self._mumps_factor(mat, block, values)
         rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
-        if self.inverse == "mumps":
-            return self._mumps_factor(mat, np.array(freedofs, dtype=bool), rows, cols, values)
         diagonal = np.zeros(mat.height)
         on = rows == cols
         diagonal[rows[on]] = np.abs(values[on])
@@ -167,23 +186,46 @@ class Direct:
         S = ng.la.DiagonalMatrix(ng.BaseVector(scale))
         return S @ equilibrated.Inverse(freedofs, inverse=self.inverse) @ S
 
-    def _mumps_factor(self, mat, free, rows, cols, values):
+    def _free_block(self, mat, free):
+        """The :class:`_FreeBlock` of ``mat`` on the ``free`` DOFs: the last one if it was of the
+        same matrix (same pattern) and free DOFs."""
+        block = self.block
+        if block is None or block.matrix is not mat or block.nze != mat.nze or not np.array_equal(block.free, free):
+            rows, cols, _ = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
+            keep = free[rows] & free[cols]
+            number = np.cumsum(free) - 1  # the free DOFs' numbers among themselves
+            self.block = block = _FreeBlock(mat, mat.nze, free.copy(), keep, number[rows[keep]], number[cols[keep]],
+                                            int(free.sum()))
+        return block
+
+    def _mumps_factor(self, mat, block, values):
         import scipy.sparse
 
-        keep = free[rows] & free[cols]
-        number = np.cumsum(free) - 1  # the free DOFs' numbers among themselves
-        i, j = number[rows[keep]], number[cols[keep]]
-        n = int(free.sum())
-        A = scipy.sparse.coo_array((values[keep], (i, j)), shape=(n, n))
+        A = scipy.sparse.coo_array((values, (block.rows, block.cols)), shape=(block.size, block.size))
         kept = self.analysis
-        if kept is None or not (np.array_equal(kept[1], free) and np.array_equal(kept[2], i)
-                                and np.array_equal(kept[3], j)):
+        if kept is None or not (np.array_equal(kept[1].free, block.free) and np.array_equal(kept[1].rows, block.rows)
+                                and np.array_equal(kept[1].cols, block.cols)):
             context = mumps_module().Context()
             context.analyze(A, ordering="metis")
-            self.analysis = kept = (context, free, i, j)
-        with blas_threads(ng.GetNumThreads() if n >= BLAS_THREADS_MIN_DOFS else 1):
+            self.analysis = kept = (context, block)
+        with blas_threads(ng.GetNumThreads() if block.size >= BLAS_THREADS_MIN_DOFS else 1):
             kept[0].factor(A, reuse_analysis=True)
-        return _Factorisation(self, mat, kept[0], free)
+        context = kept[0]
+        return _Factorisation(self, mat, lambda r: context.solve(r), block.free)
+
+
+class _FreeBlock(NamedTuple):
+    """The free rows and columns of a sparse ``matrix`` (with ``nze`` entries): the mask ``keep``
+    of its entries (in the order of ``matrix.AsVector()``) inside them, their ``rows`` and
+    ``cols`` numbered among the ``size`` free DOFs of the mask ``free``."""
+
+    matrix: object
+    nze: int
+    free: np.ndarray
+    keep: np.ndarray
+    rows: np.ndarray
+    cols: np.ndarray
+    size: int
 
 
 class _ShapedLikeK(ng.BaseMatrix):
@@ -203,12 +245,12 @@ class _ShapedLikeK(ng.BaseMatrix):
 
 
 class _Factorisation(_ShapedLikeK):
-    """``K^-1`` by the MUMPS factorisation in ``context`` (zero on the fixed DOFs), valid until
-    ``owner`` (a :class:`Direct`) factorises the next tangent."""
+    """``K^-1`` by a factorisation of its free block, solved by ``solve`` (zero on the fixed
+    DOFs), valid until ``owner`` (a :class:`Direct`) factorises the next tangent."""
 
-    def __init__(self, owner, K, context, free):
+    def __init__(self, owner, K, solve, free):
         super().__init__()
-        self.owner, self.K, self.context, self.free = owner, K, context, free
+        self.owner, self.K, self.solve, self.free = owner, K, solve, free
         self.number = owner.factorisations
 
     def Mult(self, r, x):
@@ -216,7 +258,21 @@ class _Factorisation(_ShapedLikeK):
             raise RuntimeError("this factorisation was replaced by a later one of the same solver")
         solution = x.FV().NumPy()
         solution[:] = 0
-        solution[self.free] = self.context.solve(r.FV().NumPy()[self.free])
+        solution[self.free] = self.solve(r.FV().NumPy()[self.free])
+
+
+def _dense_factorisation(owner, K, block, values):
+    """:class:`_Factorisation` by LAPACK's LU of the free block of ``K`` as a dense matrix."""
+    import scipy.linalg
+
+    dense = np.zeros((block.size, block.size))
+    dense[block.rows, block.cols] = values
+    with warnings.catch_warnings():  # a singular one is refused below, by its zero pivot
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu = scipy.linalg.lu_factor(dense, overwrite_a=True, check_finite=False)  # on Newton's one BLAS thread
+    if not np.all(np.isfinite(lu[0])) or np.any(np.diagonal(lu[0]) == 0):
+        raise LinearSolverFailure("singular tangent (a zero pivot in its dense LU)")
+    return _Factorisation(owner, K, lambda r: scipy.linalg.lu_solve(lu, r, check_finite=False), block.free)
 
 
 class _Sequence(_ShapedLikeK):
@@ -289,7 +345,7 @@ class Iterative:
     def _mask(self, freedofs, components):
         """BitArray over the product space: the free DOFs of ``components``."""
         offsets = self._offsets()
-        free = np.array(freedofs, dtype=bool)
+        free = as_mask(freedofs)
         mask = np.zeros(len(free), dtype=bool)
         for k in components:
             mask[offsets[k]:offsets[k + 1]] = free[offsets[k]:offsets[k + 1]]

@@ -156,6 +156,25 @@ def _easy(problem, iterations, control):
     return iterations <= control.easy or (assemblies <= 1 and iterations <= 3 * control.easy)
 
 
+def _retry_factor(why, too_large, step, cut):
+    """The retry's step over the failed one: ``cut`` after a Newton failure; after a step whose
+    time error rejected it, the factor it suggests (error ~ dt^2), unless the attempt before
+    was rejected so too: then the error's observed order q between the two attempts, error ~
+    dt^q, sets it (safety 0.9, within [0.2, 0.9]; 0.2 if the error did not shrink).  While a
+    boundary layer is thinner than an element (a bath far from the state, the nearly dry start)
+    the error falls much more slowly than dt^2, and retries by the dt^2 rule would each shrink
+    the step by only ~0.8."""
+    if not isinstance(why, StepTooLarge):
+        return cut
+    if too_large is None:
+        return why.factor
+    previous_dt, previous_error = too_large
+    if step >= previous_dt or why.error >= previous_error:
+        return 0.2
+    order = max(math.log(previous_error / why.error) / math.log(previous_dt / step), 0.25)
+    return min(max((0.9 / why.error) ** (1 / order), 0.2), 0.9)
+
+
 def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), restarts=(), on_step=None, progress=None,
               stats=None, checkpoint=None, threads=None):
     """Advance ``problem`` from its current time to ``t_end``; returns its :class:`RunStats`.
@@ -195,7 +214,7 @@ def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), rest
                        "stats": asdict(stats)}
     if checkpoint is not None:
         checkpoint(problem, state(first), stepped=False)
-    cuts = 0
+    cuts, too_large = 0, None  # too_large: (dt, error) of the last attempt if its time error rejected it
     last_report = _time.monotonic()
     progress = progress if parallel.is_root() else None  # one report under MPI: rank 0's
     for i in range(first, len(targets)):
@@ -213,14 +232,15 @@ def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), rest
                 _add_seconds(stats, clocks)
                 stats.rejected += 1
                 cuts += 1
-                dt = step * getattr(why, "factor", control.cut)
+                dt = step * _retry_factor(why, too_large, step, control.cut)
+                too_large = (step, why.error) if isinstance(why, StepTooLarge) else None
                 if cuts > control.max_cuts or dt < control.dt_min:
                     raise ConvergenceError(
                         f"time step from t = {problem.time:.6g} s could not be made to converge "
                         f"after {cuts - 1} step cuts (last dt = {step:.3g} s): {why}") from None
                 continue
             _add_seconds(stats, clocks)
-            cuts = 0
+            cuts, too_large = 0, None
             stats.steps += 1
             stats.newton_iterations += iterations
             stats.tangent_assemblies += problem.last_assemblies
