@@ -66,6 +66,9 @@ def test_a_chord_is_kept_by_its_rate_and_after_futile_refreshes_by_what_it_still
     # 20x per iteration from 1 J to 1e-30 J takes 23 iterations, more than a refresh costs
     assert not keeps_tangent(1.0, 20.0, 1e-30, streak)
     assert keeps_tangent(1.0, 20.0, 20.0 ** -newton.REFRESH_COST, streak)
+    # a correction already below the tolerance is taken while the chord contracts at all
+    assert keeps_tangent(0.5 * tolerance, 0.6 * tolerance, tolerance)
+    assert not keeps_tangent(0.5 * tolerance, 0.4 * tolerance, tolerance)  # a rise
 
 
 def test_with_divergence_a_solve_gives_up_at_the_first_fresh_rise_and_restores_its_start(mesh):

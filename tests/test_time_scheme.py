@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 
 from gelsurf.boundary import DirectionalFriction
-from gelsurf.errors import ConfigError
+from gelsurf.errors import ConfigError, ConvergenceError
 from gelsurf.newton import Tangent
 from gelsurf.problem import GelProblem
+from gelsurf.schemes import NEWTON_SHARE, NEWTON_TOLERANCE, StepTooLarge, newton_tolerance
 from gelsurf.stepping import StepControl, integrate
 
 _spec = importlib.util.spec_from_file_location("gel2_cube",
@@ -115,3 +116,56 @@ def test_a_step_cut_short_at_an_output_time_does_not_shrink_the_next():
     p = SteadyErrorProblem()
     integrate(p, 5.0, StepControl(dt_initial=1.0), stops=[2.5])
     assert np.allclose(p.steps, [1.0, 1.0, 0.5, 1.0, 1.0, 0.5])
+
+
+def test_newton_stops_at_a_hundredth_of_the_time_tolerance_unless_given_its_own():
+    assert newton_tolerance(None, None) == NEWTON_TOLERANCE
+    assert newton_tolerance(None, 1e-2) == NEWTON_SHARE * 1e-2 == 1e-4
+    assert newton_tolerance(None, 1e-12) == NEWTON_TOLERANCE  # never tighter than the default
+    assert newton_tolerance(1e-6, 1e-2) == 1e-6  # a tolerance given is kept
+
+
+class ErrorOfOrder:
+    """A stand-in for a problem under a time tolerance whose step error, over the tolerance, is
+    ``floor + (dt / dt_ok)**order``: refused above 1 with the dt^2 rule's factor, as sdirk2's
+    estimate."""
+
+    def __init__(self, dt_ok, order, floor=0.0):
+        self.dt_ok, self.order, self.floor = dt_ok, order, floor
+        self.time, self.step_factor, self.last_assemblies, self.attempts = 0.0, None, 0, []
+        self.tangent, self.solutes, self.space = Tangent(), (), SimpleNamespace(ndof=1)
+
+    def error(self, dt):
+        return self.floor + (dt / self.dt_ok) ** self.order
+
+    def advance(self, dt):
+        self.attempts.append(dt)
+        error = self.error(dt)
+        factor = float(np.clip(0.9 / error**0.5, 0.2, 2.0))
+        if error > 1:
+            raise StepTooLarge(error, factor)
+        self.time += dt
+        self.step_factor = factor
+        return 1
+
+
+@pytest.mark.parametrize("order", [2.0, 0.5])
+def test_a_twice_refused_step_is_retried_at_the_observed_order(order):
+    """An error ~ dt^2 is met by the dt^2 rule's retry; one that falls only as dt^0.5 (a boundary
+    layer thinner than an element) by the order seen between two refusals, after two refusals
+    (by the dt^2 rule alone: 5)."""
+    problem = ErrorOfOrder(dt_ok=1.0, order=order)
+    integrate(problem, 10.0, StepControl(dt_initial=3.0))
+    refused = [dt for dt in problem.attempts if problem.error(dt) > 1]
+    first = problem.attempts.index(next(dt for dt in problem.attempts if problem.error(dt) <= 1))
+    assert first == len(refused[:first]) == {2.0: 1, 0.5: 2}[order]
+
+
+def test_an_error_that_does_not_shrink_with_the_step_is_cut_by_five():
+    """From the second refusal on, an error that did not fall with dt cuts the step by 0.2, until
+    the cuts run out."""
+    problem = ErrorOfOrder(dt_ok=1.0, order=0.0, floor=1.0)  # error 2 at any dt
+    with pytest.raises(ConvergenceError, match="could not be made to converge after 5 step cuts"):
+        integrate(problem, 10.0, StepControl(dt_initial=100.0, max_cuts=5))
+    ratios = np.array(problem.attempts[2:]) / np.array(problem.attempts[1:-1])
+    assert np.allclose(ratios, 0.2)
