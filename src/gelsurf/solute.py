@@ -28,6 +28,9 @@ from .newton import one_blas_thread, timed
 # instead if that takes more than CG_MAX_ITERATIONS (0: always refactorise).
 CG_TOLERANCE = 1e-13
 CG_MAX_ITERATIONS = 8
+# The factorisation of a serial matrix (under MPI NGSolve's sparse Cholesky of the distributed one):
+# UMFPACK's LU of the drug-release disk's 410 DOFs takes 0.75 ms of CPU, NGSolve's sparse Cholesky 28 ms.
+FACTORISATION = "umfpack"
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,7 @@ class SoluteField:
                 self.c.vec.data = solution
                 return
         with timed(self.seconds, "factorisation"):
-            self._inverse = self._matrix.mat.Inverse(inverse="sparsecholesky")
+            self._inverse = self._matrix.mat.Inverse(inverse=FACTORISATION if mesh.comm.size == 1 else "sparsecholesky")
         self._factorised = step
         self.factorisations += 1
         with timed(self.seconds, "solve"):
