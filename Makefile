@@ -9,10 +9,13 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 LATEST := .venv-latest
 PINS   := constraints.txt
-# The PETSc route (docs/mpi.md): Debian's PETSc (MUMPS, hypre) and Open MPI under Debian's Python,
-# with the pip packages beside them; ngsPETSc without its dependencies, which would build petsc4py.
+# The PETSc route (docs/mpi.md): Debian's PETSc (MUMPS, hypre) and Open MPI under Debian's Python;
+# of Debian's Python packages only petsc4py and mpi4py, linked into PETSC_DEBIAN (with Debian's
+# FEniCSx in sight, ngsPETSc imports its FEniCSx part and fails); the pip packages beside them;
+# ngsPETSc without its dependencies, which would build petsc4py.
 PETSC_VENV  := .venv-petsc
 PETSC_STAMP := $(PETSC_VENV)/.installed
+PETSC_DEBIAN := $(PETSC_VENV)/debian
 DEBIAN_PETSC := python3-petsc4py python3-mpi4py
 NGSPETSC    := ngspetsc==0.3.0
 # Open MPI refuses root and more ranks than cores unless told (CI runs as root on 2 cores).
@@ -43,21 +46,26 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
 
 # The MPI tests on the PETSc route: distributed MUMPS, no rank gathering the tangent (apt needs root).
-$(PETSC_STAMP): pyproject.toml $(PINS)
+$(PETSC_STAMP): pyproject.toml $(PINS) Makefile
 	dpkg -s $(DEBIAN_PETSC) >/dev/null 2>&1 || { apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PETSC) >/dev/null; }
 	rm -rf $(PETSC_VENV)
-	/usr/bin/python3 -m venv --system-site-packages $(PETSC_VENV)
-	ls -d /usr/lib/petscdir/petsc*/*-real/lib/python3/dist-packages | head -n 1 \
-	  > "$$($(PETSC_VENV)/bin/python -c 'import site; print(site.getsitepackages()[0])')/debian-petsc4py.pth"
+	/usr/bin/python3 -m venv $(PETSC_VENV)
+	mkdir $(PETSC_DEBIAN)
+	petsc_py="$$(ls -d /usr/lib/petscdir/petsc*/*-real/lib/python3/dist-packages | head -n 1)" && \
+	  ln -s "$$petsc_py"/petsc4py "$$petsc_py"/petsc4py-*.egg-info \
+	  /usr/lib/python3/dist-packages/mpi4py /usr/lib/python3/dist-packages/mpi4py-*.egg-info $(PETSC_DEBIAN)/
+	echo "$(abspath $(PETSC_DEBIAN))" \
+	  > "$$($(PETSC_VENV)/bin/python -c 'import site; print(site.getsitepackages()[0])')/debian.pth"
 	$(PETSC_VENV)/bin/pip install --quiet --constraint $(PINS) --upgrade pip
 	$(PETSC_VENV)/bin/pip install --quiet --constraint $(PINS) -e ".[test,mumps]"
 	$(PETSC_VENV)/bin/pip install --quiet --no-deps $(NGSPETSC)
-	$(PETSC_VENV)/bin/python -c "import petsc4py, ngsPETSc"
+	$(PETSC_VENV)/bin/python -c "import petsc4py.PETSc, mpi4py.MPI, ngsPETSc"
 	touch $@
 
 test-petsc: $(PETSC_STAMP)
-	$(OPEN_MPI_ENV) $(PETSC_VENV)/bin/python -m pytest -q -n auto --dist loadscope tests/test_mpi.py tests/test_petsc.py
+	$(OPEN_MPI_ENV) $(PETSC_VENV)/bin/python -m pytest -q -n auto --dist loadscope tests/test_mpi.py tests/test_petsc.py \
+	  tests/test_petsc_environment.py
 
 # The newest releases that pyproject.toml admits, in an environment of their own.
 test-latest:
