@@ -38,7 +38,9 @@ The JSON:
 - ``runs``: one a run, each with ``code`` ("peer": the legacy-FEniCS peer, "fenicsx-peer",
   "gelsurf"), ``settings`` (the peers': boxes, dt_s, steps, newton_iterations, and the FEniCSx
   peer's cell; gelsurf's: its options, dofs, steps, newton_iterations), ``command``, ``wall_s``,
-  ``loop_s``, ``max_rel_error``, ``history``;
+  ``loop_s``, ``max_rel_error``, ``history``; gelsurf's also ``setup_s``, ``time_split_s`` (its
+  loop's assembly, factorisation, solve, residual and other seconds) and
+  ``other_ms_per_iteration`` (the loop's time outside those, per Newton iteration);
 - ``speedups``: at each peer's published run present in the race (legacy 10^3, FEniCSx 5^3
   hexahedra, both 200 s steps), the fastest gelsurf run (least ``wall_s``) whose error is at
   most that run's, and the ratios peer/gelsurf of ``wall_s`` and of ``loop_s``
@@ -101,8 +103,10 @@ def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tole
                 "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]
     command[command.index("--out") + 1] = f"work_precision_gelsurf_{boxes}_{dt:g}.json"
+    split = result["time_split_s"]
     record = {"code": "gelsurf", "settings": settings, "command": command, "wall_s": wall,
-              "loop_s": result["wall_time_s"]}
+              "loop_s": result["wall_time_s"], "setup_s": result["setup_s"], "time_split_s": split,
+              "other_ms_per_iteration": 1e3 * split["other"] / max(result["newton_iterations"], 1)}
     return record, result["history"]
 
 
