@@ -297,7 +297,7 @@ class Hook:
 def continue_fields(writer, base, times) -> None:
     """Make a :class:`gelsurf.scenarios.fields.FieldWriter` of a resumed run number its files
     on after the ``times`` the interrupted run wrote to ``base*``: it writes them again
-    (NGSolve counts the writes), the interrupted run's files moved aside meanwhile."""
+    (the writer counts the writes), the interrupted run's files moved aside meanwhile."""
     base = Path(base)
     aside = base.parent / f".{base.name}.resume"
 
