@@ -8,8 +8,12 @@ from the centre of the box, and from a second start, by each method:
 - ``least-squares``, jobs 1 and 2: scipy's trust-region reflective least squares, its forward
   differences run one at a time or side by side in two worker processes.
 
-The JSON records, per design, the evaluations, the wall time, the optimiser's message and the
-error of each recovered switching time in % of its range.
+The JSON records, per design, the evaluations, the wall time, the optimiser's message, the
+error of each recovered switching time in % of its range, the processor time of the design
+and its workers, what an evaluation cost (its wall time in the design, and of that its run's
+own, ``solve_wall_time_s``) and the machine's load average before and after; and what the
+target's run cost as a cold ``gelsurf run`` (a new interpreter: its wall and processor time,
+and the run's own).
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -33,37 +39,87 @@ DESIGNS = [("powell", 1, None), ("least-squares", 1, None), ("least-squares", 2,
 
 
 def gelsurf(*args, folder):
-    """``gelsurf ARGS`` in a fresh process: its wall time."""
-    started = time.perf_counter()
+    """``gelsurf ARGS`` in a fresh process: its wall time and the processor time of it and its
+    workers (user and system: what the machine's other load does not lengthen)."""
+    started, cpu = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run([sys.executable, "-m", "gelsurf", *args], check=True, cwd=folder, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter() - started, after.ru_utime + after.ru_stime - cpu.ru_utime - cpu.ru_stime
+
+
+def load():
+    """The machine's load average over the last minute."""
+    return os.getloadavg()[0]
 
 
 def target(folder):
-    """target.csv: the on-off released percent of the run at TRUE, every hour from 1 h to 36 h."""
-    gelsurf("run", "drug-release", "--mesh", "coarse", "--out", "truth",
-            *(f"--set={k}={v!r}" for k, v in TRUE.items()), folder=folder)
+    """target.csv: the on-off released percent of the run at TRUE, every hour from 1 h to 36 h;
+    returns what that cold run cost."""
+    wall, cpu = gelsurf("run", "drug-release", "--mesh", "coarse", "--out", "truth",
+                        *(f"--set={k}={v!r}" for k, v in TRUE.items()), folder=folder)
     with open(folder / "truth" / "release_onoff.csv", newline="") as fh:
         rows = [(float(r["t_h"]), float(r["released_percent"])) for r in csv.DictReader(fh)]
     t, p = np.array(rows).T
     hours = np.arange(1.0, 37.0)
     with open(folder / "target.csv", "w") as fh:
         fh.write("time_h,released_percent\n" + "".join(f"{h:g},{v!r}\n" for h, v in zip(hours, np.interp(hours, t, p))))
+    run = json.loads((folder / "truth" / "summary.json").read_text())["solve_wall_time_s"]
+    return {"wall_s": wall, "cpu_s": cpu, "run_s": run}
+
+
+def spread(values):
+    """{mean, min, max} of ``values``."""
+    return {"mean": float(np.mean(values)), "min": float(np.min(values)), "max": float(np.max(values))}
 
 
 def design(folder, name, method, jobs, start, budget):
-    wall = gelsurf("design", "drug-release", "--mesh", "coarse", "--objective", "release_profile",
-                   "--target", "target.csv", "--method", method, "--jobs", str(jobs), "--budget", str(budget),
-                   "--out", name, *(f"--vary={k}={lo!r}:{hi!r}" for k, (lo, hi) in VARY.items()),
-                   *(f"--start={k}={v!r}" for k, v in (start or {}).items()), folder=folder)
+    before = load()
+    wall, cpu = gelsurf("design", "drug-release", "--mesh", "coarse", "--objective", "release_profile",
+                        "--target", "target.csv", "--method", method, "--jobs", str(jobs), "--budget", str(budget),
+                        "--out", name, *(f"--vary={k}={lo!r}:{hi!r}" for k, (lo, hi) in VARY.items()),
+                        *(f"--start={k}={v!r}" for k, v in (start or {}).items()), folder=folder)
     result = json.loads((folder / name / "design.json").read_text())
     best = {text.partition("=")[0]: value for text, value in result["best"].items()}
-    return {"method": method, "jobs": jobs, "start": start or "centre", "wall_s": wall,
+    ran = [e for e in result["evaluations"] if not e["cached"]]
+    runs = [json.loads((folder / name / e["directory"] / "summary.json").read_text())["solve_wall_time_s"]
+            for e in ran]
+    timings = [json.loads((folder / name / e["directory"] / "timings.json").read_text()) for e in ran]
+    split = {k: float(np.mean([t["time_split_s"][k] for t in timings])) for k in timings[0]["time_split_s"]}
+    return {"method": method, "jobs": jobs, "start": start or "centre", "wall_s": wall, "cpu_s": cpu,
             "evaluations": result["evaluation_count"], "objective": result["objective"],
             "message": result["optimizer"]["message"],
             "seconds_per_evaluation": wall / result["evaluation_count"],
+            "evaluation_wall_s": spread([e["wall_time_s"] for e in ran]), "run_s": spread(runs),
+            "run_split_s": {**split, "of_which_drug": float(np.mean([t["solute_s"] for t in timings]))},
+            "load_average": {"before": before, "after": load()},
             "best": best, "error_percent_of_range": {
                 k: 100 * abs(best[k] - TRUE[k]) / (hi - lo) for k, (lo, hi) in VARY.items()}}
+
+
+def parts(repeats=5):
+    """What an evaluation's mesh and problem cost, in this process once it has made one of each
+    (the quickest of ``repeats``): the coarse section meshed anew and kept
+    (:func:`gelsurf.geometry.reusing`), and the problem (its forms built and compiled) made on it."""
+    from gelsurf import geometry
+    from gelsurf.config import load_config
+    from gelsurf.history import Constant
+    from gelsurf.scenarios import drug_release as dr
+
+    cfg = load_config(dr.SCHEMA, None, [])
+
+    def quickest(make):
+        times = []
+        for _ in range(repeats + 1):  # the first one warms up
+            started = time.perf_counter()
+            made = make()
+            times.append(time.perf_counter() - started)
+        return min(times[1:]), made
+
+    made, (mesh, symmetry) = quickest(lambda: dr.mesh_and_symmetry(cfg, "coarse"))
+    with geometry.reusing({}):
+        kept, _ = quickest(lambda: dr.mesh_and_symmetry(cfg, "coarse"))
+    built, _ = quickest(lambda: dr.build_problem(cfg, mesh, symmetry, Constant(298.0)))
+    return {"mesh_made_s": made, "mesh_kept_s": kept, "problem_built_s": built}
 
 
 def main():
@@ -73,13 +129,15 @@ def main():
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        target(folder)
+        cold = target(folder)
         runs = []
         for i, (method, jobs, start) in enumerate(DESIGNS):
             runs.append(design(folder, f"d{i}", method, jobs, start, args.budget))
             print(json.dumps(runs[-1]), flush=True)
     Path(args.out).write_text(json.dumps({"true": TRUE, "vary": VARY, "mesh": "coarse", "budget": args.budget,
-                                          "designs": runs}, indent=1) + "\n")
+                                          "cores": os.cpu_count(), "cold_run": cold, "parts": parts(),
+                                          "designs": runs},
+                                         indent=1) + "\n")
 
 
 if __name__ == "__main__":

@@ -43,6 +43,18 @@ def toy(monkeypatch):
     monkeypatch.setitem(SCENARIOS, "toy", Toy())
 
 
+@dataclass(frozen=True)
+class MeshedToy(Toy):
+    """The toy, whose run meshes a cube first (as a scenario meshes its body) and records the mesh it got."""
+
+    name: str = "meshed-toy"
+    meshes: tuple = ([],)
+
+    def run(self, cfg, out, options):
+        self.meshes[0].append(geometry.box(1e-3, 1e-3, 1e-3, maxh=5e-4))
+        return super().run(cfg, out, options)
+
+
 def design(folder, *extra):
     return main(["design", "toy", "--vary", "toy.x=0:1", "--vary", "toy.y=log:1e-3:1", "--objective", "misfit",
                  "--out", str(folder), *extra])
@@ -99,6 +111,31 @@ def test_a_resumed_design_reuses_its_complete_evaluations(tmp_path, toy, capsys)
     (tmp_path / "d" / "design_request.json").write_text('{"scenario": "toy"}')
     assert main(["design", "toy", "--resume", str(tmp_path / "d")]) == 2
     assert "design_request.json is not a design request (it lacks budget, config" in capsys.readouterr().err
+
+
+def test_a_builder_within_reusing_returns_the_mesh_it_made_for_the_same_arguments():
+    meshes = {}
+    with geometry.reusing(meshes):
+        first = geometry.disk_section(5e-3, 1e-3, maxh=5e-4, surface_maxh=2e-4)
+        assert geometry.disk_section(5e-3, 1e-3, maxh=5e-4, surface_maxh=2e-4) is first
+        other = geometry.disk_section(5e-3, 1e-3, maxh=5e-4, surface_maxh=1e-4)
+        assert other is not first and other.nv > first.nv  # finer on top and rim: a mesh of its own
+    assert len(meshes) == 2
+    assert geometry.disk_section(5e-3, 1e-3, maxh=5e-4, surface_maxh=2e-4) is not first  # outside: made anew
+    with geometry.reusing(meshes):
+        assert geometry.disk_section(5e-3, 1e-3, maxh=5e-4, surface_maxh=2e-4) is first
+
+
+def test_a_designs_evaluations_mesh_once_and_a_new_design_meshes_anew(tmp_path, monkeypatch):
+    toy = MeshedToy()
+    monkeypatch.setitem(SCENARIOS, toy.name, toy)
+    for k in range(2):
+        assert main(["design", toy.name, "--vary", "toy.x=0:1", "--objective", "misfit", "--budget", "6",
+                     "--out", str(tmp_path / f"d{k}")]) == 0
+    first, second = toy.meshes[0][:6], toy.meshes[0][6:]
+    assert len(first) == len(second) == 6
+    assert all(m is first[0] for m in first) and all(m is second[0] for m in second)
+    assert second[0] is not first[0]
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -195,10 +232,25 @@ def test_a_model_design_recovers_the_flux_that_made_a_volume_and_resumes_after_s
     assert flux(resumed) == pytest.approx(flux(result), rel=1e-9)
 
 
+def numbers(summary, prefix=""):
+    """The numbers of a summary by dotted key, but for the wall times and the process's id."""
+    found = {}
+    for key, value in summary.items():
+        if isinstance(value, dict):
+            found.update(numbers(value, f"{prefix}{key}."))
+        elif isinstance(value, (int, float)) and key not in ("solve_wall_time_s", "wall_time_s", "pid", "pid_started"):
+            found[prefix + key] = value
+    return found
+
+
 def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
     """drug-release, coarse mesh: the on-off curve of a run switched off at 10 h and on at 20 h is
-    the target; least squares (its differences in two worker processes) finds both times again
-    within 1 % of their ranges, from the centre of the box and from a corner of it."""
+    the target; least squares (its differences side by side in this process and a worker) finds
+    both times again within 1 % of their ranges, from the centre of the box and from a corner of it.
+    The design's last evaluation, run in a process that had run twenty others on the mesh it kept,
+    is the cold ``gelsurf run`` of its configuration: the gel's numbers (steps, Newton iterations,
+    J_s delta) bit for bit, the drug's to round-off (1e-10), as between two cold runs (NGSolve's
+    sparse Cholesky varies in the last bits, tests/test_reliability_determinism.py)."""
     true = {"onoff.off_at": 10 * 3600.0, "onoff.on_at": 20 * 3600.0}
     ranges = {"onoff.off_at": (6 * 3600.0, 16 * 3600.0), "onoff.on_at": (18 * 3600.0, 30 * 3600.0)}
     assert main(["run", "drug-release", "--mesh", "coarse", "--out", str(tmp_path / "truth"),
@@ -217,3 +269,18 @@ def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
         for key, (lo, hi) in ranges.items():
             assert abs(best[key] - true[key]) < 0.01 * (hi - lo), (name, key, best[key])
         assert result["objective"] < 0.05  # percentage points, root mean square over the 36 hours
+    last = result["evaluations"][-1]
+    assert not last["cached"] and len(result["evaluations"]) > 20
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1] / "src"),
+                                                       os.environ.get("PYTHONPATH", "")]))
+    subprocess.run([sys.executable, "-m", "gelsurf", "run", "drug-release", "--mesh", "coarse", "--out",
+                    str(tmp_path / "cold"), *(f"--set={k}={v!r}" for k, v in last["parameters"].items())],
+                   env=env, check=True, capture_output=True)
+    folders = (tmp_path / "corner" / last["directory"], tmp_path / "cold")
+    warm, cold = (json.loads((folder / "summary.json").read_text()) for folder in folders)
+    assert warm["parameters"] == cold["parameters"] and warm["status"] == cold["status"] == "complete"
+    assert numbers(warm) == pytest.approx(numbers(cold), rel=1e-10, abs=0)
+    gel = ("steps", "rejected_steps", "newton_iterations", "tangent_assemblies", "membrane_Js_delta")
+    assert [warm[key] for key in gel] == [cold[key] for key in gel]
+    warm_curve, cold_curve = (np.loadtxt(folder / "release_onoff.csv", delimiter=",", skiprows=1) for folder in folders)
+    np.testing.assert_allclose(warm_curve, cold_curve, rtol=1e-10, atol=1e-12)  # percent: 0 at t = 0 in both

@@ -3,8 +3,10 @@
 It varies configuration keys within bounds (``--vary KEY=LOW:HIGH``, ``KEY=log:LOW:HIGH``) to
 minimise an objective of a scenario's results, on the keys scaled to [0, 1]: a misfit to a
 target (a curve, a value) by bounded least squares (scipy's trust-region reflective method,
-its forward differences run side by side in worker processes), any other objective by
-scipy's bounded Powell method (derivative free).  Every evaluation is a normal result folder
+its forward differences run side by side: in this process and in worker processes), any
+other objective by scipy's bounded Powell method (derivative free).  The processes stay for
+the whole design and each meshes once (:func:`gelsurf.geometry.reusing`): an evaluation
+costs its run alone.  Every evaluation is a normal result folder
 under ``DIR/evaluations/``, named by the hash of its configuration: a repeated or resumed
 design reuses the runs it finds complete.  A run that fails is a bad point, never a crash.
 ``DIR/design.json`` holds the best design, every evaluation and the optimiser's status;
@@ -30,7 +32,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from . import runner
+from . import geometry, runner
 from .checkpoint import Interrupted, config_hash
 from .config import load_raw
 from .errors import ConfigError, GelsurfError
@@ -196,14 +198,18 @@ def objective(scenario, name, target_path=None):
     return Objective(lambda folder, summary: _summary_value(summary, key))
 
 
+_MESHES: dict = {}  # the meshes of this process's evaluations (geometry.reusing), kept while the design runs
+
+
 def _evaluate_run(scenario_name, mesh, raw, folder):
     """Run one evaluation of ``scenario_name`` into ``folder``, its progress into ``folder``.log
-    (in this process or a worker): (its summary or None, None or why it failed, its wall time)."""
+    (in this process or a worker), on the mesh this process made before for the same geometry:
+    (its summary or None, None or why it failed, its wall time)."""
     started, scenario, folder = time.perf_counter(), runner.find_scenario(scenario_name), Path(folder)
     options = runner.RunOptions(mesh=mesh, force=True, checkpoint_every=0)
     folder.parent.mkdir(parents=True, exist_ok=True)
     with open(folder.with_suffix(".log"), "w") as log, contextlib.redirect_stdout(log), \
-            contextlib.redirect_stderr(log):
+            contextlib.redirect_stderr(log), geometry.reusing(_MESHES):
         try:
             summary, error = runner.run(scenario, raw, folder, options), None
         except GelsurfError as err:  # a configuration the run refuses, too, is a bad point
@@ -228,9 +234,17 @@ class _Budget(Exception):
 STEP = 0.01  # forward-difference step of least squares, in the keys scaled to [0, 1]
 
 
+def _differences(u):
+    """The points of the forward differences of :data:`STEP` at ``u`` (backward at the upper
+    bound), and their steps."""
+    steps = [STEP if x + STEP <= 1 else -STEP for x in u]
+    return [np.array(u) + np.eye(len(u))[i] * h for i, h in enumerate(steps)], steps
+
+
 class Design:
     """One design: evaluations of ``scenario`` with the ``variables`` set, cached under ``out``,
-    ``jobs`` of them at a time (in worker processes if ``jobs`` > 1)."""
+    ``jobs`` of them at a time (if ``jobs`` > 1, one in this process and the others in
+    ``jobs`` - 1 worker processes, kept for the whole design)."""
 
     def __init__(self, scenario, variables, objective, request, out, jobs=1):
         self.scenario, self.variables, self.objective = scenario, variables, objective
@@ -239,7 +253,8 @@ class Design:
 
     def evaluate(self, points):
         """(objective, measured) at each scaled point (run, or read from a complete run of
-        the same configuration), the new runs ``jobs`` at a time."""
+        the same configuration), the new runs ``jobs`` at a time: this process runs every
+        ``jobs``-th, the workers the others meanwhile."""
         points = [tuple(float(min(max(x, 0.0), 1.0)) for x in u) for u in points]
         new = list(dict.fromkeys(u for u in points if u not in self.seen))
         if len(self.evaluations) + len(new) > self.request["budget"]:
@@ -255,9 +270,11 @@ class Design:
         runs = [(self.scenario.name, self.request["mesh"], raw, folder) for _, _, raw, folder, done in todo if not done]
         if self.jobs > 1 and len(runs) > 1:
             if self.pool is None:  # spawned: a forked NGSolve process deadlocks (measured)
-                self.pool = ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                self.pool = ProcessPoolExecutor(self.jobs - 1, mp_context=multiprocessing.get_context("spawn"),
                                                 initializer=_worker_started)
-            ran = iter([self._result(future) for future in [self.pool.submit(_evaluate_run, *run) for run in runs]])
+            theirs = {i: self.pool.submit(_evaluate_run, *run) for i, run in enumerate(runs) if i % self.jobs}
+            mine = {i: _evaluate_run(*run) for i, run in enumerate(runs) if i not in theirs}
+            ran = iter([mine[i] if i in mine else self._result(theirs[i]) for i in range(len(runs))])
         else:
             ran = (_evaluate_run(*run) for run in runs)
         for u, values, _raw, folder, done in todo:
@@ -304,24 +321,26 @@ class Design:
                         options={"maxfev": self.request["budget"], "xtol": 1e-4, "ftol": 1e-10})
 
     def _least_squares(self, x0):
-        """scipy's trust-region reflective least squares; each Jacobian by forward differences of
-        :data:`STEP` (backward at the upper bound), its points evaluated side by side."""
+        """scipy's trust-region reflective least squares; each Jacobian by :func:`_differences`,
+        its points evaluated side by side (the starting point's with the starting point: its
+        Jacobian is always the next thing asked)."""
         from scipy.optimize import least_squares
 
-        first = self.evaluate([x0])[0][1]
-        if first is None:
-            raise GelsurfError(f"design: the starting point's run failed ({self.evaluations[-1]['status']}); "
-                               "give another --start")
-        bad = np.full(np.shape(first), 1e15)  # the misfits of a point whose run failed
+        bad = None  # the misfits of a point whose run failed, once the starting point has given their shape
 
         def fun(u):
-            measured = self.evaluate([u])[0][1]
+            nonlocal bad
+            measured = self.evaluate([u] if bad is not None else [u, *_differences(u)[0]])[0][1]
+            if bad is None:
+                if measured is None:
+                    raise GelsurfError(f"design: the starting point's run failed "
+                                       f"({self.evaluations[0]['status']}); give another --start")
+                bad = np.full(np.shape(measured), 1e15)
             return bad if measured is None else measured
 
         def jac(u):
             f = fun(u)  # evaluated already
-            steps = [STEP if x + STEP <= 1 else -STEP for x in u]
-            points = [np.array(u) + np.eye(len(u))[i] * h for i, h in enumerate(steps)]
+            points, steps = _differences(u)
             columns = [(m - f) / h if m is not None else np.zeros_like(f)  # a failed point: no slope that way
                        for h, (_, m) in zip(steps, self.evaluate(points))]
             return np.column_stack(columns)
@@ -347,6 +366,7 @@ class Design:
         finally:
             if self.pool is not None:
                 self.pool.shutdown()
+            _MESHES.clear()
         done = [e for e in self.evaluations if e["objective"] is not None]
         if not done:
             raise GelsurfError(f"design: every one of the {len(self.evaluations)} evaluations failed "

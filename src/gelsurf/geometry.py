@@ -9,11 +9,16 @@ A builder refuses with one MeshError, naming its dimensions, a body it cannot me
 OpenCASCADE shape or Netgen mesh fails, or one that would need more than ``LARGEST_MESH``
 elements by a lower estimate (the volume over maxh^3, a refined face's area over its size
 squared; Netgen makes about five times as many, and a mesh that large would take it hours).
+
+Within :func:`reusing`, a builder returns the mesh it made before for the same arguments: a
+design's evaluations (:mod:`gelsurf.design`) mesh once per process, and every new problem is
+built on that mesh (a problem does not change its mesh).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 
 import ngsolve
@@ -32,6 +37,42 @@ BEAM_FACES = ("posterior", "anterior", "side_front", "side_back", "bottom", "top
 # NGSolve's structured-mesh boundary names, verified by face centroids in the tests.
 _STRUCTURED_NAMES = {"back": "xmin", "front": "xmax", "left": "ymin", "right": "ymax",
                      "bottom": "zmin", "top": "zmax"}
+
+
+_kept: dict | None = None  # the meshes of :func:`reusing`, by builder and arguments, while it is active
+
+
+@contextlib.contextmanager
+def reusing(meshes: dict):
+    """Within: each builder looks its arguments up in ``meshes`` (a dict the caller keeps from
+    one use to the next) and returns the mesh found there, else makes it and puts it there."""
+    global _kept
+    outer, _kept = _kept, meshes
+    try:
+        yield meshes
+    finally:
+        _kept = outer
+
+
+def _key(value):
+    """``value`` (a number, a string, a sequence or array of them) as a dict key, exactly."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return tuple(_key(v) for v in value)
+    return value
+
+
+def _reusable(builder):
+    """``builder``, returning the mesh kept for its arguments within :func:`reusing`."""
+    @functools.wraps(builder)
+    def build(*args, **kwargs):
+        if _kept is None:
+            return builder(*args, **kwargs)
+        key = (builder.__name__, _key(args), tuple(sorted((k, _key(v)) for k, v in kwargs.items())))
+        if key not in _kept:
+            _kept[key] = builder(*args, **kwargs)
+        return _kept[key]
+
+    return build
 
 
 def _require_positive(**values):
@@ -96,6 +137,7 @@ def _occ_mesh(shape, body, *, maxh, dim=3, **options):
     return parallel.mesh(make, geometry)
 
 
+@_reusable
 def box(lx, ly, lz, *, maxh, origin=(0.0, 0.0, 0.0)):
     """Box ``origin + [0,lx]x[0,ly]x[0,lz]``; faces xmin, xmax, ymin, ymax, zmin, zmax."""
     _require_positive(lx=lx, ly=ly, lz=lz, maxh=maxh)
@@ -108,6 +150,7 @@ def box(lx, ly, lz, *, maxh, origin=(0.0, 0.0, 0.0)):
     return _occ_mesh(shape, body, maxh=maxh)
 
 
+@_reusable
 def structured_box(lx, ly, lz, nx, ny, nz):
     """Structured mesh of ``[0,lx]x[0,ly]x[0,lz]``: nx*ny*nz hexahedral cells, each split into
     6 tetrahedra (6000 tets, 1331 vertices for 10x10x10); faces xmin, xmax, ymin, ymax, zmin, zmax."""
@@ -132,6 +175,7 @@ def _surface_size(surface_maxh, maxh, grading):
     return {"grading": grading}
 
 
+@_reusable
 def disk_eighth(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, grading=0.3):
     """One eighth (by symmetry) of a disk of full ``thickness``: ``x, y >= 0``, ``0 <= z <= thickness/2``,
     ``x^2 + y^2 <= radius^2``; boundaries xsym (x=0), ysym (y=0), zsym (z=0), top (z=thickness/2),
@@ -161,6 +205,7 @@ def disk_eighth(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, gr
     return mesh
 
 
+@_reusable
 def disk_section(radius, thickness, *, maxh, curve_order=2, surface_maxh=None, grading=0.3):
     """2-D axisymmetric half-section ``[0,radius] x [0,thickness/2]`` of a disk (mesh x = r, y = z);
     boundaries axis (r=0), rim (r=radius), zsym (z=0), top (z=thickness/2).  The edges are straight;
@@ -197,6 +242,7 @@ def _name_contact_edges(shape, length):
                 edge.name = "contact_anterior"
 
 
+@_reusable
 def beam(length, width, height, *, maxh):
     """Box ``[0,length]x[0,width]x[0,height]`` (region 'body'); faces posterior (x=0),
     anterior (x=length), side_front (y=0), side_back (y=width), bottom (z=0), top
@@ -212,6 +258,7 @@ def beam(length, width, height, *, maxh):
     return _occ_mesh(shape, body, maxh=maxh)
 
 
+@_reusable
 def beam_bilayer(length, width, height, coating, *, maxh):
     """:func:`beam` split at ``z = coating`` into the regions 'coating' (below) and 'body', meshed
     conformingly; the outer faces and edges are named as in :func:`beam`, the layer interface
@@ -233,6 +280,7 @@ def beam_bilayer(length, width, height, coating, *, maxh):
     return _occ_mesh(shape, body, maxh=maxh)
 
 
+@_reusable
 def bar(length, side, *, maxh, refine_end=None, grading=0.3):
     """Box ``[0,length]x[0,side]x[0,side]``; faces xmin, xmax, ymin, ymax, zmin, zmax.
     ``refine_end=h`` meshes the xmax face with size ``h``; the size grows away from it at the rate
@@ -284,6 +332,7 @@ def graded_nodes(length, sizes, *, growth, maxh):
     return np.array(nodes)
 
 
+@_reusable
 def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
     """2-D axisymmetric section ``[0,radius] x [0,thickness]`` of a layer (mesh x = r, y = z)
     whose top carries a supply disc of radius ``disc_radius`` on the axis, as a tensor grid of
@@ -333,6 +382,7 @@ def graded_layer_section(radius, thickness, disc_radius, *, r_nodes, z_nodes):
     return parallel.mesh(make)
 
 
+@_reusable
 def graded_layer_quarter(side, thickness, disc_radius, *, r_nodes, z_nodes, arc_elements):
     """Quarter ``[0,side]^2 x [0,thickness]`` of a layer whose top carries a supply disc of
     radius ``disc_radius`` centred on the corner x = y = 0, as prisms; boundaries xsym (x=0),
