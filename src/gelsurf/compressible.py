@@ -84,12 +84,16 @@ def free_swelling(mu_e, *, G, chi, K, omega, T):
     ``G (lambda^2 - 1) + K (1 + Omega c) ln J_e = 0`` (zero stress) and of
     ``mu_e = mu(J, c)``, ``J = lambda^3``."""
 
-    from scipy.optimize import brentq  # imported when needed, as in gelsurf.equilibrium
+    from .equilibrium import bisect_roots
+
+    def root(f, a, b):  # the root of f in [a, b] (values of opposite signs there), to the last bit
+        a, b = np.atleast_1d(a), np.atleast_1d(b)
+        return bisect_roots(f, a, b, f(a), f(b))
 
     def solvent_at(lam):  # the zero-stress xi for a stretch: J_e from the stress balance
         # G(lam^2-1) + K (1+xi) ln(lam^3/(1+xi)) = 0: decreasing in xi for xi > lam^3/e - 1
         f = lambda xi: G * (lam**2 - 1) + K * (1 + xi) * np.log(lam**3 / (1 + xi))  # noqa: E731
-        return brentq(f, lam**3 / np.e - 1, lam**3 * 10, xtol=1e-15, rtol=1e-15)
+        return root(f, lam**3 / np.e - 1, lam**3 * 10)
 
     def residual(log_lam):
         lam = np.exp(log_lam)
@@ -100,5 +104,5 @@ def free_swelling(mu_e, *, G, chi, K, omega, T):
     low, high = 1e-12, np.log(1e2)
     if not residual(high) > 0:
         raise ConfigError(f"free swelling of the compressible gel: no stretch below 100 balances mu_e = {mu_e:g} J/mol")
-    lam = np.exp(brentq(residual, low, high, xtol=1e-15, rtol=1e-15))
+    lam = np.exp(root(residual, low, high))[0]
     return float(lam), float(solvent_at(lam) / omega)

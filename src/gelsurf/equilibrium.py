@@ -63,7 +63,7 @@ def _check_inputs(mu_e, G, chi, lambda_o, omega, T):
             raise ConfigError(f"free swelling: {name} = {v} must be {need}")
 
 
-def _bisect(residual, a, b, fa, fb):
+def bisect_roots(residual, a, b, fa, fb):
     """The roots of ``residual`` in the brackets ``[a, b]`` (arrays; its values ``fa``, ``fb``
     there differ in sign) to the last bit: bisected until ``a`` and ``b`` are neighbouring
     floats, then the end where ``|residual|`` is smaller."""
@@ -113,7 +113,7 @@ def _xi_roots(mu_e, G, chi, omega, T):
         raise ConfigError(f"free swelling: eq:chemeq2 is not finite for G = {G:g} Pa, chi = {chi:g}, "
                           f"Omega = {omega:g} m^3/mol, T = {T:g} K, mu_e = {mu_e:.6g} J/mol (a number too large)")
     brackets = np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0)
-    roots = [*xi[f == 0], *_bisect(residual, xi[brackets], xi[brackets + 1], f[brackets], f[brackets + 1])]
+    roots = [*xi[f == 0], *bisect_roots(residual, xi[brackets], xi[brackets + 1], f[brackets], f[brackets + 1])]
     if not roots:
         raise ConfigError(
             f"free swelling: no equilibrium for mu_e = {mu_e} J/mol (G = {G} Pa, chi = {chi}, "
