@@ -130,7 +130,7 @@ def drug_release(series, snapshots, out, name):
     ax.set_ylabel("drug released [%]")
     ax.legend()
     ax.grid(alpha=0.3)
-    first = None  # the sections share their axes, labelled on the left column and the bottom row only
+    first = None  # the sections share their axes, ticked on the left column and the bottom row only
     for row, mode in enumerate(modes):
         for col, hour in enumerate(hours):
             r, z, triangles, values = snapshots[mode][hour]
@@ -140,9 +140,10 @@ def drug_release(series, snapshots, out, name):
                 bx.yaxis.set_major_locator(MaxNLocator(3))
             tc = bx.tricontourf(mtri.Triangulation(r * 1e3, z * 1e3, triangles), values,
                                 levels=np.linspace(0, 1, 11), extend="both", cmap="viridis")
-            bx.set_title(f"{mode}, {hour:g} h", fontsize=9)
+            bx.set_title(f"{mode}, {hour:g} h", fontsize=9, y=1.0)  # placed, not fitted above the tick labels
             bx.set_aspect("auto")
-            bx.tick_params(labelsize=7, labelleft=col == 0, labelbottom=row == len(modes) - 1)
+            left, bottom = col == 0, row == len(modes) - 1
+            bx.tick_params(labelsize=7, labelleft=left, labelbottom=bottom, left=left, bottom=bottom)
             if col == 0:
                 bx.set_ylabel("z [mm]", fontsize=8)
             if row == len(modes) - 1:
