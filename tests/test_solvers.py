@@ -151,7 +151,7 @@ def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
 
 
 def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
-    monkeypatch.setattr(solvers, "mumps_module", lambda: None)
+    monkeypatch.setattr(solvers, "mumps_installed", lambda: False)
     assert solvers.Direct().inverse == "umfpack"
     with pytest.raises(ConfigError, match=r"python-mumps: pip install 'gelsurf\[mumps\]'"):
         solvers.Direct("mumps")

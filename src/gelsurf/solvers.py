@@ -32,6 +32,7 @@ factorised directly instead (counted in ``fallbacks``), so Newton's convergence 
 from __future__ import annotations
 
 import functools
+import importlib.util
 import time
 import warnings
 from typing import NamedTuple
@@ -117,6 +118,12 @@ def petsc_bridge():
     return ngsPETSc
 
 
+def mumps_installed():
+    """Whether python-mumps is installed (found without importing it: its import, with scipy's
+    sparse module, costs ~0.2 s of a run whose tangents are all small enough for the dense LU)."""
+    return importlib.util.find_spec("mumps") is not None
+
+
 def mumps_module():
     """python-mumps (MUMPS 5 with METIS, in a wheel: the ``mumps`` extra, ``pip install
     gelsurf[mumps]``), or None where it is not installed."""
@@ -157,8 +164,8 @@ class Direct:
 
     def __init__(self, inverse=None):
         self.dense_max_dofs = DENSE_MAX_DOFS if inverse is None else 0
-        self.inverse = inverse or ("mumps" if mumps_module() else "umfpack")
-        if self.inverse == "mumps" and not mumps_module():
+        self.inverse = inverse or ("mumps" if mumps_installed() else "umfpack")
+        if self.inverse == "mumps" and not mumps_installed():
             raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
         self.analysis = None  # MUMPS: (context, free block) of the last analysis
         self.block = None  # the free block of the last matrix factorised (see _free_block)
