@@ -188,7 +188,8 @@ def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), rest
     stops : sequence of float
         Times landed on exactly (output times, history breakpoints).
     restarts : sequence of float
-        Times landed on after which dt starts again from ``control.dt_initial`` (a jump in the data).
+        Times landed on after which dt starts again from ``control.dt_initial`` (a jump in the
+        data), unless the problem's steps are sized by their time error (``step_factor``).
     on_step : callable, optional
         ``on_step(problem)`` after every accepted step.
     progress : file, optional
@@ -258,6 +259,6 @@ def integrate(problem: Steppable, t_end, control: StepControl, *, stops=(), rest
                 last_report = _time.monotonic()
                 print(f"  t = {problem.time:.4g} s / {t_end:.4g} s   steps {stats.steps}   "
                       f"Newton {stats.newton_iterations}   dt = {step:.3g} s", file=progress, flush=True)
-        if target in restarts:
-            dt = control.dt_initial
+        if target in restarts and problem.step_factor is None:  # a time-error estimate refuses a step
+            dt = control.dt_initial  # too long for the jump: with one, no restart from dt_initial
     return stats
