@@ -53,7 +53,7 @@ class PointSampler:
             self._volume = self.mesh.MapToAllElements(rules, ng.VOL)
         return _values(cf, self._volume, compiled)
 
-    def at_element_nodes(self, cf, compiled=False):
+    def at_element_nodes(self, cf):
         """Values of ``cf`` at every element's vertices and the midpoints between any two of
         them (its edges' among them), taken 1e-9 of the element inside it: each element's own
         value of a field that jumps between elements (J), finite on the axis of a section
@@ -67,7 +67,7 @@ class PointSampler:
                 nodes = centroid + (1 - 1e-9) * (np.vstack([vertices, pairs]) - centroid)
                 rules[et] = ng.IntegrationRule([tuple(x) for x in nodes], [0.0] * len(nodes))
             self._nodes = self.mesh.MapToAllElements(rules, ng.VOL)
-        return _values(cf, self._nodes, compiled)
+        return _values(cf, self._nodes, compiled=False)
 
     def at_surface_points(self, cf, compiled=False):
         """``cf`` at the quadrature points of the boundary elements of :attr:`surface`."""

@@ -3,14 +3,14 @@
 Every file is written atomically (temporary file in the same folder, fsync,
 ``os.replace``), so a reader sees the old file or the new one, never half of
 one, also after a crash of the machine.  The refreshes of a running summary after
-each step (:meth:`ResultDir.progress`) skip the fsync: a reader still sees a whole
-file, but a crash of the machine (not of the process) may lose them, or, on a file
-system that does not write a renamed file's data first, leave the summary empty
-(``gelsurf status`` then says it cannot be read; ``--resume`` still continues from the
-checkpoint, which is durable).  ``summary.json`` says ``"status": "running"`` from the moment a run
-starts, and only :meth:`ResultDir.complete` turns it into ``"complete"`` (for a summary
-whose numbers are finite: one that is not is a failed run); a
-run that raises (or ends without completing) leaves ``"failed"`` with a
+each step (:meth:`ResultDir.progress`) and the VTK files skip the fsync: a reader
+still sees a whole file, but a crash of the machine (not of the process) may lose
+them, or, on a file system that does not write a renamed file's data first, leave
+them empty (``gelsurf status`` then says the summary cannot be read; ``--resume``
+still continues from the checkpoint, which is durable).  ``summary.json`` says
+``"status": "running"`` from the moment a run starts, and only :meth:`ResultDir.complete`
+turns it into ``"complete"`` (for a summary whose numbers are finite: one that is not is a
+failed run); a run that raises (or ends without completing) leaves ``"failed"`` with a
 ``"reason"``, one stopped by a signal ``"partial"`` (:meth:`ResultDir.partial`).
 A process killed outright (SIGKILL, a crash) leaves ``"running"``: the summary names
 the process that wrote it (``pid``, ``host``, ``pid_started``) and when (``updated``,
