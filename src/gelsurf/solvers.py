@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 import importlib.util
+import sys
 import time
 import warnings
 from typing import NamedTuple
@@ -53,9 +54,21 @@ SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
 AUTO_MIN_DOFS = 250_000
 
 
-@functools.cache
+# The modules that bring BLAS libraries of their own, loaded when first needed: scipy's linear
+# algebra (the dense LU of small tangents) and python-mumps.
+BLAS_MODULES = ("scipy.linalg", "mumps")
+
+
 def blas_controller():
-    """The ThreadpoolController, made once: its scan of the loaded libraries costs ~2 ms."""
+    """The ThreadpoolController of the BLAS libraries loaded now (its scan costs ~2 ms, so it is
+    made again only once one of :data:`BLAS_MODULES` has been loaded since): a controller limits
+    only the libraries loaded when it was made, and a small factorisation on a BLAS of all cores
+    takes 10-30 times longer."""
+    return _controller(tuple(name in sys.modules for name in BLAS_MODULES))
+
+
+@functools.cache
+def _controller(loaded):
     return ThreadpoolController()
 
 
@@ -164,6 +177,8 @@ class Direct:
 
     def __init__(self, inverse=None):
         self.dense_max_dofs = DENSE_MAX_DOFS if inverse is None else 0
+        if self.dense_max_dofs:  # its dense LU's BLAS, loaded before Newton limits the BLAS threads
+            import scipy.linalg  # noqa: F401
         self.inverse = inverse or ("mumps" if mumps_installed() else "umfpack")
         if self.inverse == "mumps" and not mumps_installed():
             raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
