@@ -150,6 +150,19 @@ def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
         solvers.Direct().factor(singular, everything)
 
 
+def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then():
+    """The default direct solver loads scipy's linear algebra (its dense LU) when it is made, so the
+    limit of Newton's solves (``solvers.blas_threads(1)``) holds for scipy's BLAS as for NGSolve's:
+    a controller made before a library was loaded would not limit it."""
+    from threadpoolctl import threadpool_info
+
+    solvers.Direct()
+    with solvers.blas_threads(1):
+        blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]
+        assert any("scipy" in lib["filepath"] for lib in blas)
+        assert all(lib["num_threads"] == 1 for lib in blas), blas
+
+
 def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
     monkeypatch.setattr(solvers, "mumps_installed", lambda: False)
     assert solvers.Direct().inverse == "umfpack"
