@@ -5,8 +5,9 @@ from the centre of the box, and from a second start, by each method:
     python benchmarks/design_recovery.py [--out docs/design_recovery.json] [--budget 40]
 
 - ``powell``: scipy's bounded Powell method, one evaluation at a time;
-- ``least-squares``, jobs 1 and 2: scipy's trust-region reflective least squares, its forward
-  differences run one at a time or side by side in two worker processes.
+- ``least-squares``, jobs 1, 2 and 3: scipy's trust-region reflective least squares, its forward
+  differences run one at a time or side by side (the design's process and one or two workers;
+  with 3, each trial point with its two differences).
 
 The JSON records, per design, the evaluations, the wall time, the optimiser's message, the
 error of each recovered switching time in % of its range, the processor time of the design
@@ -34,8 +35,9 @@ import numpy as np
 HOUR = 3600.0
 TRUE = {"onoff.off_at": 10 * HOUR, "onoff.on_at": 20 * HOUR}
 VARY = {"onoff.off_at": (6 * HOUR, 16 * HOUR), "onoff.on_at": (18 * HOUR, 30 * HOUR)}
-DESIGNS = [("powell", 1, None), ("least-squares", 1, None), ("least-squares", 2, None),
-           ("least-squares", 2, {"onoff.off_at": 15 * HOUR, "onoff.on_at": 19 * HOUR})]
+CORNER = {"onoff.off_at": 15 * HOUR, "onoff.on_at": 19 * HOUR}
+DESIGNS = [("powell", 1, None), ("least-squares", 1, None), ("least-squares", 2, None), ("least-squares", 2, CORNER),
+           ("least-squares", 3, None), ("least-squares", 3, CORNER)]
 
 
 def gelsurf(*args, folder):

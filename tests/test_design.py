@@ -245,9 +245,10 @@ def numbers(summary, prefix=""):
 
 def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
     """drug-release, coarse mesh: the on-off curve of a run switched off at 10 h and on at 20 h is
-    the target; least squares (its differences side by side in this process and a worker) finds
-    both times again within 1 % of their ranges, from the centre of the box and from a corner of it.
-    The design's last evaluation, run in a process that had run twenty others on the mesh it kept,
+    the target; least squares finds both times again within 1 % of their ranges, from the centre
+    of the box (its differences side by side in this process and a worker) and from a corner of it
+    (with two workers: each trial point run together with its differences).
+    The corner design's last evaluation, run in a worker that had run others on the mesh it kept,
     is the cold ``gelsurf run`` of its configuration: the gel's numbers (steps, Newton iterations,
     J_s delta) bit for bit, the drug's to round-off (1e-10), as between two cold runs (NGSolve's
     sparse Cholesky varies in the last bits, tests/test_reliability_determinism.py)."""
@@ -261,16 +262,17 @@ def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
     np.savetxt(tmp_path / "target.csv", np.column_stack([target, np.interp(target, hours, percent)]),
                delimiter=",", header="time_h,released_percent", comments="")
     vary = [f"--vary={k}={lo!r}:{hi!r}" for k, (lo, hi) in ranges.items()]
-    for name, start in (("centre", []), ("corner", ["--start=onoff.off_at=54000", "--start=onoff.on_at=68400"])):
+    for name, jobs, start in (("centre", "2", []),
+                              ("corner", "3", ["--start=onoff.off_at=54000", "--start=onoff.on_at=68400"])):
         assert main(["design", "drug-release", "--mesh", "coarse", "--objective", "release_profile", "--target",
-                     str(tmp_path / "target.csv"), "--jobs", "2", *vary, *start, "--out", str(tmp_path / name)]) == 0
+                     str(tmp_path / "target.csv"), "--jobs", jobs, *vary, *start, "--out", str(tmp_path / name)]) == 0
         result = json.loads((tmp_path / name / "design.json").read_text())
         best = result["best"]
         for key, (lo, hi) in ranges.items():
             assert abs(best[key] - true[key]) < 0.01 * (hi - lo), (name, key, best[key])
         assert result["objective"] < 0.05  # percentage points, root mean square over the 36 hours
     last = result["evaluations"][-1]
-    assert not last["cached"] and len(result["evaluations"]) > 20
+    assert not last["cached"] and len(result["evaluations"]) > 6  # over two batches of three: its worker ran before
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1] / "src"),
                                                        os.environ.get("PYTHONPATH", "")]))
     subprocess.run([sys.executable, "-m", "gelsurf", "run", "drug-release", "--mesh", "coarse", "--out",

@@ -327,15 +327,17 @@ class Design:
 
     def _least_squares(self, x0):
         """scipy's trust-region reflective least squares; each Jacobian by :func:`_differences`,
-        its points evaluated side by side (the starting point's with the starting point: its
-        Jacobian is always the next thing asked)."""
+        its points evaluated side by side.  The starting point's differences run with it (its
+        Jacobian is always asked next), and so do each trial point's where that takes no more
+        rounds of ``jobs`` runs than the differences alone (k keys, k not a multiple of ``jobs``):
+        its Jacobian is asked next if the step is taken; a step not taken wastes them."""
         from scipy.optimize import least_squares
 
         bad = None  # the misfits of a point whose run failed, once the starting point has given their shape
 
         def fun(u):
             nonlocal bad
-            measured = self.evaluate([u] if bad is not None else [u, *_differences(u)[0]])[0][1]
+            measured = self.evaluate([u, *_differences(u)[0]] if bad is None or len(u) % self.jobs else [u])[0][1]
             if bad is None:
                 if measured is None:
                     raise GelsurfError(f"design: the starting point's run failed "
