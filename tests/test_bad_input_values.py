@@ -382,13 +382,16 @@ def test_a_model_that_can_move_names_its_conditions(capsys, tmp_path):
     assert re.search(pattern, line), line
 
 
-def test_a_bath_that_jumps_at_t0_is_named_when_the_first_step_fails(capsys, tmp_path):
-    """The bath of the capsule set 390 J/mol above its reference: no mesh resolves that boundary layer."""
-    def jump(text):
+def test_a_bath_beyond_free_swelling_is_named_when_the_first_step_fails(capsys, tmp_path):
+    """The capsule's bath set to 298 J/mol, above the largest potential at which its gel swells freely
+    to an equilibrium (`eq:chemeq2`, 0.084 J/mol): the gel would swell without bound, the first step
+    finds no admissible state, and the message names the bath and that bound."""
+    def wetter(text):
         bath = 'type = "bath"                # the bath it was prepared in (mu_e omitted: the reference bath)\n'
         assert bath in text
         return text.replace(bath, bath + "mu_e = 298.0\n")
-    line = error_line(capsys, run_model(tmp_path, jump))
-    pattern = (r"bc\.3\.mu_e\(0\) = 298 J/mol differs from the reference bath of the body's materials "
-               r"\(materials\.gel\), -92\.6214 J/mol: a jump at t = 0")
+    line = error_line(capsys, run_model(tmp_path, wetter))
+    pattern = (r"time step from t = 0 s could not be made to converge .*; bc\.3\.mu_e\(0\) = 298 J/mol, "
+               r"materials\.gel: free swelling: no equilibrium for mu_e = 298\.0 J/mol \(.*\): the largest "
+               r"free-swelling potential is 0\.08\d+ J/mol, so the gel would swell without bound$")
     assert re.search(pattern, line), line

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 import ngsolve as ng
+import numpy as np
 
 from . import compressible as cm
 from . import flory_rehner as fr
@@ -208,6 +209,62 @@ class GelProblem(StateFields):
         return r
 
     def solve(self):
+        """Newton on the current solve of a step (:meth:`newton_solve`); returns its iterations.  A
+        solve that fails where a bath's potential jumps (:meth:`bath_jumps`) is solved again across
+        the jump (:meth:`solve_across_jump`)."""
+        try:
+            return self.newton_solve()
+        except NewtonFailure as failure:
+            if not self.bath_jumps():
+                raise
+            return self.solve_across_jump(failure)
+
+    def bath_jumps(self):
+        """Whether a bath's potential at the step's start differs by more than 1e-6 RT from the one
+        that the previous state holds on its boundary: at t = 0 a bath off the initial potential,
+        later the jump of a steps table (docs/theory.md#reference-state-and-bath)."""
+        for bc in self.bcs:
+            if isinstance(bc, BATHS):
+                held = self.previous.components[self.layout.potential_of(bc)]
+                data = ng.GridFunction(held.space)
+                data.vec.data = held.vec
+                set_on_boundary(data, float(bc.mu_e(self.time)) / self.mu_scale, region(self.mesh, bc))
+                if parallel.largest(np.abs(data.vec.FV().NumPy() - held.vec.FV().NumPy()), self.mesh) > 1e-6:
+                    return True
+        return False
+
+    def solve_across_jump(self, failure):
+        """The current solve, whose Newton iteration failed (``failure``) at a jump of a bath's
+        potential, by continuation in the jump: the potentials held on the boundaries (the
+        Dirichlet DOFs) go from the previous state's to the solve's in increments, each solved from
+        the last.  The last increment is the solve itself, so its solution is the step's: only
+        Newton's start differs.  An increment that fails is cut to a quarter, one that converges
+        lets the next double; below 1/1024 of the jump ``failure`` is raised."""
+        x = self.state.vec.FV().NumPy()
+        held = ~np.array(self.space.FreeDofs(), dtype=bool)
+        start = x.copy()  # Newton's start, holding the solve's potentials
+        before = self.previous.vec.FV().NumPy()[held]
+        last = start.copy()
+        last[held] = before
+        reached, increment, iterations = 0.0, 0.25, 0
+        while reached < 1:
+            s = min(1.0, reached + increment)
+            x[:] = last
+            x[held] = before + s * (start[held] - before)
+            try:
+                iterations += self.newton_solve()
+            except NewtonFailure:
+                self.tangent.solver = None
+                increment /= 4
+                if increment < 1 / 1024:
+                    x[:] = start
+                    raise failure from None
+                continue
+            reached, last[:] = s, x
+            increment *= 2
+        return iterations
+
+    def newton_solve(self):
         """Newton on the current solve of a step; returns its iterations.  Without friction edges, a
         solve that starts from a reused tangent gives up as soon as a fresh tangent's |du.r| rises
         :data:`gelsurf.newton.DIVERGENCE`-fold, and any failure of it is solved again from the same

@@ -23,9 +23,11 @@ import numpy as np
 from .. import parallel
 from ..boundary import AXES, Bath, Clamp, DirectionalFriction, EdgeBath, EdgeFlux, EdgeSupport, Flux, Symmetry, Traction
 from ..config import REQUIRED, Field, Schema, toml_text
+from ..equilibrium import swelling_stretch
 from ..errors import ConfigError, ConvergenceError, MeshError
 from ..flory_rehner import R_GAS
 from ..history import Constant, history_from_config
+from ..linear_poroelasticity import consolidation_coefficient
 from ..mesh_files import UNITS, load_mesh
 from ..problem import GelProblem, reference_bath
 from ..solute import Solute
@@ -141,10 +143,11 @@ SCHEMA = Schema(
         bounded("temperature.T", "temperature", "temperature, a number or a history table (each of its values)",
                 default=298.0, kind="history", parse=history_from_config),
         time_field("time.t_end", REQUIRED, "end time"),
-        time_field("time.dt_initial", None, "first step and first recorded time (default 1e-4 t_end)"),
+        time_field("time.dt_initial", None, "first step and first recorded time (default 1e-4 t_end; after a "
+                                            "bath's jump at least the bath elements' consolidation time)"),
         time_field("time.dt_max", None, "largest step (default none)"),
         Field("time.outputs", "outputs", default=40, parse=_output_times,
-              doc="recorded times: a count, spaced geometrically from dt_initial, or an array of times (s); "
+              doc="recorded times: a count, spaced geometrically from the first step, or an array of times (s); "
                   "t_end is always recorded"),
         time_field("time.solute_step", None,
                    "largest step of the solutes (sub-steps of the gel's; default: the gel's)"),
@@ -243,18 +246,71 @@ def boundary_names(key, text):
     return names
 
 
-def _baths_that_jump(cfg, mu_reference):
-    """The baths whose mu_e at t = 0 differs from the reference bath by more than 1e-6 RT, as text
-    naming their keys ("" if none)."""
+def _jumps_at_start(cfg, mu_reference):
+    """[(k, mu_e(0))] of the baths and edge baths bc.k whose mu_e at t = 0 differs from the
+    reference bath by more than 1e-6 RT: the body starts there, so they jump at t = 0."""
     T0 = float(cfg["temperature"]["T"](0.0))
-    jumps = [f"bc.{k}.mu_e(0) = {float(bc['mu_e'](0.0)):.6g} J/mol" for k, bc in enumerate(cfg["bc"], 1)
-             if bc["type"] in ("bath", "edge_bath") and bc["mu_e"] is not None
-             and abs(float(bc["mu_e"](0.0)) - mu_reference) > 1e-6 * R_GAS * T0]
+    return [(k, float(bc["mu_e"](0.0))) for k, bc in enumerate(cfg["bc"], 1)
+            if bc["type"] in ("bath", "edge_bath") and bc["mu_e"] is not None
+            and abs(float(bc["mu_e"](0.0)) - mu_reference) > 1e-6 * R_GAS * T0]
+
+
+def _baths_jump(cfg, mu_reference):
+    """Whether a bath on a boundary jumps: at t = 0 (:func:`_jumps_at_start`) or later (a steps table)."""
+    return (any(cfg["bc"][k - 1]["type"] == "bath" for k, _ in _jumps_at_start(cfg, mu_reference))
+            or any(bc["type"] == "bath" and getattr(bc["mu_e"], "jumps", tuple)() for bc in cfg["bc"]))
+
+
+def bath_consolidation_time(problem, materials):
+    """The longest consolidation time h^2/c_v of the body's elements at a bath: h is an element's
+    height over its face on the bath (straight-sided), c_v its material's consolidation coefficient
+    in the reference state at the initial temperature (docs/theory.md#reference-state-and-bath)."""
+    mesh = problem.mesh
+    T0 = float(problem.temperature(0.0))
+    c_v = {name: consolidation_coefficient(G=m.G, chi=float(m.chi(T0)), lambda_o=m.lambda_o, omega=m.omega, T=T0,
+                                           D=m.D) for name, m in materials.items()}
+    baths = [mesh.Boundaries(bc.boundary).Mask() for bc in problem.bcs if isinstance(bc, Bath)]
+    times = []
+    for facet in mesh.Elements(ng.BND):
+        if not any(mask[facet.index] for mask in baths):
+            continue
+        element = mesh[mesh[(facet.faces if mesh.dim == 3 else facet.edges)[0]].elements[0]]
+        on = {v.nr for v in facet.vertices}
+        corners = np.array([mesh[v].point for v in facet.vertices])
+        apex = next(np.array(mesh[v].point) for v in element.vertices if v.nr not in on)
+        if mesh.dim == 3:
+            normal = np.cross(corners[1] - corners[0], corners[2] - corners[0])
+        else:
+            normal = np.array([corners[0][1] - corners[1][1], corners[1][0] - corners[0][0]])
+        height = abs(np.dot(apex - corners[0], normal)) / np.linalg.norm(normal)
+        times.append(height**2 / c_v[element.mat])
+    return parallel.largest(times, mesh)
+
+
+def _start_hint(cfg, materials, mu_reference, first_step):
+    """Why a run whose baths jump at t = 0 found no admissible state after the jump, as text ("" if
+    none jumps): a bath in which a material has no free-swelling equilibrium (`eq:chemeq2`), else
+    sdirk2's settling into the jump, else the jump itself."""
+    jumps = _jumps_at_start(cfg, mu_reference)
     if not jumps:
         return ""
-    materials = ", ".join(f"materials.{name}" for name in cfg["materials"])
-    return (f"{', '.join(jumps)} {'differs' if len(jumps) == 1 else 'differ'} from the reference bath of the "
-            f"body's materials ({materials}), {mu_reference:.6g} J/mol")
+    T0 = float(cfg["temperature"]["T"](0.0))
+    for k, value in jumps:
+        for name, m in materials.items():
+            try:
+                swelling_stretch(value, G=m.G, chi=float(m.chi(T0)), lambda_o=m.lambda_o, omega=m.omega, T=T0)
+            except ConfigError as err:
+                return f"bc.{k}.mu_e(0) = {value:.6g} J/mol, materials.{name}: {err}"
+    named = ", ".join(f"bc.{k}.mu_e(0) = {value:.6g} J/mol" for k, value in jumps)
+    given = ", ".join(f"materials.{name}" for name in materials)
+    why = (("with time.tolerance the state first settles into the jump with no time for transport "
+            "(docs/theory.md#time-schemes), which drains the bath's nodes at once; without time.tolerance "
+            "the first step spans the bath's elements instead")
+           if cfg["time"]["tolerance"] is not None else
+           f"no admissible state follows it from a first step of {first_step:.3g} s down; ramp the bath from the "
+           f"reference bath (docs/model-file.md)")
+    return (f"{named} {'jumps' if len(jumps) == 1 else 'jump'} at t = 0 from the reference bath of the body's "
+            f"materials ({given}), {mu_reference:.6g} J/mol: {why}")
 
 
 RIGID = {3: [("translation along x", (1, 0, 0)), ("translation along y", (0, 1, 0)),
@@ -395,6 +451,8 @@ class Model(Scenario):
         temperature, mesh = cfg["temperature"]["T"], problem.mesh
         t_end = t["t_end"]
         dt0 = t["dt_initial"] or 1e-4 * t_end
+        if _baths_jump(cfg, problem.mu_initial):  # the first step spans the bath's elements
+            dt0 = min(max(dt0, bath_consolidation_time(problem, setup.materials)), t["dt_max"] or t_end, t_end)
         recorded = _recorded_times(cfg, dt0, t_end)
         histories = [temperature] + [h for bc in cfg["bc"] for h in (bc["mu_e"], bc["q"], bc["scale"]) if h is not None]
         # a history's breakpoints and jumps are stepped onto, and the steps start small after them
@@ -430,14 +488,13 @@ class Model(Scenario):
             stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
                               on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
         except ConvergenceError as err:
-            if problem.time > 0 or not (jumps := _baths_that_jump(cfg, problem.mu_initial)):
+            if problem.time > 0 or not (hint := _start_hint(cfg, setup.materials, problem.mu_initial, dt0)):
                 raise
-            raise ConvergenceError(f"{err}; {jumps}: a jump at t = 0, which no mesh resolves; start its history "
-                                   f"at the reference bath (docs/model-file.md)") from None
+            raise ConvergenceError(f"{err}; {hint}") from None
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {
-            "mu_e_reference": problem.mu_initial,
+            "mu_e_reference": problem.mu_initial, "first_step_s": dt0,
             "volume_m3": series["volume_m3"][-1], "volume_ratio": series["volume_ratio"][-1],
             "solvent_mol": series["solvent_mol"][-1],
             "membranes": [{"on": m.region, "thickness_stretch_mean": series[f"membrane_{k}_thickness_stretch_mean"][-1]}
