@@ -241,7 +241,7 @@ class GelProblem(StateFields):
         Newton's start differs.  An increment that fails is cut to a quarter, one that converges
         lets the next double; below 1/1024 of the jump ``failure`` is raised."""
         x = self.state.vec.FV().NumPy()
-        held = ~np.array(self.space.FreeDofs(), dtype=bool)
+        held = ~self.layout.free
         start = x.copy()  # Newton's start, holding the solve's potentials
         before = self.previous.vec.FV().NumPy()[held]
         last = start.copy()
