@@ -2,7 +2,7 @@
 by drug-release at known switching times (off at 10 h, on at 20 h, coarse mesh) is fitted back
 from the centre of the box, and from a second start, by each method:
 
-    python benchmarks/design_recovery.py [--out docs/design_recovery.json] [--budget 40]
+    python benchmarks/design_recovery.py [--out docs/design_recovery.json] [--budget 40] [--repeats 1]
 
 - ``powell``: scipy's bounded Powell method, one evaluation at a time;
 - ``least-squares``, jobs 1, 2 and 3: scipy's trust-region reflective least squares, its forward
@@ -14,7 +14,9 @@ error of each recovered switching time in % of its range, the processor time of 
 and its workers, what an evaluation cost (its wall time in the design, and of that its run's
 own, ``solve_wall_time_s``) and the machine's load average before and after; and what the
 target's run cost as a cold ``gelsurf run`` (a new interpreter: its wall and processor time,
-and the run's own).
+and the run's own).  With ``--repeats N`` each design runs N times and the quickest is kept
+(every wall time is listed; the designs take turns): on a machine shared with others' work the
+quickest is the one least slowed by it.
 """
 
 from __future__ import annotations
@@ -128,15 +130,20 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/design_recovery.json")
     parser.add_argument("--budget", type=int, default=40)
+    parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         cold = target(folder)
-        runs = []
-        for i, (method, jobs, start) in enumerate(DESIGNS):
-            runs.append(design(folder, f"d{i}", method, jobs, start, args.budget))
-            print(json.dumps(runs[-1]), flush=True)
+        repeats = [[] for _ in DESIGNS]  # the designs in turn, so that a spell of others' load slows no design alone
+        for k in range(args.repeats):
+            for i, (method, jobs, start) in enumerate(DESIGNS):
+                repeats[i].append(design(folder, f"d{i}-{k}", method, jobs, start, args.budget))
+                print(json.dumps(repeats[i][-1]), flush=True)
+        runs = [{**min(made, key=lambda r: r["wall_s"]), "wall_s_repeats": [r["wall_s"] for r in made]}
+                for made in repeats]
     Path(args.out).write_text(json.dumps({"true": TRUE, "vary": VARY, "mesh": "coarse", "budget": args.budget,
+                                          "repeats": args.repeats,
                                           "cores": os.cpu_count(), "cold_run": cold, "parts": parts(),
                                           "designs": runs},
                                          indent=1) + "\n")
