@@ -11,12 +11,14 @@ from the centre of the box, and from a second start, by each method:
 
 The JSON records, per design, the evaluations, the wall time, the optimiser's message, the
 error of each recovered switching time in % of its range, the processor time of the design
-and its workers, what an evaluation cost (its wall time in the design, and of that its run's
-own, ``solve_wall_time_s``) and the machine's load average before and after; and what the
-target's run cost as a cold ``gelsurf run`` (a new interpreter: its wall and processor time,
-and the run's own).  With ``--repeats N`` each design runs N times and the quickest is kept
-(every wall time is listed; the designs take turns): on a machine shared with others' work the
-quickest is the one least slowed by it.
+and its workers, what an evaluation cost (its wall time in the design, of that its run's own,
+``solve_wall_time_s``, and the mean of the runs' timings.json split, with ``of_which_drug`` the
+drug's part of its assembly, factorisation and solves) and the machine's load average before and
+after; and what the target's run cost as a cold ``gelsurf run`` (a new interpreter: its wall
+and processor time, and the run's own) and what a mesh and a problem cost (:func:`parts`).
+With ``--repeats N`` each design runs N times and the quickest is kept (every wall time is
+listed; the designs take turns): on a machine shared with others' work the quickest is the one
+least slowed by it.
 """
 
 from __future__ import annotations
