@@ -223,13 +223,8 @@ def _evaluate_run(scenario_name, mesh, raw, folder):
 
 
 def _worker_started():
-    """A worker ignores Ctrl-C (the design stops its workers with SIGTERM) and loads scipy's
-    linear algebra before its first run, as the design's own process has for its optimiser:
-    :func:`gelsurf.solvers.blas_threads` limits only the BLAS libraries loaded when it is first
-    used, and with scipy's OpenBLAS on all cores a worker's small dense factorisations (Newton's,
-    meant for one BLAS thread) took 10-30x longer than the design process's (measured)."""
+    """A worker ignores Ctrl-C: the design stops its workers with SIGTERM."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import scipy.linalg  # noqa: F401
 
 
 class _Budget(Exception):
