@@ -20,12 +20,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import gmsh
 import numpy as np
 
 from gelsurf.cli import main as gelsurf
@@ -50,19 +50,26 @@ def stretch(mu_e):
     return swelling_stretch(mu_e, **GEL)
 
 
+# sphere.geo meshed in a process of its own: Gmsh's .geo parser, once it has met a file it refuses
+# in this process (tests/test_bad_input_mesh.py gives it some), refuses every later one too.
+MESH_SPHERE = """
+import sys
+import gmsh
+gmsh.initialize(readConfigFiles=False, interruptible=False)
+gmsh.option.setNumber("General.Terminal", 0)
+gmsh.open(sys.argv[1])
+gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)  # else the OCC points' sizes set the size
+gmsh.option.setNumber("Mesh.MeshSizeMax", float(sys.argv[2]))
+gmsh.model.mesh.generate(3)
+gmsh.write(sys.argv[3])
+gmsh.finalize()
+"""
+
+
 def octant(folder, size):
     """sphere.geo meshed with elements of at most ``size`` (mm), second order; the .msh path."""
-    gmsh.initialize(readConfigFiles=False, interruptible=False)
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.open(str(SPHERE))
-        gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)  # else the OCC points' sizes set the size
-        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
-        gmsh.model.mesh.generate(3)
-        path = folder / f"octant-{size}.msh"
-        gmsh.write(str(path))
-    finally:
-        gmsh.finalize()
+    path = folder / f"octant-{size}.msh"
+    subprocess.run([sys.executable, "-c", MESH_SPHERE, str(SPHERE), repr(size), str(path)], check=True)
     return path
 
 
