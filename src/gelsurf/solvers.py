@@ -225,14 +225,13 @@ class Direct:
 
         A = scipy.sparse.coo_array((values, (block.rows, block.cols)), shape=(block.size, block.size))
         kept = self.analysis
-        if kept is None or not (np.array_equal(kept[1].free, block.free) and np.array_equal(kept[1].rows, block.rows)
-                                and np.array_equal(kept[1].cols, block.cols)):
+        if kept is None or kept[1] is not block:  # the analysis of another pattern or other free DOFs
             context = mumps_module().Context()
             context.analyze(A, ordering="metis")
             self.analysis = kept = (context, block)
-        with blas_threads(ng.GetNumThreads() if block.size >= BLAS_THREADS_MIN_DOFS else 1):
-            kept[0].factor(A, reuse_analysis=True)
         context = kept[0]
+        with blas_threads(ng.GetNumThreads() if block.size >= BLAS_THREADS_MIN_DOFS else 1):
+            context.factor(A, reuse_analysis=True)
         return _Factorisation(self, mat, lambda r: context.solve(r), block.free)
 
 
