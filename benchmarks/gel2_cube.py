@@ -1,7 +1,8 @@
 """Side by side with the open peer: free swelling of a nearly dry gel cube.
 
     python benchmarks/gel2_cube.py [--boxes 10] [--dt 200] [--dt-growth 1] [--order 2] [--scheme euler|sdirk2]
-                                   [--tolerance TOL] [--newton-tolerance TOL] [--native-code] [--peer-model]
+                                   [--tolerance TOL] [--newton-tolerance TOL] [--integration-order Q]
+                                   [--native-code] [--peer-model]
                                    [--threads N] [--solvers] [--out FILE]
     python benchmarks/run.py --case gel2_cube
 
@@ -99,15 +100,15 @@ def equilibrium_volume_ratio(mu_e=0.0, peer_model=False):
 
 
 def problem(boxes=10, side=SIDE, tolerance=TOLERANCE, peer_model=False, order=2, scheme="euler", time_tolerance=None,
-            native_code=False):
+            native_code=False, integration_order=None):
     """The peer's cube: ``boxes``^3 boxes of 6 tets, symmetry on the min faces, bath on the max
     faces; displacement of ``order`` (chemical potential one lower); ``scheme``,
-    ``time_tolerance`` and ``native_code`` as :class:`GelProblem`'s."""
+    ``time_tolerance``, ``native_code`` and ``integration_order`` as :class:`GelProblem`'s."""
     mesh = structured_box(side, side, side, boxes, boxes, boxes)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath("xmax|ymax|zmax", Exponential(mu0(peer_model), 0.0, TAU_BATH))]
     return GelProblem(mesh, body(peer_model), bcs, tolerance=tolerance, order=order, time_scheme=scheme,
-                      time_tolerance=time_tolerance, native_code=native_code)
+                      time_tolerance=time_tolerance, native_code=native_code, integration_order=integration_order)
 
 
 def corner_stretch(p, side=SIDE):
@@ -219,12 +220,12 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
 
 
 def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=False, order=2, scheme="euler",
-        time_tolerance=None, newton_tolerance=None, native_code=False, growth=1.0):
+        time_tolerance=None, newton_tolerance=None, native_code=False, growth=1.0, integration_order=None):
     """The benchmark: the record written to JSON (``newton_tolerance`` None: GelProblem's default,
     TOLERANCE or under a ``time_tolerance`` a hundredth of it)."""
     started = time.perf_counter()
     p = problem(boxes, tolerance=newton_tolerance, peer_model=peer_model, order=order, scheme=scheme,
-                time_tolerance=time_tolerance, native_code=native_code)
+                time_tolerance=time_tolerance, native_code=native_code, integration_order=integration_order)
     setup = time.perf_counter() - started
     t0, u0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF)
 
@@ -252,7 +253,7 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
                      **({"K_Pa": K_PEER} if peer_model else {})},
         "dt_s": dt, "t_end_s": T_END, "tolerance": schemes.newton_tolerance(newton_tolerance, time_tolerance),
         "newton_tolerance_J": p.tolerance,
-        "native_code": native_code, "dt_growth": growth,
+        "native_code": native_code, "dt_growth": growth, "integration_order": integration_order,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "factorisations": p.linear_solver.factorisations,
         "linear_solver": p.linear_solver.inverse,
@@ -287,6 +288,8 @@ def main(argv=None):
     parser.add_argument("--newton-tolerance", type=float,
                         help=f"Newton's tolerance, in strain (default {TOLERANCE:g}, see TOLERANCE; with --tolerance "
                              "a hundredth of it)")
+    parser.add_argument("--integration-order", type=int,
+                        help="quadrature order of the forms (default twice --order; GelProblem's integration_order)")
     parser.add_argument("--native-code", action="store_true", help="compile the forms to machine code (gelsurf.native)")
     parser.add_argument("--peer-model", action="store_true", help="the peer's equations (compressible, current metric)")
     parser.add_argument("--threads", type=int, help="run every step on N threads (default: all cores from "
@@ -296,7 +299,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     result = run(args.boxes, args.threads, args.solvers, dt=args.dt, peer_model=args.peer_model, order=args.order,
                  scheme=args.scheme, time_tolerance=args.tolerance, newton_tolerance=args.newton_tolerance,
-                 native_code=args.native_code, growth=args.dt_growth)
+                 native_code=args.native_code, growth=args.dt_growth, integration_order=args.integration_order)
     out = args.out or RESULTS / ("gel2_cube.json" if args.boxes == 10 else f"gel2_cube-{args.boxes}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_json(out, result)

@@ -74,7 +74,7 @@ DIAG = re.compile(r"^DIAG t=([\d.]+) .*?stretch_corner=([\d.]+) vol_ratio=([\d.]
 
 
 def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False,
-                    growth=1.0, threads=None, out="OUT.json"):
+                    growth=1.0, threads=None, out="OUT.json", quadrature=None):
     """argv (from the repository root) of one gelsurf run of the peer's equations."""
     argv = [sys.executable, "benchmarks/gel2_cube.py", "--peer-model", "--boxes", str(boxes), "--dt", f"{dt:g}",
             "--scheme", scheme, "--order", str(order), "--out", str(out)]
@@ -82,15 +82,17 @@ def gelsurf_command(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_
     argv += ["--tolerance", f"{tolerance:g}"] if tolerance else []
     argv += ["--newton-tolerance", f"{newton_tolerance:g}"] if newton_tolerance else []
     argv += ["--threads", str(threads)] if threads else []
+    argv += ["--integration-order", str(quadrature)] if quadrature else []
     return argv + (["--native-code"] if native else [])
 
 
 def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tolerance=None, native=False, growth=1.0,
-                threads=None):
+                threads=None, quadrature=None):
     """(record, history) of one gelsurf run, timed as a whole process."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run.json"
-        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, newton_tolerance, native, growth, threads, out)
+        argv = gelsurf_command(boxes, dt, scheme, order, tolerance, newton_tolerance, native, growth, threads, out,
+                               quadrature)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
         start = time.perf_counter()
         subprocess.run(argv, cwd=ROOT, env=env, check=True, capture_output=True, text=True)
@@ -98,7 +100,7 @@ def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tole
         result = json.loads(out.read_text())
     settings = {"boxes": boxes, "dt_s": dt, "dt_growth": growth, "scheme": scheme, "order": order,
                 "time_tolerance": tolerance,
-                "newton_tolerance": result["tolerance"], "native_code": native, "threads": result["threads"],
+                "newton_tolerance": result["tolerance"], "integration_order": quadrature, "native_code": native, "threads": result["threads"],
                 "dofs": result["dofs"],
                 "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]
@@ -211,7 +213,8 @@ def _label(settings):
     label = f"{s['boxes']}³" + (f" P{s['order']}" if "order" in s else "") + (
         f" {s['cell'][:3]}" if "cell" in s else "") + f", {s['dt_s']:g} s"
     return label + (f"×{s['dt_growth']:g}ⁿ" if s.get("dt_growth", 1) != 1 else "") + (
-        f", {s['scheme']}" if "scheme" in s else "") + (", native" if s.get("native_code") else "")
+        f", {s['scheme']}" if "scheme" in s else "") + (f", Q{s['integration_order']}" if s.get("integration_order")
+                                                         else "") + (", native" if s.get("native_code") else "")
 
 
 def plot(result, path):
@@ -267,11 +270,12 @@ def _specs(texts, kinds):
 
 
 RUN_KEYS = {"boxes": int, "dt": float, "growth": float, "scheme": str, "order": int, "tolerance": float,
-             "newton_tolerance": float, "threads": int}
+             "newton_tolerance": float, "threads": int, "quadrature": int}
 
 
 def _gelsurf_spec(text):
-    """``boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P][,tolerance=TOL][,newton_tolerance=TOL][,threads=N][,native]``
+    """``boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P][,tolerance=TOL][,newton_tolerance=TOL][,threads=N]
+    [,quadrature=Q][,native]``
     -> run_gelsurf's keyword arguments (scheme sdirk2 and order 2 unless given)."""
     spec = {"scheme": "sdirk2", "order": 2}
     for item in text.split(","):
@@ -297,7 +301,7 @@ def main(argv=None):
     parser.add_argument("--gelsurf", nargs="*", default=["boxes=2,dt=100,growth=1.05,order=3,newton_tolerance=1e-5",
                                                          "boxes=3,dt=100,growth=1.05,order=3,newton_tolerance=1e-5"],
                         help="gelsurf runs, each boxes=N,dt=S[,growth=R][,scheme=sdirk2|euler][,order=P]"
-                             "[,tolerance=TOL][,newton_tolerance=TOL][,threads=N][,native]")
+                             "[,tolerance=TOL][,newton_tolerance=TOL][,threads=N][,quadrature=Q][,native]")
     parser.add_argument("--reference", nargs="*", default=["2:4", "3:4", "4:4"],
                         help="the reference's space sequence BOXES:ORDER, each more accurate than the one before")
     parser.add_argument("--reference-dt", type=float, default=100.0, help="their sdirk2 step (s)")

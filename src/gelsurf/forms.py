@@ -61,7 +61,7 @@ def history(concentration, previous, stage, kappa):
     return before if stage is None else before + kappa * (concentration(stage) - before)
 
 
-def residual(fields, params, previous, stage, contacts=None, native_code=False):
+def residual(fields, params, previous, stage, contacts=None, native_code=False, integration_order=None):
     """The residual form of one solve (its ``Apply`` the residual, ``AssembleLinearization`` the tangent).
 
     Parameters
@@ -75,8 +75,13 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False):
         Adds the sliding edges' friction.
     native_code : bool
         Compile the integrands to machine code (:mod:`gelsurf.native`).
+    integration_order : int or None
+        The order of the volume and membrane quadrature (None: NGSolve's, twice the
+        displacement's order).
     """
     layout, laws, kin, mus = fields.layout, fields.laws, fields.kin, fields.mu_scale
+    bonus = 0 if integration_order is None else integration_order - 2 * layout.order
+    dx = ng.dx(bonus_intorder=bonus)
     body, dt, mesh = laws.body, params.dt, layout.mesh
     compiled = lambda integrand, maxderiv=2: native.compiled(integrand, native_code, maxderiv)  # noqa: E731
     trial, test = layout.space.TnT()
@@ -89,16 +94,16 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False):
     c = body.concentration(F, xi)
     excess = body.potential_excess(F, c)
     if excess is not None:  # the peer's potential is the energy's less this (per xi = Omega c: / Omega)
-        a += compiled(-excess / body.material.omega * test[layout.concentration] * w, maxderiv=1) * ng.dx
+        a += compiled(-excess / body.material.omega * test[layout.concentration] * w, maxderiv=1) * dx
     W = body.grand_energy(F, mus * mu_hat, c)
-    a += ng.Variation(compiled((W + c_prev * mus * mu_hat) * w) * ng.dx)
+    a += ng.Variation(compiled((W + c_prev * mus * mu_hat) * w) * dx)
     grad_mu = kin.grad(mu_hat)
     if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
         grad_mu = ng.Inv(F.trans * F) * grad_mu
-    a += compiled(-dt * mus**2 * body.mobility(c) * ng.InnerProduct(grad_mu, kin.grad(nu)) * w, maxderiv=1) * ng.dx
+    a += compiled(-dt * mus**2 * body.mobility(c) * ng.InnerProduct(grad_mu, kin.grad(nu)) * w, maxderiv=1) * dx
     for i, (m, law, (d, s)) in enumerate(zip(layout.membranes, laws.membranes, layout.surface)):
         potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
-        ds = ng.ds(definedon=mesh.Boundaries(m.region))
+        ds = ng.ds(definedon=mesh.Boundaries(m.region), bonus_intorder=bonus)
         # the membrane's energy (`eq:constsurfstress`-`eq:constmusurf` follow from it) and its
         # surface transport `eq:fluxsurf`, `eq:localmassbalsurf`
         Fs = kin.surface_F(u)

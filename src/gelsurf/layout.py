@@ -149,7 +149,7 @@ class FieldLayout:
     """
 
     def __init__(self, mesh, bcs, membranes, *, order, compressible):
-        self.mesh, self.bcs, self.membranes = mesh, list(bcs), tuple(membranes)
+        self.mesh, self.bcs, self.membranes, self.order = mesh, list(bcs), tuple(membranes), order
         fixed = {0: [], 1: [], 2: []}
         fixed_edges = {0: [], 1: [], 2: []}
         for bc in self.bcs:

@@ -84,12 +84,16 @@ class GelProblem(StateFields):
         :attr:`step_factor` suggests the next step size.
     native_code : bool
         Compile the forms' integrands to machine code (:mod:`gelsurf.native`).
+    integration_order : int, optional
+        The quadrature order of the forms (default: twice ``order``, NGSolve's).  ``2 (order - 1)``
+        still integrates the tangent at the reference state exactly, in fewer points
+        (docs/theory.md#quadrature).
     """
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=ROOM_TEMPERATURE,
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=None, newton_options=None, solver=None,
-                 time_scheme="euler", time_tolerance=None, native_code=False):
+                 time_scheme="euler", time_tolerance=None, native_code=False, integration_order=None):
         schemes.check(time_scheme, time_tolerance, bcs)
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
@@ -102,6 +106,9 @@ class GelProblem(StateFields):
         self.compressible = math.isfinite(self.body.bulk_modulus)
         self.time_scheme, self.time_tolerance = time_scheme, time_tolerance
         self.native_code = bool(native_code)
+        if integration_order is not None and not (isinstance(integration_order, int) and integration_order >= 1):
+            raise ConfigError(f"integration_order = {integration_order!r} must be an integer >= 1")
+        self.integration_order = integration_order
         if self.compressible and (self.membranes or solutes):
             raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
                               "(body.bulk_modulus = inf)")
@@ -131,7 +138,7 @@ class GelProblem(StateFields):
         self.contacts = FrictionContacts(self, frictions) if frictions else None
         with forms.symbolic_derivatives(on=not self.native_code):
             self.form = forms.residual(self, self.params, self.previous, self.stage, self.contacts,
-                                       self.native_code)
+                                       self.native_code, integration_order)
         self.tolerance = schemes.newton_tolerance(tolerance, time_tolerance)**2 * self.energy_scale
         self.sampler = PointSampler(mesh, self.membrane_region, axisymmetric)
         xi0 = self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega) if self.compressible \
