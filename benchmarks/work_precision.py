@@ -100,7 +100,8 @@ def run_gelsurf(boxes, dt, scheme="sdirk2", order=2, tolerance=None, newton_tole
         result = json.loads(out.read_text())
     settings = {"boxes": boxes, "dt_s": dt, "dt_growth": growth, "scheme": scheme, "order": order,
                 "time_tolerance": tolerance,
-                "newton_tolerance": result["tolerance"], "integration_order": quadrature, "native_code": native, "threads": result["threads"],
+                "newton_tolerance": result["tolerance"], "integration_order": quadrature, "native_code": native,
+                "threads": result["threads"],
                 "dofs": result["dofs"],
                 "steps": result["steps"], "newton_iterations": result["newton_iterations"]}
     command = [Path(argv[0]).name, *argv[1:]]

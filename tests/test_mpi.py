@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gelsurf import solvers
 from gelsurf.output import PROCESS_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,7 +147,9 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     assert proc.stdout.count(f"{scenario} complete") == 1  # rank 0 alone reports
     a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))
     assert b.pop("mpi_ranks") == 3 and b["status"] == "complete"
-    assert b.pop("mpi_linear_solver") == ("petsc-mumps" if PETSC else "direct")
+    assert b.pop("linear_solver.factorisation") == ("petsc-mumps" if PETSC else "umfpack")
+    assert a.pop("linear_solver.factorisation") == solvers.default_inverse()
+    assert b.pop("linear_solver.dense_lu_max_free_dofs") == 0 and a.pop("linear_solver.dense_lu_max_free_dofs") > 0
     _assert_agree(a, b, serial, distributed)
     if (distributed / "timings.json").exists():  # the time split of every rank: rank 0 assembles nothing
         by_rank = json.loads((distributed / "timings.json").read_text())["time_split_s"]["by_rank"]
@@ -203,7 +206,8 @@ def test_mpiexec_run_stopped_by_sigterm_resumes_to_the_same_result(tmp_path, sol
     proc = _gelsurf("run", "free-swelling", "--resume", str(stopped), "--solver", solver, ranks=3)
     assert proc.returncode == 0, proc.stderr
     a, b = (json.loads((f / "summary.json").read_text()) for f in (reference, stopped))
-    assert b.pop("resumed_from") and a["mpi_linear_solver"] == b["mpi_linear_solver"] == solver
+    assert b.pop("resumed_from") and a["linear_solver"] == b["linear_solver"]
+    assert a["linear_solver"]["requested"] == solver
     if solver == "direct":
         assert (stopped / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
         timing = {"started", "finished", "wall_time_s", "solve_wall_time_s", "files", *PROCESS_KEYS}

@@ -1,6 +1,7 @@
-"""The linear solvers of Newton's tangent (gelsurf.solvers): MUMPS and UMFPACK solve a tangent
-alike, MUMPS factorises on the TaskManager's threads from a size on, the iterative path agrees with
-the direct one, "auto" chooses by size, a bad name is refused."""
+"""The linear solvers of Newton's tangent (gelsurf.solvers): MUMPS, PARDISO and UMFPACK solve a
+tangent alike (the coated cube's and a friction beam's), MUMPS factorises on the TaskManager's threads
+from a size on, the iterative path agrees with the direct one, "auto" chooses by size, a bad name is
+refused."""
 
 import ngsolve as ng
 import numpy as np
@@ -76,35 +77,65 @@ def relative_residual(K, x, r, free):
 
 
 needs_mumps = pytest.mark.skipif(solvers.mumps_module() is None, reason="python-mumps is not installed")
+INSTALLED = {"mumps": solvers.mumps_installed(), "pardiso": solvers.pardiso_installed()}
+SPARSE = [pytest.param(name, marks=pytest.mark.skipif(not INSTALLED[name], reason=f"{name} is not installed"))
+          for name in INSTALLED]
 
 
-@needs_mumps
-def test_mumps_and_umfpack_solve_the_tangent_alike(swelling_cube):
-    """The coated cube's tangent (nonsymmetric, its rows scaled 1e6 apart): both factorisations
-    leave a relative residual below 1e-12 and agree to 1e-10; the fixed DOFs stay zero."""
-    problem = swelling_cube("direct", membrane=True)
-    run(problem, steps=1)
-    K, r, free = tangent_of_the_next_step(problem)
+def assert_solves_alike(name, K, r, free):
+    """``name``'s and UMFPACK's factorisations of ``K`` each leave a relative residual below 1e-12
+    and agree to 1e-10; the fixed DOFs stay zero."""
     mask = np.array(free, dtype=bool)
     solutions = {}
-    for name in ("mumps", "umfpack"):
+    for solver in (name, "umfpack"):
         x = r.CreateVector()
-        x.data = solvers.Direct(name).factor(K, free) * r
-        assert relative_residual(K, x, r, free) <= 1e-12, name
-        solutions[name] = x.FV().NumPy().copy()
-    a, b = solutions["mumps"], solutions["umfpack"]
+        x.data = solvers.Direct(solver).factor(K, free) * r
+        assert relative_residual(K, x, r, free) <= 1e-12, solver
+        solutions[solver] = x.FV().NumPy().copy()
+    a, b = solutions[name], solutions["umfpack"]
     assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
 
 
-@needs_mumps
-def test_mumps_keeps_its_analysis_while_the_pattern_and_free_dofs_stay(swelling_cube):
+@pytest.mark.parametrize("name", SPARSE)
+def test_sparse_direct_solvers_and_umfpack_solve_the_tangent_alike(swelling_cube, name):
+    """The coated cube's tangent (nonsymmetric, its rows scaled 1e6 apart)."""
+    problem = swelling_cube("direct", membrane=True)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    assert_solves_alike(name, K, r, free)
+
+
+@pytest.mark.parametrize("name", SPARSE)
+def test_sparse_direct_solvers_and_umfpack_solve_a_friction_tangent_alike(name):
+    """A beam on two edges with directional friction (their stick reactions in the tangent), in a
+    bath that swells it, after its first step."""
+    from gelsurf import geometry
+    from gelsurf.body import BodyMaterial
+    from gelsurf.boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
+    from gelsurf.history import PiecewiseLinear
+    from gelsurf.problem import GelProblem
+
+    edges = ("contact_posterior", "contact_anterior")
+    body = BodyMaterial(G=G, lambda_o=LO, D=1e-6, omega=OMEGA, chi=CHI)
+    bath = PiecewiseLinear((0.0, 1e3), (MU0, 0.5 * MU0))
+    bcs = [Symmetry("side_front", "y")] + [EdgeSupport(e, "z") for e in edges] + [
+        DirectionalFriction(e, 0.0, 1e3) for e in edges] + [Bath("anterior|posterior|side_back|top|bottom", bath)]
+    problem = GelProblem(geometry.beam(4e-3, 0.5e-3, 1e-3, maxh=5e-4), body, bcs)
+    integrate(problem, 100.0, StepControl(dt_initial=100.0, dt_max=100.0))
+    r = problem.linearise_step(100.0)
+    assert problem.contacts is not None
+    assert_solves_alike(name, problem.form.mat, r, problem.freedofs())
+
+
+@pytest.mark.parametrize("name", SPARSE)
+def test_sparse_direct_solvers_keep_their_analysis_while_the_pattern_and_free_dofs_stay(swelling_cube, name):
     """A new tangent of the same pattern is factorised on the kept analysis (and solves to
     1e-12); the factorisation it replaced refuses to solve; other free DOFs get a new analysis."""
     problem = swelling_cube("direct")
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     mask = np.array(free, dtype=bool)
-    direct = solvers.Direct("mumps")
+    direct = solvers.Direct(name)
     first = direct.factor(K, free)
     analysis = direct.analysis[0]
     K.AsVector().FV().NumPy()[:] *= np.linspace(1.0, 2.0, len(K.AsVector()))  # new values, same pattern
@@ -163,11 +194,16 @@ def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then():
         assert all(lib["num_threads"] == 1 for lib in blas), blas
 
 
-def test_without_python_mumps_direct_is_umfpack_and_mumps_a_clear_error(monkeypatch):
-    monkeypatch.setattr(solvers, "mumps_installed", lambda: False)
-    assert solvers.Direct().inverse == "umfpack"
+def test_the_default_direct_solver_is_mumps_else_pardiso_else_umfpack_and_a_missing_one_a_clear_error(
+        monkeypatch):
+    for mumps, pardiso, expected in ((True, True, "mumps"), (False, True, "pardiso"), (False, False, "umfpack")):
+        monkeypatch.setattr(solvers, "mumps_installed", lambda mumps=mumps: mumps)
+        monkeypatch.setattr(solvers, "pardiso_installed", lambda pardiso=pardiso: pardiso)
+        assert solvers.Direct().inverse == expected
     with pytest.raises(ConfigError, match=r"python-mumps: pip install 'gelsurf\[mumps\]'"):
         solvers.Direct("mumps")
+    with pytest.raises(ConfigError, match=r"py-mkl-pardiso: pip install 'gelsurf\[pardiso\]'"):
+        solvers.Direct("pardiso")
 
 
 def test_iterative_solve_of_one_tangent_matches_the_factorisation(swelling_cube):

@@ -140,10 +140,10 @@ def run(scenario, raw: dict | None = None, folder=None, options: RunOptions = Ru
 def _run(scenario, raw: dict, config: dict, path, options: RunOptions, saved=None) -> dict:
     """:func:`run` with the configuration parsed (``config``), continuing from ``saved`` (a
     :func:`checkpoint.latest` result) if given."""
-    info = {"scenario": scenario.name, "mesh_level": options.mesh, "parameters": raw}
+    info = {"scenario": scenario.name, "mesh_level": options.mesh, "parameters": raw,
+            "linear_solver": solvers.describe(options.solver)}
     if parallel.ranks() > 1:
         info["mpi_ranks"] = parallel.ranks()
-        info["mpi_linear_solver"] = solvers.choose(options.solver, 0)
     resumable = getattr(scenario, "resumable", False)
     every = options.checkpoint_every
     with ResultDir(path, force=options.force, resume=saved is not None,

@@ -1,4 +1,4 @@
-"""Linear solvers for Newton's tangent: a direct sparse factorisation (MUMPS, or UMFPACK) or GMRES with a
+"""Linear solvers for Newton's tangent: a direct sparse factorisation (MUMPS, PARDISO or UMFPACK) or GMRES with a
 block preconditioner, chosen by problem size (``solver="auto"``) or by name.
 
 ``factor(mat, freedofs)`` returns an operator ``K^-1`` (``du.data = op * r``) that Newton keeps
@@ -55,7 +55,8 @@ AUTO_MIN_DOFS = 250_000
 
 
 # The modules that bring BLAS libraries of their own, loaded when first needed: scipy's linear
-# algebra (the dense LU of small tangents) and python-mumps.
+# algebra (the dense LU of small tangents) and python-mumps (py-mkl-pardiso links its oneMKL
+# statically, sequential).
 BLAS_MODULES = ("scipy.linalg", "mumps")
 
 
@@ -120,6 +121,19 @@ def choose(name, ndof, dim=3):
     return name
 
 
+def describe(name=None):
+    """What factorises the tangents of a run with the solver ``name`` (None: "auto"), as
+    summary.json's "linear_solver" records it: the name asked for, the sparse factorisation of the
+    direct path ("mumps", "pardiso" or "umfpack"; under MPI "petsc-mumps", or "umfpack" of the
+    matrix gathered to rank 0) and the size up to which the dense LU takes a tangent instead (0
+    under MPI)."""
+    kind = choose(name, 0)
+    if parallel.world() is not None:
+        return {"requested": check(name), "factorisation": "petsc-mumps" if kind == "petsc-mumps" else "umfpack",
+                "dense_lu_max_free_dofs": 0}
+    return {"requested": check(name), "factorisation": default_inverse(), "dense_lu_max_free_dofs": DENSE_MAX_DOFS}
+
+
 def petsc_bridge():
     """ngsPETSc (NGSolve's bridge to PETSc, with petsc4py), or None where it is not installed."""
     try:
@@ -137,6 +151,23 @@ def mumps_installed():
     return importlib.util.find_spec("mumps") is not None
 
 
+def pardiso_installed():
+    """Whether py-mkl-pardiso (oneMKL's PARDISO: the ``pardiso`` extra) is installed."""
+    return importlib.util.find_spec("pymklpardiso") is not None
+
+
+def default_inverse():
+    """The default direct solver of a tangent too large for the dense LU: the fastest one installed
+    (BENCHMARKS.md, "Direct solvers"): "mumps", else "pardiso", else NGSolve's "umfpack"."""
+    return "mumps" if mumps_installed() else "pardiso" if pardiso_installed() else "umfpack"
+
+
+# PARDISO's settings (oneMKL's iparm, 0-based) for a nonsymmetric tangent whose rows are ~1e6
+# apart: METIS ordering (the wrapper's default is minimum degree, twice the time on the peer's
+# cube), scaling and weighted matching, pivots perturbed at 1e-13 and iterative refinement.
+PARDISO_IPARM = {1: 2, 7: 2, 9: 13, 10: 1, 12: 1}
+
+
 def mumps_module():
     """python-mumps (MUMPS 5 with METIS, in a wheel: the ``mumps`` extra, ``pip install
     gelsurf[mumps]``), or None where it is not installed."""
@@ -151,8 +182,9 @@ class Direct:
     """A direct factorisation of the tangent, kept while Newton reuses it.
 
     By default (``inverse=None``) a tangent of at most :data:`DENSE_MAX_DOFS` free DOFs is
-    factorised as a dense matrix (LAPACK's LU with partial pivoting), a larger one by MUMPS
-    where python-mumps is installed, else by UMFPACK.
+    factorised as a dense matrix (LAPACK's LU with partial pivoting), a larger one by
+    :func:`default_inverse`: MUMPS where python-mumps is installed, else PARDISO where
+    py-mkl-pardiso is, else UMFPACK.
 
     ``inverse="mumps"``: MUMPS with METIS ordering, on the free rows and columns.  Its
     analysis (ordering and symbolic factorisation) is kept while the tangent's sparsity and
@@ -161,6 +193,9 @@ class Direct:
     runs on the TaskManager's threads, which wait meanwhile; else on one thread (Newton's
     rule).  It factorises the peer's cube in about half UMFPACK's time (BENCHMARKS.md,
     docs/direct_solvers_gel2_5.json).
+
+    ``inverse="pardiso"``: oneMKL's PARDISO (:data:`PARDISO_IPARM`), sequential, on the free
+    rows and columns; its analysis is kept as MUMPS's is.
 
     ``inverse="umfpack"`` (the one NGSolve offers for a matrix gathered under MPI): a serial
     matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)`` (1 where
@@ -179,10 +214,12 @@ class Direct:
         self.dense_max_dofs = DENSE_MAX_DOFS if inverse is None else 0
         if self.dense_max_dofs:  # its dense LU's BLAS, loaded before Newton limits the BLAS threads
             import scipy.linalg  # noqa: F401
-        self.inverse = inverse or ("mumps" if mumps_installed() else "umfpack")
+        self.inverse = inverse or default_inverse()
         if self.inverse == "mumps" and not mumps_installed():
             raise ConfigError("the MUMPS solver needs python-mumps: pip install 'gelsurf[mumps]'")
-        self.analysis = None  # MUMPS: (context, free block) of the last analysis
+        if self.inverse == "pardiso" and not pardiso_installed():
+            raise ConfigError("the PARDISO solver needs py-mkl-pardiso: pip install 'gelsurf[pardiso]'")
+        self.analysis = None  # MUMPS, PARDISO: (solver, free block) of the last analysis
         self.block = None  # the free block of the last matrix factorised (see _free_block)
         self.factorisations = 0
 
@@ -191,11 +228,13 @@ class Direct:
         if not isinstance(mat, ng.la.SparseMatrixd):
             return mat.Inverse(freedofs, inverse="umfpack" if self.inverse == "mumps" else self.inverse)
         free = as_mask(freedofs)
-        if self.inverse == "mumps" or free.sum() <= self.dense_max_dofs:
+        if self.inverse in ("mumps", "pardiso") or free.sum() <= self.dense_max_dofs:
             block = self._free_block(mat, free)
             values = mat.AsVector().FV().NumPy()[block.keep]
             if block.size <= self.dense_max_dofs:
                 return _dense_factorisation(self, mat, block, values)
+            if self.inverse == "pardiso":
+                return self._pardiso_factor(mat, block, values)
             return self._mumps_factor(mat, block, values)
         rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
         diagonal = np.zeros(mat.height)
@@ -233,6 +272,30 @@ class Direct:
         with blas_threads(ng.GetNumThreads() if block.size >= BLAS_THREADS_MIN_DOFS else 1):
             context.factor(A, reuse_analysis=True)
         return _Factorisation(self, mat, lambda r: context.solve(r), block.free)
+
+    def _pardiso_factor(self, mat, block, values):
+        kept = self.analysis
+        if kept is None or kept[1] is not block:  # analyse this pattern: its entries in CSR order
+            import pymklpardiso
+
+            order = np.lexsort((block.cols, block.rows))
+            csr = _CSR(np.searchsorted(block.rows[order], np.arange(block.size + 1)), block.cols[order],
+                       values[order], (block.size, block.size))
+            solver = pymklpardiso.PardisoSolver(csr, pymklpardiso.MTYPE_REAL_NONSYM, iparms=PARDISO_IPARM)
+            self.analysis = kept = (solver, block, order)
+        else:
+            kept[0].refactor(values[kept[2]])
+        solver = kept[0]
+        return _Factorisation(self, mat, lambda r: solver.solve(r), block.free)
+
+
+class _CSR(NamedTuple):
+    """A sparse matrix in compressed rows, as PARDISO reads it."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    data: np.ndarray
+    shape: tuple
 
 
 class _FreeBlock(NamedTuple):
