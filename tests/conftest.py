@@ -1,8 +1,8 @@
 """What every test module shares.
 
 - The suite's first line says what it runs with: Python, the CPU, and every installed
-  package's version; a second line names those that differ from constraints.txt (the pins
-  that ``make test`` installs, README "Development").
+  package's version; a second line names those that differ from constraints/pythonX.Y.txt of
+  this Python's version (the pins that ``make test`` installs, README "Development").
 - The fixtures ``cube``, ``coated_cube`` and ``disk`` build the suite's common problems: the
   1/8 cube (bare or coated on its bath faces) and the disk (axisymmetric section or 3-D eighth),
   each swelling from a bath, of the gel most tests use (G = 1e4 Pa, chi = 0.2, lambda_o = 1.5,
@@ -25,7 +25,7 @@ from gelsurf.geometry import disk_eighth, disk_section, structured_box
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
 
-PINS = Path(__file__).resolve().parents[1] / "constraints.txt"
+PINS = Path(__file__).resolve().parents[1] / "constraints" / "python{}.{}.txt".format(*sys.version_info[:2])
 
 # the gel of most tests, and the coating of the coated cube: another gel (twice as stiff), h = 10 um
 GEL = BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=0.2)

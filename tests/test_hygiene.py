@@ -15,7 +15,8 @@ def tracked_text_files():
         names = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
         files = [ROOT / name for name in names.splitlines()]
     except (OSError, subprocess.CalledProcessError):  # not a git checkout: every file but the environments
-        files = [p for p in ROOT.rglob("*") if p.is_file() and not {".git", ".venv", ".venv-latest"} & set(p.parts)]
+        files = [p for p in ROOT.rglob("*")
+                 if p.is_file() and not any(part == ".git" or part.startswith(".venv") for part in p.parts)]
     for path in files:
         try:
             yield path, path.read_text(encoding="utf-8")
