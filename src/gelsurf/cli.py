@@ -323,8 +323,8 @@ def build_parser() -> argparse.ArgumentParser:
     ds.add_argument("--method", choices=("least-squares", "powell"),
                     help="the optimiser (default: least-squares for a misfit to a target, else powell)")
     ds.add_argument("--jobs", type=_whole(1), metavar="N",
-                    help="least squares: run N evaluations at a time in worker processes (default: one per "
-                         "--vary, up to the cores)")
+                    help="least squares: run N evaluations at a time in worker processes (default: one more "
+                         "than the --vary keys, each trial point with its differences, up to twice the cores)")
     ds.set_defaults(func=_cmd_design)
 
     st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",

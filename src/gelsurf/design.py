@@ -479,7 +479,10 @@ def run(args):
     if method == "least-squares" and not goal.residual:
         raise ConfigError(f"--method least-squares: --objective {request['objective']} is not a misfit "
                           f"(release_profile, curvature=KAPPA@CHI_S or KEY=VALUE are)")
-    jobs = 1 if method == "powell" else request["jobs"] or min(len(variables), os.cpu_count() or 1)
+    # by default each trial point's k + 1 runs (it and its differences) in one round, up to two
+    # processes per core (each on one BLAS thread): on two cores, two keys, 3 jobs took 30.6 s
+    # against 37.9 s for 2 (docs/design_recovery.json)
+    jobs = 1 if method == "powell" else request["jobs"] or min(len(variables) + 1, 2 * (os.cpu_count() or 1))
     if stray := sorted(set(request["start"]) - {v.key for v in variables}):
         raise ConfigError(f"--start {stray[0]}: not a key of --vary")
     for v in variables:  # a start outside the bounds: refused before the folder is made
