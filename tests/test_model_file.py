@@ -40,12 +40,12 @@ def model_file(folder, mesh, summary, *, unit="m", drop=(), extra=""):
     """The free-swelling cube as a model file: symmetry on the min faces, the bath exchange on the max faces."""
     conditions = [("symmetry", "xmin", 'axis = "x"'), ("symmetry", "ymin", 'axis = "y"'),
                   ("symmetry", "zmin", 'axis = "z"'),
-                  ("bath", "xmax|ymax|zmax", f'mu_e = {{ kind = "exponential", start = {summary["mu_e_reference"]!r}, '
-                                            f'end = -50.0, tau = {summary["ramp_time_s"]!r} }}')]
+                  ("bath", "xmax|ymax|zmax", f'mu_e = {{ kind = "exponential", start = {float(summary["mu_e_reference"])!r}, '
+                                            f'end = -50.0, tau = {float(summary["ramp_time_s"])!r} }}')]
     text = f'[mesh]\nfile = "{mesh}"\nunit = "{unit}"\n\n[materials.default]\n\n'
     text += "".join(f'[[bc]]\ntype = "{kind}"\non = "{on}"\n{more}\n\n'
                     for kind, on, more in conditions if on not in drop)
-    text += (f"[time]\nt_end = 1500.0\noutputs = 6\ndt_initial = {1e-3 * summary['consolidation_time_s']!r}\n"
+    text += (f"[time]\nt_end = 1500.0\noutputs = 6\ndt_initial = {float(1e-3 * summary['consolidation_time_s'])!r}\n"
              + extra)
     path = folder / "cube.toml"
     path.write_text(text)

@@ -104,5 +104,5 @@ def free_swelling(mu_e, *, G, chi, K, omega, T):
     low, high = 1e-12, np.log(1e2)
     if not residual(high) > 0:
         raise ConfigError(f"free swelling of the compressible gel: no stretch below 100 balances mu_e = {mu_e:g} J/mol")
-    lam = np.exp(root(residual, low, high))[0]
-    return float(lam), float(solvent_at(lam) / omega)
+    lam = float(np.exp(root(residual, low, high))[0])
+    return lam, float(solvent_at(lam)[0] / omega)

@@ -162,10 +162,12 @@ def default_inverse():
     return "mumps" if mumps_installed() else "pardiso" if pardiso_installed() else "umfpack"
 
 
-# PARDISO's settings (oneMKL's iparm, 0-based) for a nonsymmetric tangent whose rows are ~1e6
-# apart: METIS ordering (the wrapper's default is minimum degree, twice the time on the peer's
-# cube), scaling and weighted matching, pivots perturbed at 1e-13 and iterative refinement.
-PARDISO_IPARM = {1: 2, 7: 2, 9: 13, 10: 1, 12: 1}
+# PARDISO's settings (oneMKL's iparm, 0-based) for the nonsymmetric tangent: METIS ordering (the
+# wrapper's default is minimum degree, twice the time on the peer's cube), pivots perturbed at
+# 1e-13, two steps of iterative refinement.  No scaling or weighted matching: PARDISO computes them
+# in the analysis from the values then, so that a kept analysis would make a factorisation depend
+# on the run's history and a resumed run differ from the uninterrupted one.
+PARDISO_IPARM = {1: 2, 7: 2, 9: 13}
 
 
 def mumps_module():
