@@ -228,7 +228,7 @@ class Direct:
     def factor(self, mat, freedofs):
         self.factorisations += 1
         if not isinstance(mat, ng.la.SparseMatrixd):
-            return mat.Inverse(freedofs, inverse="umfpack" if self.inverse == "mumps" else self.inverse)
+            return mat.Inverse(freedofs, inverse="umfpack" if self.inverse in ("mumps", "pardiso") else self.inverse)
         free = as_mask(freedofs)
         if self.inverse in ("mumps", "pardiso") or free.sum() <= self.dense_max_dofs:
             block = self._free_block(mat, free)
