@@ -162,11 +162,12 @@ def default_inverse():
     return "mumps" if mumps_installed() else "pardiso" if pardiso_installed() else "umfpack"
 
 
-# PARDISO's settings (oneMKL's iparm, 0-based) for the nonsymmetric tangent: METIS ordering (the
-# wrapper's default is minimum degree, twice the time on the peer's cube), pivots perturbed at
-# 1e-13, two steps of iterative refinement.  No scaling or weighted matching: PARDISO computes them
-# in the analysis from the values then, so that a kept analysis would make a factorisation depend
-# on the run's history and a resumed run differ from the uninterrupted one.
+# PARDISO's settings (oneMKL's iparm, 0-based) for the nonsymmetric tangent, equilibrated as for
+# UMFPACK: METIS ordering (the wrapper's default is minimum degree, twice the time on the peer's
+# cube), pivots perturbed at 1e-13, two steps of iterative refinement.  No scaling or weighted
+# matching of its own: PARDISO computes them in the analysis from the values then, so that a kept
+# analysis would make a factorisation depend on the run's history and a resumed run differ from
+# the uninterrupted one.
 PARDISO_IPARM = {1: 2, 7: 2, 9: 13}
 
 
@@ -197,7 +198,8 @@ class Direct:
     docs/direct_solvers_gel2_5.json).
 
     ``inverse="pardiso"``: oneMKL's PARDISO (:data:`PARDISO_IPARM`), sequential, on the free
-    rows and columns; its analysis is kept as MUMPS's is.
+    rows and columns of the tangent equilibrated as for UMFPACK (below); its analysis is kept as
+    MUMPS's is.
 
     ``inverse="umfpack"`` (the one NGSolve offers for a matrix gathered under MPI): a serial
     matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)`` (1 where
@@ -281,14 +283,28 @@ class Direct:
             import pymklpardiso
 
             order = np.lexsort((block.cols, block.rows))
+            on_diagonal = np.flatnonzero(block.rows == block.cols)
+            scale = _equilibration(block, values, on_diagonal)
             csr = _CSR(np.searchsorted(block.rows[order], np.arange(block.size + 1)), block.cols[order],
-                       values[order], (block.size, block.size))
+                       (values * scale[block.rows] * scale[block.cols])[order], (block.size, block.size))
             solver = pymklpardiso.PardisoSolver(csr, pymklpardiso.MTYPE_REAL_NONSYM, iparms=PARDISO_IPARM)
-            self.analysis = kept = (solver, block, order)
+            self.analysis = kept = (solver, block, order, on_diagonal)
         else:
-            kept[0].refactor(values[kept[2]])
+            scale = _equilibration(block, values, kept[3])
+            kept[0].refactor((values * scale[block.rows] * scale[block.cols])[kept[2]])
         solver = kept[0]
-        return _Factorisation(self, mat, lambda r: solver.solve(r), block.free)
+        return _Factorisation(self, mat, lambda r: scale * solver.solve(scale * r), block.free)
+
+
+def _equilibration(block, values, on_diagonal):
+    """``S = |diag K|^(-1/2)`` on the free block (1 where the diagonal is 0): ``S K S`` has a unit
+    diagonal, so that PARDISO's pivots are of one size across the displacement's and the chemical
+    potential's rows (~1e6 apart)."""
+    diagonal = np.zeros(block.size)
+    diagonal[block.rows[on_diagonal]] = np.abs(values[on_diagonal])
+    scale = np.ones(block.size)
+    scale[diagonal > 0] = diagonal[diagonal > 0] ** -0.5
+    return scale
 
 
 class _CSR(NamedTuple):
