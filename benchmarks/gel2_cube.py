@@ -173,16 +173,15 @@ def _threads_of_steps(p, threads=None):
         return ng.GetNumThreads()  # 1 outside a TaskManager
 
 
-def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umfpack raw", "pardiso", "superlu",
-                                 "sparsecholesky")):
+def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "pardiso", "pardiso, analysis kept", "umfpack",
+                                 "umfpack raw", "superlu", "sparsecholesky")):
     """Factorisation and back-substitution times (s) of the tangent at ``p``'s state for each
-    direct solver, one BLAS thread, with the relative residual of the solve.  "mumps" and
-    "umfpack" are gelsurf's :class:`gelsurf.solvers.Direct` (MUMPS with METIS, analysis
-    included; "mumps, analysis kept": a second factorisation on that analysis, as Newton's
+    direct solver, one BLAS thread, with the relative residual of the solve.  "mumps", "pardiso"
+    and "umfpack" are gelsurf's :class:`gelsurf.solvers.Direct` (MUMPS with METIS and PARDISO,
+    analysis included; ", analysis kept": a second factorisation on that analysis, as Newton's
     next tangent; UMFPACK of the equilibrated tangent); the others are NGSolve's ``Inverse``
     of the raw tangent: sparsecholesky factorises the lower triangle only (LDL^T), while the
-    tangent of the u-mu form is indefinite and, through the mobility c(J), nonsymmetric;
-    pardiso needs MKL (``pip install mkl``)."""
+    tangent of the u-mu form is indefinite and, through the mobility c(J), nonsymmetric."""
     from threadpoolctl import threadpool_limits
 
     from gelsurf.solvers import Direct
@@ -192,17 +191,15 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "umfpack", "umf
     r, du, check = (p.state.vec.CreateVector() for _ in range(3))
     form.Apply(p.state.vec, r)
     mask = np.array(free, dtype=bool)
-    out, mumps = {}, None
+    out, kept = {}, None
     with threadpool_limits(1, user_api="blas"):
         for name in solvers:
             try:
                 wall, cpu = time.perf_counter(), time.process_time()
-                if name.startswith("mumps"):
-                    if name == "mumps":  # a fresh solver; "mumps, analysis kept" factorises again with it
-                        mumps = Direct("mumps")
-                    inverse = mumps.factor(form.mat, free)
-                elif name == "umfpack":
-                    inverse = Direct("umfpack").factor(form.mat, free)
+                if name.split(",")[0] in ("mumps", "pardiso", "umfpack"):
+                    if "," not in name:  # a fresh solver; ", analysis kept" factorises again with it
+                        kept = Direct(name)
+                    inverse = kept.factor(form.mat, free)
                 else:
                     inverse = form.mat.Inverse(free, inverse=name.split()[0])
                 factor = (time.perf_counter() - wall, time.process_time() - cpu)
