@@ -37,7 +37,7 @@ NGSPETSC    := ngspetsc==0.3.0
 # Open MPI refuses root and more ranks than cores unless told (CI runs as root on 2 cores).
 OPEN_MPI_ENV := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
 
-.PHONY: demo lint test test-fast test-quick test-petsc test-latest pins bench clean
+.PHONY: demo lint test test-fast test-petsc test-latest pins bench clean
 
 $(STAMP): pyproject.toml $(PINS)
 	$(PYTHON) -m venv $(VENV)
@@ -63,13 +63,9 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest -q -n auto --dist loadscope
 
-# the suite without the tests marked slow: about two minutes on two cores
+# the suite without the tests marked slow: about two minutes on two cores (CI's check of a second Python)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -n auto --dist loadscope -m "not slow"
-
-# the direct solvers and the drug-release scenario: CI's check of a second Python (PYTHON=python3.13)
-test-quick: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist loadscope tests/test_solvers.py tests/test_scenario_drug_release.py
 
 # The MPI tests on the PETSc route: distributed MUMPS, no rank gathering the tangent (apt needs root).
 $(PETSC_STAMP): pyproject.toml $(PETSC_PINS) Makefile
