@@ -38,10 +38,11 @@ def read_csv(path):
 
 def model_file(folder, mesh, summary, *, unit="m", drop=(), extra=""):
     """The free-swelling cube as a model file: symmetry on the min faces, the bath exchange on the max faces."""
+    start, tau = float(summary["mu_e_reference"]), float(summary["ramp_time_s"])
     conditions = [("symmetry", "xmin", 'axis = "x"'), ("symmetry", "ymin", 'axis = "y"'),
                   ("symmetry", "zmin", 'axis = "z"'),
-                  ("bath", "xmax|ymax|zmax", f'mu_e = {{ kind = "exponential", start = {float(summary["mu_e_reference"])!r}, '
-                                            f'end = -50.0, tau = {float(summary["ramp_time_s"])!r} }}')]
+                  ("bath", "xmax|ymax|zmax", f'mu_e = {{ kind = "exponential", start = {start!r}, '
+                                            f'end = -50.0, tau = {tau!r} }}')]
     text = f'[mesh]\nfile = "{mesh}"\nunit = "{unit}"\n\n[materials.default]\n\n'
     text += "".join(f'[[bc]]\ntype = "{kind}"\non = "{on}"\n{more}\n\n'
                     for kind, on, more in conditions if on not in drop)
