@@ -7,12 +7,15 @@ import ngsolve as ng
 import numpy as np
 import pytest
 
-from gelsurf import runner, solvers
+from gelsurf import geometry, runner, solvers
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from gelsurf.cli import build_parser, main
 from gelsurf.equilibrium import bath_potential
 from gelsurf.errors import ConfigError
-from gelsurf.history import Exponential
+from gelsurf.history import Exponential, PiecewiseLinear
 from gelsurf.linear_poroelasticity import consolidation_coefficient
+from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
 G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
@@ -109,12 +112,6 @@ def test_sparse_direct_solvers_and_umfpack_solve_the_tangent_alike(swelling_cube
 def test_sparse_direct_solvers_and_umfpack_solve_a_friction_tangent_alike(name):
     """A beam on two edges with directional friction (their stick reactions in the tangent), in a
     bath that swells it, after its first step."""
-    from gelsurf import geometry
-    from gelsurf.body import BodyMaterial
-    from gelsurf.boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
-    from gelsurf.history import PiecewiseLinear
-    from gelsurf.problem import GelProblem
-
     edges = ("contact_posterior", "contact_anterior")
     body = BodyMaterial(G=G, lambda_o=LO, D=1e-6, omega=OMEGA, chi=CHI)
     bath = PiecewiseLinear((0.0, 1e3), (MU0, 0.5 * MU0))

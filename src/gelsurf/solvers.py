@@ -127,11 +127,11 @@ def describe(name=None):
     direct path ("mumps", "pardiso" or "umfpack"; under MPI "petsc-mumps", or "umfpack" of the
     matrix gathered to rank 0) and the size up to which the dense LU takes a tangent instead (0
     under MPI)."""
-    kind = choose(name, 0)
+    requested, kind = check(name), choose(name, 0)
     if parallel.world() is not None:
-        return {"requested": check(name), "factorisation": "petsc-mumps" if kind == "petsc-mumps" else "umfpack",
+        return {"requested": requested, "factorisation": "petsc-mumps" if kind == "petsc-mumps" else "umfpack",
                 "dense_lu_max_free_dofs": 0}
-    return {"requested": check(name), "factorisation": default_inverse(), "dense_lu_max_free_dofs": DENSE_MAX_DOFS}
+    return {"requested": requested, "factorisation": default_inverse(), "dense_lu_max_free_dofs": DENSE_MAX_DOFS}
 
 
 def petsc_bridge():
@@ -241,11 +241,7 @@ class Direct:
                 return self._pardiso_factor(mat, block, values)
             return self._mumps_factor(mat, block, values)
         rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
-        diagonal = np.zeros(mat.height)
-        on = rows == cols
-        diagonal[rows[on]] = np.abs(values[on])
-        scale = np.ones(mat.height)
-        scale[diagonal > 0] = diagonal[diagonal > 0] ** -0.5
+        scale = _equilibration(rows, values, np.flatnonzero(rows == cols), mat.height)
         equilibrated = mat.CreateMatrix()
         equilibrated.AsVector().FV().NumPy()[:] = values * scale[rows] * scale[cols]
         S = ng.la.DiagonalMatrix(ng.BaseVector(scale))
@@ -279,30 +275,32 @@ class Direct:
 
     def _pardiso_factor(self, mat, block, values):
         kept = self.analysis
-        if kept is None or kept[1] is not block:  # analyse this pattern: its entries in CSR order
+        fresh = kept is None or kept[1] is not block  # then analyse this pattern: its entries in CSR order
+        order, on_diagonal = ((np.lexsort((block.cols, block.rows)), np.flatnonzero(block.rows == block.cols))
+                              if fresh else kept[2:])
+        scale = _equilibration(block.rows, values, on_diagonal, block.size)
+        equilibrated = (values * scale[block.rows] * scale[block.cols])[order]
+        if fresh:
             import pymklpardiso
 
-            order = np.lexsort((block.cols, block.rows))
-            on_diagonal = np.flatnonzero(block.rows == block.cols)
-            scale = _equilibration(block, values, on_diagonal)
             csr = _CSR(np.searchsorted(block.rows[order], np.arange(block.size + 1)), block.cols[order],
-                       (values * scale[block.rows] * scale[block.cols])[order], (block.size, block.size))
+                       equilibrated, (block.size, block.size))
             solver = pymklpardiso.PardisoSolver(csr, pymklpardiso.MTYPE_REAL_NONSYM, iparms=PARDISO_IPARM)
-            self.analysis = kept = (solver, block, order, on_diagonal)
+            self.analysis = (solver, block, order, on_diagonal)
         else:
-            scale = _equilibration(block, values, kept[3])
-            kept[0].refactor((values * scale[block.rows] * scale[block.cols])[kept[2]])
-        solver = kept[0]
+            solver = kept[0]
+            solver.refactor(equilibrated)
         return _Factorisation(self, mat, lambda r: scale * solver.solve(scale * r), block.free)
 
 
-def _equilibration(block, values, on_diagonal):
-    """``S = |diag K|^(-1/2)`` on the free block (1 where the diagonal is 0): ``S K S`` has a unit
-    diagonal, so that PARDISO's pivots are of one size across the displacement's and the chemical
-    potential's rows (~1e6 apart)."""
-    diagonal = np.zeros(block.size)
-    diagonal[block.rows[on_diagonal]] = np.abs(values[on_diagonal])
-    scale = np.ones(block.size)
+def _equilibration(rows, values, on_diagonal, size):
+    """``S = |diag K|^(-1/2)`` of a matrix of ``size`` rows given by its entries' ``rows`` and
+    ``values`` (``on_diagonal``: the indices of the diagonal's), 1 where the diagonal is 0: ``S K S``
+    has a unit diagonal, so that the pivots are of one size across the displacement's and the
+    chemical potential's rows (~1e6 apart)."""
+    diagonal = np.zeros(size)
+    diagonal[rows[on_diagonal]] = np.abs(values[on_diagonal])
+    scale = np.ones(size)
     scale[diagonal > 0] = diagonal[diagonal > 0] ** -0.5
     return scale
 
