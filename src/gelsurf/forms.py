@@ -16,6 +16,7 @@ its energy, its surface flux `eq:fluxsurf` and, with an interface resistance, th
 from __future__ import annotations
 
 import contextlib
+from typing import NamedTuple
 
 import ngsolve as ng
 
@@ -61,6 +62,93 @@ def history(concentration, previous, stage, kappa):
     return before if stage is None else before + kappa * (concentration(stage) - before)
 
 
+class Term(NamedTuple):
+    """One integral of the residual form: ``integrand`` over ``measure``, either an energy (the
+    residual holds its variation) or linear in the test functions; ``maxderiv`` is the order of
+    derivatives compiled for it (2 for an energy, 1 for a test-linear term), None leaves it
+    as it is."""
+
+    integrand: ng.CoefficientFunction
+    measure: object
+    energy: bool
+    maxderiv: int | None
+
+
+def residual_terms(fields, params, previous, stage, integration_order=None):
+    """The integrals of the residual of one solve (see :func:`residual`), as :class:`Term` s in
+    the order the form adds them."""
+    layout, laws, kin, mus = fields.layout, fields.laws, fields.kin, fields.mu_scale
+    bonus = 0 if integration_order is None else integration_order - 2 * layout.order
+    dx = ng.dx(bonus_intorder=bonus)
+    body, dt, mesh = laws.body, params.dt, layout.mesh
+    trial, test = layout.space.TnT()
+    u, mu_hat, nu = trial[DISPLACEMENT], trial[POTENTIAL], test[POTENTIAL]
+    w = kin.weight
+    F = kin.F(u)
+    c_prev = history(fields.concentration, previous, stage, params.kappa)
+    terms = []
+    xi = None if layout.concentration is None else trial[layout.concentration]  # xi = Omega c, of order one
+    c = body.concentration(F, xi)
+    excess = body.potential_excess(F, c)
+    if excess is not None:  # the peer's potential is the energy's less this (per xi = Omega c: / Omega)
+        terms.append(Term(-excess / body.material.omega * test[layout.concentration] * w, dx, False, 1))
+    W = body.grand_energy(F, mus * mu_hat, c)
+    terms.append(Term((W + c_prev * mus * mu_hat) * w, dx, True, 2))
+    grad_mu = kin.grad(mu_hat)
+    if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
+        grad_mu = ng.Inv(F.trans * F) * grad_mu
+    terms.append(Term(-dt * mus**2 * body.mobility(c) * ng.InnerProduct(grad_mu, kin.grad(nu)) * w, dx, False, 1))
+    for i, (m, law, (d, s)) in enumerate(zip(layout.membranes, laws.membranes, layout.surface)):
+        potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
+        ds = ng.ds(definedon=mesh.Boundaries(m.region), bonus_intorder=bonus)
+        # the membrane's energy (`eq:constsurfstress`-`eq:constmusurf` follow from it) and its
+        # surface transport `eq:fluxsurf`, `eq:localmassbalsurf`
+        Fs = kin.surface_F(u)
+        Js = area_stretch(Fs)
+        cs_prev = history(lambda gf, i=i: fields.surface_concentration_on(i, gf), previous, stage, params.kappa)
+        terms.append(Term((law.grand_energy(Fs, trial[d], Js, mus * potential) + cs_prev * mus * potential) * w,
+                          ds, True, 2))
+        terms.append(Term(-dt * mus**2 * law.mobility(law.concentration(trial[d], Js))
+                          * ng.InnerProduct(kin.surface_grad(potential), kin.surface_grad(test_s)) * w, ds, False, 1))
+        if s is not None:
+            terms.append(Term(-dt * mus**2 / m.k * (mu_hat - potential) * (nu - test_s) * w, ds, False, None))
+    for bc in layout.bcs:
+        if not isinstance(bc, (Traction,) + FLUXES):
+            continue
+        dA = measure(region(mesh, bc))
+        if isinstance(bc, Traction):
+            t = ng.CF(tuple(bc.vector[: mesh.dim]))
+            terms.append(Term(-params.of(bc) * ng.InnerProduct(t, u) * w, dA, True, None))
+        else:
+            terms.append(Term(dt * mus * params.of(bc) * test[layout.potential_of(bc)] * w, dA, False, None))
+    return terms
+
+
+class Unknowns:
+    """The trial functions of ``space`` where the fields' expressions take a GridFunction of it
+    (``.components``): a state's quantity as a nonlinear form's integrand."""
+
+    def __init__(self, space):
+        self.components = space.TrialFunction()
+
+
+def history_form(fields, integration_order=None):
+    """The residual's history terms (the ``c_prev mu`` and ``cs_prev mu_s`` of
+    :func:`residual_terms`, backward Euler's) as a form of the state before the step: its
+    unknowns stand for that state, so that its linearisation there is ``dR/dx_{n-1}``."""
+    layout, kin, mus = fields.layout, fields.kin, fields.mu_scale
+    bonus = 0 if integration_order is None else integration_order - 2 * layout.order
+    before, test = Unknowns(layout.space), layout.space.TestFunction()
+    w = kin.weight
+    a = ng.BilinearForm(layout.space, symmetric=False)
+    a += (fields.concentration(before) * mus * test[POTENTIAL] * w).Compile() * ng.dx(bonus_intorder=bonus)
+    for i, (m, (_, s)) in enumerate(zip(layout.membranes, layout.surface)):
+        test_s = test[POTENTIAL if s is None else s]
+        a += ((fields.surface_concentration_on(i, before) * mus * test_s * w).Compile()
+              * ng.ds(definedon=layout.mesh.Boundaries(m.region), bonus_intorder=bonus))
+    return a
+
+
 def residual(fields, params, previous, stage, contacts=None, native_code=False, integration_order=None):
     """The residual form of one solve (its ``Apply`` the residual, ``AssembleLinearization`` the tangent).
 
@@ -79,53 +167,14 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False, 
         The order of the volume and membrane quadrature (None: NGSolve's, twice the
         displacement's order).
     """
-    layout, laws, kin, mus = fields.layout, fields.laws, fields.kin, fields.mu_scale
-    bonus = 0 if integration_order is None else integration_order - 2 * layout.order
-    dx = ng.dx(bonus_intorder=bonus)
-    body, dt, mesh = laws.body, params.dt, layout.mesh
-    compiled = lambda integrand, maxderiv=2: native.compiled(integrand, native_code, maxderiv)  # noqa: E731
-    trial, test = layout.space.TnT()
-    u, mu_hat, nu = trial[DISPLACEMENT], trial[POTENTIAL], test[POTENTIAL]
-    w = kin.weight
-    F = kin.F(u)
-    c_prev = history(fields.concentration, previous, stage, params.kappa)
-    a = ng.BilinearForm(layout.space, symmetric=False)
-    xi = None if layout.concentration is None else trial[layout.concentration]  # xi = Omega c, of order one
-    c = body.concentration(F, xi)
-    excess = body.potential_excess(F, c)
-    if excess is not None:  # the peer's potential is the energy's less this (per xi = Omega c: / Omega)
-        a += compiled(-excess / body.material.omega * test[layout.concentration] * w, maxderiv=1) * dx
-    W = body.grand_energy(F, mus * mu_hat, c)
-    a += ng.Variation(compiled((W + c_prev * mus * mu_hat) * w) * dx)
-    grad_mu = kin.grad(mu_hat)
-    if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
-        grad_mu = ng.Inv(F.trans * F) * grad_mu
-    a += compiled(-dt * mus**2 * body.mobility(c) * ng.InnerProduct(grad_mu, kin.grad(nu)) * w, maxderiv=1) * dx
-    for i, (m, law, (d, s)) in enumerate(zip(layout.membranes, laws.membranes, layout.surface)):
-        potential, test_s = (trial[s], test[s]) if s is not None else (mu_hat, nu)
-        ds = ng.ds(definedon=mesh.Boundaries(m.region), bonus_intorder=bonus)
-        # the membrane's energy (`eq:constsurfstress`-`eq:constmusurf` follow from it) and its
-        # surface transport `eq:fluxsurf`, `eq:localmassbalsurf`
-        Fs = kin.surface_F(u)
-        Js = area_stretch(Fs)
-        cs_prev = history(lambda gf, i=i: fields.surface_concentration_on(i, gf), previous, stage, params.kappa)
-        a += ng.Variation(compiled((law.grand_energy(Fs, trial[d], Js, mus * potential)
-                                    + cs_prev * mus * potential) * w) * ds)
-        a += compiled(-dt * mus**2 * law.mobility(law.concentration(trial[d], Js))
-                      * ng.InnerProduct(kin.surface_grad(potential), kin.surface_grad(test_s)) * w, maxderiv=1) * ds
-        if s is not None:
-            a += -dt * mus**2 / m.k * (mu_hat - potential) * (nu - test_s) * w * ds
-    for bc in layout.bcs:
-        if not isinstance(bc, (Traction,) + FLUXES):
-            continue
-        dA = measure(region(mesh, bc))
-        if isinstance(bc, Traction):
-            t = ng.CF(tuple(bc.vector[: mesh.dim]))
-            a += ng.Variation(-params.of(bc) * ng.InnerProduct(t, u) * w * dA)
-        else:
-            a += dt * mus * params.of(bc) * test[layout.potential_of(bc)] * w * dA
+    a = ng.BilinearForm(fields.layout.space, symmetric=False)
+    for term in residual_terms(fields, params, previous, stage, integration_order):
+        integrand = term.integrand if term.maxderiv is None else native.compiled(term.integrand, native_code,
+                                                                                 term.maxderiv)
+        a += ng.Variation(integrand * term.measure) if term.energy else integrand * term.measure
     if contacts is not None:
-        contacts.add_terms(a, u, fields.displacement(previous), dt, w, measure)
+        u = fields.layout.space.TrialFunction()[DISPLACEMENT]
+        contacts.add_terms(a, u, fields.displacement(previous), params.dt, fields.kin.weight, measure)
     return a
 
 

@@ -180,6 +180,42 @@ class MembraneLaw:
         return cs * self.membrane.Ds / (fr.R_GAS * self.T)
 
 
+# The material constants that the forms can carry as NGSolve Parameters, for their sensitivities
+# (:mod:`gelsurf.sensitivity`): name -> (the material it is of, its attribute).
+DIFFERENTIABLE = {"body.G": ("body", "G"), "body.lambda_o": ("body", "lambda_o"), "body.D": ("body", "D"),
+                  "body.omega": ("body", "omega"), "body.chi": ("body", "chi"),
+                  "membrane.Gs": ("membrane", "Gs"), "membrane.lambda_so": ("membrane", "lambda_so"),
+                  "membrane.h": ("membrane", "h"), "membrane.Ds": ("membrane", "Ds"),
+                  "membrane.omega": ("membrane", "omega"), "membrane.chi_s": ("membrane", "chi_s")}
+
+
+class Parametrised:
+    """A material whose attributes ``names`` are NGSolve Parameters at its values, the others its
+    own: the laws built on it read the Parameters, which the forms can be differentiated by."""
+
+    def __init__(self, material, names):
+        self.material = material
+        self.parameters = {name: ng.Parameter(float(getattr(material, name))) for name in names}
+
+    def __getattr__(self, name):
+        parameters = self.__dict__["parameters"]
+        return parameters[name] if name in parameters else getattr(self.__dict__["material"], name)
+
+    @property
+    def omega_s(self):
+        """A membrane's ``Omega / h`` (`eq:areaconstraint`) of the Parameters."""
+        return self.omega / self.h
+
+
+def _constant_law(law, name):
+    """The value of the chi law ``law`` if it is a constant (ConfigError naming ``name`` if not)."""
+    from .chi import ConstantChi
+
+    if not isinstance(law, ConstantChi):
+        raise ConfigError(f"sensitivity to {name}: its law is {type(law).__name__}, not a constant")
+    return law
+
+
 class Laws:
     """The laws of a body and its membranes, and the Parameters they share.
 
@@ -192,16 +228,43 @@ class Laws:
     membranes : tuple of Membrane
     T0 : float
         The initial temperature (K).
+    parameters : sequence of str
+        Names of :data:`DIFFERENTIABLE` that the laws take as Parameters (``self.parameters``,
+        name -> Parameter), for one body material and at most one membrane.
     """
 
-    def __init__(self, mesh, body, materials, membranes, T0):
+    def __init__(self, mesh, body, materials, membranes, T0, parameters=()):
         self.T = ng.Parameter(T0)
         self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
         chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
                mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
+        names = {"body": [], "membrane": []}
+        for name in parameters:
+            if name not in DIFFERENTIABLE:
+                raise ConfigError(f"sensitivity to {name!r}: not one of {', '.join(DIFFERENTIABLE)}")
+            of, attribute = DIFFERENTIABLE[name]
+            if of == "body" and len(materials) > 1:
+                raise ConfigError(f"sensitivity to {name}: the body has {len(materials)} materials, not one")
+            if of == "membrane" and len(membranes) != 1:
+                raise ConfigError(f"sensitivity to {name}: the problem has {len(membranes)} membranes, not one")
+            if attribute.startswith("chi"):
+                _constant_law(getattr(body if of == "body" else membranes[0], attribute), name)
+            else:
+                names[of].append(attribute)
+        material = Parametrised(body, names["body"]) if names["body"] else body
         kind = CompressibleBody if math.isfinite(body.bulk_modulus) else IncompressibleBody
-        self.body = kind(body, self.T, chi)
-        self.membranes = tuple(MembraneLaw(m, self.T, ng.Parameter(float(m.chi_s(T0)))) for m in membranes)
+        self.body = kind(material, self.T, chi)
+        self.membranes = tuple(MembraneLaw(Parametrised(m, names["membrane"]) if names["membrane"] else m, self.T,
+                                           ng.Parameter(float(m.chi_s(T0)))) for m in membranes)
+        self.parameters = {}
+        for name in parameters:
+            of, attribute = DIFFERENTIABLE[name]
+            if attribute == "chi":
+                self.parameters[name] = self._chi_laws[0][0]
+            elif attribute == "chi_s":
+                self.parameters[name] = self.membranes[0].chi_s
+            else:
+                self.parameters[name] = (material if of == "body" else self.membranes[0].membrane).parameters[attribute]
 
     def set_temperature(self, T):
         """T and every chi(T), chi_s(T) law at it."""

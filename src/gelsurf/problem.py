@@ -88,12 +88,16 @@ class GelProblem(StateFields):
         The quadrature order of the forms (default: twice ``order``, NGSolve's).  ``2 (order - 1)``
         still integrates the tangent at the reference state exactly, in fewer points
         (docs/theory.md#quadrature).
+    differentiable : sequence of str
+        Material constants (names of :data:`gelsurf.laws.DIFFERENTIABLE`, e.g. "body.chi") that
+        the forms carry as Parameters, for :class:`gelsurf.sensitivity.Sensitivities`.
     """
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=ROOM_TEMPERATURE,
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=None, newton_options=None, solver=None,
-                 time_scheme="euler", time_tolerance=None, native_code=False, integration_order=None):
+                 time_scheme="euler", time_tolerance=None, native_code=False, integration_order=None,
+                 differentiable=()):
         schemes.check(time_scheme, time_tolerance, bcs)
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
@@ -118,12 +122,13 @@ class GelProblem(StateFields):
         self.mu_scale = fr.R_GAS * T0
         if mu_initial is None and self.compressible:  # the peer's: the mixing part alone
             mu_initial = cm.bath_potential(self.body.lambda_o, chi=float(self.body.chi(T0)), T=T0)
+        self.mu_initial_derived = mu_initial is None  # the reference bath of the body's constants
         if mu_initial is None:
             mu_initial = reference_bath(materials, T0)
         self.mu_initial = float(mu_initial)
 
         self.layout = FieldLayout(mesh, self.bcs, self.membranes, order=order, compressible=self.compressible)
-        self.laws = Laws(mesh, self.body, materials, self.membranes, T0)
+        self.laws = Laws(mesh, self.body, materials, self.membranes, T0, differentiable)
         self.params = forms.StepParameters(self.bcs)
         self.scheme = schemes.make(time_scheme, time_tolerance, self.layout)
         self.space = self.layout.space

@@ -1,0 +1,163 @@
+"""Forward sensitivities: their agreement with central differences against the step, what they
+cost, and a calibration with them against one by finite differences.
+
+    python benchmarks/sensitivity_check.py [--out docs/sensitivity_check.json]
+
+- **Step study.** On the coated 1/8 cube (the membrane on its three outer faces, the bath on
+  one, backward Euler on fixed steps), d volume / d theta along the run against central
+  differences of two whole runs at theta (1 +- h), h = 1e-2 ... 1e-7: the difference's
+  truncation error falls as h^2 down to the floor of Newton's tolerance.
+- **Cost.** The wall time of the bare cube's run (8 x 8 x 8 boxes, P2/P1) with 0, 1, 2, 4 and 8
+  sensitivities, against the target (1 + 0.25 n) times the run alone.
+- **Calibration.** chi and D of the bare cube (2 x 2 x 2 boxes) from its volume history (made at
+  chi = 0.3, D = 2e-9 with 1e-5 relative noise), by gelsurf.fit.least_squares with the
+  exact Jacobian and by scipy's least squares with a forward-difference Jacobian, from the
+  same start: evaluations, wall time and the values found.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath, Symmetry
+from gelsurf.fit import least_squares
+from gelsurf.geometry import structured_box
+from gelsurf.history import Exponential
+from gelsurf.laws import reference_bath
+from gelsurf.membrane import Membrane
+from gelsurf.problem import GelProblem
+from gelsurf.sensitivity import Sensitivities
+from gelsurf.stepping import StepControl, integrate
+
+GEL = BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=0.2)
+COAT = Membrane("xmax|ymax|zmax", Gs=2e4, lambda_so=1.5, h=1e-5, Ds=1e-9, chi_s=0.2)
+CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
+SIDE = 2e-4
+MU0 = reference_bath({None: GEL}, 298.0)
+NAMES = ("body.G", "body.chi", "body.D", "body.lambda_o", "membrane.Gs", "membrane.h", "membrane.Ds",
+         "membrane.chi_s")
+
+
+def bath():
+    return Exponential(MU0, -50.0, 20.0)
+
+
+def history(problem, dt, t_end, names=()):
+    """(volumes, d volumes / d names, wall time) of ``problem`` on steps of ``dt``."""
+    start = time.perf_counter()
+    sens = Sensitivities(problem, names) if names else None
+    volumes, slopes = [], []
+
+    def record(p):
+        if sens:
+            sens.update()
+            slopes.append(sens.of(p.volume_ratio))
+        volumes.append(p.integrate(p.volume_ratio()))
+
+    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=np.arange(dt, t_end + dt / 2, dt),
+              on_step=record)
+    return np.array(volumes), np.array(slopes), time.perf_counter() - start
+
+
+def coated(body=GEL, coat=COAT, names=()):
+    return GelProblem(structured_box(SIDE, SIDE, SIDE, 1, 1, 1), body, CORNER + [Bath("zmax", bath())],
+                      membrane=coat, differentiable=names)
+
+
+def step_study(steps=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)):
+    names = ("body.chi", "body.D", "membrane.Gs", "membrane.Ds")
+    _, slopes, _ = history(coated(names=names), 1.0, 12.0, names)
+    out = {}
+    for j, name in enumerate(names):
+        of, attribute = name.split(".")
+        material = GEL if of == "body" else COAT
+        value = getattr(material, attribute)
+        value = float(value(298.0)) if callable(value) else value
+        errors = []
+        for h in steps:
+            runs = []
+            for sign in (1, -1):
+                varied = dataclasses.replace(material, **{attribute: value * (1 + sign * h)})
+                runs.append(history(coated(**{"body" if of == "body" else "coat": varied}), 1.0, 12.0)[0])
+            difference = (runs[0] - runs[1]) / (2 * h * value)
+            errors.append(float(np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()))
+        out[name] = {"relative_step": list(steps), "largest_relative_difference": errors}
+    return out
+
+
+def cost(boxes=8, counts=(0, 1, 2, 4, 8), repeats=2):
+    rows = []
+    for n in counts:
+        names = NAMES[:4] if n <= 4 else NAMES
+        names = names[:n]
+        walls = []
+        for _ in range(repeats):
+            problem = GelProblem(structured_box(SIDE, SIDE, SIDE, boxes, boxes, boxes), GEL,
+                                 CORNER + [Bath("xmax|ymax|zmax", bath())],
+                                 membrane=COAT if n > 4 else None, differentiable=names)
+            walls.append(history(problem, 4.0, 40.0, names)[2])
+        rows.append({"sensitivities": n, "names": list(names), "dofs": problem.space.ndof, "wall_s": min(walls)})
+    return rows
+
+
+def calibration(truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5, seed=1):
+    names = ("chi", "D")
+
+    def run(values, differentiable=()):
+        body = dataclasses.replace(GEL, **dict(zip(names, values)))
+        problem = GelProblem(structured_box(SIDE, SIDE, SIDE, 2, 2, 2), body, CORNER + [Bath("xmax|ymax|zmax", bath())],
+                             mu_initial=MU0, differentiable=differentiable)
+        volumes, slopes, _ = history(problem, 4.0, 40.0, differentiable)
+        return volumes, slopes
+
+    observed = run(truth)[0]
+    observed = observed * (1 + noise * np.random.default_rng(seed).standard_normal(observed.size))
+    start = np.asarray(start)
+    began = time.perf_counter()
+    exact = least_squares(lambda v: run(v, tuple(f"body.{n}" for n in names)), names, start, observed,
+                          lower=start / 5, upper=start * 5)
+    exact_wall = time.perf_counter() - began
+    calls = [0]
+
+    def residual(x):
+        calls[0] += 1
+        return (run(x * start)[0] - observed) / np.abs(observed).max()
+
+    began = time.perf_counter()
+    by_differences = scipy.optimize.least_squares(residual, np.ones(2), jac="2-point", bounds=(0.2, 5.0),
+                                                  xtol=1e-10, ftol=1e-10, gtol=1e-10)
+    differences_wall = time.perf_counter() - began
+    return {"truth": dict(zip(names, truth)), "start": dict(zip(names, start.tolist())), "noise": noise,
+            "exact_jacobian": {"values": dict(zip(names, exact.values.tolist())), "evaluations": exact.evaluations,
+                               "wall_s": exact_wall, "fit": exact.as_dict()},
+            "forward_differences": {"values": dict(zip(names, (by_differences.x * start).tolist())),
+                                    "evaluations": calls[0], "wall_s": differences_wall},
+            "time_ratio": differences_wall / exact_wall}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default="docs/sensitivity_check.json")
+    args = parser.parse_args()
+    result = {"command": "python benchmarks/sensitivity_check.py", "machine": f"{platform.machine()} "
+              f"{platform.python_version()}", "step_study": step_study(), "cost": cost(),
+              "calibration": calibration()}
+    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    for row in result["cost"]:
+        print(f"{row['sensitivities']} sensitivities: {row['wall_s']:.2f} s")
+    print(json.dumps(result["calibration"]["exact_jacobian"]["values"]),
+          json.dumps(result["calibration"]["forward_differences"]["values"]),
+          f"time ratio {result['calibration']['time_ratio']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

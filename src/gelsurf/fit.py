@@ -1,0 +1,136 @@
+"""Calibration: least squares with an exact Jacobian, and what the data determine
+(docs/theory.md#calibration).
+
+:func:`least_squares` fits a model's parameters to observed values with the Jacobian that the
+model gives with its values (:class:`gelsurf.sensitivity.Sensitivities`).  At the optimum, the
+Jacobian's singular values say which combinations of the parameters the data determine: the
+covariance ``s^2 (J^T J)^-1`` (``s^2`` from the residual) gives standard errors and
+confidence intervals, and a combination whose singular value is below ``rank_tolerance`` times
+the largest (or that the data cannot see at all, with fewer values than parameters) is named as
+undetermined, the parameters in it without a finite standard error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize
+import scipy.stats
+
+from .errors import ConfigError
+
+# A combination of parameters (relative changes) is undetermined below this share of the
+# largest singular value of the scaled Jacobian.
+RANK_TOLERANCE = 1e-6
+# A parameter takes part in an undetermined combination where its weight in it exceeds this.
+PART = 0.05
+
+
+@dataclass
+class Fit:
+    """The result of :func:`least_squares`: the ``values`` of ``names``, their ``covariance``,
+    ``standard_errors`` and ``intervals`` (at ``confidence``; inf where undetermined), the
+    scaled Jacobian's ``singular_values`` (relative to the largest), the ``undetermined``
+    combinations ({name: weight} of relative changes, unit length) and a ``warning`` naming them
+    (None without), the residual's norm, the model evaluations and the optimiser's message."""
+
+    names: tuple
+    values: np.ndarray
+    covariance: np.ndarray
+    standard_errors: np.ndarray
+    intervals: np.ndarray
+    confidence: float
+    singular_values: np.ndarray
+    undetermined: list = field(default_factory=list)
+    warning: str | None = None
+    residual_norm: float = 0.0
+    evaluations: int = 0
+    message: str = ""
+
+    def as_dict(self):
+        """Plain data for a JSON file."""
+        return {"parameters": {n: {"value": float(v), "standard_error": float(e), "interval": [float(a), float(b)]}
+                               for n, v, e, (a, b) in zip(self.names, self.values, self.standard_errors,
+                                                          self.intervals)},
+                "confidence": self.confidence, "covariance": self.covariance.tolist(),
+                "singular_values_relative": self.singular_values.tolist(), "undetermined": self.undetermined,
+                "warning": self.warning, "residual_norm": self.residual_norm, "evaluations": self.evaluations,
+                "message": self.message}
+
+
+def least_squares(model, names, start, observed, *, lower=None, upper=None, confidence=0.95,
+                  rank_tolerance=RANK_TOLERANCE, tolerance=1e-10, max_evaluations=100):
+    """Fit ``names`` (values ``start``, all nonzero) so that ``model(values) -> (predicted,
+    jacobian)`` matches ``observed`` (m values; the Jacobian m x k) in least squares.
+
+    The parameters are varied relative to ``start`` (each as ``value / start``), between
+    ``lower`` and ``upper`` (arrays of values, or None).  Returns a :class:`Fit`."""
+    names, start = tuple(names), np.asarray(start, dtype=float)
+    observed = np.asarray(observed, dtype=float)
+    if len(names) != start.size or not np.all(start != 0) or not np.all(np.isfinite(start)):
+        raise ConfigError(f"fit: give one finite, nonzero start value per parameter ({len(names)} names, "
+                          f"start {start.tolist()})")
+    cache = {}
+    # the residuals in units of the largest observed value: the optimiser's tolerances are
+    # relative, and the covariance does not change (it scales with them as J^T J does)
+    unit = float(np.abs(observed).max()) or 1.0
+
+    def evaluate(x):
+        key = tuple(x)
+        if key not in cache:
+            cache.clear()
+            predicted, jacobian = model(x * start)
+            cache[key] = ((np.asarray(predicted, dtype=float) - observed) / unit,
+                          np.asarray(jacobian, dtype=float).reshape(observed.size, len(names)) * start / unit)
+            evaluate.count += 1
+        return cache[key]
+
+    evaluate.count = 0
+    bounds = (-np.inf if lower is None else np.asarray(lower) / start,
+              np.inf if upper is None else np.asarray(upper) / start)
+    bounds = tuple(np.broadcast_to(b, start.shape) for b in bounds)
+    low, high = np.minimum(*bounds), np.maximum(*bounds)  # a negative start flips its bounds
+    result = scipy.optimize.least_squares(lambda x: evaluate(x)[0], np.ones(start.size),
+                                          jac=lambda x: evaluate(x)[1], bounds=(low, high),
+                                          xtol=tolerance, ftol=tolerance, gtol=tolerance,
+                                          max_nfev=max_evaluations)
+    residual, jacobian = evaluate(result.x)
+    return _statistics(names, result.x * start, start, residual * unit, jacobian * unit, confidence,
+                       rank_tolerance, evaluate.count, result.message)
+
+
+def _statistics(names, values, start, residual, jacobian, confidence, rank_tolerance, evaluations, message):
+    """The :class:`Fit` at the optimum: covariance from the scaled Jacobian's SVD."""
+    m, k = jacobian.shape
+    _, sigma, vt = np.linalg.svd(jacobian, full_matrices=True)
+    sigma = np.concatenate([sigma, np.zeros(k - sigma.size)])  # fewer values than parameters
+    largest = sigma.max() if sigma.size and sigma.max() > 0 else 1.0
+    kept = sigma > rank_tolerance * largest
+    dof = m - int(kept.sum())
+    s2 = float(residual @ residual) / dof if dof > 0 else np.nan
+    inverse = np.where(kept, 1.0 / np.where(kept, sigma, 1.0) ** 2, 0.0)
+    scaled = (vt.T * inverse) @ vt * s2  # of the relative parameters
+    covariance = scaled * np.outer(start, start)
+    errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
+    undetermined = []
+    for v in vt[~kept]:
+        v = v / np.linalg.norm(v)
+        v = v if v[np.argmax(np.abs(v))] > 0 else -v
+        undetermined.append({n: float(w) for n, w in zip(names, v) if abs(w) > PART})
+        for j, w in enumerate(v):
+            if abs(w) > PART:
+                errors[j] = np.inf
+    if dof <= 0:
+        errors[:] = np.inf
+    half = scipy.stats.t.ppf(0.5 + confidence / 2, dof) * errors if dof > 0 else np.full(k, np.inf)
+    intervals = np.column_stack([values - half, values + half])
+    warning = None
+    if undetermined:
+        parts = ["; ".join(" + ".join(f"{w:+.3g} d{n}/{n}" for n, w in c.items()) for c in undetermined)]
+        warning = (f"the data do not determine {len(undetermined)} combination(s) of the parameters (relative "
+                   f"changes that leave the fit unchanged): {parts[0]}")
+    elif dof <= 0:
+        warning = f"{m} values for {k} parameters: no residual is left to estimate the errors from"
+    return Fit(names, values, covariance, errors, intervals, confidence, sigma / largest, undetermined, warning,
+               float(np.linalg.norm(residual)), evaluations, str(message))

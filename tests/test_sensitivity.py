@@ -1,0 +1,166 @@
+"""Forward sensitivities (gelsurf.sensitivity) against central differences of whole runs, and
+the calibration they serve (gelsurf.fit): recovery of the values that made a volume history,
+and the combination that one final volume cannot separate.
+
+Each sensitivity is of the volume history of a run on fixed steps (backward Euler); the central
+difference takes two runs at theta (1 +- 1e-4) on the same steps.  Its own error is about
+1e-8 here (the step study of benchmarks/sensitivity_check.py), so 1e-6 is a test of the
+derivative, not of the difference."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from conftest import BATH_FACES, COAT, CORNER, GEL
+
+from gelsurf.body import BodyMaterial
+from gelsurf.boundary import Bath
+from gelsurf.errors import ConfigError
+from gelsurf.fit import least_squares
+from gelsurf.geometry import structured_box
+from gelsurf.history import Exponential
+from gelsurf.laws import reference_bath
+from gelsurf.membrane import Membrane
+from gelsurf.problem import GelProblem
+from gelsurf.sensitivity import Sensitivities
+from gelsurf.solute import Solute
+from gelsurf.stepping import StepControl, integrate
+
+STEP = 1e-4  # relative step of the central differences
+MU0 = reference_bath({None: GEL}, 298.0)  # the bath starts in the reference state of GEL: fixed data
+
+
+def volume_history(problem, dt, t_end, names=()):
+    """(times, volumes, d volume / d names) of ``problem`` on steps of ``dt``."""
+    sens = Sensitivities(problem, names) if names else None
+    times, volumes, slopes = [], [], []
+
+    def record(p):
+        if sens:
+            sens.update()
+            slopes.append(sens.of(p.volume_ratio))
+        times.append(p.time)
+        volumes.append(p.integrate(p.volume_ratio()))
+
+    grid = np.arange(1, round(t_end / dt) + 1) * dt  # landed on also after a cut step
+    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=grid, on_step=record)
+    return np.array(times), np.array(volumes), np.array(slopes)
+
+
+def changed(material, attribute, value):
+    return dataclasses.replace(material, **{attribute: value})
+
+
+def check_against_differences(build, materials, names, dt, t_end):
+    """Assert every d volume / d theta of ``build(body, coat, differentiable)`` within 1e-6
+    (relative to its largest) of the central difference of two runs."""
+    times, _, slopes = volume_history(build(*materials, names), dt, t_end, names)
+    for j, name in enumerate(names):
+        which = 0 if name.startswith("body.") else 1
+        attribute = name.split(".")[1]
+        value = getattr(materials[which], attribute)
+        value = float(value(298.0)) if callable(value) else value
+        runs = []
+        for sign in (1, -1):
+            varied = list(materials)
+            varied[which] = changed(materials[which], attribute, value * (1 + sign * STEP))
+            t, v, _ = volume_history(build(*varied, ()), dt, t_end)
+            assert np.array_equal(t, times), f"{name}: the varied runs took other steps"
+            runs.append(v)
+        difference = (runs[0] - runs[1]) / (2 * STEP * value)
+        assert np.abs(difference).max() > 0, f"the volume does not depend on {name} here"
+        error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
+        assert error <= 1e-6, f"d volume / d {name}: {error:.2e} off the central difference"
+
+
+def bath():
+    return Exponential(MU0, -50.0, 20.0)
+
+
+def test_the_bare_cubes_sensitivities_equal_central_differences(cube):
+    """Every body constant, the initial potential following G, chi, lambda_o and Omega (it is
+    the reference bath of them) while the bath's data stay."""
+    def build(body, _, names):
+        return cube(bath(), body=body, differentiable=names)
+
+    check_against_differences(build, (GEL, None), ("body.G", "body.chi", "body.D", "body.lambda_o", "body.omega"),
+                              dt=4.0, t_end=40.0)
+
+
+def test_the_coated_cubes_sensitivities_equal_central_differences():
+    """The membrane's constants, on its own thickness field and its surface transport: the
+    membrane covers the three outer faces, the bath wets one of them, so the solvent also
+    spreads along the membrane (where D_s matters)."""
+    coat = Membrane(BATH_FACES, **COAT)
+
+    def build(body, membrane, names):
+        return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 1, 1, 1), body, CORNER + [Bath("zmax", bath())],
+                          membrane=membrane, differentiable=names)
+
+    check_against_differences(build, (GEL, coat), ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s",
+                                                   "membrane.lambda_so", "body.D"), dt=1.0, t_end=12.0)
+
+
+def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
+    def build(body, _, names):
+        return disk(bath(), radius=5e-4, thickness=2e-4, maxh=1e-4, body=body, differentiable=names)
+
+    check_against_differences(build, (GEL, None), ("body.chi", "body.D", "body.G"), dt=2.0, t_end=20.0)
+
+
+@pytest.mark.parametrize("options, names, says", [
+    ({"time_scheme": "sdirk2", "time_tolerance": 0.1}, ("body.G",), "backward Euler"),
+    ({"solutes": [Solute(D=1e-11, k=1e-6, n=1.0, name="drug")], "membrane": Membrane(BATH_FACES, **COAT)},
+     ("body.G",), "solutes"),
+    ({}, ("body.bulk_modulus",), "not one of"),
+    ({"body": BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=lambda T: 0.2 + 0 * T)}, ("body.chi",), "not a constant"),
+])
+def test_what_is_not_differentiated_is_refused_by_name(cube, options, names, says):
+    with pytest.raises(ConfigError, match=says):
+        Sensitivities(cube(bath(), differentiable=names, **options), names)
+
+
+def test_a_name_the_forms_do_not_carry_is_refused(cube):
+    with pytest.raises(ConfigError, match="differentiable="):
+        Sensitivities(cube(bath(), differentiable=("body.G",)), ("body.D",))
+
+
+def fitted(names, truth, start, times_of, noise, seed=1):
+    """Fit ``names`` of the bare cube's volume history at ``times_of`` (indices of its steps), made
+    at ``truth`` (with relative noise ``noise``), from ``start``."""
+
+    def run(values, differentiable=()):
+        body = dataclasses.replace(GEL, **dict(zip(names, values)))
+        problem = GelProblem(structured_box(2e-4, 2e-4, 2e-4, 2, 2, 2), body, CORNER + [Bath(BATH_FACES, bath())],
+                             mu_initial=MU0, differentiable=differentiable)
+        times, volumes, slopes = volume_history(problem, 4.0, 40.0, differentiable)
+        at = np.flatnonzero(np.isclose(times / 4.0, np.round(times / 4.0)))[times_of]  # on the grid
+        return volumes[at], slopes[at] if differentiable else None
+
+    observed, _ = run(truth)
+    observed = observed * (1 + noise * np.random.default_rng(seed).standard_normal(observed.size))
+    start = np.asarray(start, dtype=float)
+    return least_squares(lambda v: run(v, tuple(f"body.{n}" for n in names)), names, start, observed,
+                         lower=start / 5, upper=start * 5)
+
+
+def test_chi_and_d_come_back_from_the_volume_history_they_made():
+    truth = np.array([0.3, 2e-9])
+    fit = fitted(("chi", "D"), truth, start=[0.25, 1e-9], times_of=slice(None), noise=1e-5)
+    assert np.all(np.abs(fit.values / truth - 1) < 1e-3), fit
+    assert np.all((fit.intervals[:, 0] <= truth) & (truth <= fit.intervals[:, 1])), fit.intervals
+    assert fit.warning is None and not fit.undetermined
+
+
+def test_g_and_omega_are_named_undetermined_and_their_product_comes_back():
+    """G and Omega enter the volume history only as G Omega / RT (the energy per RT/Omega, and
+    c D/RT per volume fraction): the fit names the combination that the data leave free, gives
+    neither a finite error, and recovers the product."""
+    truth = np.array([1e4, 6e-5])
+    fit = fitted(("G", "omega"), truth, start=[1.2e4, 5.5e-5], times_of=slice(None), noise=0.0)
+    assert len(fit.undetermined) == 1 and set(fit.undetermined[0]) == {"G", "omega"}
+    weights = fit.undetermined[0]
+    assert weights["G"] == pytest.approx(-weights["omega"], rel=1e-3)  # d G/G = -d Omega/Omega
+    assert np.all(np.isinf(fit.standard_errors))
+    assert "do not determine" in fit.warning
+    assert fit.values.prod() == pytest.approx(truth.prod(), rel=1e-3)
