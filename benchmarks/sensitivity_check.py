@@ -7,8 +7,9 @@ cost, and a calibration with them against one by finite differences.
   one, backward Euler on fixed steps), d volume / d theta along the run against central
   differences of two whole runs at theta (1 +- h), h = 1e-2 ... 1e-7: the difference's
   truncation error falls as h^2 down to the floor of Newton's tolerance.
-- **Cost.** The wall time of the bare cube's run (8 x 8 x 8 boxes, P2/P1) with 0, 1, 2, 4 and 8
-  sensitivities, against the target (1 + 0.25 n) times the run alone.
+- **Cost.** The wall time of the bare cube's run (6^3 boxes, P2/P1) with 0, 1, 2 and 5
+  sensitivities, and of the coated cube's (4^3 boxes) with 0 and 9, against the target
+  (1 + 0.25 n) times the run alone.
 - **Calibration.** chi and D of the bare cube (2 x 2 x 2 boxes) from its volume history (made at
   chi = 0.3, D = 2e-9 with 1e-5 relative noise), by gelsurf.fit.least_squares with the
   exact Jacobian and by scipy's least squares with a forward-difference Jacobian, from the
@@ -43,8 +44,8 @@ COAT = Membrane("xmax|ymax|zmax", Gs=2e4, lambda_so=1.5, h=1e-5, Ds=1e-9, chi_s=
 CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 SIDE = 2e-4
 MU0 = reference_bath({None: GEL}, 298.0)
-NAMES = ("body.G", "body.chi", "body.D", "body.lambda_o", "membrane.Gs", "membrane.h", "membrane.Ds",
-         "membrane.chi_s")
+NAMES_BODY = ("body.G", "body.chi", "body.D", "body.lambda_o", "body.omega")
+NAMES_MEMBRANE = ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s")
 
 
 def bath():
@@ -55,16 +56,17 @@ def history(problem, dt, t_end, names=()):
     """(volumes, d volumes / d names, wall time) of ``problem`` on steps of ``dt``."""
     start = time.perf_counter()
     sens = Sensitivities(problem, names) if names else None
+    grid = np.arange(1, round(t_end / dt) + 1) * dt  # landed on also after a cut step
     volumes, slopes = [], []
 
     def record(p):
         if sens:
             sens.update()
-            slopes.append(sens.of(p.volume_ratio))
-        volumes.append(p.integrate(p.volume_ratio()))
+        if np.any(np.isclose(p.time, grid, rtol=1e-12, atol=0)):
+            volumes.append(p.integrate(p.volume_ratio()))
+            slopes.append(sens.of(p.volume_ratio) if sens else None)
 
-    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=np.arange(dt, t_end + dt / 2, dt),
-              on_step=record)
+    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=grid, on_step=record)
     return np.array(volumes), np.array(slopes), time.perf_counter() - start
 
 
@@ -94,18 +96,24 @@ def step_study(steps=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)):
     return out
 
 
-def cost(boxes=8, counts=(0, 1, 2, 4, 8), repeats=2):
+def cost(repeats=1):
+    """Wall times of the bare cube (6^3 boxes) with 0, 1, 2 and 5 sensitivities (the body's
+    constants) and of the coated cube (4^3 boxes) with 0 and 9 (the body's and the membrane's)."""
     rows = []
-    for n in counts:
-        names = NAMES[:4] if n <= 4 else NAMES
-        names = names[:n]
-        walls = []
-        for _ in range(repeats):
-            problem = GelProblem(structured_box(SIDE, SIDE, SIDE, boxes, boxes, boxes), GEL,
-                                 CORNER + [Bath("xmax|ymax|zmax", bath())],
-                                 membrane=COAT if n > 4 else None, differentiable=names)
-            walls.append(history(problem, 4.0, 40.0, names)[2])
-        rows.append({"sensitivities": n, "names": list(names), "dofs": problem.space.ndof, "wall_s": min(walls)})
+    for boxes, coat, counts in ((6, None, (0, 1, 2, 5)), (4, COAT, (0, 9))):
+        for n in counts:
+            names = (NAMES_BODY + NAMES_MEMBRANE)[:n]
+            walls = []
+            for _ in range(repeats):
+                problem = GelProblem(structured_box(SIDE, SIDE, SIDE, boxes, boxes, boxes), GEL,
+                                     CORNER + [Bath("xmax|ymax|zmax", bath())], membrane=coat, differentiable=names)
+                walls.append(history(problem, 4.0, 40.0, names)[2])
+            rows.append({"boxes": boxes, "coated": coat is not None, "sensitivities": n, "names": list(names),
+                         "dofs": problem.space.ndof, "wall_s": min(walls)})
+        forward = rows[-len(counts)]["wall_s"]
+        for row in rows[-len(counts):]:
+            row["over_forward"] = row["wall_s"] / forward
+            row["target"] = 1 + 0.25 * row["sensitivities"]
     return rows
 
 
@@ -149,14 +157,11 @@ def main():
     parser.add_argument("--out", default="docs/sensitivity_check.json")
     args = parser.parse_args()
     result = {"command": "python benchmarks/sensitivity_check.py", "machine": f"{platform.machine()} "
-              f"{platform.python_version()}", "step_study": step_study(), "cost": cost(),
-              "calibration": calibration()}
+              f"{platform.python_version()}"}
+    for part, measure in (("step_study", step_study), ("cost", cost), ("calibration", calibration)):
+        result[part] = measure()
+        print(part, json.dumps(result[part])[:400], flush=True)
     Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
-    for row in result["cost"]:
-        print(f"{row['sensitivities']} sensitivities: {row['wall_s']:.2f} s")
-    print(json.dumps(result["calibration"]["exact_jacobian"]["values"]),
-          json.dumps(result["calibration"]["forward_differences"]["values"]),
-          f"time ratio {result['calibration']['time_ratio']:.2f}")
 
 
 if __name__ == "__main__":

@@ -134,3 +134,41 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
         warning = f"{m} values for {k} parameters: no residual is left to estimate the errors from"
     return Fit(names, values, covariance, errors, intervals, confidence, sigma / largest, undetermined, warning,
                float(np.linalg.norm(residual)), evaluations, str(message))
+
+
+def plot(fit, x, observed, predicted, path, *, xlabel="t", ylabel="value"):
+    """The fit (``predicted`` and ``observed`` against ``x``), its residuals, and the confidence
+    ellipse of each pair of parameters (the covariance's, at the fit's confidence; none for a
+    pair without finite errors) in the figure file ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pairs = [(i, j) for i in range(len(fit.names)) for j in range(i + 1, len(fit.names))]
+    fig, axes = plt.subplots(1, 2 + len(pairs), figsize=(4.2 * (2 + len(pairs)), 3.6), squeeze=False)
+    axes = axes[0]
+    axes[0].plot(x, observed, "o", label="observed")
+    axes[0].plot(x, predicted, "-", label="fitted")
+    axes[0].set(xlabel=xlabel, ylabel=ylabel, title="fit")
+    axes[0].legend()
+    axes[1].axhline(0, color="0.6", lw=0.8)
+    axes[1].plot(x, np.asarray(predicted) - np.asarray(observed), "o-")
+    axes[1].set(xlabel=xlabel, ylabel="fitted - observed", title=f"residuals (norm {fit.residual_norm:.3g})")
+    radius = np.sqrt(scipy.stats.chi2.ppf(fit.confidence, 2))
+    for ax, (i, j) in zip(axes[2:], pairs):
+        ax.plot(fit.values[i], fit.values[j], "k+")
+        block = fit.covariance[np.ix_([i, j], [i, j])]
+        if np.all(np.isfinite(fit.standard_errors[[i, j]])):
+            w, v = np.linalg.eigh(block)
+            angle = np.linspace(0, 2 * np.pi, 200)
+            ring = (v * np.sqrt(np.clip(w, 0, None)) * radius) @ np.vstack([np.cos(angle), np.sin(angle)])
+            ax.plot(fit.values[i] + ring[0], fit.values[j] + ring[1])
+            title = f"{100 * fit.confidence:g} % confidence"
+        else:
+            title = "not determined"
+        ax.set(xlabel=fit.names[i], ylabel=fit.names[j], title=title)
+        ax.ticklabel_format(style="sci", scilimits=(-3, 4))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -10,7 +10,10 @@ with ``s_0`` the derivative of the initial state.  ``dR/dtheta`` is the residual
 integrands differentiated by the theta Parameter (NGSolve's ``Diff``, symbolic);
 ``dR/dx_{n-1}`` is the linearisation of the residual's history terms (the solvent of the
 state before the step), with that state as their unknowns; ``K_n`` is the exact tangent at
-the converged state, factorised once per step for every theta.  The
+the converged state, factorised once per step for every theta, in the problem's own form and
+solver: Newton's next step starts at that state, so it reuses the factorisation as its first
+chord (a run with sensitivities takes the steps of one without, but its Newton iterations
+differ, and its states by Newton's tolerance).  The
 steps are the ones the run took: this is the derivative of the solution that was computed,
 not of the time-continuous one.
 """
@@ -27,7 +30,7 @@ from .chi import ConstantChi
 from .errors import ConfigError
 from .laws import DIFFERENTIABLE, reference_bath
 from .layout import POTENTIAL
-from .newton import one_blas_thread
+from .newton import one_blas_thread, timed
 from .solvers import Direct
 
 # The relative step of the central difference that differentiates the initial potential (the
@@ -60,12 +63,8 @@ class Sensitivities:
         space = problem.space
         self.values = [ng.GridFunction(space) for _ in names]
         terms = forms.residual_terms(problem, problem.params, problem.previous, None, problem.integration_order)
-        # the tangent at the converged state, in a form of its own: Newton keeps problem.form's matrix
-        self._tangent = forms.residual(problem, problem.params, problem.previous, None, None, False,
-                                       problem.integration_order)
         self._by_theta = [_differentiated(problem.space, terms, theta) for theta in self.parameters]
         self._history = forms.history_form(problem, problem.integration_order)
-        self._linear = Direct()
         self._initial()
 
     def _initial(self):
@@ -87,10 +86,17 @@ class Sensitivities:
         ``previous`` the state before, its data the step's)."""
         p = self.problem
         r = p.state.vec.CreateVector()
+        tangent = p.tangent
         with one_blas_thread():
             self._history.AssembleLinearization(p.previous.vec)
-            self._tangent.AssembleLinearization(p.state.vec)
-            solver = self._linear.factor(self._tangent.mat, p.freedofs())
+            # the exact tangent at x_n, in the problem's own form and solver: Newton's next step
+            # starts from x_n, so it reuses this factorisation as its first chord
+            with timed(tangent.seconds, "assembly"):
+                p.form.AssembleLinearization(p.state.vec)
+            tangent.assemblies += 1
+            with timed(tangent.seconds, "factorisation"):
+                tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
+            solver = tangent.solver
             for form, value in zip(self._by_theta, self.values):
                 form.Apply(p.state.vec, r)
                 r.data += self._history.mat * value.vec  # value: s_{n-1}
@@ -137,6 +143,8 @@ def _unsupported(problem):
         return "solutes are not differentiated"
     if parallel.ranks() > 1:
         return "they run on one process"
+    if not isinstance(problem.linear_solver, Direct):
+        return "they need a direct solver of the tangent (solver 'direct', or 'auto' on a problem that small)"
     return None
 
 
