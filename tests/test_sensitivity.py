@@ -101,6 +101,18 @@ def test_the_coated_cubes_sensitivities_equal_central_differences():
                                                    "membrane.lambda_so", "body.D"), dt=1.0, t_end=12.0)
 
 
+@pytest.mark.parametrize("tolerance", [None, 1e3])
+def test_sdirk2s_sensitivities_equal_central_differences(cube, tolerance):
+    """Both stages, and with a time tolerance the settling solve before the first step (the
+    tolerance too large to refuse or shorten a step, so the varied runs take the same steps;
+    Newton's tolerance given, not the hundredth of it)."""
+    def build(body, _, names):  # the bath jumps at t = 0, so the settling solve moves the state
+        return cube(Exponential(MU0 + 30.0, -50.0, 20.0), body=body, differentiable=names, time_scheme="sdirk2",
+                    time_tolerance=tolerance, tolerance=1e-9)
+
+    check_against_differences(build, (GEL, None), ("body.G", "body.chi", "body.D"), dt=4.0, t_end=40.0)
+
+
 def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
     def build(body, _, names):
         return disk(bath(), radius=5e-4, thickness=2e-4, maxh=1e-4, body=body, differentiable=names)
@@ -109,7 +121,7 @@ def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
 
 
 @pytest.mark.parametrize("options, names, says", [
-    ({"time_scheme": "sdirk2", "time_tolerance": 0.1}, ("body.G",), "backward Euler"),
+    ({"solver": "iterative"}, ("body.G",), "direct solver"),
     ({"solutes": [Solute(D=1e-11, k=1e-6, n=1.0, name="drug")], "membrane": Membrane(BATH_FACES, **COAT)},
      ("body.G",), "solutes"),
     ({}, ("body.bulk_modulus",), "not one of"),

@@ -82,7 +82,7 @@ def main():
     times_h, observed = observed_curve()
     run = model(args.boxes, args.order, times_h)
     start = np.array([float(START.chi(T)), START.D])
-    fit = least_squares(run, NAMES, start, observed, lower=start / 10, upper=start * 10)
+    fit = least_squares(run, NAMES, start, observed, lower=[-1.0, start[1] / 10], upper=[1.0, start[1] * 10])
     predicted, _ = run(fit.values)
     result = {"data": "FEniCSx peer GEL02, 5^3 hexahedra, 200 s steps (fenicsx_gel02_volume.csv)",
               "model": f"paper's gel, {args.boxes}^3 boxes P{args.order}, backward Euler 200 s",

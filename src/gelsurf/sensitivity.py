@@ -25,7 +25,7 @@ import dataclasses
 import ngsolve as ng
 import numpy as np
 
-from . import forms, parallel
+from . import forms, parallel, schemes
 from .chi import ConstantChi
 from .errors import ConfigError
 from .laws import DIFFERENTIABLE, reference_bath
@@ -45,8 +45,8 @@ class Sensitivities:
     one (``integrate(..., on_step=...)``).  ``values[j]`` is the GridFunction of
     ``d(state)/d(names[j])``.
 
-    For the paper's incompressible body with backward Euler, without solutes or friction, on
-    one process; the data of the boundary conditions are held fixed, the initial potential
+    For the paper's incompressible body with backward Euler or sdirk2, without solutes or
+    friction, on one process; the data of the boundary conditions are held fixed, the initial potential
     follows the constants where the problem derives it from them (its reference bath)."""
 
     def __init__(self, problem, names):
@@ -62,10 +62,13 @@ class Sensitivities:
         self.parameters = [problem.laws.parameters[n] for n in names]
         space = problem.space
         self.values = [ng.GridFunction(space) for _ in names]
-        terms = forms.residual_terms(problem, problem.params, problem.previous, None, problem.integration_order)
+        terms = forms.residual_terms(problem, problem.params, problem.previous, problem.stage,
+                                     problem.integration_order)
         self._by_theta = [_differentiated(problem.space, terms, theta) for theta in self.parameters]
         self._history = forms.history_form(problem, problem.integration_order)
         self._initial()
+        self._start = problem.state.vec.CreateVector()  # the initial state, until the first step
+        self._start.data = problem.state.vec
 
     def _initial(self):
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
@@ -83,24 +86,77 @@ class Sensitivities:
 
     def update(self):
         """``s_n`` from ``s_{n-1}`` after the step to the problem's current state (its
-        ``previous`` the state before, its data the step's)."""
+        ``previous`` the state before, its data the step's): one tangent-linear solve per
+        solve of the step (sdirk2: its two stages, before the first step under a time
+        tolerance also its settling solve), each linearised where that solve converged."""
         p = self.problem
-        r = p.state.vec.CreateVector()
+        t, dt = p.time, p.last_dt
+        if p.time_scheme == "euler":
+            self.values = self._solve(p.state.vec, [(1.0, p.previous.vec, self.values)])
+            self._start = None
+            return
+        gamma, kappa = schemes.GAMMA, (1 - schemes.GAMMA) / schemes.GAMMA
+        before = self.values
+        if self._start is not None and p.scheme.tolerance:  # sdirk2 settled the initial state first
+            settled = p.previous.vec.CreateVector()
+            settled.data = p.previous.vec
+            before = self._at(t - dt, 0.0, 0.0, 0.0, lambda: self._solve(
+                settled, [(1.0, self._start, before)], previous=self._start))
+        self._start = None
+        first = self._at(t - dt + gamma * dt, dt, gamma * dt, 0.0, lambda: self._solve(
+            p.stage.vec, [(1.0, p.previous.vec, before)]))
+        self.values = self._at(t, dt, gamma * dt, kappa, lambda: self._solve(
+            p.state.vec, [(1.0 - kappa, p.previous.vec, before), (kappa, p.stage.vec, first)]))
+
+    def _at(self, time, step, dt_eff, kappa, solve):
+        """``solve()`` with the problem's data at ``time`` (read as for a solve ending a ``step``),
+        its solves' ``dt_eff`` and sdirk2's history weight ``kappa``; then the data of the step
+        just taken again."""
+        p = self.problem
+        p.params.dt.Set(dt_eff)
+        p.params.kappa.Set(kappa)
+        p.set_time(time, step)
+        try:
+            return solve()
+        finally:
+            p.params.kappa.Set(0.0)
+            p.params.dt.Set(p.scheme.effective_dt(p.last_dt))
+            p.set_time(p.time, p.last_dt)
+
+    def _solve(self, at, histories, previous=None):
+        """The sensitivities of the solve that converged at ``at`` (a state vector): for each
+        theta ``-K^-1 (dR/dtheta + sum_i w_i H(x_i) s_i)``, ``histories`` the (w_i, x_i, s_i
+        (one per theta)) of the states the solve's history reads; ``previous``: the state
+        before, if not the problem's.  K is factorised in the problem's own form and solver:
+        the next Newton solve starts from this state and reuses it as its first chord."""
+        p = self.problem
         tangent = p.tangent
-        with one_blas_thread():
-            self._history.AssembleLinearization(p.previous.vec)
-            # the exact tangent at x_n, in the problem's own form and solver: Newton's next step
-            # starts from x_n, so it reuses this factorisation as its first chord
-            with timed(tangent.seconds, "assembly"):
-                p.form.AssembleLinearization(p.state.vec)
-            tangent.assemblies += 1
-            with timed(tangent.seconds, "factorisation"):
-                tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
-            solver = tangent.solver
-            for form, value in zip(self._by_theta, self.values):
-                form.Apply(p.state.vec, r)
-                r.data += self._history.mat * value.vec  # value: s_{n-1}
-                value.vec.data = -1.0 * (solver * r)  # zero on the Dirichlet DOFs: their data are fixed
+        held = p.previous.vec.CreateVector()
+        held.data = p.previous.vec
+        if previous is not None:
+            p.previous.vec.data = previous
+        try:
+            with one_blas_thread():
+                with timed(tangent.seconds, "assembly"):
+                    p.form.AssembleLinearization(at)
+                tangent.assemblies += 1
+                with timed(tangent.seconds, "factorisation"):
+                    tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
+                rhs = [p.state.vec.CreateVector() for _ in self._by_theta]
+                for form, v in zip(self._by_theta, rhs):
+                    form.Apply(at, v)
+                for weight, x, directions in histories:
+                    self._history.AssembleLinearization(x)
+                    for v, direction in zip(rhs, directions):
+                        v.data += weight * (self._history.mat * direction.vec)
+                out = []
+                for v in rhs:
+                    value = ng.GridFunction(p.space)
+                    value.vec.data = -1.0 * (tangent.solver * v)  # zero on the Dirichlet DOFs: their data are fixed
+                    out.append(value)
+        finally:
+            p.previous.vec.data = held
+        return out
 
     def of(self, quantity, boundary=None):
         """``d/dtheta`` of ``problem.integrate(quantity(state), boundary)`` for each theta (an array),
@@ -135,8 +191,6 @@ def _unsupported(problem):
     """Why ``problem`` has no sensitivities here (None if it has)."""
     if problem.compressible:
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
-    if problem.time_scheme != "euler":
-        return f"time scheme {problem.time_scheme!r}: only backward Euler ('euler') is differentiated"
     if problem.contacts is not None:
         return "friction's stick/slide states are not differentiated"
     if problem.solutes:
