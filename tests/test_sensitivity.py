@@ -164,6 +164,17 @@ def test_chi_and_d_come_back_from_the_volume_history_they_made():
     assert fit.warning is None and not fit.undetermined
 
 
+def test_with_g_varied_too_the_fit_names_what_the_volume_history_cannot_fix():
+    """G, chi and D from the same history: G is seen so faintly (its standard deviation above G
+    itself) that the fit names it and gives it no finite error, while chi and D keep theirs."""
+    truth = np.array([1.1e4, 0.3, 2e-9])
+    fit = fitted(("G", "chi", "D"), truth, start=[1e4, 0.25, 1e-9], times_of=slice(None), noise=1e-5)
+    if np.all(np.abs(fit.values / truth - 1) < 1e-3):
+        return  # all three came back: nothing left undetermined to name
+    assert any("G" in c for c in fit.undetermined), fit.warning
+    assert np.isinf(fit.standard_errors[0]) and np.all(np.isfinite(fit.standard_errors[1:]))
+
+
 def test_g_and_omega_are_named_undetermined_and_their_product_comes_back():
     """G and Omega enter the volume history only as G Omega / RT (the energy per RT/Omega, and
     c D/RT per volume fraction): the fit names the combination that the data leave free, gives

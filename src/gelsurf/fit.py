@@ -18,13 +18,17 @@ import numpy as np
 import scipy.optimize
 import scipy.stats
 
-from .errors import ConfigError
+from .errors import ConfigError, ConvergenceError
 
 # A combination of parameters (relative changes) is undetermined below this share of the
 # largest singular value of the scaled Jacobian.
 RANK_TOLERANCE = 1e-6
 # A parameter takes part in an undetermined combination where its weight in it exceeds this.
 PART = 0.05
+# A combination whose standard deviation (in changes relative to the start values) exceeds this
+# is undetermined too: the data leave it open by more than the parameters' own size, and a
+# linearised interval would be a false precision.
+SPREAD = 1.0
 
 
 @dataclass
@@ -65,7 +69,9 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
     jacobian)`` matches ``observed`` (m values; the Jacobian m x k) in least squares.
 
     The parameters are varied relative to ``start`` (each as ``value / start``), between
-    ``lower`` and ``upper`` (arrays of values, or None).  Returns a :class:`Fit`."""
+    ``lower`` and ``upper`` (arrays of values, or None).  A trial point whose run does not
+    converge (ConvergenceError) counts as an infinite misfit, which makes the optimiser shorten
+    its step; at the start it is raised.  Returns a :class:`Fit`."""
     names, start = tuple(names), np.asarray(start, dtype=float)
     observed = np.asarray(observed, dtype=float)
     if len(names) != start.size or not np.all(start != 0) or not np.all(np.isfinite(start)):
@@ -80,10 +86,16 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
         key = tuple(x)
         if key not in cache:
             cache.clear()
-            predicted, jacobian = model(x * start)
+            evaluate.count += 1
+            try:
+                predicted, jacobian = model(x * start)
+            except ConvergenceError:  # a trial point the run cannot reach: the optimiser shortens its step
+                if evaluate.count == 1:
+                    raise
+                cache[key] = (np.full(observed.size, np.inf), np.zeros((observed.size, len(names))))
+                return cache[key]
             cache[key] = ((np.asarray(predicted, dtype=float) - observed) / unit,
                           np.asarray(jacobian, dtype=float).reshape(observed.size, len(names)) * start / unit)
-            evaluate.count += 1
         return cache[key]
 
     evaluate.count = 0
@@ -113,8 +125,11 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
     scaled = (vt.T * inverse) @ vt * s2  # of the relative parameters
     covariance = scaled * np.outer(start, start)
     errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
+    # a combination the data see, but so faintly that its standard deviation exceeds SPREAD
+    spread = np.sqrt(s2) / np.where(kept, sigma, np.inf) if dof > 0 else np.zeros(k)
+    free = ~kept | (spread > SPREAD)
     undetermined = []
-    for v in vt[~kept]:
+    for v in vt[free]:
         v = v / np.linalg.norm(v)
         v = v if v[np.argmax(np.abs(v))] > 0 else -v
         undetermined.append({n: float(w) for n, w in zip(names, v) if abs(w) > PART})
@@ -127,9 +142,9 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
     intervals = np.column_stack([values - half, values + half])
     warning = None
     if undetermined:
-        parts = ["; ".join(" + ".join(f"{w:+.3g} d{n}/{n}" for n, w in c.items()) for c in undetermined)]
+        listed = "; ".join(" ".join(f"{w:+.3g} d{n}/{n}" for n, w in c.items()) for c in undetermined)
         warning = (f"the data do not determine {len(undetermined)} combination(s) of the parameters (relative "
-                   f"changes that leave the fit unchanged): {parts[0]}")
+                   f"changes that the fit does not see, or not to {100 * SPREAD:g} %): {listed}")
     elif dof <= 0:
         warning = f"{m} values for {k} parameters: no residual is left to estimate the errors from"
     return Fit(names, values, covariance, errors, intervals, confidence, sigma / largest, undetermined, warning,
