@@ -98,7 +98,7 @@ def test_the_coated_cubes_sensitivities_equal_central_differences():
                           membrane=membrane, differentiable=names)
 
     check_against_differences(build, (GEL, coat), ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s",
-                                                   "membrane.lambda_so", "body.D"), dt=1.0, t_end=12.0)
+                                                   "membrane.lambda_so", "membrane.omega", "body.D"), dt=1.0, t_end=12.0)
 
 
 @pytest.mark.parametrize("tolerance", [None, 1e3])
