@@ -97,8 +97,9 @@ def test_the_coated_cubes_sensitivities_equal_central_differences():
         return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 1, 1, 1), body, CORNER + [Bath("zmax", bath())],
                           membrane=membrane, differentiable=names)
 
-    check_against_differences(build, (GEL, coat), ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s",
-                                                   "membrane.lambda_so", "membrane.omega", "body.D"), dt=1.0, t_end=12.0)
+    names = ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s", "membrane.lambda_so", "membrane.omega",
+             "body.D")
+    check_against_differences(build, (GEL, coat), names, dt=1.0, t_end=12.0)
 
 
 @pytest.mark.parametrize("tolerance", [None, 1e3])
