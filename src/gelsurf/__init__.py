@@ -5,6 +5,9 @@ The public API is importable from the package itself::
 
     from gelsurf import BodyMaterial, Bath, Exponential, GelProblem, StepControl, Symmetry, integrate
 
+:class:`Sensitivities` follows a run's derivative with respect to material constants, which
+:func:`gelsurf.fit.least_squares` calibrates with (docs/calibration.md).
+
 A problem is a mesh (:mod:`gelsurf.geometry`, :func:`load_mesh`), a body material, boundary
 conditions and, optionally, membranes and solutes; :func:`integrate` steps it in time.  The
 analytic references (free-swelling equilibrium, the bilayer's axis) need no mesh.
@@ -28,6 +31,7 @@ from .history import Constant, Exponential, PiecewiseLinear, Steps
 from .membrane import Membrane
 from .mesh_files import load_mesh
 from .problem import GelProblem
+from .sensitivity import Sensitivities
 from .solute import Solute
 from .stepping import RunStats, StepControl, integrate
 
@@ -44,6 +48,8 @@ __all__ = [
     "ConstantChi", "TanhChi", "LinearChi",
     # time stepping
     "StepControl", "RunStats", "integrate",
+    # sensitivities of a run to material constants (gelsurf.fit calibrates with them)
+    "Sensitivities",
     # meshes
     "geometry", "load_mesh",
     # analytic references: free-swelling equilibrium (eq:chemeq2) and the bilayer's axis
