@@ -102,6 +102,26 @@ def test_the_coated_cubes_sensitivities_equal_central_differences():
     check_against_differences(build, (GEL, coat), names, dt=1.0, t_end=12.0)
 
 
+@pytest.mark.parametrize("scheme", ["euler", "sdirk2"])
+def test_a_baths_history_values_sensitivities_equal_central_differences(cube, scheme):
+    """The bath's end value and time constant (Dirichlet data: the sensitivity holds their
+    derivative on the bath's DOFs)."""
+    attributes = {"end": -50.0, "tau": 20.0}
+    names = tuple(f"bath[{BATH_FACES}].{a}" for a in attributes)
+    times, _, slopes = volume_history(cube(bath(), differentiable=(), time_scheme=scheme), 4.0, 40.0, names)
+    for j, (attribute, value) in enumerate(attributes.items()):
+        runs = []
+        for sign in (1, -1):
+            varied = dataclasses.replace(bath(), **{attribute: value * (1 + sign * STEP)})
+            t, v, _ = volume_history(cube(varied, time_scheme=scheme), 4.0, 40.0)
+            assert np.array_equal(t, times)
+            runs.append(v)
+        difference = (runs[0] - runs[1]) / (2 * STEP * value)
+        assert np.abs(difference).max() > 0
+        error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
+        assert error <= 1e-6, f"d volume / d bath {attribute}: {error:.2e} off the central difference"
+
+
 @pytest.mark.parametrize("tolerance", [None, 1e3])
 def test_sdirk2s_sensitivities_equal_central_differences(cube, tolerance):
     """Both stages, and with a time tolerance the settling solve before the first step (the

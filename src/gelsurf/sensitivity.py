@@ -21,15 +21,17 @@ not of the time-continuous one.
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import ngsolve as ng
 import numpy as np
 
 from . import forms, parallel, schemes
+from .boundary import Bath
 from .chi import ConstantChi
 from .errors import ConfigError
 from .laws import DIFFERENTIABLE, reference_bath
-from .layout import POTENTIAL
+from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
 from .solvers import Direct
 
@@ -39,32 +41,37 @@ INITIAL_STEP = 1e-5
 
 
 class Sensitivities:
-    """``d(state)/d(theta)`` of ``problem`` for each name in ``names`` (of
-    :data:`gelsurf.laws.DIFFERENTIABLE`, given to the problem as ``differentiable``), kept
-    along its run: build it before the first step, call :meth:`update` after every accepted
-    one (``integrate(..., on_step=...)``).  ``values[j]`` is the GridFunction of
-    ``d(state)/d(names[j])``.
+    """``d(state)/d(theta)`` of ``problem`` for each name in ``names``, kept along its run:
+    build it before the first step, call :meth:`update` after every accepted one
+    (``integrate(..., on_step=...)``).  ``values[j]`` is the GridFunction of
+    ``d(state)/d(names[j])``.  A name is a constant of :data:`gelsurf.laws.DIFFERENTIABLE`
+    (given to the problem as ``differentiable``) or ``bath[BOUNDARY].ATTRIBUTE``, a number of
+    the history of the problem's bath on BOUNDARY.
 
     For the paper's incompressible body with backward Euler or sdirk2, without solutes or
-    friction, on one process; the data of the boundary conditions are held fixed, the initial potential
-    follows the constants where the problem derives it from them (its reference bath)."""
+    friction, on one process; the boundary data not named are held fixed, the initial
+    potential follows the constants where the problem derives it from them (its reference
+    bath)."""
 
     def __init__(self, problem, names):
         names = tuple(names)
-        missing = [n for n in names if n not in problem.laws.parameters]
+        self._baths = [_bath_value(problem, n) for n in names]  # (bath, its history's attribute) or None
+        missing = [n for n, b in zip(names, self._baths) if b is None and n not in problem.laws.parameters]
         if missing:
             raise ConfigError(f"sensitivity to {missing[0]!r}: build the problem with "
-                              f"differentiable={names!r} (its forms carry {sorted(problem.laws.parameters)})")
+                              f"differentiable={names!r} (its forms carry {sorted(problem.laws.parameters)}), "
+                              f"or name a bath's history value as bath[BOUNDARY].ATTRIBUTE")
         why = _unsupported(problem)
         if why:
             raise ConfigError(f"sensitivities: {why}")
         self.problem, self.names = problem, names
-        self.parameters = [problem.laws.parameters[n] for n in names]
+        self.parameters = [None if b else problem.laws.parameters[n] for n, b in zip(names, self._baths)]
         space = problem.space
         self.values = [ng.GridFunction(space) for _ in names]
         terms = forms.residual_terms(problem, problem.params, problem.previous, problem.stage,
                                      problem.integration_order)
-        self._by_theta = [_differentiated(problem.space, terms, theta) for theta in self.parameters]
+        self._by_theta = [None if theta is None else _differentiated(problem.space, terms, theta)
+                          for theta in self.parameters]
         self._history = forms.history_form(problem, problem.integration_order)
         self._initial()
         self._start = problem.state.vec.CreateVector()  # the initial state, until the first step
@@ -74,9 +81,9 @@ class Sensitivities:
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
         reference bath (:func:`gelsurf.laws.reference_bath`) of the body's constants."""
         p = self.problem
-        for name, value in zip(self.names, self.values):
+        for name, value, bath in zip(self.names, self.values, self._baths):
             value.vec[:] = 0
-            if not p.mu_initial_derived or DIFFERENTIABLE[name][0] != "body":
+            if bath or not p.mu_initial_derived or DIFFERENTIABLE[name][0] != "body":
                 continue
             slope = _bath_slope(p.body, DIFFERENTIABLE[name][1], float(p.laws.T.Get())) / p.mu_scale
             value.components[POTENTIAL].Set(slope)
@@ -92,7 +99,7 @@ class Sensitivities:
         p = self.problem
         t, dt = p.time, p.last_dt
         if p.time_scheme == "euler":
-            self.values = self._solve(p.state.vec, [(1.0, p.previous.vec, self.values)])
+            self.values = self._solve(p.state.vec, t, [(1.0, p.previous.vec, self.values)])
             self._start = None
             return
         gamma, kappa = schemes.GAMMA, (1 - schemes.GAMMA) / schemes.GAMMA
@@ -101,12 +108,12 @@ class Sensitivities:
             settled = p.previous.vec.CreateVector()
             settled.data = p.previous.vec
             before = self._at(t - dt, 0.0, 0.0, 0.0, lambda: self._solve(
-                settled, [(1.0, self._start, before)], previous=self._start))
+                settled, t - dt, [(1.0, self._start, before)], previous=self._start))
         self._start = None
         first = self._at(t - dt + gamma * dt, dt, gamma * dt, 0.0, lambda: self._solve(
-            p.stage.vec, [(1.0, p.previous.vec, before)]))
+            p.stage.vec, t - dt + gamma * dt, [(1.0, p.previous.vec, before)]))
         self.values = self._at(t, dt, gamma * dt, kappa, lambda: self._solve(
-            p.state.vec, [(1.0 - kappa, p.previous.vec, before), (kappa, p.stage.vec, first)]))
+            p.state.vec, t, [(1.0 - kappa, p.previous.vec, before), (kappa, p.stage.vec, first)]))
 
     def _at(self, time, step, dt_eff, kappa, solve):
         """``solve()`` with the problem's data at ``time`` (read as for a solve ending a ``step``),
@@ -123,12 +130,14 @@ class Sensitivities:
             p.params.dt.Set(p.scheme.effective_dt(p.last_dt))
             p.set_time(p.time, p.last_dt)
 
-    def _solve(self, at, histories, previous=None):
-        """The sensitivities of the solve that converged at ``at`` (a state vector): for each
-        theta ``-K^-1 (dR/dtheta + sum_i w_i H(x_i) s_i)``, ``histories`` the (w_i, x_i, s_i
-        (one per theta)) of the states the solve's history reads; ``previous``: the state
-        before, if not the problem's.  K is factorised in the problem's own form and solver:
-        the next Newton solve starts from this state and reuses it as its first chord."""
+    def _solve(self, at, time, histories, previous=None):
+        """The sensitivities of the solve that converged at ``at`` (a state vector) with the data
+        at ``time``: for each theta ``-K^-1 (dR/dtheta + sum_i w_i H(x_i) s_i + K d)``, plus
+        ``d``, the derivative of the Dirichlet data (a bath's value, for a bath's theta; else
+        zero); ``histories`` the (w_i, x_i, s_i (one per theta)) of the states the solve's history
+        reads; ``previous``: the state before, if not the problem's.  K is factorised in the
+        problem's own form and solver: the next Newton solve starts from this state and reuses it
+        as its first chord."""
         p = self.problem
         tangent = p.tangent
         held = p.previous.vec.CreateVector()
@@ -143,20 +152,45 @@ class Sensitivities:
                 with timed(tangent.seconds, "factorisation"):
                     tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
                 rhs = [p.state.vec.CreateVector() for _ in self._by_theta]
-                for form, v in zip(self._by_theta, rhs):
-                    form.Apply(at, v)
+                data = [self._data_slope(bath, time) for bath in self._baths]
+                for form, v, d in zip(self._by_theta, rhs, data):
+                    if form is None:
+                        v[:] = 0
+                    else:
+                        form.Apply(at, v)
+                    if d is not None:
+                        v.data += p.form.mat * d.vec
                 for weight, x, directions in histories:
                     self._history.AssembleLinearization(x)
                     for v, direction in zip(rhs, directions):
                         v.data += weight * (self._history.mat * direction.vec)
                 out = []
-                for v in rhs:
+                for v, d in zip(rhs, data):
                     value = ng.GridFunction(p.space)
-                    value.vec.data = -1.0 * (tangent.solver * v)  # zero on the Dirichlet DOFs: their data are fixed
+                    value.vec.data = -1.0 * (tangent.solver * v)  # zero on the Dirichlet DOFs
+                    if d is not None:
+                        value.vec.data += d.vec
                     out.append(value)
         finally:
             p.previous.vec.data = held
         return out
+
+    def _data_slope(self, bath, time):
+        """The derivative of the Dirichlet data at ``time`` for a bath's theta (``bath``: the Bath
+        and its history's attribute), as a state vector (None for a material constant): the
+        history's value differentiated by a central difference of its closed form (relative step
+        :data:`INITIAL_STEP`), on the DOFs of the potential field that the bath holds."""
+        if bath is None:
+            return None
+        p = self.problem
+        bc, attribute = bath
+        value = getattr(bc.mu_e, attribute)
+        h = INITIAL_STEP * (abs(value) or 1.0)
+        slope = (float(dataclasses.replace(bc.mu_e, **{attribute: value + h})(time))
+                 - float(dataclasses.replace(bc.mu_e, **{attribute: value - h})(time))) / (2 * h)
+        d = ng.GridFunction(p.space)
+        set_on_boundary(d.components[p.layout.potential_of(bc)], slope / p.mu_scale, region(p.mesh, bc))
+        return d
 
     def of(self, quantity, boundary=None):
         """``d/dtheta`` of ``problem.integrate(quantity(state), boundary)`` for each theta (an array),
@@ -167,7 +201,7 @@ class Sensitivities:
         cf = quantity(p.state)
         out = []
         for theta, value in zip(self.parameters, self.values):
-            d = cf.Diff(theta)
+            d = ng.CF(0.0) if theta is None else cf.Diff(theta)
             for field, direction in zip(p.state.components, value.components):
                 d = d + cf.Diff(field, direction)
             out.append(p.integrate(d, boundary=boundary))
@@ -185,6 +219,25 @@ def _differentiated(space, terms, theta):
         d = (term.integrand.Diff(theta) + same_rule * term.integrand).Compile()
         a += ng.Variation(d * term.measure) if term.energy else d * term.measure
     return a
+
+
+def _bath_value(problem, name):
+    """(the Bath, the attribute) that ``name`` = "bath[BOUNDARY].ATTRIBUTE" names: a number of the
+    history of the problem's bath on BOUNDARY (e.g. an Exponential's ``end`` or ``tau``); None for
+    another name; ConfigError if there is no such bath or number."""
+    found = re.fullmatch(r"bath\[(.+)\]\.(\w+)", name)
+    if found is None:
+        return None
+    boundary, attribute = found.groups()
+    baths = [bc for bc in problem.bcs if isinstance(bc, Bath) and bc.boundary == boundary]
+    if not baths:
+        raise ConfigError(f"sensitivity to {name!r}: the problem has no bath on {boundary!r}")
+    history = baths[0].mu_e
+    numbers = [f.name for f in dataclasses.fields(history)] if dataclasses.is_dataclass(history) else []
+    if attribute not in numbers or not isinstance(getattr(history, attribute), (int, float)):
+        raise ConfigError(f"sensitivity to {name!r}: its history {type(history).__name__} has no number "
+                          f"{attribute!r} (it has {', '.join(numbers) or 'none'})")
+    return baths[0], attribute
 
 
 def _unsupported(problem):
