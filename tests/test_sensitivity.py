@@ -14,7 +14,7 @@ import pytest
 from conftest import BATH_FACES, COAT, CORNER, GEL
 
 from gelsurf.body import BodyMaterial
-from gelsurf.boundary import Bath
+from gelsurf.boundary import Bath, Flux
 from gelsurf.errors import ConfigError
 from gelsurf.fit import least_squares
 from gelsurf.geometry import structured_box
@@ -102,24 +102,39 @@ def test_the_coated_cubes_sensitivities_equal_central_differences():
     check_against_differences(build, (GEL, coat), names, dt=1.0, t_end=12.0)
 
 
+def flux():
+    return Exponential(0.0, 1e-3, 10.0)  # mol/(m^2 s) through xmax
+
+
+def bath_and_flux(bath_history, flux_history, scheme):
+    """The bare cube wetted by a bath on ymax and zmax, fed by a flux through xmax."""
+    return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 2, 2, 2), GEL,
+                      CORNER + [Bath("ymax|zmax", bath_history), Flux("xmax", flux_history)], time_scheme=scheme)
+
+
 @pytest.mark.parametrize("scheme", ["euler", "sdirk2"])
-def test_a_baths_history_values_sensitivities_equal_central_differences(cube, scheme):
-    """The bath's end value and time constant (Dirichlet data: the sensitivity holds their
-    derivative on the bath's DOFs)."""
-    attributes = {"end": -50.0, "tau": 20.0}
-    names = tuple(f"bath[{BATH_FACES}].{a}" for a in attributes)
-    times, _, slopes = volume_history(cube(bath(), differentiable=(), time_scheme=scheme), 4.0, 40.0, names)
-    for j, (attribute, value) in enumerate(attributes.items()):
-        runs = []
-        for sign in (1, -1):
-            varied = dataclasses.replace(bath(), **{attribute: value * (1 + sign * STEP)})
-            t, v, _ = volume_history(cube(varied, time_scheme=scheme), 4.0, 40.0)
-            assert np.array_equal(t, times)
-            runs.append(v)
-        difference = (runs[0] - runs[1]) / (2 * STEP * value)
-        assert np.abs(difference).max() > 0
-        error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
-        assert error <= 1e-6, f"d volume / d bath {attribute}: {error:.2e} off the central difference"
+def test_a_baths_and_a_fluxs_history_values_sensitivities_equal_central_differences(scheme):
+    """A bath's end value and time constant (Dirichlet data: the sensitivity holds their
+    derivative on the bath's DOFs) and a flux's (a term of the residual)."""
+    histories = {"bath": (bath(), {"end": -50.0, "tau": 20.0}), "flux": (flux(), {"end": 1e-3, "tau": 10.0})}
+    faces = {"bath": "ymax|zmax", "flux": "xmax"}
+    names = tuple(f"{kind}[{faces[kind]}].{a}" for kind, (_, attributes) in histories.items() for a in attributes)
+    times, _, slopes = volume_history(bath_and_flux(bath(), flux(), scheme), 4.0, 40.0, names)
+    j = 0
+    for kind, (history, attributes) in histories.items():
+        for attribute, value in attributes.items():
+            runs = []
+            for sign in (1, -1):
+                varied = {"bath": bath(), "flux": flux()}
+                varied[kind] = dataclasses.replace(history, **{attribute: value * (1 + sign * STEP)})
+                t, v, _ = volume_history(bath_and_flux(varied["bath"], varied["flux"], scheme), 4.0, 40.0)
+                assert np.array_equal(t, times)
+                runs.append(v)
+            difference = (runs[0] - runs[1]) / (2 * STEP * value)
+            assert np.abs(difference).max() > 0
+            error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
+            assert error <= 1e-6, f"d volume / d {names[j]}: {error:.2e} off the central difference"
+            j += 1
 
 
 @pytest.mark.parametrize("tolerance", [None, 1e3])

@@ -27,7 +27,7 @@ import ngsolve as ng
 import numpy as np
 
 from . import forms, parallel, schemes
-from .boundary import Bath
+from .boundary import Bath, Flux
 from .chi import ConstantChi
 from .errors import ConfigError
 from .laws import DIFFERENTIABLE, reference_bath
@@ -45,8 +45,9 @@ class Sensitivities:
     build it before the first step, call :meth:`update` after every accepted one
     (``integrate(..., on_step=...)``).  ``values[j]`` is the GridFunction of
     ``d(state)/d(names[j])``.  A name is a constant of :data:`gelsurf.laws.DIFFERENTIABLE`
-    (given to the problem as ``differentiable``) or ``bath[BOUNDARY].ATTRIBUTE``, a number of
-    the history of the problem's bath on BOUNDARY.
+    (given to the problem as ``differentiable``), or ``bath[BOUNDARY].ATTRIBUTE`` or
+    ``flux[BOUNDARY].ATTRIBUTE``, a number of the history of the problem's bath or flux on
+    BOUNDARY.
 
     For the paper's incompressible body with backward Euler or sdirk2, without solutes or
     friction, on one process; the boundary data not named are held fixed, the initial
@@ -55,17 +56,21 @@ class Sensitivities:
 
     def __init__(self, problem, names):
         names = tuple(names)
-        self._baths = [_bath_value(problem, n) for n in names]  # (bath, its history's attribute) or None
-        missing = [n for n, b in zip(names, self._baths) if b is None and n not in problem.laws.parameters]
+        self._data = [_history_value(problem, n) for n in names]  # (condition, its history's attribute) or None
+        missing = [n for n, b in zip(names, self._data) if b is None and n not in problem.laws.parameters]
         if missing:
             raise ConfigError(f"sensitivity to {missing[0]!r}: build the problem with "
                               f"differentiable={names!r} (its forms carry {sorted(problem.laws.parameters)}), "
-                              f"or name a bath's history value as bath[BOUNDARY].ATTRIBUTE")
+                              f"or name a number of a bath's or a flux's history as bath[BOUNDARY].ATTRIBUTE, "
+                              f"flux[BOUNDARY].ATTRIBUTE")
         why = _unsupported(problem)
         if why:
             raise ConfigError(f"sensitivities: {why}")
         self.problem, self.names = problem, names
-        self.parameters = [None if b else problem.laws.parameters[n] for n, b in zip(names, self._baths)]
+        # the Parameter each theta's forms are differentiated by: a constant's, or a flux's value
+        self.parameters = [problem.laws.parameters[n] if b is None else
+                           problem.params.of(b[0]) if isinstance(b[0], Flux) else None
+                           for n, b in zip(names, self._data)]
         space = problem.space
         self.values = [ng.GridFunction(space) for _ in names]
         terms = forms.residual_terms(problem, problem.params, problem.previous, problem.stage,
@@ -81,7 +86,7 @@ class Sensitivities:
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
         reference bath (:func:`gelsurf.laws.reference_bath`) of the body's constants."""
         p = self.problem
-        for name, value, bath in zip(self.names, self.values, self._baths):
+        for name, value, bath in zip(self.names, self.values, self._data):
             value.vec[:] = 0
             if bath or not p.mu_initial_derived or DIFFERENTIABLE[name][0] != "body":
                 continue
@@ -152,12 +157,17 @@ class Sensitivities:
                 with timed(tangent.seconds, "factorisation"):
                     tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
                 rhs = [p.state.vec.CreateVector() for _ in self._by_theta]
-                data = [self._data_slope(bath, time) for bath in self._baths]
-                for form, v, d in zip(self._by_theta, rhs, data):
+                data = [None if b is None else _slope(b, time) for b in self._data]
+                for form, v, b, slope in zip(self._by_theta, rhs, self._data, data):
                     if form is None:
                         v[:] = 0
                     else:
                         form.Apply(at, v)
+                    if b is not None and isinstance(b[0], Flux):  # dR/dq times dq/dtheta
+                        v.data *= slope
+                data = [self._dirichlet(b[0], slope) if b is not None and isinstance(b[0], Bath) else None
+                        for b, slope in zip(self._data, data)]
+                for v, d in zip(rhs, data):
                     if d is not None:
                         v.data += p.form.mat * d.vec
                 for weight, x, directions in histories:
@@ -175,21 +185,12 @@ class Sensitivities:
             p.previous.vec.data = held
         return out
 
-    def _data_slope(self, bath, time):
-        """The derivative of the Dirichlet data at ``time`` for a bath's theta (``bath``: the Bath
-        and its history's attribute), as a state vector (None for a material constant): the
-        history's value differentiated by a central difference of its closed form (relative step
-        :data:`INITIAL_STEP`), on the DOFs of the potential field that the bath holds."""
-        if bath is None:
-            return None
+    def _dirichlet(self, bath, slope):
+        """A state vector of ``slope`` (J/mol per unit theta) on the DOFs of the potential that
+        ``bath`` holds, zero elsewhere: the derivative of the Dirichlet data."""
         p = self.problem
-        bc, attribute = bath
-        value = getattr(bc.mu_e, attribute)
-        h = INITIAL_STEP * (abs(value) or 1.0)
-        slope = (float(dataclasses.replace(bc.mu_e, **{attribute: value + h})(time))
-                 - float(dataclasses.replace(bc.mu_e, **{attribute: value - h})(time))) / (2 * h)
         d = ng.GridFunction(p.space)
-        set_on_boundary(d.components[p.layout.potential_of(bc)], slope / p.mu_scale, region(p.mesh, bc))
+        set_on_boundary(d.components[p.layout.potential_of(bath)], slope / p.mu_scale, region(p.mesh, bath))
         return d
 
     def of(self, quantity, boundary=None):
@@ -221,23 +222,40 @@ def _differentiated(space, terms, theta):
     return a
 
 
-def _bath_value(problem, name):
-    """(the Bath, the attribute) that ``name`` = "bath[BOUNDARY].ATTRIBUTE" names: a number of the
-    history of the problem's bath on BOUNDARY (e.g. an Exponential's ``end`` or ``tau``); None for
-    another name; ConfigError if there is no such bath or number."""
-    found = re.fullmatch(r"bath\[(.+)\]\.(\w+)", name)
+def _history_value(problem, name):
+    """(the condition, the attribute) that ``name`` = "bath[BOUNDARY].ATTRIBUTE" or
+    "flux[BOUNDARY].ATTRIBUTE" names: a number of the history of the problem's bath (or flux) on
+    BOUNDARY, e.g. an Exponential's ``end`` or ``tau``; None for another name; ConfigError if
+    there is no such condition or number."""
+    found = re.fullmatch(r"(bath|flux)\[(.+)\]\.(\w+)", name)
     if found is None:
         return None
-    boundary, attribute = found.groups()
-    baths = [bc for bc in problem.bcs if isinstance(bc, Bath) and bc.boundary == boundary]
-    if not baths:
-        raise ConfigError(f"sensitivity to {name!r}: the problem has no bath on {boundary!r}")
-    history = baths[0].mu_e
+    kind, boundary, attribute = found.groups()
+    cls = Bath if kind == "bath" else Flux
+    conditions = [bc for bc in problem.bcs if type(bc) is cls and bc.boundary == boundary]
+    if not conditions:
+        raise ConfigError(f"sensitivity to {name!r}: the problem has no {kind} on {boundary!r}")
+    history = _history(conditions[0])
     numbers = [f.name for f in dataclasses.fields(history)] if dataclasses.is_dataclass(history) else []
     if attribute not in numbers or not isinstance(getattr(history, attribute), (int, float)):
         raise ConfigError(f"sensitivity to {name!r}: its history {type(history).__name__} has no number "
                           f"{attribute!r} (it has {', '.join(numbers) or 'none'})")
-    return baths[0], attribute
+    return conditions[0], attribute
+
+
+def _history(condition):
+    return condition.mu_e if isinstance(condition, Bath) else condition.q
+
+
+def _slope(named, time):
+    """d(value at ``time``)/d(attribute) of the history of ``named`` = (condition, attribute), by a
+    central difference of its closed form (relative step :data:`INITIAL_STEP`)."""
+    condition, attribute = named
+    history = _history(condition)
+    value = getattr(history, attribute)
+    h = INITIAL_STEP * (abs(value) or 1.0)
+    return (float(dataclasses.replace(history, **{attribute: value + h})(time))
+            - float(dataclasses.replace(history, **{attribute: value - h})(time))) / (2 * h)
 
 
 def _unsupported(problem):
