@@ -36,8 +36,8 @@ from gelsurf.history import Exponential
 from gelsurf.laws import reference_bath
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
-from gelsurf.sensitivity import Sensitivities
-from gelsurf.stepping import StepControl, integrate
+from gelsurf.sensitivity import along
+from gelsurf.stepping import StepControl
 
 GEL = BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=0.2)
 COAT = Membrane("xmax|ymax|zmax", Gs=2e4, lambda_so=1.5, h=1e-5, Ds=1e-9, chi_s=0.2)
@@ -55,19 +55,9 @@ def bath():
 def history(problem, dt, t_end, names=()):
     """(volumes, d volumes / d names, wall time) of ``problem`` on steps of ``dt``."""
     start = time.perf_counter()
-    sens = Sensitivities(problem, names) if names else None
-    grid = np.arange(1, round(t_end / dt) + 1) * dt  # landed on also after a cut step
-    volumes, slopes = [], []
-
-    def record(p):
-        if sens:
-            sens.update()
-        if np.any(np.isclose(p.time, grid, rtol=1e-12, atol=0)):
-            volumes.append(p.integrate(p.volume_ratio()))
-            slopes.append(sens.of(p.volume_ratio) if sens else None)
-
-    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=grid, on_step=record)
-    return np.array(volumes), np.array(slopes), time.perf_counter() - start
+    _, volumes, slopes = along(problem, names, problem.volume_ratio, np.arange(1, round(t_end / dt) + 1) * dt,
+                               StepControl(dt_initial=dt, dt_max=dt))
+    return volumes, slopes, time.perf_counter() - start
 
 
 def coated(body=GEL, coat=COAT, names=()):

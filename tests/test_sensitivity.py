@@ -22,119 +22,114 @@ from gelsurf.history import Exponential
 from gelsurf.laws import reference_bath
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
-from gelsurf.sensitivity import Sensitivities
+from gelsurf.sensitivity import Sensitivities, along
 from gelsurf.solute import Solute
-from gelsurf.stepping import StepControl, integrate
+from gelsurf.stepping import StepControl
 
 STEP = 1e-4  # relative step of the central differences
 MU0 = reference_bath({None: GEL}, 298.0)  # the bath starts in the reference state of GEL: fixed data
 
 
+def grid(dt, t_end):
+    """The times of steps of ``dt`` to ``t_end``, landed on also after a cut step."""
+    return np.arange(1, round(t_end / dt) + 1) * dt
+
+
 def volume_history(problem, dt, t_end, names=()):
-    """(times, volumes, d volume / d names) of ``problem`` on steps of ``dt``."""
-    sens = Sensitivities(problem, names) if names else None
-    times, volumes, slopes = [], [], []
-
-    def record(p):
-        if sens:
-            sens.update()
-            slopes.append(sens.of(p.volume_ratio))
-        times.append(p.time)
-        volumes.append(p.integrate(p.volume_ratio()))
-
-    grid = np.arange(1, round(t_end / dt) + 1) * dt  # landed on also after a cut step
-    integrate(problem, t_end, StepControl(dt_initial=dt, dt_max=dt), stops=grid, on_step=record)
-    return np.array(times), np.array(volumes), np.array(slopes)
-
-
-def changed(material, attribute, value):
-    return dataclasses.replace(material, **{attribute: value})
-
-
-def check_against_differences(build, materials, names, dt, t_end):
-    """Assert every d volume / d theta of ``build(body, coat, differentiable)`` within 1e-6
-    (relative to its largest) of the central difference of two runs."""
-    times, _, slopes = volume_history(build(*materials, names), dt, t_end, names)
-    for j, name in enumerate(names):
-        which = 0 if name.startswith("body.") else 1
-        attribute = name.split(".")[1]
-        value = getattr(materials[which], attribute)
-        value = float(value(298.0)) if callable(value) else value
-        runs = []
-        for sign in (1, -1):
-            varied = list(materials)
-            varied[which] = changed(materials[which], attribute, value * (1 + sign * STEP))
-            t, v, _ = volume_history(build(*varied, ()), dt, t_end)
-            assert np.array_equal(t, times), f"{name}: the varied runs took other steps"
-            runs.append(v)
-        difference = (runs[0] - runs[1]) / (2 * STEP * value)
-        assert np.abs(difference).max() > 0, f"the volume does not depend on {name} here"
-        error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
-        assert error <= 1e-6, f"d volume / d {name}: {error:.2e} off the central difference"
+    """(step times, volumes, d volume / d names) of ``problem`` on steps of ``dt``."""
+    return along(problem, names, problem.volume_ratio, grid(dt, t_end), StepControl(dt_initial=dt, dt_max=dt))
 
 
 def bath():
     return Exponential(MU0, -50.0, 20.0)
 
 
+def flux():
+    return Exponential(0.0, 1e-3, 10.0)  # mol/(m^2 s)
+
+
+def materials(varied):
+    """(GEL, the coating of COAT) with the constants ``varied`` ({"body.G": value, ...})."""
+    def of(prefix):
+        return {n.removeprefix(prefix): v for n, v in varied.items() if n.startswith(prefix)}
+
+    return dataclasses.replace(GEL, **of("body.")), Membrane(BATH_FACES, **{**COAT, **of("membrane.")})
+
+
+def nominal(*names):
+    """{name: value} of the constants ``names`` in GEL and COAT."""
+    body, coat = materials({})
+    values = {}
+    for name in names:
+        value = getattr(body if name.startswith("body.") else coat, name.split(".")[1])
+        values[name] = float(value(298.0)) if callable(value) else value
+    return values
+
+
+def errors_against_differences(build, values, dt, t_end):
+    """{name: the largest distance of d volume / d theta from the central difference of two runs,
+    relative to the difference's largest} for each theta of ``values`` ({name: value});
+    ``build(varied, names)`` makes the problem with the values ``varied`` ({name: value}) and
+    sensitivities to ``names``."""
+    names = tuple(values)
+    steps, _, slopes = volume_history(build({}, names), dt, t_end, names)
+    errors = {}
+    for j, (name, value) in enumerate(values.items()):
+        runs = []
+        for sign in (1, -1):
+            taken, volumes, _ = volume_history(build({name: value * (1 + sign * STEP)}, ()), dt, t_end)
+            assert np.array_equal(taken, steps), f"{name}: the varied runs took other steps"
+            runs.append(volumes)
+        difference = (runs[0] - runs[1]) / (2 * STEP * value)
+        assert np.abs(difference).max() > 0, f"the volume does not depend on {name} here"
+        errors[name] = float(np.abs(slopes[:, j] - difference).max() / np.abs(difference).max())
+    return errors
+
+
 def test_the_bare_cubes_sensitivities_equal_central_differences(cube):
     """Every body constant, the initial potential following G, chi, lambda_o and Omega (it is
     the reference bath of them) while the bath's data stay."""
-    def build(body, _, names):
-        return cube(bath(), body=body, differentiable=names)
+    def build(varied, names):
+        return cube(bath(), body=materials(varied)[0], differentiable=names)
 
-    check_against_differences(build, (GEL, None), ("body.G", "body.chi", "body.D", "body.lambda_o", "body.omega"),
-                              dt=4.0, t_end=40.0)
+    values = nominal("body.G", "body.chi", "body.D", "body.lambda_o", "body.omega")
+    errors = errors_against_differences(build, values, dt=4.0, t_end=40.0)
+    assert max(errors.values()) <= 1e-6, errors
 
 
 def test_the_coated_cubes_sensitivities_equal_central_differences():
     """The membrane's constants, on its own thickness field and its surface transport: the
     membrane covers the three outer faces, the bath wets one of them, so the solvent also
     spreads along the membrane (where D_s matters)."""
-    coat = Membrane(BATH_FACES, **COAT)
-
-    def build(body, membrane, names):
+    def build(varied, names):
+        body, coat = materials(varied)
         return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 1, 1, 1), body, CORNER + [Bath("zmax", bath())],
-                          membrane=membrane, differentiable=names)
+                          membrane=coat, differentiable=names)
 
-    names = ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s", "membrane.lambda_so", "membrane.omega",
-             "body.D")
-    check_against_differences(build, (GEL, coat), names, dt=1.0, t_end=12.0)
-
-
-def flux():
-    return Exponential(0.0, 1e-3, 10.0)  # mol/(m^2 s) through xmax
-
-
-def bath_and_flux(bath_history, flux_history, scheme):
-    """The bare cube wetted by a bath on ymax and zmax, fed by a flux through xmax."""
-    return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 2, 2, 2), GEL,
-                      CORNER + [Bath("ymax|zmax", bath_history), Flux("xmax", flux_history)], time_scheme=scheme)
+    values = nominal("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s", "membrane.lambda_so",
+                     "membrane.omega", "body.D")
+    errors = errors_against_differences(build, values, dt=1.0, t_end=12.0)
+    assert max(errors.values()) <= 1e-6, errors
 
 
 @pytest.mark.parametrize("scheme", ["euler", "sdirk2"])
 def test_a_baths_and_a_fluxs_history_values_sensitivities_equal_central_differences(scheme):
     """A bath's end value and time constant (Dirichlet data: the sensitivity holds their
-    derivative on the bath's DOFs) and a flux's (a term of the residual)."""
-    histories = {"bath": (bath(), {"end": -50.0, "tau": 20.0}), "flux": (flux(), {"end": 1e-3, "tau": 10.0})}
-    faces = {"bath": "ymax|zmax", "flux": "xmax"}
-    names = tuple(f"{kind}[{faces[kind]}].{a}" for kind, (_, attributes) in histories.items() for a in attributes)
-    times, _, slopes = volume_history(bath_and_flux(bath(), flux(), scheme), 4.0, 40.0, names)
-    j = 0
-    for kind, (history, attributes) in histories.items():
-        for attribute, value in attributes.items():
-            runs = []
-            for sign in (1, -1):
-                varied = {"bath": bath(), "flux": flux()}
-                varied[kind] = dataclasses.replace(history, **{attribute: value * (1 + sign * STEP)})
-                t, v, _ = volume_history(bath_and_flux(varied["bath"], varied["flux"], scheme), 4.0, 40.0)
-                assert np.array_equal(t, times)
-                runs.append(v)
-            difference = (runs[0] - runs[1]) / (2 * STEP * value)
-            assert np.abs(difference).max() > 0
-            error = np.abs(slopes[:, j] - difference).max() / np.abs(difference).max()
-            assert error <= 1e-6, f"d volume / d {names[j]}: {error:.2e} off the central difference"
-            j += 1
+    derivative on the bath's DOFs) and a flux's (a term of the residual), on the bare cube
+    wetted by a bath on ymax and zmax and fed by a flux through xmax."""
+    def build(varied, names):
+        histories = {"bath[ymax|zmax]": bath(), "flux[xmax]": flux()}
+        for name, value in varied.items():
+            condition, attribute = name.split("].")
+            histories[condition + "]"] = dataclasses.replace(histories[condition + "]"], **{attribute: value})
+        return GelProblem(structured_box(2e-4, 2e-4, 2e-4, 2, 2, 2), GEL,
+                          CORNER + [Bath("ymax|zmax", histories["bath[ymax|zmax]"]),
+                                    Flux("xmax", histories["flux[xmax]"])], time_scheme=scheme)
+
+    values = {"bath[ymax|zmax].end": -50.0, "bath[ymax|zmax].tau": 20.0, "flux[xmax].end": 1e-3,
+              "flux[xmax].tau": 10.0}
+    errors = errors_against_differences(build, values, dt=4.0, t_end=40.0)
+    assert max(errors.values()) <= 1e-6, errors
 
 
 @pytest.mark.parametrize("tolerance", [None, 1e3])
@@ -142,18 +137,20 @@ def test_sdirk2s_sensitivities_equal_central_differences(cube, tolerance):
     """Both stages, and with a time tolerance the settling solve before the first step (the
     tolerance too large to refuse or shorten a step, so the varied runs take the same steps;
     Newton's tolerance given, not the hundredth of it)."""
-    def build(body, _, names):  # the bath jumps at t = 0, so the settling solve moves the state
-        return cube(Exponential(MU0 + 30.0, -50.0, 20.0), body=body, differentiable=names, time_scheme="sdirk2",
-                    time_tolerance=tolerance, tolerance=1e-9)
+    def build(varied, names):  # the bath jumps at t = 0, so the settling solve moves the state
+        return cube(Exponential(MU0 + 30.0, -50.0, 20.0), body=materials(varied)[0], differentiable=names,
+                    time_scheme="sdirk2", time_tolerance=tolerance, tolerance=1e-9)
 
-    check_against_differences(build, (GEL, None), ("body.G", "body.chi", "body.D"), dt=4.0, t_end=40.0)
+    errors = errors_against_differences(build, nominal("body.G", "body.chi", "body.D"), dt=4.0, t_end=40.0)
+    assert max(errors.values()) <= 1e-6, errors
 
 
 def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
-    def build(body, _, names):
-        return disk(bath(), radius=5e-4, thickness=2e-4, maxh=1e-4, body=body, differentiable=names)
+    def build(varied, names):
+        return disk(bath(), radius=5e-4, thickness=2e-4, maxh=1e-4, body=materials(varied)[0], differentiable=names)
 
-    check_against_differences(build, (GEL, None), ("body.chi", "body.D", "body.G"), dt=2.0, t_end=20.0)
+    errors = errors_against_differences(build, nominal("body.chi", "body.D", "body.G"), dt=2.0, t_end=20.0)
+    assert max(errors.values()) <= 1e-6, errors
 
 
 @pytest.mark.parametrize("options, names, says", [
@@ -174,16 +171,15 @@ def test_a_name_the_forms_do_not_carry_is_refused(cube):
 
 
 def fitted(names, truth, start, times_of, noise, seed=1):
-    """Fit ``names`` of the bare cube's volume history at ``times_of`` (indices of its steps), made
-    at ``truth`` (with relative noise ``noise``), from ``start``."""
+    """Fit ``names`` of the bare cube's volume history at ``times_of`` (indices of its 4 s grid to
+    40 s), made at ``truth`` (with relative noise ``noise``), from ``start``."""
 
     def run(values, differentiable=()):
         body = dataclasses.replace(GEL, **dict(zip(names, values)))
         problem = GelProblem(structured_box(2e-4, 2e-4, 2e-4, 2, 2, 2), body, CORNER + [Bath(BATH_FACES, bath())],
                              mu_initial=MU0, differentiable=differentiable)
-        times, volumes, slopes = volume_history(problem, 4.0, 40.0, differentiable)
-        at = np.flatnonzero(np.isclose(times / 4.0, np.round(times / 4.0)))[times_of]  # on the grid
-        return volumes[at], slopes[at] if differentiable else None
+        _, volumes, slopes = volume_history(problem, 4.0, 40.0, differentiable)
+        return volumes[times_of], slopes[times_of] if differentiable else None
 
     observed, _ = run(truth)
     observed = observed * (1 + noise * np.random.default_rng(seed).standard_normal(observed.size))

@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from gelsurf import Bath, BodyMaterial, Exponential, GelProblem, StepControl, Symmetry, bath_potential, integrate
+from gelsurf import Bath, BodyMaterial, Exponential, GelProblem, StepControl, Symmetry, bath_potential
 from gelsurf.fit import least_squares, plot
 from gelsurf.geometry import structured_box
-from gelsurf.sensitivity import Sensitivities
+from gelsurf.sensitivity import along
 
 HERE = Path(__file__).resolve().parent
 SIDE, T, DT = 2.5e-3, 298.0, 200.0
@@ -47,7 +47,6 @@ def observed_curve():
 def model(boxes, order, times_h):
     """``values -> (V/L^3 at times_h, its Jacobian)`` of the paper's gel on the peer's cube."""
     mu0 = bath_potential(START.lambda_o, G=START.G, chi=float(START.chi(T)), omega=START.omega, T=T)
-    stops = 3600.0 * np.asarray(times_h)
 
     def run(values):
         body = dataclasses.replace(START, **dict(zip(NAMES, values)))
@@ -56,18 +55,10 @@ def model(boxes, order, times_h):
                              [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
                               Bath("xmax|ymax|zmax", Exponential(mu0, 0.0, 400.0))],
                              order=order, mu_initial=mu0, differentiable=names)
-        sens = Sensitivities(problem, names)
-        volumes, slopes = [], []
-
-        def record(p):
-            sens.update()
-            if np.any(np.isclose(p.time, stops, rtol=1e-12, atol=0)):
-                volumes.append(p.volume() / SIDE**3)
-                slopes.append(sens.of(p.volume_ratio) / SIDE**3)
-
-        grid = DT * np.arange(1, round(stops[-1] / DT) + 1)
-        integrate(problem, stops[-1], StepControl(dt_initial=DT, dt_max=DT), stops=grid, on_step=record)
-        return np.array(volumes), np.array(slopes)
+        grid = DT * np.arange(1, round(3600.0 * times_h[-1] / DT) + 1)  # the peer's steps, landed on after a cut
+        _, volumes, slopes = along(problem, names, problem.volume_ratio, grid, StepControl(dt_initial=DT, dt_max=DT))
+        at = np.isin(np.round(grid), np.round(3600.0 * np.asarray(times_h)))  # the report times among them
+        return volumes[at] / SIDE**3, slopes[at] / SIDE**3
 
     return run
 

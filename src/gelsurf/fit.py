@@ -77,20 +77,21 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
     if len(names) != start.size or not np.all(start != 0) or not np.all(np.isfinite(start)):
         raise ConfigError(f"fit: give one finite, nonzero start value per parameter ({len(names)} names, "
                           f"start {start.tolist()})")
-    cache = {}
+    cache, calls = {}, 0
     # the residuals in units of the largest observed value: the optimiser's tolerances are
     # relative, and the covariance does not change (it scales with them as J^T J does)
     unit = float(np.abs(observed).max()) or 1.0
 
     def evaluate(x):
+        nonlocal calls
         key = tuple(x)
         if key not in cache:
             cache.clear()
-            evaluate.count += 1
+            calls += 1
             try:
                 predicted, jacobian = model(x * start)
             except ConvergenceError:  # a trial point the run cannot reach: the optimiser shortens its step
-                if evaluate.count == 1:
+                if calls == 1:
                     raise
                 cache[key] = (np.full(observed.size, np.inf), np.zeros((observed.size, len(names))))
                 return cache[key]
@@ -98,7 +99,6 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
                           np.asarray(jacobian, dtype=float).reshape(observed.size, len(names)) * start / unit)
         return cache[key]
 
-    evaluate.count = 0
     bounds = (-np.inf if lower is None else np.asarray(lower) / start,
               np.inf if upper is None else np.asarray(upper) / start)
     bounds = tuple(np.broadcast_to(b, start.shape) for b in bounds)
@@ -109,7 +109,7 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
                                           max_nfev=max_evaluations)
     residual, jacobian = evaluate(result.x)
     return _statistics(names, result.x * start, start, residual * unit, jacobian * unit, confidence,
-                       rank_tolerance, evaluate.count, result.message)
+                       rank_tolerance, calls, result.message)
 
 
 def _statistics(names, values, start, residual, jacobian, confidence, rank_tolerance, evaluations, message):
@@ -129,8 +129,7 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
     spread = np.sqrt(s2) / np.where(kept, sigma, np.inf) if dof > 0 else np.zeros(k)
     free = ~kept | (spread > SPREAD)
     undetermined = []
-    for v in vt[free]:
-        v = v / np.linalg.norm(v)
+    for v in vt[free]:  # unit rows
         v = v if v[np.argmax(np.abs(v))] > 0 else -v
         undetermined.append({n: float(w) for n, w in zip(names, v) if abs(w) > PART})
         for j, w in enumerate(v):
@@ -138,7 +137,7 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
                 errors[j] = np.inf
     if dof <= 0:
         errors[:] = np.inf
-    half = scipy.stats.t.ppf(0.5 + confidence / 2, dof) * errors if dof > 0 else np.full(k, np.inf)
+    half = scipy.stats.t.ppf(0.5 + confidence / 2, max(dof, 1)) * errors
     intervals = np.column_stack([values - half, values + half])
     warning = None
     if undetermined:

@@ -16,6 +16,7 @@ import ngsolve as ng
 
 from . import compressible as cm
 from . import flory_rehner as fr
+from .chi import ConstantChi
 from .errors import ConfigError
 
 
@@ -181,12 +182,9 @@ class MembraneLaw:
 
 
 # The material constants that the forms can carry as NGSolve Parameters, for their sensitivities
-# (:mod:`gelsurf.sensitivity`): name -> (the material it is of, its attribute).
-DIFFERENTIABLE = {"body.G": ("body", "G"), "body.lambda_o": ("body", "lambda_o"), "body.D": ("body", "D"),
-                  "body.omega": ("body", "omega"), "body.chi": ("body", "chi"),
-                  "membrane.Gs": ("membrane", "Gs"), "membrane.lambda_so": ("membrane", "lambda_so"),
-                  "membrane.h": ("membrane", "h"), "membrane.Ds": ("membrane", "Ds"),
-                  "membrane.omega": ("membrane", "omega"), "membrane.chi_s": ("membrane", "chi_s")}
+# (:mod:`gelsurf.sensitivity`): "MATERIAL.ATTRIBUTE", of the body or of the one membrane.
+DIFFERENTIABLE = ("body.G", "body.lambda_o", "body.D", "body.omega", "body.chi",
+                  "membrane.Gs", "membrane.lambda_so", "membrane.h", "membrane.Ds", "membrane.omega", "membrane.chi_s")
 
 
 class Parametrised:
@@ -205,15 +203,6 @@ class Parametrised:
     def omega_s(self):
         """A membrane's ``Omega / h`` (`eq:areaconstraint`) of the Parameters."""
         return self.omega / self.h
-
-
-def _constant_law(law, name):
-    """The value of the chi law ``law`` if it is a constant (ConfigError naming ``name`` if not)."""
-    from .chi import ConstantChi
-
-    if not isinstance(law, ConstantChi):
-        raise ConfigError(f"sensitivity to {name}: its law is {type(law).__name__}, not a constant")
-    return law
 
 
 class Laws:
@@ -238,33 +227,29 @@ class Laws:
         self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
         chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
                mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
-        names = {"body": [], "membrane": []}
+        names = {"body": [], "membrane": []}  # the attributes made Parameters, chi and chi_s apart
         for name in parameters:
             if name not in DIFFERENTIABLE:
                 raise ConfigError(f"sensitivity to {name!r}: not one of {', '.join(DIFFERENTIABLE)}")
-            of, attribute = DIFFERENTIABLE[name]
+            of, attribute = name.split(".")
             if of == "body" and len(materials) > 1:
                 raise ConfigError(f"sensitivity to {name}: the body has {len(materials)} materials, not one")
             if of == "membrane" and len(membranes) != 1:
                 raise ConfigError(f"sensitivity to {name}: the problem has {len(membranes)} membranes, not one")
-            if attribute.startswith("chi"):
-                _constant_law(getattr(body if of == "body" else membranes[0], attribute), name)
-            else:
+            law = getattr(body if of == "body" else membranes[0], attribute)
+            if attribute.startswith("chi") and not isinstance(law, ConstantChi):
+                raise ConfigError(f"sensitivity to {name}: its law is {type(law).__name__}, not a constant")
+            if not attribute.startswith("chi"):
                 names[of].append(attribute)
         material = Parametrised(body, names["body"]) if names["body"] else body
         kind = CompressibleBody if math.isfinite(body.bulk_modulus) else IncompressibleBody
         self.body = kind(material, self.T, chi)
         self.membranes = tuple(MembraneLaw(Parametrised(m, names["membrane"]) if names["membrane"] else m, self.T,
                                            ng.Parameter(float(m.chi_s(T0)))) for m in membranes)
-        self.parameters = {}
-        for name in parameters:
-            of, attribute = DIFFERENTIABLE[name]
-            if attribute == "chi":
-                self.parameters[name] = self._chi_laws[0][0]
-            elif attribute == "chi_s":
-                self.parameters[name] = self.membranes[0].chi_s
-            else:
-                self.parameters[name] = (material if of == "body" else self.membranes[0].membrane).parameters[attribute]
+        chis = {"body.chi": self._chi_laws[0][0], "membrane.chi_s": self.membranes[0].chi_s if membranes else None}
+        self.parameters = {name: chis[name] if name in chis else
+                           (material if name.startswith("body.") else self.membranes[0].membrane)
+                           .parameters[name.split(".")[1]] for name in parameters}
 
     def set_temperature(self, T):
         """T and every chi(T), chi_s(T) law at it."""

@@ -30,13 +30,14 @@ from . import forms, parallel, schemes
 from .boundary import Bath, Flux
 from .chi import ConstantChi
 from .errors import ConfigError
-from .laws import DIFFERENTIABLE, reference_bath
+from .laws import reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
 from .solvers import Direct
+from .stepping import integrate
 
-# The relative step of the central difference that differentiates the initial potential (the
-# reference state's bath, a closed form of the body's constants): its error is about 1e-10.
+# The relative step of the central differences of closed forms: the initial potential (the
+# reference state's bath, of the body's constants) and a history's value (of its numbers).
 INITIAL_STEP = 1e-5
 
 
@@ -88,9 +89,9 @@ class Sensitivities:
         p = self.problem
         for name, value, bath in zip(self.names, self.values, self._data):
             value.vec[:] = 0
-            if bath or not p.mu_initial_derived or DIFFERENTIABLE[name][0] != "body":
+            if bath or not p.mu_initial_derived or not name.startswith("body."):
                 continue
-            slope = _bath_slope(p.body, DIFFERENTIABLE[name][1], float(p.laws.T.Get())) / p.mu_scale
+            slope = _bath_slope(p.body, name.split(".")[1], float(p.laws.T.Get())) / p.mu_scale
             value.components[POTENTIAL].Set(slope)
             for m, (_, s) in zip(p.membranes, p.layout.surface):
                 if s is not None:  # a resistive membrane's own mu_s
@@ -156,26 +157,25 @@ class Sensitivities:
                 tangent.assemblies += 1
                 with timed(tangent.seconds, "factorisation"):
                     tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
-                rhs = [p.state.vec.CreateVector() for _ in self._by_theta]
-                data = [None if b is None else _slope(b, time) for b in self._data]
-                for form, v, b, slope in zip(self._by_theta, rhs, self._data, data):
-                    if form is None:
-                        v[:] = 0
-                    else:
-                        form.Apply(at, v)
-                    if b is not None and isinstance(b[0], Flux):  # dR/dq times dq/dtheta
-                        v.data *= slope
-                data = [self._dirichlet(b[0], slope) if b is not None and isinstance(b[0], Bath) else None
-                        for b, slope in zip(self._data, data)]
-                for v, d in zip(rhs, data):
-                    if d is not None:
+                rhs, dirichlet = [], []  # per theta: dR/dtheta (+ K d), and d (None: no Dirichlet data)
+                for form, named in zip(self._by_theta, self._data):
+                    v, d = p.state.vec.CreateVector(), None
+                    v[:] = 0
+                    if form is not None:
+                        form.Apply(at, v)  # a flux's: dR/dq, times dq/dtheta
+                    if named is not None and isinstance(named[0], Flux):
+                        v.data *= _slope(named, time)
+                    elif named is not None:
+                        d = self._dirichlet(named[0], _slope(named, time))
                         v.data += p.form.mat * d.vec
+                    rhs.append(v)
+                    dirichlet.append(d)
                 for weight, x, directions in histories:
                     self._history.AssembleLinearization(x)
                     for v, direction in zip(rhs, directions):
                         v.data += weight * (self._history.mat * direction.vec)
                 out = []
-                for v, d in zip(rhs, data):
+                for v, d in zip(rhs, dirichlet):
                     value = ng.GridFunction(p.space)
                     value.vec.data = -1.0 * (tangent.solver * v)  # zero on the Dirichlet DOFs
                     if d is not None:
@@ -207,6 +207,27 @@ class Sensitivities:
                 d = d + cf.Diff(field, direction)
             out.append(p.integrate(d, boundary=boundary))
         return np.array(out)
+
+
+def along(problem, names, quantity, times, control):
+    """Run ``problem`` by ``integrate`` to ``times[-1]``, landing on every one of ``times``, with
+    :class:`Sensitivities` to ``names`` (none: a plain run); returns (the times of every step
+    taken, ``problem.integrate(quantity(state))`` at ``times``, its derivatives there (an array
+    of ``len(times)`` x ``len(names)``; empty without names))."""
+    sens = Sensitivities(problem, names) if names else None
+    steps, values, slopes = [], [], []
+
+    def record(p):
+        if sens:
+            sens.update()
+        steps.append(p.time)
+        if np.any(np.isclose(p.time, times, rtol=1e-12, atol=0)):
+            values.append(p.integrate(quantity(p.state)))
+            if sens:
+                slopes.append(sens.of(quantity))
+
+    integrate(problem, times[-1], control, stops=times, on_step=record)
+    return np.array(steps), np.array(values), np.array(slopes)
 
 
 def _differentiated(space, terms, theta):
@@ -248,14 +269,18 @@ def _history(condition):
 
 
 def _slope(named, time):
-    """d(value at ``time``)/d(attribute) of the history of ``named`` = (condition, attribute), by a
-    central difference of its closed form (relative step :data:`INITIAL_STEP`)."""
+    """d(value at ``time``)/d(attribute) of the history of ``named`` = (condition, attribute)."""
     condition, attribute = named
     history = _history(condition)
-    value = getattr(history, attribute)
+    return _central_difference(lambda v: float(dataclasses.replace(history, **{attribute: v})(time)),
+                               getattr(history, attribute))
+
+
+def _central_difference(f, value):
+    """``df/dx`` at ``value`` by a central difference of relative step :data:`INITIAL_STEP`: for
+    the closed forms of a history's value or of the reference bath (error about 1e-10)."""
     h = INITIAL_STEP * (abs(value) or 1.0)
-    return (float(dataclasses.replace(history, **{attribute: value + h})(time))
-            - float(dataclasses.replace(history, **{attribute: value - h})(time))) / (2 * h)
+    return (f(value + h) - f(value - h)) / (2 * h)
 
 
 def _unsupported(problem):
@@ -274,13 +299,9 @@ def _unsupported(problem):
 
 
 def _bath_slope(body, attribute, T):
-    """d(reference bath)/d(body.attribute) at temperature T by a central difference."""
-    value = float(body.chi(T)) if attribute == "chi" else getattr(body, attribute)
-    h = INITIAL_STEP * abs(value)
-
+    """d(reference bath)/d(body.attribute) at temperature T."""
     def bath(v):
         changed = {attribute: ConstantChi(v) if attribute == "chi" else v}
         return reference_bath({None: dataclasses.replace(body, **changed)}, T)
 
-    return (bath(value + h) - bath(value - h)) / (2 * h)
-
+    return _central_difference(bath, float(body.chi(T)) if attribute == "chi" else getattr(body, attribute))
