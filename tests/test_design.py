@@ -276,11 +276,13 @@ def test_a_release_curve_gives_back_the_switching_times_that_made_it(tmp_path):
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).parents[1] / "src"),
                                                        os.environ.get("PYTHONPATH", "")]))
     subprocess.run([sys.executable, "-m", "gelsurf", "run", "drug-release", "--mesh", "coarse", "--out",
-                    str(tmp_path / "cold"), *(f"--set={k}={v!r}" for k, v in last["parameters"].items())],
+                    str(tmp_path / "cold"), "--set=model.modes='onoff'",
+                    *(f"--set={k}={v!r}" for k, v in last["parameters"].items())],
                    env=env, check=True, capture_output=True)
     folders = (tmp_path / "corner" / last["directory"], tmp_path / "cold")
     warm, cold = (json.loads((folder / "summary.json").read_text()) for folder in folders)
     assert warm["parameters"] == cold["parameters"] and warm["status"] == cold["status"] == "complete"
+    assert list(warm["released_percent"]) == ["onoff"]  # the curve the objective reads, and only it, was run
     assert numbers(warm) == pytest.approx(numbers(cold), rel=1e-10, abs=0)
     gel = ("steps", "rejected_steps", "newton_iterations", "tangent_assemblies", "membrane_Js_delta")
     assert [warm[key] for key in gel] == [cold[key] for key in gel]

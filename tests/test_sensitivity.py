@@ -155,14 +155,18 @@ def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
 
 @pytest.mark.parametrize("options, names, says", [
     ({"solver": "iterative"}, ("body.G",), "direct solver"),
-    ({"solutes": [Solute(D=1e-11, k=1e-6, n=1.0, name="drug")], "membrane": Membrane(BATH_FACES, **COAT)},
-     ("body.G",), "solutes"),
     ({}, ("body.bulk_modulus",), "not one of"),
     ({"body": BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=lambda T: 0.2 + 0 * T)}, ("body.chi",), "not a constant"),
 ])
 def test_what_is_not_differentiated_is_refused_by_name(cube, options, names, says):
     with pytest.raises(ConfigError, match=says):
         Sensitivities(cube(bath(), differentiable=names, **options), names)
+
+
+def test_a_solute_the_problem_does_not_carry_is_refused(cube):
+    problem = cube(bath(), solutes=[Solute(D=1e-11, k=1e-6, n=1.0, name="drug")], membrane=Membrane(BATH_FACES, **COAT))
+    with pytest.raises(ConfigError, match="no solute 'dye'"):
+        Sensitivities(problem, ("solute[dye].D",))
 
 
 def test_a_name_the_forms_do_not_carry_is_refused(cube):

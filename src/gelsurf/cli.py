@@ -230,6 +230,12 @@ def _cmd_design(args) -> int:
     return design.run(args)
 
 
+def _cmd_fit(args) -> int:
+    from . import calibration
+
+    return calibration.run(args)
+
+
 def _cmd_status(args) -> int:
     from . import status
 
@@ -326,6 +332,31 @@ def build_parser() -> argparse.ArgumentParser:
                     help="least squares: run N evaluations at a time in worker processes (default: one more "
                          "than the --vary keys, each trial point with its differences, up to twice the cores)")
     ds.set_defaults(func=_cmd_design)
+
+    ft = sub.add_parser("fit", help="fit a model file's constants to measured columns, with their uncertainty",
+                        description="Least squares with the exact Jacobian (sensitivities): the varied constants of "
+                                    "a model file fitted to target columns of its timeseries.csv; DIR/fit.json holds "
+                                    "the values, their covariance and confidence intervals, the Jacobian's singular "
+                                    "values and the combinations the data do not determine, DIR/fit.png the fit, its "
+                                    "residuals and the confidence ellipses.")
+    ft.add_argument("scenario", metavar="SCENARIO", help="model (a model file, with --config)")
+    ft.add_argument("--config", metavar="FILE.toml", help="the model file")
+    ft.add_argument("--vary", action="append", default=[], metavar="KEY=LOW:HIGH",
+                    help="a constant and its bounds: materials.NAME.{G,chi,D,lambda_o,omega}, "
+                         "membrane.1.{Gs,chi_s,Ds,h,lambda_so,omega}, solute.NAME.{D,k,n}, bc.K.q (a flux), "
+                         "bc.K.mu_e (a bath); repeat")
+    ft.add_argument("--objective", metavar="fit:COLUMN[,COLUMN]",
+                    help="the timeseries.csv columns fitted: volume_m3, volume_ratio, solvent_mol, "
+                         "membrane_1_thickness_stretch_mean, NAME_released_percent")
+    ft.add_argument("--target", metavar="FILE.csv", help="the measured values: a column t_s and each fitted column")
+    ft.add_argument("--weight", action="append", default=[], metavar="COLUMN=W",
+                    help="a column's weight (default: one over the root mean square of its target values)")
+    ft.add_argument("--start", action="append", default=[], metavar="KEY=VALUE",
+                    help="the starting value of a varied key (default: the model file's)")
+    ft.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one key, as for run")
+    ft.add_argument("--confidence", type=float, default=0.95, help="of the intervals (default 0.95)")
+    ft.add_argument("--out", metavar="DIR", help="result folder (default: model-fit)")
+    ft.set_defaults(func=_cmd_fit)
 
     st = sub.add_parser("status", help="running, stopped, partial, failed or complete: the runs in a result folder",
                         description="One line per run in DIR and its sub-folders (a sweep's runs): running (its "

@@ -78,7 +78,7 @@ def parse_vary(text, schema):
         raise ConfigError(f"--vary {text!r}: expected KEY=LOW:HIGH or KEY=log:LOW:HIGH, e.g. "
                           f"--vary onoff.off_at=3.6e4:5e4") from None
     field = schema.field(key.strip()) if sep else None
-    if field is None or field.kind not in (float, "history"):  # a history may be a number
+    if field is None or field.kind not in (float, "history", "chi_law"):  # a history or a chi law may be a number
         raise ConfigError(f"--vary {text!r}: {key.strip()!r} is not a number key of this scenario "
                           f"(gelsurf run SCENARIO --help-config lists them)")
     if not low < high or (log and not low > 0):
@@ -149,10 +149,12 @@ def _curvature_at(summary, chi_s):
 
 class Objective(NamedTuple):
     """``measure(folder, summary)``: the number to minimise or, if ``residual``, the misfits
-    whose root mean square is minimised (by least squares)."""
+    whose root mean square is minimised (by least squares); ``settings``: the (key, value)
+    pairs every evaluation is run with (what the measure does not read need not be run)."""
 
     measure: Callable
     residual: bool = False
+    settings: tuple = ()
 
     def value(self, measured):
         return float(np.sqrt(np.mean(np.square(measured)))) if self.residual else float(measured)
@@ -180,10 +182,11 @@ def objective(scenario, name, target_path=None):
             return Objective(lambda folder, summary: -per_cycle(summary) / (_summary_value(summary, "period_s") / 3600))
         return Objective(lambda folder, summary: -per_cycle(summary))
     if scenario == "drug-release" and name in ("release_profile", "released_at"):
-        target = _target(target_path)
+        target, onoff_only = _target(target_path), (("model.modes", "onoff"),)
         if name == "release_profile":
-            return Objective(lambda folder, summary: _onoff_misfit(folder, target), residual=True)
-        return Objective(lambda folder, summary: float(np.max(np.abs(_onoff_misfit(folder, target)))))
+            return Objective(lambda folder, summary: _onoff_misfit(folder, target), residual=True, settings=onoff_only)
+        return Objective(lambda folder, summary: float(np.max(np.abs(_onoff_misfit(folder, target)))),
+                         settings=onoff_only)
     key, sep, wanted = name.partition("=")
     if scenario == "bilayer-comparison" and key == "curvature":
         kappa, at, chi_s = wanted.partition("@")
@@ -262,7 +265,8 @@ class Design:
         todo = []
         for u in new:
             values = {v.key: v.at(x) for v, x in zip(self.variables, u)}
-            raw = load_raw(self.scenario.schema, self.request["config"], [*self.request["set"], *values.items()])
+            raw = load_raw(self.scenario.schema, self.request["config"],
+                           [*self.request["set"], *self.objective.settings, *values.items()])
             folder = self.out / EVALUATIONS / config_hash(
                 {"scenario": self.scenario.name, "mesh_level": self.request["mesh"], "parameters": raw})[:16]
             summary = json.loads((folder / "summary.json").read_text()) if (folder / "summary.json").exists() else {}

@@ -151,9 +151,10 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
 
 
 def plot(fit, x, observed, predicted, path, *, xlabel="t", ylabel="value"):
-    """The fit (``predicted`` and ``observed`` against ``x``), its residuals, and the confidence
-    ellipse of each pair of parameters (the covariance's, at the fit's confidence; none for a
-    pair without finite errors) in the figure file ``path``."""
+    """The fit (``predicted`` and ``observed`` against ``x``; or several curves, each a dict
+    {label: values} at ``x``), its residuals, and the confidence ellipse of each pair of
+    parameters (the covariance's, at the fit's confidence; none for a pair without finite
+    errors) in the figure file ``path``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -162,12 +163,14 @@ def plot(fit, x, observed, predicted, path, *, xlabel="t", ylabel="value"):
     pairs = [(i, j) for i in range(len(fit.names)) for j in range(i + 1, len(fit.names))]
     fig, axes = plt.subplots(1, 2 + len(pairs), figsize=(4.2 * (2 + len(pairs)), 3.6), squeeze=False)
     axes = axes[0]
-    axes[0].plot(x, observed, "o", label="observed")
-    axes[0].plot(x, predicted, "-", label="fitted")
+    observed, predicted = ((c if isinstance(c, dict) else {"": c}) for c in (observed, predicted))
+    axes[1].axhline(0, color="0.6", lw=0.8)
+    for k, (label, values) in enumerate(observed.items()):
+        axes[0].plot(x, values, "o", color=f"C{k}", label=f"observed {label}".strip())
+        axes[0].plot(x, predicted[label], "-", color=f"C{k}", label=f"fitted {label}".strip())
+        axes[1].plot(x, np.asarray(predicted[label]) - np.asarray(values), "o-", color=f"C{k}")
     axes[0].set(xlabel=xlabel, ylabel=ylabel, title="fit")
     axes[0].legend()
-    axes[1].axhline(0, color="0.6", lw=0.8)
-    axes[1].plot(x, np.asarray(predicted) - np.asarray(observed), "o-")
     axes[1].set(xlabel=xlabel, ylabel="fitted - observed", title=f"residuals (norm {fit.residual_norm:.3g})")
     radius = np.sqrt(scipy.stats.chi2.ppf(fit.confidence, 2))
     for ax, (i, j) in zip(axes[2:], pairs):

@@ -12,10 +12,11 @@ integrands differentiated by the theta Parameter (NGSolve's ``Diff``, symbolic);
 state before the step), with that state as their unknowns; ``K_n`` is the exact tangent at
 the converged state, factorised once per step for every theta, in the problem's own form and
 solver: Newton's next step starts at that state, so it reuses the factorisation as its first
-chord (a run with sensitivities takes the steps of one without, but its Newton iterations
-differ, and its states by Newton's tolerance).  The
-steps are the ones the run took: this is the derivative of the solution that was computed,
-not of the time-continuous one.
+chord.  So a run with sensitivities takes other Newton iterations than one without, and its
+states differ by Newton's tolerance; where the steps follow Newton (they grow after easy
+solves and are cut after failed ones) they may differ too, fixed steps or steps sized by a
+time tolerance do not.  The steps are the ones the run took: this is the derivative of the
+solution that was computed, not of the time-continuous one.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import ngsolve as ng
 import numpy as np
 
 from . import forms, parallel, schemes
+from .body import area_stretch
 from .boundary import Bath, Flux
 from .chi import ConstantChi
 from .errors import ConfigError
@@ -48,17 +50,20 @@ class Sensitivities:
     ``d(state)/d(names[j])``.  A name is a constant of :data:`gelsurf.laws.DIFFERENTIABLE`
     (given to the problem as ``differentiable``), or ``bath[BOUNDARY].ATTRIBUTE`` or
     ``flux[BOUNDARY].ATTRIBUTE``, a number of the history of the problem's bath or flux on
-    BOUNDARY.
+    BOUNDARY, or ``solute[NAME].D``, ``.k`` or ``.n``, a constant of the solute NAME's
+    transport and release law (`eq:drugflux`).  Each solute's ``d(c)/d(names[j])`` follows
+    the gel's (:meth:`solute_amount`).
 
-    For the paper's incompressible body with backward Euler or sdirk2, without solutes or
-    friction, on one process; the boundary data not named are held fixed, the initial
-    potential follows the constants where the problem derives it from them (its reference
-    bath)."""
+    For the paper's incompressible body with backward Euler or sdirk2, without friction, on
+    one process; the boundary data not named are held fixed, the initial potential follows
+    the constants where the problem derives it from them (its reference bath)."""
 
     def __init__(self, problem, names):
         names = tuple(names)
-        self._data = [_history_value(problem, n) for n in names]  # (condition, its history's attribute) or None
-        missing = [n for n, b in zip(names, self._data) if b is None and n not in problem.laws.parameters]
+        solute_names = {n for n in names if _solute_constant(problem, n)}
+        self._data = [None if n in solute_names else _history_value(problem, n) for n in names]
+        missing = [n for n, b in zip(names, self._data)
+                   if b is None and n not in problem.laws.parameters and n not in solute_names]
         if missing:
             raise ConfigError(f"sensitivity to {missing[0]!r}: build the problem with "
                               f"differentiable={names!r} (its forms carry {sorted(problem.laws.parameters)}), "
@@ -69,7 +74,8 @@ class Sensitivities:
             raise ConfigError(f"sensitivities: {why}")
         self.problem, self.names = problem, names
         # the Parameter each theta's forms are differentiated by: a constant's, or a flux's value
-        self.parameters = [problem.laws.parameters[n] if b is None else
+        # (none for a bath's number, held as Dirichlet data, nor for a solute's, which the gel does not read)
+        self.parameters = [None if n in solute_names else problem.laws.parameters[n] if b is None else
                            problem.params.of(b[0]) if isinstance(b[0], Flux) else None
                            for n, b in zip(names, self._data)]
         space = problem.space
@@ -82,6 +88,7 @@ class Sensitivities:
         self._initial()
         self._start = problem.state.vec.CreateVector()  # the initial state, until the first step
         self._start.data = problem.state.vec
+        self._solutes = [_SoluteSensitivity(problem, field, names) for field in problem.solutes]
 
     def _initial(self):
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
@@ -102,6 +109,19 @@ class Sensitivities:
         ``previous`` the state before, its data the step's): one tangent-linear solve per
         solve of the step (sdirk2: its two stages, before the first step under a time
         tolerance also its settling solve), each linearised where that solve converged."""
+        self._update_gel()
+        for solute in self._solutes:
+            solute.update(self.values)
+
+    def solute_amount(self, name):
+        """``d/dtheta`` of the amount of the solute ``name`` (``int c``, as its ``amount()``) for
+        each theta (an array)."""
+        for solute in self._solutes:
+            if solute.field.solute.name == name:
+                return np.array([self.problem.integrate(v) for v in solute.values])
+        raise ConfigError(f"sensitivities: the problem has no solute {name!r}")
+
+    def _update_gel(self):
         p = self.problem
         t, dt = p.time, p.last_dt
         if p.time_scheme == "euler":
@@ -243,6 +263,101 @@ def _differentiated(space, terms, theta):
     return a
 
 
+SOLUTE_CONSTANT = re.compile(r"solute\[(.+)\]\.(D|k|n)")
+
+
+def _solute_constant(problem, name):
+    """(the solute field, the attribute) that ``name`` = "solute[NAME].D" (or .k, .n) names; None
+    for another name; ConfigError if the problem has no such solute."""
+    found = SOLUTE_CONSTANT.fullmatch(name)
+    if found is None:
+        return None
+    fields = [f for f in problem.solutes if f.solute.name == found.group(1)]
+    if not fields:
+        raise ConfigError(f"sensitivity to {name!r}: the problem has no solute {found.group(1)!r} "
+                          f"(its solutes: {', '.join(f.solute.name for f in problem.solutes) or 'none'})")
+    return fields[0], found.group(2)
+
+
+class _SoluteSensitivity:
+    """``d(c)/d(theta)`` of one solute field, stepped with its sub-steps (their records,
+    ``field.substeps``).  A sub-step solves ``A c = alpha M c_prev - beta M c_older + sink`` with
+    ``A = a0 M + D K + P S``, the permeability ``P = k (J_s delta)^n`` at the gel step's end
+    state x; so ``A s = alpha M s_prev - beta M s_older - dA/dtheta c + dsink/dtheta``, where
+    the derivatives of P are by the solute's constant and by x in the direction of the gel's
+    sensitivity at the step's end (both symbolic, ``Diff``).  c's initial value is held fixed."""
+
+    def __init__(self, problem, field, names):
+        field.substeps = []
+        self.field, self.problem = field, problem
+        space, solute, mesh = field.space, field.solute, problem.mesh
+        self.values = [ng.GridFunction(space) for _ in names]
+        self.older = [v.vec.CreateVector() for v in self.values]
+        for o in self.older:
+            o[:] = 0
+        self.c = ng.GridFunction(space)  # a sub-step's c
+        self.directions = [ng.GridFunction(problem.space) for _ in names]  # the gel's sensitivities
+        c, v = space.TnT()
+        w = problem.kin.weight
+        dx, ds = ng.dx, ng.ds(definedon=mesh.Boundaries(problem.membrane_region))
+        P = field.permeability
+        self.a0 = ng.Parameter(1.0)
+        self.matrix = ng.BilinearForm(self.a0 * c * v * w * dx + solute.D * ng.grad(c) * ng.grad(v) * w * dx
+                                      + P * c * v * w * ds)
+        # per theta: dA/dtheta as a matrix (by the rules of A's own terms) and dsink/dtheta
+        self.matrices, self.sinks = [], []
+        for name, direction in zip(names, self.directions):
+            dP = self._permeability_slope(direction)
+            own = _solute_constant(problem, name)
+            matrix = ng.BilinearForm(space)
+            if own and own[0] is field and own[1] == "D":
+                matrix += ng.grad(c) * ng.grad(v) * w * dx
+            elif own and own[0] is field:
+                dP = dP + (P / solute.k if own[1] == "k" else P * ng.log(problem.area_stretch()
+                                                                         * problem.thickness_stretch()))
+            matrix += dP.Compile() * c * v * w * ds
+            self.matrices.append(matrix)
+            self.sinks.append(ng.LinearForm(dP * solute.c_ext * v * w * ds) if solute.c_ext else None)
+
+    def _permeability_slope(self, direction):
+        """dP at the state in the direction of the state vector ``direction``: P of the state
+        moved by eps times it, differentiated by eps at 0 (NGSolve's Diff by a state field
+        through the surface gradient's trace does not work; the surface F is affine in u)."""
+        p, eps = self.problem, ng.Parameter(0.0)
+        at_rest = ng.GridFunction(p.space)
+        kin = p.kin
+        Fs = kin.surface_F(p.displacement()) + eps * (kin.surface_F(p.displacement(direction))
+                                                      - kin.surface_F(p.displacement(at_rest)))
+        delta = p.on_membranes(lambda i: p.thickness_stretch_on(i) + eps * p.thickness_stretch_on(i, direction))
+        return self.field.permeability_of(area_stretch(Fs), delta).Diff(eps)
+
+    def update(self, gel):
+        """The sub-steps of the gel step just taken, ``gel`` the gel's sensitivities at its end."""
+        for direction, value in zip(self.directions, gel):
+            direction.vec.data = value.vec
+        mass, inverse, factorised = self.field._mass.mat, None, None
+        rhs = self.c.vec.CreateVector()
+        with one_blas_thread():
+            for matrix, sink in zip(self.matrices, self.sinks):
+                matrix.Assemble()
+                if sink is not None:
+                    sink.Assemble()
+            for a0, alpha, beta, c in self.field.substeps:
+                if a0 != factorised:
+                    self.a0.Set(a0)
+                    self.matrix.Assemble()
+                    inverse, factorised = self.matrix.mat.Inverse(inverse="umfpack"), a0
+                self.c.vec.FV().NumPy()[:] = c
+                for value, older, matrix, sink in zip(self.values, self.older, self.matrices, self.sinks):
+                    rhs.data = alpha * (mass * value.vec) - matrix.mat * self.c.vec
+                    if beta:
+                        rhs.data -= beta * (mass * older)
+                    if sink is not None:
+                        rhs.data += sink.vec
+                    older.data = value.vec
+                    value.vec.data = inverse * rhs
+
+
 def _history_value(problem, name):
     """(the condition, the attribute) that ``name`` = "bath[BOUNDARY].ATTRIBUTE" or
     "flux[BOUNDARY].ATTRIBUTE" names: a number of the history of the problem's bath (or flux) on
@@ -289,8 +404,6 @@ def _unsupported(problem):
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
     if problem.contacts is not None:
         return "friction's stick/slide states are not differentiated"
-    if problem.solutes:
-        return "solutes are not differentiated"
     if parallel.ranks() > 1:
         return "they run on one process"
     if not isinstance(problem.linear_solver, Direct):

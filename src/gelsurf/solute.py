@@ -97,13 +97,20 @@ class SoluteField:
         self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
         self.seconds = dict.fromkeys(("assembly", "factorisation", "solve"), 0.0)
         self.factorisations = 0  # of the matrix, since the field was made
+        # if a list: each sub-step of the last advance as (a0, alpha, beta, c) with
+        # (a0 M + D K + P S) c = alpha M c_prev - beta M c_older + sink (for gelsurf.sensitivity)
+        self.substeps = None
 
     @cached_property
     def permeability(self):
         """``k (J_s delta)^n`` of `eq:drugflux` on every S (each with its own delta), at the gel's
         current state (a coefficient function of the state, made once)."""
         p = self.problem
-        return self.solute.k * (p.area_stretch() * p.thickness_stretch()) ** self.solute.n
+        return self.permeability_of(p.area_stretch(), p.thickness_stretch())
+
+    def permeability_of(self, area_stretch, thickness_stretch):
+        """``k (J_s delta)^n`` of `eq:drugflux` for the given J_s and delta (coefficient functions)."""
+        return self.solute.k * (area_stretch * thickness_stretch) ** self.solute.n
 
     def advance(self, dt):
         """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal sub-steps (one if
@@ -116,21 +123,25 @@ class SoluteField:
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()
+        if self.substeps is not None:
+            self.substeps.clear()
         with one_blas_thread():
             for _ in range(substeps):
                 ratio = dt / self._last_step if self._last_step else None
                 bdf2 = self.scheme == "bdf2" and ratio is not None and ratio <= 2
                 a0 = (1 + 2 * ratio) / ((1 + ratio) * dt) if bdf2 else 1 / dt
-                if bdf2:  # (1+2w)/(1+w) c^{n+1} - (1+w) c^n + w^2/(1+w) c^{n-1} = dt * rate
-                    rhs.data = ((1 + ratio) / dt) * (self._mass.mat * self.c.vec)
-                    rhs.data -= (ratio**2 / ((1 + ratio) * dt)) * (self._mass.mat * self._older)
-                else:
-                    rhs.data = (1 / dt) * (self._mass.mat * self.c.vec)
+                # (1+2w)/(1+w) c^{n+1} - (1+w) c^n + w^2/(1+w) c^{n-1} = dt * rate (BDF2)
+                alpha, beta = ((1 + ratio) / dt, ratio**2 / ((1 + ratio) * dt)) if bdf2 else (1 / dt, 0.0)
+                rhs.data = alpha * (self._mass.mat * self.c.vec)
+                if beta:
+                    rhs.data -= beta * (self._mass.mat * self._older)
                 if sink is not None:
                     rhs.data += sink
                 self._older.data = self.c.vec
                 self._solve(rhs, a0, permeability)
                 self._last_step = dt
+                if self.substeps is not None:
+                    self.substeps.append((a0, alpha, beta, self.c.vec.FV().NumPy().copy()))
         self._require_finite(self.c.vec.FV().NumPy(), "its concentration", t_end)
 
     def _require_finite(self, values, what, t):

@@ -5,8 +5,8 @@ A disk (10 mm x 1 mm, fully coated: S = top and rim) prepared at lambda_o = lamb
 1.5 sits in the bath it was prepared in; the drug (c = 1 at t = 0) leaves through S by
 `eq:drugflux`, with a permeability that follows the coating's swelling J_s delta.  The
 coating's chi_s(T) is the tanh law `eq:chib`: at 298 K it is open, at 303 K it shrinks
-and nearly closes.  Two modes are run: continuous (298 K) and on-off (303 K from 12 h to
-24 h).  The switches take ``onoff.switch_time`` (1 min by default) instead of being
+and nearly closes.  Two modes are run (``model.modes``): continuous (298 K) and on-off (303 K
+from 12 h to 24 h).  The switches take ``onoff.switch_time`` (1 min by default) instead of being
 instantaneous: from the closed to the open coating in one step Newton's method does not
 converge on the finer meshes, at any dt (measured), and a minute is 1e-3 of the period
 (an instantaneous ``onoff.history`` steps table gives the same release curves to 0.005 %
@@ -75,6 +75,8 @@ SCHEMA = Schema(
         Field("geometry.radius", default=5e-3, unit="m", low=1e-6, high=1, doc="disk radius"),
         Field("geometry.thickness", default=1e-3, unit="m", low=1e-6, high=1, doc="disk thickness"),
         Field("model.axisymmetric", bool, default=True, doc="solve the r-z section (false: the 1/8 disk in 3-D)"),
+        Field("model.modes", str, default="both", choices=("both", "continuous", "onoff"),
+              doc="the modes run (a design on the on-off curve needs only that one)"),
         temperature_field("onoff.T_on", 298.0, "temperature while releasing"),
         temperature_field("onoff.T_off", 303.0, "temperature while off"),
         time_field("onoff.off_at", 12 * HOUR, "switch-off time"),
@@ -110,7 +112,9 @@ def _histories(cfg):
                           f"onoff.off_at = {o['off_at']!r} s (give a steps table in onoff.history for a sudden switch)")
     temps = (o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"])
     onoff = o["history"] if o["history"] is not None else PiecewiseLinear(times, temps)
-    return {"continuous": Constant(o["T_on"]), "onoff": onoff}
+    histories = {"continuous": Constant(o["T_on"]), "onoff": onoff}
+    modes = cfg["model"]["modes"]
+    return histories if modes == "both" else {modes: histories[modes]}
 
 
 def mesh_and_symmetry(cfg, level):
@@ -125,9 +129,9 @@ def mesh_and_symmetry(cfg, level):
     return mesh, [Symmetry("xsym", "x"), Symmetry("ysym", "y"), Symmetry("zsym", "z")]
 
 
-def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False):
+def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=False, differentiable=()):
     """The coated disk in its bath (mu_e from body.lambda_o, docs/theory.md#reference-state-and-bath),
-    carrying the drug (``solver``, ``native_code``: GelProblem's)."""
+    carrying the drug (``solver``, ``native_code``, ``differentiable``: GelProblem's)."""
     m, d = cfg["membrane"], cfg["drug"]
     T0 = float(temperature(0.0))
     body = body_material(cfg["body"])
@@ -140,7 +144,7 @@ def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
                          solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
                          solute_scheme=cfg["time"]["solute_scheme"], solver=solver, native_code=native_code,
-                         **time_stepping(cfg))
+                         differentiable=differentiable, **time_stepping(cfg))
     return problem
 
 
@@ -245,18 +249,23 @@ class DrugRelease(Scenario):
             if ck:
                 finished[name] = _mode_state(results[name])
         o, w = cfg["onoff"], RATE_WINDOW_H
-        onoff = results["onoff"].series
         off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR
-        rates = {"before_off": (_at(onoff, off_h) - _at(onoff, off_h - w)) / w,
-                 "during_off": (_at(onoff, on_h) - _at(onoff, off_h)) / (on_h - off_h),
-                 "after_on": (_at(onoff, on_h + w) - _at(onoff, on_h)) / w,
-                 "window_h": w}
         js_delta = lambda s, h: float(np.interp(h, s["t_h"], s["Js_delta_mean"]))  # noqa: E731
+        rates, membrane_js_delta = {}, {}  # of the modes run
+        if "continuous" in results:
+            membrane_js_delta[f"{o['T_on']:g}"] = js_delta(results["continuous"].series, on_h)
+        if "onoff" in results:
+            onoff = results["onoff"].series
+            rates["onoff"] = {"before_off": (_at(onoff, off_h) - _at(onoff, off_h - w)) / w,
+                              "during_off": (_at(onoff, on_h) - _at(onoff, off_h)) / (on_h - off_h),
+                              "after_on": (_at(onoff, on_h + w) - _at(onoff, on_h)) / w,
+                              "window_h": w}
+            membrane_js_delta[f"{o['T_off']:g}"] = js_delta(onoff, on_h)
         for name, mode in results.items():
             out.write_csv(f"release_{name}.csv", mode.series)
         plots.drug_release({n: r.series for n, r in results.items()}, {n: r.snapshots for n, r in results.items()},
                            out, "drug_release.png")
-        problem = results["continuous"].problem
+        problem = next(iter(results.values())).problem
         # the time split (both modes) goes to a file of its own: summary.json stays the same,
         # bit for bit, for a resumed run (only its wall-clock keys differ)
         wall = None if ck and ck.resumed else time.perf_counter() - started
@@ -266,9 +275,8 @@ class DrugRelease(Scenario):
         return {
             "model": "axisymmetric" if cfg["model"]["axisymmetric"] else "3-D (1/8 disk)",
             "released_percent": {name: {str(h): _at(r.series, h) for h in REPORT_HOURS} for name, r in results.items()},
-            "release_rate_percent_per_h": {"onoff": rates},
-            "membrane_Js_delta": {f"{o['T_on']:g}": js_delta(results["continuous"].series, on_h),
-                                  f"{o['T_off']:g}": js_delta(onoff, on_h)},
+            "release_rate_percent_per_h": rates,
+            "membrane_Js_delta": membrane_js_delta,
             "bath_mu_e": problem.mu_initial,
             "mesh": {"level": options.mesh, **parallel.mesh_size(mesh)},
             "dofs": problem.space.ndofglobal,

@@ -410,10 +410,10 @@ class Setup(NamedTuple):
     materials: dict
 
 
-def build(cfg, *, solver=None, native_code=False):
+def build(cfg, *, solver=None, native_code=False, differentiable=()):
     """The :class:`Setup` of a parsed model file: mesh, materials, conditions, membranes and
     solutes checked against each other, and no rigid-body freedom left (``solver``,
-    ``native_code``: GelProblem's)."""
+    ``native_code``, ``differentiable``: GelProblem's)."""
     mesh = load_mesh(cfg["mesh"]["file"], unit=cfg["mesh"]["unit"], axisymmetric=cfg["mesh"]["axisymmetric"])
     materials = _materials(cfg, mesh)
     temperature = cfg["temperature"]["T"]
@@ -428,13 +428,39 @@ def build(cfg, *, solver=None, native_code=False):
                          membrane=membranes, order=cfg["model"]["order"],
                          solutes=list(solutes.values()), solute_step=t["solute_step"],
                          solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
-                         solver=solver, native_code=native_code, **time_stepping(cfg))
+                         solver=solver, native_code=native_code, differentiable=differentiable,
+                         **time_stepping(cfg))
     if free := _free_motions(problem):
         given = ", ".join(f"bc.{k} {bc['type']} on {bc['on']!r}" for k, bc in enumerate(cfg["bc"], 1))
         raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): "
                           + (f"its conditions ({given}) do not hold it" if given else "it has no [[bc]] conditions")
                           + "; add [[bc]] symmetry or clamp conditions that remove it")
     return Setup(problem, solutes, materials)
+
+
+class Plan(NamedTuple):
+    """How a model file's run steps: its :class:`StepControl`, the times it records
+    (timeseries.csv, VTK) and its histories' breakpoints and jumps (landed on, and the steps
+    start small after them)."""
+
+    control: StepControl
+    recorded: list
+    breaks: list
+
+
+def plan(cfg, setup):
+    """The :class:`Plan` of the parsed model file ``cfg`` built as ``setup``."""
+    problem, t = setup.problem, cfg["time"]
+    t_end = t["t_end"]
+    dt0 = t["dt_initial"] or 1e-4 * t_end
+    if _baths_jump(cfg, problem.mu_initial):  # the first step spans the bath's elements
+        dt0 = min(max(dt0, bath_consolidation_time(problem, setup.materials)), t["dt_max"] or t_end, t_end)
+    histories = [cfg["temperature"]["T"]] + [h for bc in cfg["bc"] for h in (bc["mu_e"], bc["q"], bc["scale"])
+                                              if h is not None]
+    breaks = {float(b) for h in histories for b in (*getattr(h, "breakpoints", tuple)(),
+                                                    *getattr(h, "jumps", tuple)())}
+    return Plan(StepControl(dt_initial=dt0, dt_max=t["dt_max"] or float("inf")), _recorded_times(cfg, dt0, t_end),
+                sorted(breaks))
 
 
 class Model(Scenario):
@@ -446,18 +472,9 @@ class Model(Scenario):
         """Run the model file ``cfg`` (its mesh is its own: ``options.mesh`` is not used)."""
         started = time.perf_counter()
         setup = build(cfg, solver=options.solver, native_code=options.native_code)
-        problem, solutes, t = setup.problem, setup.solutes, cfg["time"]
-        membranes = problem.membranes
-        temperature, mesh = cfg["temperature"]["T"], problem.mesh
-        t_end = t["t_end"]
-        dt0 = t["dt_initial"] or 1e-4 * t_end
-        if _baths_jump(cfg, problem.mu_initial):  # the first step spans the bath's elements
-            dt0 = min(max(dt0, bath_consolidation_time(problem, setup.materials)), t["dt_max"] or t_end, t_end)
-        recorded = _recorded_times(cfg, dt0, t_end)
-        histories = [temperature] + [h for bc in cfg["bc"] for h in (bc["mu_e"], bc["q"], bc["scale"]) if h is not None]
-        # a history's breakpoints and jumps are stepped onto, and the steps start small after them
-        breaks = {float(b) for h in histories for b in (*getattr(h, "breakpoints", tuple)(),
-                                                        *getattr(h, "jumps", tuple)())}
+        problem, solutes, t_end = setup.problem, setup.solutes, cfg["time"]["t_end"]
+        membranes, mesh = problem.membranes, problem.mesh
+        control, recorded, breaks = plan(cfg, setup)
         volume0 = problem.volume()
         probes = _probes(cfg, problem)
         areas = [problem.integrate(1.0, boundary=m.region) for m in membranes]  # reference areas
@@ -483,18 +500,18 @@ class Model(Scenario):
             written.append(p.time)
 
         hook, resumed = series_checkpoints(out, problem, series, [0.0], fields, fields_base, written)
-        control = StepControl(dt_initial=dt0, dt_max=t["dt_max"] or float("inf"))
         try:
-            stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | breaks), restarts=sorted(breaks),
+            stats = integrate(problem, t_end, control, stops=sorted(set(recorded) | set(breaks)), restarts=breaks,
                               on_step=record, progress=sys.stderr, checkpoint=hook, threads=options.threads)
         except ConvergenceError as err:
-            if problem.time > 0 or not (hint := _start_hint(cfg, setup.materials, problem.mu_initial, dt0)):
+            if problem.time > 0 or not (hint := _start_hint(cfg, setup.materials, problem.mu_initial,
+                                                            control.dt_initial)):
                 raise
             raise ConvergenceError(f"{err}; {hint}") from None
         out.write_csv("timeseries.csv", series)
         plots.model(series, out, "model.png")
         summary = {
-            "mu_e_reference": problem.mu_initial, "first_step_s": dt0,
+            "mu_e_reference": problem.mu_initial, "first_step_s": control.dt_initial,
             "volume_m3": series["volume_m3"][-1], "volume_ratio": series["volume_ratio"][-1],
             "solvent_mol": series["solvent_mol"][-1],
             "membranes": [{"on": m.region, "thickness_stretch_mean": series[f"membrane_{k}_thickness_stretch_mean"][-1]}
