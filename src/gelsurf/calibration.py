@@ -241,8 +241,10 @@ def run(args):
               "times_s": times.tolist(),
               "columns": {n: {"weight": w, "observed": observed[n].tolist(), "fitted": model_run.curves[n].tolist()}
                           for n, w in weights.items()}}
-    plot(fit, times / 3600, {n: observed[n] for n in wanted}, model_run.curves, out / "fit.png", xlabel="t [h]",
-         ylabel=", ".join(wanted))
+    scale = weights if len(wanted) > 1 else {wanted[0]: 1.0}  # several columns: drawn weighted, as fitted
+    plot(fit, times, {n: observed[n] * w for n, w in scale.items()},
+         {n: model_run.curves[n] * w for n, w in scale.items()}, out / "fit.png", xlabel="t [s]",
+         ylabel="column x its weight" if len(wanted) > 1 else wanted[0])
     write_json(out / "fit.json", result)
     for key, value, (low, high) in zip(keys, fit.values, fit.intervals):
         print(f"{key} = {value:.6g}  ({100 * fit.confidence:g} %: {low:.6g} ... {high:.6g})")
