@@ -30,7 +30,7 @@ def release(mode, varied=(), names=()):
     with the keys ``varied`` ((key, value) pairs) set."""
     cfg = drug_release.SCHEMA.parse(load_raw(drug_release.SCHEMA, None, [*SETTINGS, *varied]))
     mesh, symmetry = drug_release.mesh_and_symmetry(cfg, "coarse")
-    history = drug_release._histories(cfg)[mode]
+    history = drug_release.histories(cfg)[mode]
     problem = drug_release.build_problem(cfg, mesh, symmetry, history,
                                          differentiable=[n for n in names if not n.startswith("solute")])
     sens = Sensitivities(problem, names) if names else None

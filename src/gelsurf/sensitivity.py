@@ -335,7 +335,7 @@ class _SoluteSensitivity:
         """The sub-steps of the gel step just taken, ``gel`` the gel's sensitivities at its end."""
         for direction, value in zip(self.directions, gel):
             direction.vec.data = value.vec
-        mass, inverse, factorised = self.field._mass.mat, None, None
+        mass, inverse, factorised = self.field.mass.mat, None, None
         rhs = self.c.vec.CreateVector()
         with one_blas_thread():
             for matrix, sink in zip(self.matrices, self.sinks):

@@ -89,7 +89,7 @@ class SoluteField:
         c, v = self.space.TnT()
         ds = ng.ds(definedon=mesh.Boundaries(problem.membrane_region))
         self._mass_coefficient = ng.Parameter(1.0)  # 1/dt (Euler) or (1 + 2w)/((1 + w) dt) (BDF2)
-        self._mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()
+        self.mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()  # M, of the sub-steps' histories
         self._matrix = ng.BilinearForm(self._mass_coefficient * c * v * w * ng.dx
                                        + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
                                        + self.permeability * c * v * w * ds)
@@ -132,9 +132,9 @@ class SoluteField:
                 a0 = (1 + 2 * ratio) / ((1 + ratio) * dt) if bdf2 else 1 / dt
                 # (1+2w)/(1+w) c^{n+1} - (1+w) c^n + w^2/(1+w) c^{n-1} = dt * rate (BDF2)
                 alpha, beta = ((1 + ratio) / dt, ratio**2 / ((1 + ratio) * dt)) if bdf2 else (1 / dt, 0.0)
-                rhs.data = alpha * (self._mass.mat * self.c.vec)
+                rhs.data = alpha * (self.mass.mat * self.c.vec)
                 if beta:
-                    rhs.data -= beta * (self._mass.mat * self._older)
+                    rhs.data -= beta * (self.mass.mat * self._older)
                 if sink is not None:
                     rhs.data += sink
                 self._older.data = self.c.vec

@@ -100,7 +100,8 @@ SCHEMA = Schema(
 )
 
 
-def _histories(cfg):
+def histories(cfg):
+    """{mode: T(t)} of the modes that ``model.modes`` runs (ConfigError for switches out of order)."""
     o = cfg["onoff"]
     if not o["off_at"] + o["switch_time"] < o["on_at"]:
         raise ConfigError(f"onoff.on_at = {o['on_at']!r} must come after onoff.off_at + onoff.switch_time")
@@ -112,9 +113,9 @@ def _histories(cfg):
                           f"onoff.off_at = {o['off_at']!r} s (give a steps table in onoff.history for a sudden switch)")
     temps = (o["T_on"], o["T_on"], o["T_off"], o["T_off"], o["T_on"])
     onoff = o["history"] if o["history"] is not None else PiecewiseLinear(times, temps)
-    histories = {"continuous": Constant(o["T_on"]), "onoff": onoff}
+    both = {"continuous": Constant(o["T_on"]), "onoff": onoff}
     modes = cfg["model"]["modes"]
-    return histories if modes == "both" else {modes: histories[modes]}
+    return both if modes == "both" else {modes: both[modes]}
 
 
 def mesh_and_symmetry(cfg, level):
@@ -237,13 +238,13 @@ class DrugRelease(Scenario):
 
     def run(self, cfg, out, options):
         started = time.perf_counter()
-        histories = _histories(cfg)
+        by_mode = histories(cfg)
         mesh, symmetry = mesh_and_symmetry(cfg, options.mesh)
         snapshot_hours = (6.0, 12.0, 24.0, 36.0)
         ck = getattr(out, "checkpoints", None)
         saved = ck.resumed["finished"] if ck and ck.resumed else {}
         results, finished = {}, {}  # finished: the states of the modes done, for the checkpoints
-        for name, history in histories.items():
+        for name, history in by_mode.items():
             results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name], options) if name in saved else
                              _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, options, ck, finished))
             if ck:
