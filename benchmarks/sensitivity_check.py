@@ -14,6 +14,10 @@ cost, and a calibration with them against one by finite differences.
   chi = 0.3, D = 2e-9 with 1e-5 relative noise), by gelsurf.fit.least_squares with the
   exact Jacobian and by scipy's least squares with a forward-difference Jacobian, from the
   same start: evaluations, wall time and the values found.
+- **Release.** drug-release's on-off mode (coarse mesh, its own steps): the run alone and with
+  the sensitivities to the drug's D, k and n (which the gel does not read: only the drug's
+  are stepped); and those three fitted to its release curve at 1, 2, ..., 36 h (1e-4 relative
+  noise) both ways.
 """
 
 from __future__ import annotations
@@ -30,19 +34,22 @@ import scipy.optimize
 
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
+from gelsurf.config import load_raw
 from gelsurf.fit import least_squares
 from gelsurf.geometry import structured_box
 from gelsurf.history import Exponential
 from gelsurf.laws import reference_bath
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
-from gelsurf.sensitivity import along
-from gelsurf.stepping import StepControl
+from gelsurf.scenarios import drug_release
+from gelsurf.sensitivity import Sensitivities, along
+from gelsurf.stepping import StepControl, integrate
 
 GEL = BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=0.2)
 COAT = Membrane("xmax|ymax|zmax", Gs=2e4, lambda_so=1.5, h=1e-5, Ds=1e-9, chi_s=0.2)
 CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 SIDE = 2e-4
+HOUR = 3600.0
 MU0 = reference_bath({None: GEL}, 298.0)
 NAMES_BODY = ("body.G", "body.chi", "body.D", "body.lambda_o", "body.omega")
 NAMES_MEMBRANE = ("membrane.Gs", "membrane.h", "membrane.Ds", "membrane.chi_s")
@@ -107,22 +114,15 @@ def cost(repeats=1):
     return rows
 
 
-def calibration(truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5, seed=1):
-    names = ("chi", "D")
-
-    def run(values, differentiable=()):
-        body = dataclasses.replace(GEL, **dict(zip(names, values)))
-        problem = GelProblem(structured_box(SIDE, SIDE, SIDE, 2, 2, 2), body, CORNER + [Bath("xmax|ymax|zmax", bath())],
-                             mu_initial=MU0, differentiable=differentiable)
-        volumes, slopes, _ = history(problem, 4.0, 40.0, differentiable)
-        return volumes, slopes
-
+def compare(run, names, truth, start, noise, seed=1):
+    """A fit of ``names`` to ``run``'s output made at ``truth`` (relative noise ``noise``), from
+    ``start``, with the exact Jacobian (``run(values, True)`` gives it) and by scipy's least
+    squares with forward differences: evaluations, wall times, values."""
     observed = run(truth)[0]
     observed = observed * (1 + noise * np.random.default_rng(seed).standard_normal(observed.size))
     start = np.asarray(start)
     began = time.perf_counter()
-    exact = least_squares(lambda v: run(v, tuple(f"body.{n}" for n in names)), names, start, observed,
-                          lower=start / 5, upper=start * 5)
+    exact = least_squares(lambda v: run(v, True)[:2], names, start, observed, lower=start / 5, upper=start * 5)
     exact_wall = time.perf_counter() - began
     calls = [0]
 
@@ -131,7 +131,7 @@ def calibration(truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5, seed=1):
         return (run(x * start)[0] - observed) / np.abs(observed).max()
 
     began = time.perf_counter()
-    by_differences = scipy.optimize.least_squares(residual, np.ones(2), jac="2-point", bounds=(0.2, 5.0),
+    by_differences = scipy.optimize.least_squares(residual, np.ones(len(names)), jac="2-point", bounds=(0.2, 5.0),
                                                   xtol=1e-10, ftol=1e-10, gtol=1e-10)
     differences_wall = time.perf_counter() - began
     return {"truth": dict(zip(names, truth)), "start": dict(zip(names, start.tolist())), "noise": noise,
@@ -142,13 +142,71 @@ def calibration(truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5, seed=1):
             "time_ratio": differences_wall / exact_wall}
 
 
+def calibration():
+    """chi and D of the bare 2^3 cube from its volume history at 4, 8, ..., 40 s."""
+    names = ("chi", "D")
+
+    def run(values, exact=False):
+        differentiable = tuple(f"body.{n}" for n in names) if exact else ()
+        body = dataclasses.replace(GEL, **dict(zip(names, values)))
+        problem = GelProblem(structured_box(SIDE, SIDE, SIDE, 2, 2, 2), body, CORNER + [Bath("xmax|ymax|zmax", bath())],
+                             mu_initial=MU0, differentiable=differentiable)
+        volumes, slopes, _ = history(problem, 4.0, 40.0, differentiable)
+        return volumes, slopes
+
+    return compare(run, names, truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5)
+
+
+RELEASE = ("D", "k", "n")  # the drug's constants (drug-release's drug.D, drug.k, drug.n)
+
+
+def release(values, exact=False):
+    """(the on-off released percent of drug-release at 1, 2, ..., 36 h, coarse mesh, its own
+    steps, with the drug's D, k, n at ``values``; its derivatives by them if ``exact``; the wall time)."""
+    began = time.perf_counter()
+    cfg = drug_release.SCHEMA.parse(load_raw(drug_release.SCHEMA, None,
+                                             [(f"drug.{n}", v) for n, v in zip(RELEASE, values)]))
+    mesh, symmetry = drug_release.mesh_and_symmetry(cfg, "coarse")
+    onoff = drug_release.histories(cfg)["onoff"]
+    problem = drug_release.build_problem(cfg, mesh, symmetry, onoff)
+    sens = Sensitivities(problem, [f"solute[drug].{n}" for n in RELEASE]) if exact else None
+    hours, volume, released, slopes = np.arange(1, 37) * HOUR, problem.integrate(1.0), [], []
+
+    def record(p):
+        if sens:
+            sens.update()
+        if np.any(np.isclose(p.time, hours)):
+            released.append(100 * (1 - p.solutes[0].amount() / volume))
+            if sens:
+                slopes.append(-100 * sens.solute_amount("drug") / volume)
+
+    switches = list(onoff.breakpoints())
+    control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
+    integrate(problem, hours[-1], control, stops=sorted({*hours, *switches}), restarts=switches, on_step=record)
+    return np.array(released), np.array(slopes), time.perf_counter() - began
+
+
+def release_cost(repeats=3):
+    """The on-off release run alone and with the sensitivities to the drug's three constants (the
+    quickest of ``repeats``)."""
+    truth = (2e-12, 2e-6, 10.0)
+    alone, exact = (min(release(truth, e)[2] for _ in range(repeats)) for e in (False, True))
+    return {"run_s": alone, "with_3_sensitivities_s": exact, "over_forward": exact / alone, "target": 1 + 0.25 * 3}
+
+
+def release_calibration():
+    """The drug's D, k and n from the on-off release curve (1e-4 relative noise)."""
+    return compare(release, RELEASE, truth=(2e-12, 2e-6, 10.0), start=(3e-12, 1.5e-6, 8.0), noise=1e-4)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="docs/sensitivity_check.json")
     args = parser.parse_args()
     result = {"command": "python benchmarks/sensitivity_check.py", "machine": f"{platform.machine()} "
               f"{platform.python_version()}"}
-    for part, measure in (("step_study", step_study), ("cost", cost), ("calibration", calibration)):
+    for part, measure in (("step_study", step_study), ("cost", cost), ("calibration", calibration),
+                          ("release_cost", release_cost), ("release_calibration", release_calibration)):
         result[part] = measure()
         print(part, json.dumps(result[part])[:400], flush=True)
     Path(args.out).write_text(json.dumps(result, indent=1) + "\n")

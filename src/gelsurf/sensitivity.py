@@ -35,6 +35,7 @@ from .errors import ConfigError
 from .laws import reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
+from .solute import same_permeability
 from .solvers import Direct
 from .stepping import integrate
 
@@ -88,7 +89,9 @@ class Sensitivities:
         self._initial()
         self._start = problem.state.vec.CreateVector()  # the initial state, until the first step
         self._start.data = problem.state.vec
-        self._solutes = [_SoluteSensitivity(problem, field, names) for field in problem.solutes]
+        self._solutes_only = len(solute_names) == len(names)
+        self._solutes = [_SoluteSensitivity(problem, field, names, not self._solutes_only)
+                         for field in problem.solutes]
 
     def _initial(self):
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
@@ -108,8 +111,11 @@ class Sensitivities:
         """``s_n`` from ``s_{n-1}`` after the step to the problem's current state (its
         ``previous`` the state before, its data the step's): one tangent-linear solve per
         solve of the step (sdirk2: its two stages, before the first step under a time
-        tolerance also its settling solve), each linearised where that solve converged."""
-        self._update_gel()
+        tolerance also its settling solve), each linearised where that solve converged.  If
+        every name is a solute's constant, which the gel does not read, the gel's stay zero and
+        only the solutes' are stepped."""
+        if not self._solutes_only:
+            self._update_gel()
         for solute in self._solutes:
             solute.update(self.values)
 
@@ -285,11 +291,13 @@ class _SoluteSensitivity:
     ``A = a0 M + D K + P S``, the permeability ``P = k (J_s delta)^n`` at the gel step's end
     state x; so ``A s = alpha M s_prev - beta M s_older - dA/dtheta c + dsink/dtheta``, where
     the derivatives of P are by the solute's constant and by x in the direction of the gel's
-    sensitivity at the step's end (both symbolic, ``Diff``).  c's initial value is held fixed."""
+    sensitivity at the step's end (both symbolic, ``Diff``; the latter left out where no name
+    moves the gel, ``gel_moves``).  c's initial value is held fixed."""
 
-    def __init__(self, problem, field, names):
+    def __init__(self, problem, field, names, gel_moves=True):
         field.substeps = []
-        self.field, self.problem = field, problem
+        self.field, self.problem, self.gel_moves = field, problem, gel_moves
+        self.permeability, self.inverses = None, {}  # at the surface points, and A^-1 by a0, of the last update
         space, solute, mesh = field.space, field.solute, problem.mesh
         self.values = [ng.GridFunction(space) for _ in names]
         self.older = [v.vec.CreateVector() for v in self.values]
@@ -307,7 +315,7 @@ class _SoluteSensitivity:
         # per theta: dA/dtheta as a matrix (by the rules of A's own terms) and dsink/dtheta
         self.matrices, self.sinks = [], []
         for name, direction in zip(names, self.directions):
-            dP = self._permeability_slope(direction)
+            dP = self._permeability_slope(direction) if gel_moves else ng.CF(0.0)
             own = _solute_constant(problem, name)
             matrix = ng.BilinearForm(space)
             if own and own[0] is field and own[1] == "D":
@@ -335,18 +343,24 @@ class _SoluteSensitivity:
         """The sub-steps of the gel step just taken, ``gel`` the gel's sensitivities at its end."""
         for direction, value in zip(self.directions, gel):
             direction.vec.data = value.vec
-        mass, inverse, factorised = self.field.mass.mat, None, None
-        rhs = self.c.vec.CreateVector()
+        mass, rhs = self.field.mass.mat, self.c.vec.CreateVector()
+        permeability = self.field.surface_permeability
+        moved = self.permeability is None or not same_permeability(self.permeability, permeability,
+                                                                    self.problem.mesh)
+        if moved:  # A and dA/dtheta change with the permeability; those by the gel's directions always
+            self.permeability, self.inverses = permeability, {}
         with one_blas_thread():
-            for matrix, sink in zip(self.matrices, self.sinks):
-                matrix.Assemble()
-                if sink is not None:
-                    sink.Assemble()
+            if moved or self.gel_moves:
+                for matrix, sink in zip(self.matrices, self.sinks):
+                    matrix.Assemble()
+                    if sink is not None:
+                        sink.Assemble()
             for a0, alpha, beta, c in self.field.substeps:
-                if a0 != factorised:
+                if a0 not in self.inverses:
                     self.a0.Set(a0)
                     self.matrix.Assemble()
-                    inverse, factorised = self.matrix.mat.Inverse(inverse="umfpack"), a0
+                    self.inverses[a0] = self.matrix.mat.Inverse(inverse="umfpack")
+                inverse = self.inverses[a0]
                 self.c.vec.FV().NumPy()[:] = c
                 for value, older, matrix, sink in zip(self.values, self.older, self.matrices, self.sinks):
                     rhs.data = alpha * (mass * value.vec) - matrix.mat * self.c.vec

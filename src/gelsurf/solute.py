@@ -51,14 +51,17 @@ class Solute:
                                         "initial": (None, False), "c_ext": (None, False)})
 
 
+def same_permeability(a, b, mesh):
+    """Whether two permeabilities at the surface points are equal to 1e-12 (a gel at rest moves
+    by round-off every step); under MPI over the points of all ranks of ``mesh``, so that all
+    decide alike."""
+    return parallel.largest(np.abs(a - b), mesh) <= 1e-12 * parallel.largest(np.abs(a), mesh)
+
+
 def _same(a, b, mesh):
     """Whether two (mass coefficient, permeability at the surface points) pairs give the same
-    matrix: equal coefficients, permeabilities equal to 1e-12 (a gel at rest moves by
-    round-off every step); under MPI over the points of all ranks of ``mesh``, so that all
-    decide alike."""
-    if a is None or a[0] != b[0]:
-        return False
-    return parallel.largest(np.abs(a[1] - b[1]), mesh) <= 1e-12 * parallel.largest(np.abs(a[1]), mesh)
+    matrix: equal coefficients, the same permeability."""
+    return a is not None and a[0] == b[0] and same_permeability(a[1], b[1], mesh)
 
 
 class SoluteField:
@@ -120,6 +123,7 @@ class SoluteField:
         t_end, dt = self.problem.time + dt, dt / substeps
         permeability = self.problem.sampler.at_surface_points(self.permeability)
         self._require_finite(permeability, "its permeability k (J_s delta)^n at the membranes", t_end)
+        self.surface_permeability = permeability  # of the last advance
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()
