@@ -190,7 +190,12 @@ def release_cost(repeats=3):
     """The on-off release run alone and with the sensitivities to the drug's three constants (the
     quickest of ``repeats``)."""
     truth = (2e-12, 2e-6, 10.0)
-    alone, exact = (min(release(truth, e)[2] for _ in range(repeats)) for e in (False, True))
+    release(truth)  # the first run of a process pays for what later ones find made
+    walls = {False: [], True: []}
+    for _ in range(repeats):  # taking turns, so that the machine's moods fall on both
+        for exact in walls:
+            walls[exact].append(release(truth, exact)[2])
+    alone, exact = min(walls[False]), min(walls[True])
     return {"run_s": alone, "with_3_sensitivities_s": exact, "over_forward": exact / alone, "target": 1 + 0.25 * 3}
 
 

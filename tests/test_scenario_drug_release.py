@@ -62,6 +62,25 @@ def test_both_modes_agree_until_the_switch_off(summary):
     assert summary["released_percent"]["onoff"]["24"] < summary["released_percent"]["continuous"]["24"] - 3
 
 
+def test_one_mode_alone_is_that_mode_of_both(summary, tmp_path):
+    """model.modes = "onoff" runs the on-off disk only: its release, rates and the coating's
+    J_s delta while off are those of the run of both modes (the same problem, to round-off)."""
+    scenario = SCENARIOS["drug-release"]
+    with ResultDir(tmp_path / "out") as out:
+        alone = scenario.run(load_config(scenario.schema, overrides=['model.modes="onoff"']), out,
+                             RunOptions(mesh="coarse"))
+        out.complete(alone)
+    assert list(alone["released_percent"]) == ["onoff"] and list(alone["steps"]) == ["onoff"]
+    for h in HOURS:
+        assert alone["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["onoff"][h],
+                                                                       rel=1e-10, abs=0)
+    rates = summary["release_rate_percent_per_h"]["onoff"]
+    assert alone["release_rate_percent_per_h"]["onoff"] == pytest.approx(rates, rel=1e-8)
+    assert alone["membrane_Js_delta"] == pytest.approx({"303": summary["membrane_Js_delta"]["303"]}, rel=1e-10)
+    assert (tmp_path / "out" / "release_onoff.csv").exists()
+    assert not (tmp_path / "out" / "release_continuous.csv").exists()
+
+
 def test_off_period_lowers_the_rate_and_release_resumes_faster(summary):
     """The paper's findings: the shrunk coating (303 K) slows the release; at switch-on the
     drug that equalised during the off period leaves faster than before the switch-off
