@@ -9,7 +9,7 @@ cost, and a calibration with them against one by finite differences.
   truncation error falls as h^2 down to the floor of Newton's tolerance.
 - **Cost.** The wall time of the bare cube's run (6^3 boxes, P2/P1) with 0, 1, 2 and 5
   sensitivities, and of the coated cube's (4^3 boxes) with 0 and 9, against the target
-  (1 + 0.25 n) times the run alone.
+  (1 + 0.25 n) times the run alone (the quickest of two, taking turns).
 - **Calibration.** chi and D of the bare cube (2 x 2 x 2 boxes) from its volume history (made at
   chi = 0.3, D = 2e-9 with 1e-5 relative noise), by gelsurf.fit.least_squares with the
   exact Jacobian and by scipy's least squares with a forward-difference Jacobian, from the
@@ -93,24 +93,24 @@ def step_study(steps=(1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7)):
     return out
 
 
-def cost(repeats=1):
+def cost(repeats=2):
     """Wall times of the bare cube (6^3 boxes) with 0, 1, 2 and 5 sensitivities (the body's
-    constants) and of the coated cube (4^3 boxes) with 0 and 9 (the body's and the membrane's)."""
+    constants) and of the coated cube (4^3 boxes) with 0 and 9 (the body's and the membrane's):
+    the quickest of ``repeats``, the runs of each problem taking turns."""
     rows = []
     for boxes, coat, counts in ((6, None, (0, 1, 2, 5)), (4, COAT, (0, 9))):
-        for n in counts:
-            names = (NAMES_BODY + NAMES_MEMBRANE)[:n]
-            walls = []
-            for _ in range(repeats):
+        walls = {n: [] for n in counts}
+        for _ in range(repeats):
+            for n in counts:
+                names = (NAMES_BODY + NAMES_MEMBRANE)[:n]
                 problem = GelProblem(structured_box(SIDE, SIDE, SIDE, boxes, boxes, boxes), GEL,
                                      CORNER + [Bath("xmax|ymax|zmax", bath())], membrane=coat, differentiable=names)
-                walls.append(history(problem, 4.0, 40.0, names)[2])
-            rows.append({"boxes": boxes, "coated": coat is not None, "sensitivities": n, "names": list(names),
-                         "dofs": problem.space.ndof, "wall_s": min(walls)})
-        forward = rows[-len(counts)]["wall_s"]
-        for row in rows[-len(counts):]:
-            row["over_forward"] = row["wall_s"] / forward
-            row["target"] = 1 + 0.25 * row["sensitivities"]
+                walls[n].append(history(problem, 4.0, 40.0, names)[2])
+        for n in counts:
+            rows.append({"boxes": boxes, "coated": coat is not None, "sensitivities": n,
+                         "names": list((NAMES_BODY + NAMES_MEMBRANE)[:n]), "dofs": problem.space.ndof,
+                         "wall_s": min(walls[n]), "walls_s": walls[n], "over_forward": min(walls[n]) / min(walls[0]),
+                         "target": 1 + 0.25 * n})
     return rows
 
 

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .config import load_raw
-from .design import parse_vary
+from .design import parse_start, parse_vary
 from .errors import ConfigError
 from .fit import least_squares, plot
 from .laws import DIFFERENTIABLE
@@ -220,7 +220,9 @@ def run(args):
     cfg = schema.parse(raw)
     names = [sensitivity_name(k, cfg) for k in keys]
     _fixed_baths(cfg, names)
-    starts = dict(_start(text, keys) for text in args.start)
+    starts = dict(parse_start(text) for text in args.start)
+    if stray := sorted(set(starts) - set(keys)):
+        raise ConfigError(f"--start {stray[0]}: not a key of --vary")
     start = []
     for v in variables:
         value = starts.get(v.key, _given(raw, v.key))
@@ -252,17 +254,6 @@ def run(args):
         print(f"gelsurf fit: warning: {fit.warning}")
     print(f"gelsurf fit: {fit.evaluations} runs, residual norm {fit.residual_norm:.3g}; results in {out}")
     return 0
-
-
-def _start(text, keys):
-    key, sep, value = text.partition("=")
-    try:
-        number = float(value)
-    except ValueError:
-        number = None
-    if not sep or key not in keys or number is None:
-        raise ConfigError(f"--start {text!r}: expected KEY=VALUE for a key of --vary")
-    return key, number
 
 
 def _given(raw, key):

@@ -444,7 +444,7 @@ def _best_curve(request, out, result):
     return _onoff_curve(out / result["best_directory"]), _target(request["target"])
 
 
-def _start(text):
+def parse_start(text):
     """``"KEY=VALUE"`` of ``--start`` as (key, number)."""
     key, sep, value = text.partition("=")
     try:
@@ -473,7 +473,7 @@ def run(args):
                    "target": str(Path(args.target).resolve()) if args.target else None,
                    "config": str(Path(args.config).resolve()) if args.config else None,
                    "set": args.set, "mesh": args.mesh or "default", "budget": args.budget,
-                   "start": dict(_start(text) for text in args.start), "method": args.method, "jobs": args.jobs}
+                   "start": dict(parse_start(text) for text in args.start), "method": args.method, "jobs": args.jobs}
     scenario = runner.find_scenario(request["scenario"])
     if args.resume is None:
         runner.check_mesh_level(scenario, args.mesh)
