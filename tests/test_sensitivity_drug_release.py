@@ -4,10 +4,12 @@ modes, on fixed 600 s steps, switched off at 2 h and on at 4 h, to 5 h.
 
 The drug's own constants (D, the permeability k, the exponent n) enter its matrix; the gel's
 reach it through the coating's swelling J_s delta in the permeability.  The step of the
-differences: for the drug's constants 1e-4 (their error then about 1e-8); for the gel's, whose
-effect on the release is about 1e-9 of it per relative change, the differences' floor is
-2e-6 at 1e-3 (4e-5 at 1e-4, 1e-5 at 1e-2), so 1e-5 there is a test of the derivative, not of
-the difference."""
+differences: for the drug's constants 1e-4 (their error then about 1e-8).  The gel's move the
+release little: a relative change of 1e-4 in the body's D moves it by 8e-10 points, against a
+round-off of about 4e-14 points in the released percent, so their differences err by 4e-5 at a
+step of 1e-4, 2e-6 at 1e-3 and 1e-4 at 1e-2 (truncation), whatever the solvers' tolerances
+(measured with Newton's at 1e-11, the drug's matrix factorised every sub-step); at 1e-3, 1e-5
+is a test of the derivative, not of the difference."""
 
 import numpy as np
 import pytest
