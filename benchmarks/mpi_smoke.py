@@ -48,6 +48,7 @@ from gelsurf.history import Exponential
 from gelsurf.linear_poroelasticity import consolidation_coefficient
 from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
+from gelsurf.sensitivity import Sensitivities
 
 COMM = MPI.COMM_WORLD
 L = 1e-3  # cube side (m)
@@ -65,7 +66,7 @@ def cube_geometry():
     return OCCGeometry(shape, dim=3)
 
 
-def make_problem(mesh, coated, mu0, mu1, ramp, solver=None):
+def make_problem(mesh, coated, mu0, mu1, ramp, solver=None, differentiable=()):
     body = BodyMaterial(**BODY)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath(BATH, Exponential(mu0, mu1, ramp))]
@@ -73,7 +74,7 @@ def make_problem(mesh, coated, mu0, mu1, ramp, solver=None):
     if coated:
         lambda_so = float(reference_stretch(mu0, G=1e4, chi=0.2, omega=BODY["omega"], T=T))
         membrane = Membrane(BATH, Gs=1e4, lambda_so=lambda_so, h=1e-5, Ds=1e-9, omega=BODY["omega"], chi_s=0.2)
-    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver)
+    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver, differentiable=differentiable)
 
 
 def bath_and_time():
@@ -90,13 +91,17 @@ def coated_cube(mesh, solver=None):
     return make_problem(mesh, True, mu0, -50.0, 0.1 * tau, solver=solver), tau
 
 
-def run_steps(problem, steps, dt):
-    """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping)."""
+def run_steps(problem, steps, dt, names=()):
+    """``steps`` steps of dt, 2 dt, 4 dt, ... (the first steps of gelsurf's own stepping), with
+    the sensitivities to ``names``: (Newton iterations, bath inflow, d volume / d names)."""
     iterations, inflow = [], 0.0
+    sens = Sensitivities(problem, names) if names else None
     for k in range(steps):
         iterations.append(problem.advance(dt * 2**k))
         inflow += problem.last_inflow  # through the bath: a reduction of the residual over the ranks
-    return iterations, inflow
+        if sens:
+            sens.update()
+    return iterations, inflow, sens.of(problem.volume_ratio) if sens else np.zeros(0)
 
 
 def vertex_values(problem):
@@ -132,9 +137,9 @@ def bddc_check(problem):
 
 
 def summary(problem, stepped, seconds):
-    iterations, inflow = stepped
+    iterations, inflow, slopes = stepped
     return {"iterations": iterations, "volume": problem.volume(), "solvent": problem.total_solvent(), "inflow": inflow,
-            "ndof": problem.space.ndofglobal, "seconds": seconds}
+            "slopes": slopes, "ndof": problem.space.ndofglobal, "seconds": seconds}
 
 
 def main():
@@ -144,7 +149,11 @@ def main():
     parser.add_argument("--divisions", type=int, default=4, help="maxh = L / divisions (default 4)")
     parser.add_argument("--steps", type=int, default=3, help="backward-Euler steps (default 3)")
     parser.add_argument("--rtol", type=float, default=1e-8, help="largest accepted relative difference")
+    parser.add_argument("--sensitivities", action="store_true",
+                        help="with the sensitivities of the volume to the body's G, chi and D (and the coating's Gs)")
     args = parser.parse_args()
+    names = (("body.G", "body.chi", "body.D") + (("membrane.Gs",) if args.coated else ())) if args.sensitivities \
+        else ()
     rank, size = COMM.rank, COMM.size
     geo = cube_geometry()
     (mu0, tau), mu1 = bath_and_time(), -50.0
@@ -155,9 +164,10 @@ def main():
     serial = None
     if rank == 0:
         mesh = ng.Mesh(geo.GenerateMesh(maxh=maxh, comm=MPI.COMM_SELF))
-        problem = make_problem(mesh, args.coated, mu0, mu1, ramp, solver="direct")  # PETSc stays untouched
+        problem = make_problem(mesh, args.coated, mu0, mu1, ramp, solver="direct",  # PETSc stays untouched
+                               differentiable=names)
         started = time.perf_counter()
-        serial = summary(problem, run_steps(problem, args.steps, dt), time.perf_counter() - started)
+        serial = summary(problem, run_steps(problem, args.steps, dt, names), time.perf_counter() - started)
         serial["elements"] = mesh.ne
         serial_problem = problem
 
@@ -171,11 +181,11 @@ def main():
     mesh = ng.Mesh(ngmesh)
     elements = COMM.allreduce(mesh.ne)
     local = COMM.gather(mesh.ne)
-    problem = make_problem(mesh, args.coated, mu0, mu1, ramp)
+    problem = make_problem(mesh, args.coated, mu0, mu1, ramp, differentiable=names)
     problem._bddc = ng.Preconditioner(problem.form, "bddc")  # updated with every tangent assembly
     COMM.Barrier()
     started = time.perf_counter()
-    distributed = summary(problem, run_steps(problem, args.steps, dt), time.perf_counter() - started)
+    distributed = summary(problem, run_steps(problem, args.steps, dt, names), time.perf_counter() - started)
     distributed["elements"] = elements
     bddc_diff, bddc_its = bddc_check(problem)
 
@@ -209,6 +219,8 @@ def main():
          f"max |mu| {np.max(np.abs(mu_ref)):.6e} J/mol"),
         ("GMRes+BDDC vs direct", bddc_diff, f"{bddc_its} GMRes iterations, last tangent"),
     ]
+    for name, slope, reference in zip(names, distributed["slopes"], serial["slopes"]):
+        rows.append((f"d volume / d {name}", abs(slope / reference - 1), f"{reference:.12e}"))
     ok = (serial["elements"] == elements and serial["ndof"] == distributed["ndof"]
           and serial["iterations"] == distributed["iterations"])
     for name, rel, note in rows:

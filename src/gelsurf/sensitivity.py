@@ -27,7 +27,7 @@ import re
 import ngsolve as ng
 import numpy as np
 
-from . import forms, parallel, schemes
+from . import forms, schemes
 from .body import area_stretch
 from .boundary import Bath, Flux
 from .chi import ConstantChi
@@ -35,7 +35,7 @@ from .errors import ConfigError
 from .laws import reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
-from .solute import same_permeability
+from .solute import same_permeability, solute_factorisation
 from .solvers import Direct
 from .stepping import integrate
 
@@ -55,9 +55,10 @@ class Sensitivities:
     transport and release law (`eq:drugflux`).  Each solute's ``d(c)/d(names[j])`` follows
     the gel's (:meth:`solute_amount`).
 
-    For the paper's incompressible body with backward Euler or sdirk2, without friction, on
-    one process; the boundary data not named are held fixed, the initial potential follows
-    the constants where the problem derives it from them (its reference bath)."""
+    For the paper's incompressible body with backward Euler or sdirk2, without friction, with
+    a direct solver of the tangent (serial, or under MPI the gathered one); the boundary data
+    not named are held fixed, the initial potential follows the constants where the problem
+    derives it from them (its reference bath)."""
 
     def __init__(self, problem, names):
         names = tuple(names)
@@ -359,7 +360,7 @@ class _SoluteSensitivity:
                 if a0 not in self.inverses:
                     self.a0.Set(a0)
                     self.matrix.Assemble()
-                    self.inverses[a0] = self.matrix.mat.Inverse(inverse="umfpack")
+                    self.inverses[a0] = self.matrix.mat.Inverse(inverse=solute_factorisation(self.problem.mesh))
                 inverse = self.inverses[a0]
                 self.c.vec.FV().NumPy()[:] = c
                 for value, older, matrix, sink in zip(self.values, self.older, self.matrices, self.sinks):
@@ -418,10 +419,9 @@ def _unsupported(problem):
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
     if problem.contacts is not None:
         return "friction's stick/slide states are not differentiated"
-    if parallel.ranks() > 1:
-        return "they run on one process"
     if not isinstance(problem.linear_solver, Direct):
-        return "they need a direct solver of the tangent (solver 'direct', or 'auto' on a problem that small)"
+        return ("they need a direct solver of the tangent (solver 'direct', or 'auto' on a problem that small; "
+                "under mpiexec 'direct', the gathered one, not 'petsc-mumps')")
     return None
 
 

@@ -51,6 +51,12 @@ class Solute:
                                         "initial": (None, False), "c_ext": (None, False)})
 
 
+def solute_factorisation(mesh):
+    """NGSolve's name of the factorisation of a solute's matrix on ``mesh``: :data:`FACTORISATION`
+    serially, the sparse Cholesky of the distributed matrix under MPI."""
+    return FACTORISATION if mesh.comm.size == 1 else "sparsecholesky"
+
+
 def same_permeability(a, b, mesh):
     """Whether two permeabilities at the surface points are equal to 1e-12 (a gel at rest moves
     by round-off every step); under MPI over the points of all ranks of ``mesh``, so that all
@@ -184,7 +190,7 @@ class SoluteField:
                 self.c.vec.data = solution
                 return
         with timed(self.seconds, "factorisation"):
-            self._inverse = self._matrix.mat.Inverse(inverse=FACTORISATION if mesh.comm.size == 1 else "sparsecholesky")
+            self._inverse = self._matrix.mat.Inverse(inverse=solute_factorisation(mesh))
         self._factorised = step
         self.factorisations += 1
         with timed(self.seconds, "solve"):
