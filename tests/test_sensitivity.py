@@ -15,6 +15,7 @@ from conftest import BATH_FACES, COAT, CORNER, GEL
 
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Flux
+from gelsurf.chi import TanhChi
 from gelsurf.errors import ConfigError
 from gelsurf.fit import least_squares
 from gelsurf.geometry import structured_box
@@ -157,6 +158,10 @@ def test_the_axisymmetric_disks_sensitivities_equal_central_differences(disk):
     ({"solver": "iterative"}, ("body.G",), "direct solver"),
     ({}, ("body.bulk_modulus",), "not one of"),
     ({"body": BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=lambda T: 0.2 + 0 * T)}, ("body.chi",), "not a constant"),
+    ({"body": BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=TanhChi(0.2, 0.6, 301.0, 0.5))}, ("body.chi",),
+     "name one of its numbers: body.chi.chi_L"),
+    ({"body": BodyMaterial(G=1e4, lambda_o=1.5, D=1e-9, chi=TanhChi(0.2, 0.6, 301.0, 0.5))}, ("body.chi.T_x",),
+     "has no number 'T_x'"),
 ])
 def test_what_is_not_differentiated_is_refused_by_name(cube, options, names, says):
     with pytest.raises(ConfigError, match=says):

@@ -83,3 +83,29 @@ def test_the_released_percents_sensitivities_to_the_gels_constants_equal_central
     """On-off: the switches move the coating, whose swelling sets the permeability."""
     found = errors("onoff", GEL, step=1e-3)
     assert max(found.values()) <= 1e-5, found
+
+
+COATING_LAW = {"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0, "delta_T": 0.5}  # drug-release's chi_s(T)
+
+
+def test_the_released_percents_sensitivities_to_the_coatings_chi_law_equal_central_differences():
+    """On-off: the numbers of the coating's chi_s(T) law (eq:chib), read by the forms through
+    chi_s at each solve's temperature (dR/dchi_s times dchi_s/dNUMBER there); the transition
+    temperature T_t and width delta_T move the release by the closing coating.  T_t's step is
+    1e-4 of delta_T, its natural scale (1e-4 of T_t itself errs by (0.03 K / 0.5 K)^2)."""
+    numbers = ("T_t", "delta_T", "chi_H")
+    names = tuple(f"membrane.chi_s.{n}" for n in numbers)
+    steps, _, slopes = release("onoff", [("membrane.chi_s", COATING_LAW)], names=names)
+    found = {}
+    for j, (name, number) in enumerate(zip(names, numbers)):
+        step = 1e-4 * COATING_LAW["delta_T" if number == "T_t" else number]
+        runs = []
+        for sign in (1, -1):
+            law = dict(COATING_LAW, **{number: COATING_LAW[number] + sign * step})
+            taken, released, _ = release("onoff", [("membrane.chi_s", law)])
+            assert np.array_equal(taken, steps), f"{name}: the varied runs took other steps"
+            runs.append(released)
+        difference = (runs[0] - runs[1]) / (2 * step)
+        assert np.abs(difference).max() > 0
+        found[name] = float(np.abs(slopes[:, j] - difference).max() / np.abs(difference).max())
+    assert max(found.values()) <= 1e-6, found

@@ -8,7 +8,7 @@ constant, the tanh law's chi_L and chi_H (chi stays between them), the linear la
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, is_dataclass
 
 import numpy as np
 
@@ -111,3 +111,9 @@ def chi_law_from_config(value, name="chi"):
         return cls(**params)
     except ConfigError as err:
         raise ConfigError(f"{name}.{err}") from None
+
+
+def numbers(law):
+    """The names of the numbers of ``law`` (its dataclass fields; none for another callable)."""
+    return [f.name for f in fields(law)] if is_dataclass(law) else []
+

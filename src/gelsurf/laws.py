@@ -17,6 +17,7 @@ import ngsolve as ng
 from . import compressible as cm
 from . import flory_rehner as fr
 from .chi import ConstantChi
+from .chi import numbers as chi_numbers
 from .errors import ConfigError
 
 
@@ -187,6 +188,13 @@ DIFFERENTIABLE = ("body.G", "body.lambda_o", "body.D", "body.omega", "body.chi",
                   "membrane.Gs", "membrane.lambda_so", "membrane.h", "membrane.Ds", "membrane.omega", "membrane.chi_s")
 
 
+def law_number(name):
+    """("body.chi" or "membrane.chi_s", the number's name) that ``name`` = "body.chi.NUMBER" or
+    "membrane.chi_s.NUMBER" names (a number of a chi(T) law, e.g. "membrane.chi_s.T_t"); None else."""
+    of, _, number = name.rpartition(".")
+    return (of, number) if of in ("body.chi", "membrane.chi_s") else None
+
+
 class Parametrised:
     """A material whose attributes ``names`` are NGSolve Parameters at its values, the others its
     own: the laws built on it read the Parameters, which the forms can be differentiated by."""
@@ -228,17 +236,24 @@ class Laws:
         chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
                mesh.MaterialCF({name: param for name, (param, _) in zip(materials, self._chi_laws)}))
         names = {"body": [], "membrane": []}  # the attributes made Parameters, chi and chi_s apart
-        for name in parameters:
+        for given in parameters:  # a chi law's number is read through the law's chi Parameter
+            name, number = law_number(given) or (given, None)
             if name not in DIFFERENTIABLE:
-                raise ConfigError(f"sensitivity to {name!r}: not one of {', '.join(DIFFERENTIABLE)}")
+                raise ConfigError(f"sensitivity to {given!r}: not one of {', '.join(DIFFERENTIABLE)}, or a number of "
+                                  f"a chi law (body.chi.NUMBER, membrane.chi_s.NUMBER)")
             of, attribute = name.split(".")
             if of == "body" and len(materials) > 1:
-                raise ConfigError(f"sensitivity to {name}: the body has {len(materials)} materials, not one")
+                raise ConfigError(f"sensitivity to {given}: the body has {len(materials)} materials, not one")
             if of == "membrane" and len(membranes) != 1:
-                raise ConfigError(f"sensitivity to {name}: the problem has {len(membranes)} membranes, not one")
+                raise ConfigError(f"sensitivity to {given}: the problem has {len(membranes)} membranes, not one")
             law = getattr(body if of == "body" else membranes[0], attribute)
-            if attribute.startswith("chi") and not isinstance(law, ConstantChi):
-                raise ConfigError(f"sensitivity to {name}: its law is {type(law).__name__}, not a constant")
+            if number is not None and number not in chi_numbers(law):
+                raise ConfigError(f"sensitivity to {given}: its law {type(law).__name__} has no number {number!r} "
+                                  f"(it has {', '.join(chi_numbers(law))})")
+            if number is None and attribute.startswith("chi") and not isinstance(law, ConstantChi):
+                listed = ", ".join(f"{name}.{n}" for n in chi_numbers(law))
+                raise ConfigError(f"sensitivity to {given}: its law is {type(law).__name__}, not a constant"
+                                  + (f" (name one of its numbers: {listed})" if listed else ""))
             if not attribute.startswith("chi"):
                 names[of].append(attribute)
         material = Parametrised(body, names["body"]) if names["body"] else body
@@ -247,9 +262,11 @@ class Laws:
         self.membranes = tuple(MembraneLaw(Parametrised(m, names["membrane"]) if names["membrane"] else m, self.T,
                                            ng.Parameter(float(m.chi_s(T0)))) for m in membranes)
         chis = {"body.chi": self._chi_laws[0][0], "membrane.chi_s": self.membranes[0].chi_s if membranes else None}
-        self.parameters = {name: chis[name] if name in chis else
-                           (material if name.startswith("body.") else self.membranes[0].membrane)
-                           .parameters[name.split(".")[1]] for name in parameters}
+        self.parameters = {}
+        for given in parameters:
+            name = (law_number(given) or (given,))[0]
+            self.parameters[given] = chis[name] if name in chis else \
+                (material if name.startswith("body.") else self.membranes[0].membrane).parameters[name.split(".")[1]]
 
     def set_temperature(self, T):
         """T and every chi(T), chi_s(T) law at it."""

@@ -32,7 +32,7 @@ from .body import area_stretch
 from .boundary import Bath, Flux
 from .chi import ConstantChi
 from .errors import ConfigError
-from .laws import reference_bath
+from .laws import law_number, reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
 from .solute import same_permeability, solute_factorisation
@@ -40,7 +40,8 @@ from .solvers import Direct
 from .stepping import integrate
 
 # The relative step of the central differences of closed forms: the initial potential (the
-# reference state's bath, of the body's constants) and a history's value (of its numbers).
+# reference state's bath, of the body's constants), a history's value (of its numbers) and a
+# chi law's value (of its numbers).
 INITIAL_STEP = 1e-5
 
 
@@ -75,6 +76,8 @@ class Sensitivities:
         if why:
             raise ConfigError(f"sensitivities: {why}")
         self.problem, self.names = problem, names
+        # per name: (a chi law, the number of it) for a chi law's number, else (None, None)
+        self._laws = [_chi_law(problem, n) for n in names]
         # the Parameter each theta's forms are differentiated by: a constant's, or a flux's value
         # (none for a bath's number, held as Dirichlet data, nor for a solute's, which the gel does not read)
         self.parameters = [None if n in solute_names else problem.laws.parameters[n] if b is None else
@@ -94,6 +97,11 @@ class Sensitivities:
         self._solutes = [_SoluteSensitivity(problem, field, names, not self._solutes_only)
                          for field in problem.solutes]
 
+    def _chi_slopes(self):
+        """Per name: d chi / d NUMBER at the problem's temperature now for a chi law's number, else 1."""
+        T = float(self.problem.laws.T.Get())
+        return [1.0 if law is None else _chi_slope(law, number, T) for law, number in self._laws]
+
     def _initial(self):
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
         reference bath (:func:`gelsurf.laws.reference_bath`) of the body's constants."""
@@ -102,7 +110,11 @@ class Sensitivities:
             value.vec[:] = 0
             if bath or not p.mu_initial_derived or not name.startswith("body."):
                 continue
-            slope = _bath_slope(p.body, name.split(".")[1], float(p.laws.T.Get())) / p.mu_scale
+            T = float(p.laws.T.Get())
+            law, number = self._laws[self.names.index(name)]
+            slope = _bath_slope(p.body, name.split(".")[1], T) / p.mu_scale
+            if law is not None:
+                slope *= _chi_slope(law, number, T)
             value.components[POTENTIAL].Set(slope)
             for m, (_, s) in zip(p.membranes, p.layout.surface):
                 if s is not None:  # a resistive membrane's own mu_s
@@ -185,11 +197,12 @@ class Sensitivities:
                 with timed(tangent.seconds, "factorisation"):
                     tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
                 rhs, dirichlet = [], []  # per theta: dR/dtheta (+ K d), and d (None: no Dirichlet data)
-                for form, named in zip(self._by_theta, self._data):
+                for form, named, scale in zip(self._by_theta, self._data, self._chi_slopes()):
                     v, d = p.state.vec.CreateVector(), None
                     v[:] = 0
                     if form is not None:
-                        form.Apply(at, v)  # a flux's: dR/dq, times dq/dtheta
+                        form.Apply(at, v)  # a flux's: dR/dq, times dq/dtheta; a chi law's: dR/dchi dchi/dtheta
+                        v.data *= scale
                     if named is not None and isinstance(named[0], Flux):
                         v.data *= _slope(named, time)
                     elif named is not None:
@@ -228,8 +241,8 @@ class Sensitivities:
         p = self.problem
         cf = quantity(p.state)
         out = []
-        for theta, value in zip(self.parameters, self.values):
-            d = ng.CF(0.0) if theta is None else cf.Diff(theta)
+        for theta, value, scale in zip(self.parameters, self.values, self._chi_slopes()):
+            d = ng.CF(0.0) if theta is None else scale * cf.Diff(theta)
             for field, direction in zip(p.state.components, value.components):
                 d = d + cf.Diff(field, direction)
             out.append(p.integrate(d, boundary=boundary))
@@ -373,6 +386,21 @@ class _SoluteSensitivity:
                     value.vec.data = inverse * rhs
 
 
+def _chi_slope(law, number, T):
+    """d chi(T) / d NUMBER of the chi law ``law`` at the temperature ``T``."""
+    return _central_difference(lambda v: float(dataclasses.replace(law, **{number: v})(T)), getattr(law, number))
+
+
+def _chi_law(problem, name):
+    """(the chi law, its number) that ``name`` = "body.chi.NUMBER" or "membrane.chi_s.NUMBER" names
+    in ``problem``; (None, None) for another name."""
+    found = law_number(name)
+    if found is None:
+        return None, None
+    of, number = found
+    return (problem.body.chi if of == "body.chi" else problem.membranes[0].chi_s), number
+
+
 def _history_value(problem, name):
     """(the condition, the attribute) that ``name`` = "bath[BOUNDARY].ATTRIBUTE" or
     "flux[BOUNDARY].ATTRIBUTE" names: a number of the history of the problem's bath (or flux) on
@@ -407,10 +435,13 @@ def _slope(named, time):
 
 
 def _central_difference(f, value):
-    """``df/dx`` at ``value`` by a central difference of relative step :data:`INITIAL_STEP`: for
-    the closed forms of a history's value or of the reference bath (error about 1e-10)."""
-    h = INITIAL_STEP * (abs(value) or 1.0)
-    return (f(value + h) - f(value - h)) / (2 * h)
+    """``df/dx`` at ``value`` by central differences of relative steps :data:`INITIAL_STEP` and half
+    of it, extrapolated (their error falls as the step^4): for the closed forms of a history's
+    value, of the reference bath and of a chi law (a tanh law's T_t of 301 K across a delta_T of
+    0.5 K: about 1e-12, where one difference would err by 1e-5)."""
+    central = [(f(value + h) - f(value - h)) / (2 * h) for h in (INITIAL_STEP * (abs(value) or 1.0) * k
+                                                                 for k in (1, 0.5))]
+    return (4 * central[1] - central[0]) / 3
 
 
 def _unsupported(problem):
