@@ -49,8 +49,9 @@ class Sensitivities:
     """``d(state)/d(theta)`` of ``problem`` for each name in ``names``, kept along its run:
     build it before the first step, call :meth:`update` after every accepted one
     (``integrate(..., on_step=...)``).  ``values[j]`` is the GridFunction of
-    ``d(state)/d(names[j])``.  A name is a constant of :data:`gelsurf.laws.DIFFERENTIABLE`
-    (given to the problem as ``differentiable``), or ``bath[BOUNDARY].ATTRIBUTE`` or
+    ``d(state)/d(names[j])``.  A name is a constant of :data:`gelsurf.laws.DIFFERENTIABLE` or a
+    number of a chi(T) law, ``body.chi.NUMBER`` or ``membrane.chi_s.NUMBER`` (given to the
+    problem as ``differentiable``), or ``bath[BOUNDARY].ATTRIBUTE`` or
     ``flux[BOUNDARY].ATTRIBUTE``, a number of the history of the problem's bath or flux on
     BOUNDARY, or ``solute[NAME].D``, ``.k`` or ``.n``, a constant of the solute NAME's
     transport and release law (`eq:drugflux`).  Each solute's ``d(c)/d(names[j])`` follows
