@@ -42,7 +42,7 @@ def _target(path, truth, columns, noise=0.0):
     with open(path, "w") as fh:
         fh.write(",".join(["t_s", *columns]) + "\n")
         for i, t in enumerate(truth["t_s"]):
-            fh.write(",".join([repr(t), *(repr(data[k][i]) for k in columns)]) + "\n")
+            fh.write(",".join([repr(float(t)), *(repr(float(data[k][i])) for k in columns)]) + "\n")
     return path
 
 
