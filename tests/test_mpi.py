@@ -46,17 +46,17 @@ def _mpiexec_env():
                 PYTHONPATH=os.pathsep.join([str(ROOT / "src"), os.environ.get("PYTHONPATH", "")]))
 
 
-@pytest.mark.skipif(PETSC, reason="sensitivities take the gathered direct route; PETSc's MUMPS is refused by name")
 @pytest.mark.slow  # runs under mpiexec
 def test_three_ranks_give_the_serial_sensitivities():
-    """The coated cube's d volume / d G, chi, D and Gs after its steps on 3 ranks, against serial."""
+    """The coated cube's d volume / d G, chi, D and Gs after its steps on 3 ranks, against serial
+    (on the gathered direct solver; with PETSc, on its distributed MUMPS)."""
     argv = [MPIEXEC, "-n", "3", sys.executable, str(ROOT / "benchmarks" / "mpi_smoke.py"), "--rtol", "1e-8",
             "--coated", "--sensitivities"]
     proc = subprocess.run(argv, env=_mpiexec_env(), capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     compared = re.findall(r"d volume / d (\S+)\s+relative difference (\S+)\s+ok", proc.stdout)
     assert [name for name, _ in compared] == ["body.G", "body.chi", "body.D", "membrane.Gs"], proc.stdout
-    assert "PASS" in proc.stdout
+    assert f"distributed {'PetscMumps' if PETSC else 'Direct'}" in proc.stdout and "PASS" in proc.stdout
 
 
 @pytest.mark.parametrize("coated", [False, True], ids=["free-swelling", "coated"])

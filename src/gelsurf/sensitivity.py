@@ -36,7 +36,7 @@ from .laws import law_number, reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
 from .solute import same_permeability, solute_factorisation
-from .solvers import Direct
+from .solvers import Direct, PetscMumps
 from .stepping import integrate
 
 # The relative step of the central differences of closed forms: the initial potential (the
@@ -58,9 +58,9 @@ class Sensitivities:
     the gel's (:meth:`solute_amount`).
 
     For the paper's incompressible body with backward Euler or sdirk2, without friction, with
-    a direct solver of the tangent (serial, or under MPI the gathered one); the boundary data
-    not named are held fixed, the initial potential follows the constants where the problem
-    derives it from them (its reference bath)."""
+    a direct solver of the tangent (serial, or under MPI the gathered one or PETSc's MUMPS);
+    the boundary data not named are held fixed, the initial potential follows the constants
+    where the problem derives it from them (its reference bath)."""
 
     def __init__(self, problem, names):
         names = tuple(names)
@@ -451,9 +451,9 @@ def _unsupported(problem):
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
     if problem.contacts is not None:
         return "friction's stick/slide states are not differentiated"
-    if not isinstance(problem.linear_solver, Direct):
-        return ("they need a direct solver of the tangent (solver 'direct', or 'auto' on a problem that small; "
-                "under mpiexec 'direct', the gathered one, not 'petsc-mumps')")
+    if not isinstance(problem.linear_solver, (Direct, PetscMumps)):
+        return ("they need a direct solver of the tangent (solver 'direct' or 'petsc-mumps', or 'auto' on a problem "
+                "that small)")
     return None
 
 
