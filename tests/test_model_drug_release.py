@@ -144,3 +144,34 @@ def test_a_model_stopped_by_sigterm_resumes_to_the_uninterrupted_run(tmp_path, m
     assert json.loads((out / "summary.json").read_text())["status"] == "partial"
     assert main(["run", "model", "--resume", str(out)]) == 0
     assert_same_results(out, reference, ["timeseries.csv"], drug={"drug_released_percent", "solutes"})
+
+
+def test_fit_gives_back_the_drugs_diffusivity_and_permeability_from_the_disks_release(tmp_path, drug_release):
+    """gelsurf fit on the disk's model file (continuous): the drug's D and k from its released
+    percent at the recorded hours (made at the true values, 1e-4 relative noise), started 50 % and
+    30 % off.  Both true values lie inside their 95 % intervals; D is determined to 1e-3, while k,
+    which hardly limits a release that the gel's diffusion sets, is known only to 5 % or worse
+    (its singular value about 3e-4 of D's) and the fit says so."""
+    cfg, _, mesh = drug_release
+    path = tmp_path / "disk.toml"
+    path.write_text(disk_model(cfg, mesh, repr(cfg["onoff"]["T_on"])))
+    assert main(["run", "model", "--config", str(path), "--out", str(tmp_path / "truth")]) == 0
+    with open(tmp_path / "truth" / "timeseries.csv", newline="") as fh:
+        rows = [(float(r["t_s"]), float(r["drug_released_percent"])) for r in csv.DictReader(fh)]
+    noise = 1 + 1e-4 * np.random.default_rng(3).standard_normal(len(rows))
+    (tmp_path / "target.csv").write_text("t_s,drug_released_percent\n" + "".join(
+        f"{t!r},{value * e!r}\n" for (t, value), e in zip(rows, noise)))
+    D, h = cfg["drug"]["D"], cfg["membrane"]["h"]
+    truth = {"solute.drug.D": D, "solute.drug.k": D / h}
+    assert main(["fit", "model", "--config", str(path), "--vary", f"solute.drug.D={D / 4!r}:{D * 4!r}",
+                 "--vary", f"solute.drug.k={D / h / 4!r}:{D / h * 4!r}", "--start", f"solute.drug.D={1.5 * D!r}",
+                 "--start", f"solute.drug.k={0.7 * D / h!r}", "--objective", "fit:drug_released_percent",
+                 "--target", str(tmp_path / "target.csv"), "--out", str(tmp_path / "fit")]) == 0
+    result = json.loads((tmp_path / "fit" / "fit.json").read_text())
+    for key, value in truth.items():
+        found = result["parameters"][key]
+        assert found["interval"][0] < value < found["interval"][1], key
+    relative = {key: result["parameters"][key]["standard_error"] / value for key, value in truth.items()}
+    assert relative["solute.drug.D"] < 1e-3 and relative["solute.drug.k"] > 0.05, relative
+    assert result["parameters"]["solute.drug.D"]["value"] == pytest.approx(D, rel=3e-3)
+    assert result["sensitivity_names"] == {key: f"solute[solute.drug].{key[-1]}" for key in truth}
