@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
@@ -32,45 +31,29 @@ COLUMNS = ("volume_m3", "volume_ratio", "solvent_mol", "membrane_1_thickness_str
 OBJECTIVE = "fit:"
 
 
-class Column(NamedTuple):
-    """A timeseries.csv column as ``value(problem)`` and ``slope(sensitivities)``, both at the
-    problem's current state."""
-
-    value: object
-    slope: object
-
-
-def columns(name, problem):
-    """The :class:`Column` of timeseries.csv's ``name`` for ``problem`` at its reference state."""
+def slopes(problem, solutes):
+    """{column of timeseries.csv: its derivatives (an array) as a function of the problem's
+    :class:`Sensitivities`} for the columns of :func:`gelsurf.scenarios.model.columns` that the fit
+    differentiates, ``problem`` in its reference state (``solutes``: the model file's {name: Solute})."""
     volume0 = problem.volume()
-    if name == "volume_m3":
-        return Column(lambda p: p.volume(), lambda s: s.of(problem.volume_ratio))
-    if name == "volume_ratio":
-        return Column(lambda p: p.volume() / volume0, lambda s: s.of(problem.volume_ratio) / volume0)
-    if name == "solvent_mol":
-        def slope(s):
-            total = s.of(problem.concentration)
-            for i, m in enumerate(problem.membranes):
-                total = total + s.of(lambda x, i=i: problem.surface_concentration_on(i, x), boundary=m.region)
-            return total
-        return Column(lambda p: p.total_solvent(), slope)
-    if name == "membrane_1_thickness_stretch_mean" and problem.membranes:
+
+    def solvent(s):
+        total = s.of(problem.concentration)
+        for i, m in enumerate(problem.membranes):
+            total = total + s.of(lambda x, i=i: problem.surface_concentration_on(i, x), boundary=m.region)
+        return total
+
+    out = {"volume_m3": lambda s: s.of(problem.volume_ratio),
+           "volume_ratio": lambda s: s.of(problem.volume_ratio) / volume0, "solvent_mol": solvent}
+    if problem.membranes:
         region = problem.membranes[0].region
         area = problem.integrate(1.0, boundary=region)
-        return Column(lambda p: p.integrate(p.thickness_stretch_on(0), boundary=region) / area,
-                      lambda s: s.of(lambda x: problem.thickness_stretch_on(0, x), boundary=region) / area)
-    for field in problem.solutes:
-        if name == f"{field.solute.name.removeprefix('solute.')}_released_percent":
-            return _released(field)
-    raise ConfigError(f"--objective fit:{name}: not a column gelsurf fit differentiates (one of "
-                      f"{', '.join(COLUMNS)}, NAME_released_percent of a solute; membrane_1_... needs a membrane)")
-
-
-def _released(field):
-    """The :class:`Column` of a solute field's released percent (of its initial amount)."""
-    amount0 = field.amount()
-    return Column(lambda p: 100 * (1 - field.amount() / amount0),
-                  lambda s: -100 * s.solute_amount(field.solute.name) / amount0)
+        out["membrane_1_thickness_stretch_mean"] = lambda s: s.of(problem.thickness_stretch, boundary=region) / area
+    for name, field in zip(solutes, problem.solutes):
+        amount = field.amount()
+        out[f"{name}_released_percent"] = \
+            lambda s, field=field, amount=amount: -100 * s.solute_amount(field.solute.name) / amount
+    return out
 
 
 def sensitivity_name(key, cfg):
@@ -149,15 +132,18 @@ class ModelRun:
         setup = model.build(cfg, differentiable=[n for n in self.names if n in DIFFERENTIABLE])
         problem = setup.problem
         sens = Sensitivities(problem, self.names)
-        cols = {n: columns(n, problem) for n in self.weights}
-        values_at, slopes_at = {n: [] for n in cols}, {n: [] for n in cols}
+        value_of, slope_of = model.columns(problem, setup.solutes), slopes(problem, setup.solutes)
+        if missing := [n for n in self.weights if n not in slope_of]:
+            raise ConfigError(f"--objective fit:{missing[0]}: not a column gelsurf fit differentiates in this model "
+                              f"(it has {', '.join(slope_of)})")
+        values_at, slopes_at = {n: [] for n in self.weights}, {n: [] for n in self.weights}
 
         def record(p):
             sens.update()
             if np.any(np.isclose(p.time, self.times, rtol=1e-12, atol=0)):
-                for n, c in cols.items():
-                    values_at[n].append(c.value(p))
-                    slopes_at[n].append(c.slope(sens))
+                for n in self.weights:
+                    values_at[n].append(value_of[n](p))
+                    slopes_at[n].append(slope_of[n](sens))
 
         control, recorded, breaks = model.plan(cfg, setup)
         integrate(problem, self.times[-1], control, stops=sorted({*recorded, *self.times, *breaks}),

@@ -107,12 +107,11 @@ class Sensitivities:
         """``s_0``: zero, but on the potential fields where the problem's initial potential is its
         reference bath (:func:`gelsurf.laws.reference_bath`) of the body's constants."""
         p = self.problem
-        for name, value, bath in zip(self.names, self.values, self._data):
+        for name, value, bath, (law, number) in zip(self.names, self.values, self._data, self._laws):
             value.vec[:] = 0
             if bath or not p.mu_initial_derived or not name.startswith("body."):
                 continue
             T = float(p.laws.T.Get())
-            law, number = self._laws[self.names.index(name)]
             slope = _bath_slope(p.body, name.split(".")[1], T) / p.mu_scale
             if law is not None:
                 slope *= _chi_slope(law, number, T)
@@ -313,34 +312,27 @@ class _SoluteSensitivity:
         field.substeps = []
         self.field, self.problem, self.gel_moves = field, problem, gel_moves
         self.permeability, self.inverses = None, {}  # at the surface points, and A^-1 by a0, of the last update
-        space, solute, mesh = field.space, field.solute, problem.mesh
+        space, solute = field.space, field.solute
         self.values = [ng.GridFunction(space) for _ in names]
         self.older = [v.vec.CreateVector() for v in self.values]
         for o in self.older:
             o[:] = 0
         self.c = ng.GridFunction(space)  # a sub-step's c
         self.directions = [ng.GridFunction(problem.space) for _ in names]  # the gel's sensitivities
-        c, v = space.TnT()
-        w = problem.kin.weight
-        dx, ds = ng.dx, ng.ds(definedon=mesh.Boundaries(problem.membrane_region))
-        P = field.permeability
         self.a0 = ng.Parameter(1.0)
-        self.matrix = ng.BilinearForm(self.a0 * c * v * w * dx + solute.D * ng.grad(c) * ng.grad(v) * w * dx
-                                      + P * c * v * w * ds)
+        self.matrix = field.step_form(self.a0, solute.D, field.permeability)
         # per theta: dA/dtheta as a matrix (by the rules of A's own terms) and dsink/dtheta
         self.matrices, self.sinks = [], []
         for name, direction in zip(names, self.directions):
             dP = self._permeability_slope(direction) if gel_moves else ng.CF(0.0)
             own = _solute_constant(problem, name)
-            matrix = ng.BilinearForm(space)
-            if own and own[0] is field and own[1] == "D":
-                matrix += ng.grad(c) * ng.grad(v) * w * dx
-            elif own and own[0] is field:
-                dP = dP + (P / solute.k if own[1] == "k" else P * ng.log(problem.area_stretch()
-                                                                         * problem.thickness_stretch()))
-            matrix += dP.Compile() * c * v * w * ds
-            self.matrices.append(matrix)
-            self.sinks.append(ng.LinearForm(dP * solute.c_ext * v * w * ds) if solute.c_ext else None)
+            attribute = own[1] if own and own[0] is field else None
+            if attribute in ("k", "n"):  # P of that constant as a Parameter, differentiated by it
+                theta = ng.Parameter(getattr(solute, attribute))
+                dP = dP + field.permeability_of(problem.area_stretch(), problem.thickness_stretch(),
+                                                **{attribute: theta}).Diff(theta)
+            self.matrices.append(field.step_form(D=1.0 if attribute == "D" else None, permeability=dP.Compile()))
+            self.sinks.append(field.sink_form(dP) if solute.c_ext else None)
 
     def _permeability_slope(self, direction):
         """dP at the state in the direction of the state vector ``direction``: P of the state

@@ -96,13 +96,11 @@ class SoluteField:
         self.c.Set(solute.initial)
         self._older, self._last_step = self.c.vec.CreateVector(), None  # c^{n-1} and k_{n-1} (BDF2)
         c, v = self.space.TnT()
-        ds = ng.ds(definedon=mesh.Boundaries(problem.membrane_region))
         self._mass_coefficient = ng.Parameter(1.0)  # 1/dt (Euler) or (1 + 2w)/((1 + w) dt) (BDF2)
         self.mass = ng.BilinearForm(c * v * w * ng.dx).Assemble()  # M, of the sub-steps' histories
-        self._matrix = ng.BilinearForm(self._mass_coefficient * c * v * w * ng.dx
-                                       + solute.D * ng.grad(c) * ng.grad(v) * w * ng.dx
-                                       + self.permeability * c * v * w * ds)
-        self._sink = ng.LinearForm(self.permeability * solute.c_ext * v * w * ds) if solute.c_ext else None
+        self._matrix = self.step_form(self._mass_coefficient, solute.D, self.permeability)
+        self._sink = self.sink_form(self.permeability) if solute.c_ext else None
+        self.surface_permeability = None  # at the surface points, of the last advance
         self._assembled = self._factorised = None  # (mass coefficient, permeability) of each
         self.seconds = dict.fromkeys(("assembly", "factorisation", "solve"), 0.0)
         self.factorisations = 0  # of the matrix, since the field was made
@@ -117,9 +115,32 @@ class SoluteField:
         p = self.problem
         return self.permeability_of(p.area_stretch(), p.thickness_stretch())
 
-    def permeability_of(self, area_stretch, thickness_stretch):
-        """``k (J_s delta)^n`` of `eq:drugflux` for the given J_s and delta (coefficient functions)."""
-        return self.solute.k * (area_stretch * thickness_stretch) ** self.solute.n
+    def permeability_of(self, area_stretch, thickness_stretch, k=None, n=None):
+        """``k (J_s delta)^n`` of `eq:drugflux` for the given J_s and delta (coefficient functions),
+        with the solute's k and n unless given (e.g. as Parameters to differentiate by)."""
+        k = self.solute.k if k is None else k
+        return k * (area_stretch * thickness_stretch) ** (self.solute.n if n is None else n)
+
+    def step_form(self, mass_coefficient=None, D=None, permeability=None):
+        """The form of ``mass_coefficient M + D K + P S`` (M the mass, K the stiffness on the body, S
+        the mass on the membranes; the terms not given left out): with all three, a sub-step's
+        matrix A; with some, a derivative of A."""
+        c, v = self.space.TnT()
+        w, mesh = self.problem.kin.weight, self.problem.mesh
+        terms = []
+        if mass_coefficient is not None:
+            terms.append(mass_coefficient * c * v * w * ng.dx)
+        if D is not None:
+            terms.append(D * ng.grad(c) * ng.grad(v) * w * ng.dx)
+        if permeability is not None:
+            terms.append(permeability * c * v * w * ng.ds(definedon=mesh.Boundaries(self.problem.membrane_region)))
+        return ng.BilinearForm(sum(terms[1:], terms[0]))
+
+    def sink_form(self, permeability):
+        """The form of ``P c_ext`` on the membranes: the inflow from outside of `eq:drugflux`."""
+        v, mesh = self.space.TestFunction(), self.problem.mesh
+        ds = ng.ds(definedon=mesh.Boundaries(self.problem.membrane_region))
+        return ng.LinearForm(permeability * self.solute.c_ext * v * self.problem.kin.weight * ds)
 
     def advance(self, dt):
         """Advance by the gel's step ``dt``: in ``ceil(dt / max_step)`` equal sub-steps (one if
@@ -129,7 +150,7 @@ class SoluteField:
         t_end, dt = self.problem.time + dt, dt / substeps
         permeability = self.problem.sampler.at_surface_points(self.permeability)
         self._require_finite(permeability, "its permeability k (J_s delta)^n at the membranes", t_end)
-        self.surface_permeability = permeability  # of the last advance
+        self.surface_permeability = permeability
         with timed(self.seconds, "assembly"):
             sink = self._sink.Assemble().vec if self._sink is not None else None
         rhs = self.c.vec.CreateVector()

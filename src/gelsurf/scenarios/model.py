@@ -438,6 +438,22 @@ def build(cfg, *, solver=None, native_code=False, differentiable=()):
     return Setup(problem, solutes, materials)
 
 
+def columns(problem, solutes):
+    """{column of timeseries.csv: its value as a function of the problem}, but t_s and the probes,
+    for ``problem`` in its reference state (``solutes``: the model file's {name: Solute})."""
+    volume0 = problem.volume()
+    values = {"volume_m3": lambda p: p.volume(), "volume_ratio": lambda p: p.volume() / volume0,
+              "solvent_mol": lambda p: p.total_solvent()}
+    for k, m in enumerate(problem.membranes, 1):
+        area = problem.integrate(1.0, boundary=m.region)  # its reference area
+        values[f"membrane_{k}_thickness_stretch_mean"] = \
+            lambda p, m=m, area=area: p.integrate(p.thickness_stretch(), boundary=m.region) / area
+    for name, field in zip(solutes, problem.solutes):
+        amount = field.amount()  # its initial amount
+        values[f"{name}_released_percent"] = lambda p, field=field, amount=amount: 100 * (1 - field.amount() / amount)
+    return values
+
+
 class Plan(NamedTuple):
     """How a model file's run steps: its :class:`StepControl`, the times it records
     (timeseries.csv, VTK) and its histories' breakpoints and jumps (landed on, and the steps
@@ -475,27 +491,16 @@ class Model(Scenario):
         problem, solutes, t_end = setup.problem, setup.solutes, cfg["time"]["t_end"]
         membranes, mesh = problem.membranes, problem.mesh
         control, recorded, breaks = plan(cfg, setup)
-        volume0 = problem.volume()
-        probes = _probes(cfg, problem)
-        areas = [problem.integrate(1.0, boundary=m.region) for m in membranes]  # reference areas
-        amounts = [s.amount() for s in problem.solutes]  # initial amounts
-        columns = (["t_s", "volume_m3", "volume_ratio", "solvent_mol"]
-                   + [f"membrane_{k}_thickness_stretch_mean" for k in range(1, len(membranes) + 1)]
-                   + [f"{name}_released_percent" for name in solutes] + list(probes))
-        series = {k: [] for k in columns}
+        recorders = {"t_s": lambda p: p.time, **columns(problem, solutes), **_probes(cfg, problem)}
+        series = {k: [] for k in recorders}
         fields_base = out.file("fields")
         fields, written = FieldWriter(problem, fields_base), [0.0]
 
         def record(p):
             if not np.any(np.isclose(p.time, recorded, rtol=1e-9, atol=0)):
                 return
-            volume = p.volume()
-            row = ([p.time, volume, volume / volume0, p.total_solvent()]
-                   + [p.integrate(p.thickness_stretch(), boundary=m.region) / a for m, a in zip(membranes, areas)]
-                   + [100 * (1 - s.amount() / a) for s, a in zip(p.solutes, amounts)]
-                   + [value(p) for value in probes.values()])
-            for key, value in zip(columns, row):
-                series[key].append(value)
+            for key, value in recorders.items():
+                series[key].append(value(p))
             fields.write(p.time)
             written.append(p.time)
 
