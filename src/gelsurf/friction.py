@@ -24,6 +24,7 @@ import numpy as np
 
 from . import parallel
 from .boundary import AXES
+from .layout import DISPLACEMENT, measure
 from .newton import NewtonFailure
 
 STICK, FORWARD, BACKWARD = "stick", "forward", "backward"
@@ -101,14 +102,33 @@ class FrictionContacts:
                     free.Clear(i)
         return free
 
+    def held(self):
+        """The mask of the sticking edges' axis DOFs in the product space: those the step holds at
+        their previous values."""
+        mask = np.zeros(self.problem.space.ndof, dtype=bool)
+        for e in self.edges:
+            if e.state == STICK:
+                mask |= e.dofs
+        return mask
+
     def hold(self):
         """Sticking edges keep their previous axis displacement; every edge gets its load."""
         p = self.problem
-        state, previous = p.state.vec.FV().NumPy(), p.previous.vec.FV().NumPy()
         for e in self.edges:
             e.load()
-            if e.state == STICK:
-                state[e.dofs] = previous[e.dofs]
+        held = self.held()
+        p.state.vec.FV().NumPy()[held] = p.previous.vec.FV().NumPy()[held]
+
+    def history_form(self, dt):
+        """The sliding edges' viscous forces' dependence on the displacement before the step, as a
+        bilinear form of it (``-viscosity/dt u_prev v``, the part of ``viscosity/dt (u - u_prev) v``
+        that reads it): the friction's part of ``dR/dx_{n-1}``."""
+        p = self.problem
+        before, v = p.space.TrialFunction()[DISPLACEMENT], p.space.TestFunction()[DISPLACEMENT]
+        a = ng.BilinearForm(p.space, symmetric=False)
+        for e in self.edges:
+            a += -e.viscosity / dt * before[e.axis] * v[e.axis] * p.kin.weight * measure(e.region)
+        return a
 
     def solve(self, newton_solve):
         """Iterate the step's states to consistency; ``newton_solve(freedofs)`` solves the

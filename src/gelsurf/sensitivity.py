@@ -57,10 +57,12 @@ class Sensitivities:
     transport and release law (`eq:drugflux`).  Each solute's ``d(c)/d(names[j])`` follows
     the gel's (:meth:`solute_amount`).
 
-    For the paper's incompressible body with backward Euler or sdirk2, without friction, with
-    a direct solver of the tangent (serial, or under MPI the gathered one or PETSc's MUMPS);
-    the boundary data not named are held fixed, the initial potential follows the constants
-    where the problem derives it from them (its reference bath)."""
+    For the paper's incompressible body with backward Euler or sdirk2, with a direct solver of
+    the tangent (serial, or under MPI the gathered one or PETSc's MUMPS); the boundary data not
+    named are held fixed, the initial potential follows the constants where the problem derives
+    it from them (its reference bath).  With friction its stick/slide states are held as each
+    step settled them: a sticking edge's axis DOFs keep ``s_{n-1}``, a sliding edge's viscous
+    force adds its history term (:meth:`gelsurf.friction.FrictionContacts.history_form`)."""
 
     def __init__(self, problem, names):
         names = tuple(names)
@@ -91,6 +93,7 @@ class Sensitivities:
         self._by_theta = [None if theta is None else _differentiated(problem.space, terms, theta)
                           for theta in self.parameters]
         self._history = forms.history_form(problem, problem.integration_order)
+        self._slip = problem.contacts.history_form(problem.params.dt) if problem.contacts else None
         self._initial()
         self._start = problem.state.vec.CreateVector()  # the initial state, until the first step
         self._start.data = problem.state.vec
@@ -214,6 +217,18 @@ class Sensitivities:
                     self._history.AssembleLinearization(x)
                     for v, direction in zip(rhs, directions):
                         v.data += weight * (self._history.mat * direction.vec)
+                if p.contacts is not None:  # its stick/slide states held: the sticking DOFs keep s_{n-1}
+                    self._slip.Assemble()
+                    sticking = p.contacts.held()
+                    for j, (v, before) in enumerate(zip(rhs, histories[0][2])):
+                        v.data += self._slip.mat * before.vec
+                        d = ng.GridFunction(p.space)
+                        d.vec[:] = 0
+                        d.vec.FV().NumPy()[sticking] = before.vec.FV().NumPy()[sticking]
+                        v.data += p.form.mat * d.vec
+                        if dirichlet[j] is not None:
+                            d.vec.data += dirichlet[j].vec
+                        dirichlet[j] = d
                 out = []
                 for v, d in zip(rhs, dirichlet):
                     value = ng.GridFunction(p.space)
@@ -441,8 +456,6 @@ def _unsupported(problem):
     """Why ``problem`` has no sensitivities here (None if it has)."""
     if problem.compressible:
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
-    if problem.contacts is not None:
-        return "friction's stick/slide states are not differentiated"
     if not isinstance(problem.linear_solver, (Direct, PetscMumps)):
         return ("they need a direct solver of the tangent (solver 'direct' or 'petsc-mumps', or 'auto' on a problem "
                 "that small)")
