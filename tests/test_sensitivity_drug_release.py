@@ -6,10 +6,11 @@ The drug's own constants (D, the permeability k, the exponent n) enter its matri
 reach it through the coating's swelling J_s delta in the permeability.  The step of the
 differences: for the drug's constants 1e-4 (their error then about 1e-8).  The gel's move the
 release little: a relative change of 1e-4 in the body's D moves it by 8e-10 points, against a
-round-off of about 4e-14 points in the released percent, so their differences err by 4e-5 at a
-step of 1e-4, 2e-6 at 1e-3 and 1e-4 at 1e-2 (truncation), whatever the solvers' tolerances
-(measured with Newton's at 1e-11, the drug's matrix factorised every sub-step); at 1e-3, 1e-5
-is a test of the derivative, not of the difference."""
+round-off of about 4e-14 points in the released percent, so that no single central difference
+comes within 1e-6 of the derivative.  For the body's D it errs by 2.4e-6 at a step of 1e-3
+(round-off) and by 1.6e-3, 3.9e-4, 9.7e-5, 2.5e-5 at 4e-2, 2e-2, 1e-2, 5e-3 (truncation, as the
+step squared).  Extrapolated from the steps 4e-2 and 2e-2, (4 d(h/2) - d(h))/3, whose truncation
+falls as the step^4, it errs by 3e-7 (membrane h: 2e-7): the gel's are tested so, to 1e-6."""
 
 import numpy as np
 import pytest
@@ -53,19 +54,23 @@ def release(mode, varied=(), names=()):
     return np.array(steps), np.array(released), np.array(slopes)
 
 
-def errors(mode, constants, step):
+def errors(mode, constants, step, extrapolated=False):
     """{name: the largest distance of d released / d theta from the central difference of two
-    runs at theta (1 +- step), relative to the difference's largest}."""
+    runs at theta (1 +- step), relative to the difference's largest}; ``extrapolated``: from the
+    differences at ``step`` and ``step / 2``, (4 d(step/2) - d(step)) / 3."""
     names = tuple(constants)
     steps, _, slopes = release(mode, names=names)
     found = {}
     for j, (name, (key, value)) in enumerate(constants.items()):
-        runs = []
-        for sign in (1, -1):
-            taken, released, _ = release(mode, [(key, value * (1 + sign * step))])
-            assert np.array_equal(taken, steps), f"{name}: the varied runs took other steps"
-            runs.append(released)
-        difference = (runs[0] - runs[1]) / (2 * step * value)
+        differences = []
+        for h in (step, step / 2) if extrapolated else (step,):
+            runs = []
+            for sign in (1, -1):
+                taken, released, _ = release(mode, [(key, value * (1 + sign * h))])
+                assert np.array_equal(taken, steps), f"{name}: the varied runs took other steps"
+                runs.append(released)
+            differences.append((runs[0] - runs[1]) / (2 * h * value))
+        difference = (4 * differences[1] - differences[0]) / 3 if extrapolated else differences[0]
         assert np.abs(difference).max() > 0
         found[name] = float(np.abs(slopes[:, j] - difference).max() / np.abs(difference).max())
     return found
@@ -81,8 +86,8 @@ def test_the_released_percents_sensitivities_to_the_drugs_constants_equal_centra
 
 def test_the_released_percents_sensitivities_to_the_gels_constants_equal_central_differences():
     """On-off: the switches move the coating, whose swelling sets the permeability."""
-    found = errors("onoff", GEL, step=1e-3)
-    assert max(found.values()) <= 1e-5, found
+    found = errors("onoff", GEL, step=4e-2, extrapolated=True)
+    assert max(found.values()) <= 1e-6, found
 
 
 COATING_LAW = {"law": "tanh", "chi_L": 0.2, "chi_H": 0.6, "T_t": 301.0, "delta_T": 0.5}  # drug-release's chi_s(T)
