@@ -1,7 +1,7 @@
 """Forward sensitivities: their agreement with central differences against the step, what they
 cost, and a calibration with them against one by finite differences.
 
-    python benchmarks/sensitivity_check.py [--out docs/sensitivity_check.json]
+    python benchmarks/sensitivity_check.py [--out docs/sensitivity_check.json] [--parts PART ...]
 
 - **Step study.** On the coated 1/8 cube (the membrane on its three outer faces, the bath on
   one, backward Euler on fixed steps), d volume / d theta along the run against central
@@ -11,9 +11,10 @@ cost, and a calibration with them against one by finite differences.
   sensitivities, and of the coated cube's (4^3 boxes) with 0 and 9, against the target
   (1 + 0.25 n) times the run alone (the quickest of two, taking turns).
 - **Calibration.** chi and D of the bare cube (2 x 2 x 2 boxes) from its volume history (made at
-  chi = 0.3, D = 2e-9 with 1e-5 relative noise), by gelsurf.fit.least_squares with the
-  exact Jacobian and by scipy's least squares with a forward-difference Jacobian, from the
-  same start: evaluations, wall time and the values found.
+  chi = 0.3, D = 2e-9 with 1e-5 relative noise), and chi, D and G of it (G = 1e4), by
+  gelsurf.fit.least_squares twice from the same start: with the exact Jacobian, and with a
+  forward-difference one (k + 1 runs per Jacobian, relative step 1e-6), the same optimiser and
+  stopping rule: evaluations, runs, wall time and the values found.
 - **Release.** drug-release's on-off mode (coarse mesh, its own steps): the run alone and with
   the sensitivities to the drug's D, k and n (which the gel does not read: only the drug's
   are stepped); and those three fitted to its release curve at 1, 2, ..., 36 h (1e-4 relative
@@ -30,7 +31,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.optimize
 
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
@@ -114,38 +114,51 @@ def cost(repeats=2):
     return rows
 
 
+# The relative step of the forward differences: their truncation (~ the step) and their noise
+# (Newton's tolerance over the step, ~1e-12 / step of a volume) balance about here.
+DIFFERENCE_STEP = 1e-6
+
+
+def by_differences(run, runs):
+    """The model ``values -> (predicted, Jacobian)`` of ``run`` with a forward-difference Jacobian
+    (k + 1 runs); ``runs`` counts them."""
+    def model(values):
+        runs[0] += 1 + len(values)
+        base = run(values)[0]
+        columns = []
+        for i, v in enumerate(values):
+            varied = np.array(values, dtype=float)
+            varied[i] = v * (1 + DIFFERENCE_STEP)
+            columns.append((run(varied)[0] - base) / (v * DIFFERENCE_STEP))
+        return base, np.column_stack(columns)
+
+    return model
+
+
 def compare(run, names, truth, start, noise, seed=1):
     """A fit of ``names`` to ``run``'s output made at ``truth`` (relative noise ``noise``), from
-    ``start``, with the exact Jacobian (``run(values, True)`` gives it) and by scipy's least
-    squares with forward differences: evaluations, wall times, values."""
+    ``start``, by gelsurf.fit.least_squares twice: with the exact Jacobian (``run(values, True)``
+    gives it) and with forward differences (:func:`by_differences`), the same optimiser and
+    stopping rule: evaluations, runs, wall times, values."""
     observed = run(truth)[0]
     observed = observed * (1 + noise * np.random.default_rng(seed).standard_normal(observed.size))
     start = np.asarray(start)
-    began = time.perf_counter()
-    exact = least_squares(lambda v: run(v, True)[:2], names, start, observed, lower=start / 5, upper=start * 5)
-    exact_wall = time.perf_counter() - began
-    calls = [0]
-
-    def residual(x):
-        calls[0] += 1
-        return (run(x * start)[0] - observed) / np.abs(observed).max()
-
-    began = time.perf_counter()
-    by_differences = scipy.optimize.least_squares(residual, np.ones(len(names)), jac="2-point", bounds=(0.2, 5.0),
-                                                  xtol=1e-10, ftol=1e-10, gtol=1e-10)
-    differences_wall = time.perf_counter() - began
-    return {"truth": dict(zip(names, truth)), "start": dict(zip(names, start.tolist())), "noise": noise,
-            "exact_jacobian": {"values": dict(zip(names, exact.values.tolist())), "evaluations": exact.evaluations,
-                               "wall_s": exact_wall, "fit": exact.as_dict()},
-            "forward_differences": {"values": dict(zip(names, (by_differences.x * start).tolist())),
-                                    "evaluations": calls[0], "wall_s": differences_wall},
-            "time_ratio": differences_wall / exact_wall}
+    out = {"truth": dict(zip(names, truth)), "start": dict(zip(names, start.tolist())), "noise": noise,
+           "difference_step": DIFFERENCE_STEP}
+    for label, model, runs in (("exact_jacobian", lambda v: run(v, True)[:2], None),
+                               ("forward_differences", None, [0])):
+        model = model or by_differences(run, runs)
+        began = time.perf_counter()
+        fit = least_squares(model, names, start, observed, lower=start / 5, upper=start * 5)
+        out[label] = {"values": dict(zip(names, fit.values.tolist())), "evaluations": fit.evaluations,
+                      "runs": fit.evaluations if runs is None else runs[0], "wall_s": time.perf_counter() - began,
+                      "message": fit.message, "fit": fit.as_dict()}
+    out["time_ratio"] = out["forward_differences"]["wall_s"] / out["exact_jacobian"]["wall_s"]
+    return out
 
 
-def calibration():
-    """chi and D of the bare 2^3 cube from its volume history at 4, 8, ..., 40 s."""
-    names = ("chi", "D")
-
+def calibration(names=("chi", "D"), truth=(0.3, 2e-9), start=(0.25, 1e-9)):
+    """``names`` of the bare 2^3 cube from its volume history at 4, 8, ..., 40 s."""
     def run(values, exact=False):
         differentiable = tuple(f"body.{n}" for n in names) if exact else ()
         body = dataclasses.replace(GEL, **dict(zip(names, values)))
@@ -154,7 +167,12 @@ def calibration():
         volumes, slopes, _ = history(problem, 4.0, 40.0, differentiable)
         return volumes, slopes
 
-    return compare(run, names, truth=(0.3, 2e-9), start=(0.25, 1e-9), noise=1e-5)
+    return compare(run, names, truth=truth, start=start, noise=1e-5)
+
+
+def calibration_with_G():
+    """chi, D and G of the same history: G is weakly determined beside them."""
+    return calibration(("chi", "D", "G"), (0.3, 2e-9, 1e4), (0.25, 1e-9, 1.5e4))
 
 
 RELEASE = ("D", "k", "n")  # the drug's constants (drug-release's drug.D, drug.k, drug.n)
@@ -207,11 +225,17 @@ def release_calibration():
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="docs/sensitivity_check.json")
+    parts = {"step_study": step_study, "cost": cost, "calibration": calibration,
+             "calibration_with_G": calibration_with_G, "release_cost": release_cost,
+             "release_calibration": release_calibration}
+    parser.add_argument("--parts", nargs="*", choices=list(parts), default=list(parts),
+                        help="measure these only (the others are kept from --out if it exists)")
     args = parser.parse_args()
-    result = {"command": "python benchmarks/sensitivity_check.py", "machine": f"{platform.machine()} "
-              f"{platform.python_version()}"}
-    for part, measure in (("step_study", step_study), ("cost", cost), ("calibration", calibration),
-                          ("release_cost", release_cost), ("release_calibration", release_calibration)):
+    result = json.loads(Path(args.out).read_text()) if Path(args.out).exists() else {}
+    result.update({"command": "python benchmarks/sensitivity_check.py", "machine": f"{platform.machine()} "
+                   f"{platform.python_version()}"})
+    for part in args.parts:
+        measure = parts[part]
         result[part] = measure()
         print(part, json.dumps(result[part])[:400], flush=True)
     Path(args.out).write_text(json.dumps(result, indent=1) + "\n")

@@ -25,6 +25,11 @@ from .errors import ConfigError, ConvergenceError
 RANK_TOLERANCE = 1e-6
 # A parameter takes part in an undetermined combination where its weight in it exceeds this.
 PART = 0.05
+# The fit stops once its last step moved every parameter by less than this share of the
+# parameter's standard error there: no further step changes the estimate by what the data can
+# tell, and on a misfit whose floor is the runs' own round-off (a weakly determined combination)
+# the optimiser would otherwise crawl along that floor for tens of runs.
+PRECISION = 1e-3
 # A combination whose standard deviation (in changes relative to the start values) exceeds this
 # is undetermined too: the data leave it open by more than the parameters' own size, and a
 # linearised interval would be a false precision.
@@ -99,6 +104,18 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
                           np.asarray(jacobian, dtype=float).reshape(observed.size, len(names)) * start / unit)
         return cache[key]
 
+    previous = [np.ones(start.size)]
+
+    def settled(intermediate_result):  # the name by which scipy passes its OptimizeResult
+        """StopIteration once the last step moved every relative parameter by less than PRECISION
+        times its standard error at the new point."""
+        x = intermediate_result.x
+        step, previous[0] = np.abs(x - previous[0]), x.copy()
+        residual, jacobian = evaluate(x)
+        _, _, _, dof, _, scaled = _relative_covariance(residual, jacobian, rank_tolerance)
+        if dof > 0 and np.all(step <= PRECISION * np.sqrt(np.clip(np.diag(scaled), 0, None))):
+            raise StopIteration
+
     bounds = (-np.inf if lower is None else np.asarray(lower) / start,
               np.inf if upper is None else np.asarray(upper) / start)
     bounds = tuple(np.broadcast_to(b, start.shape) for b in bounds)
@@ -106,14 +123,18 @@ def least_squares(model, names, start, observed, *, lower=None, upper=None, conf
     result = scipy.optimize.least_squares(lambda x: evaluate(x)[0], np.ones(start.size),
                                           jac=lambda x: evaluate(x)[1], bounds=(low, high),
                                           xtol=tolerance, ftol=tolerance, gtol=tolerance,
-                                          max_nfev=max_evaluations)
+                                          max_nfev=max_evaluations, callback=settled)
     residual, jacobian = evaluate(result.x)
+    message = (f"the last step moved every parameter by less than {PRECISION:g} of its standard error"
+               if result.status == -2 else result.message)
     return _statistics(names, result.x * start, start, residual * unit, jacobian * unit, confidence,
-                       rank_tolerance, calls, result.message)
+                       rank_tolerance, calls, message)
 
 
-def _statistics(names, values, start, residual, jacobian, confidence, rank_tolerance, evaluations, message):
-    """The :class:`Fit` at the optimum: covariance from the scaled Jacobian's SVD."""
+def _relative_covariance(residual, jacobian, rank_tolerance):
+    """(the singular values of ``jacobian`` (m x k; as many as parameters), its right singular
+    vectors, which of them the data see (above ``rank_tolerance`` times the largest), the residual's
+    degrees of freedom, its variance ``s^2``, the covariance ``s^2 (J^T J)^+`` over the seen ones)."""
     m, k = jacobian.shape
     _, sigma, vt = np.linalg.svd(jacobian, full_matrices=True)
     sigma = np.concatenate([sigma, np.zeros(k - sigma.size)])  # fewer values than parameters
@@ -122,7 +143,14 @@ def _statistics(names, values, start, residual, jacobian, confidence, rank_toler
     dof = m - int(kept.sum())
     s2 = float(residual @ residual) / dof if dof > 0 else np.nan
     inverse = np.where(kept, 1.0 / np.where(kept, sigma, 1.0) ** 2, 0.0)
-    scaled = (vt.T * inverse) @ vt * s2  # of the relative parameters
+    return sigma, vt, kept, dof, s2, (vt.T * inverse) @ vt * s2
+
+
+def _statistics(names, values, start, residual, jacobian, confidence, rank_tolerance, evaluations, message):
+    """The :class:`Fit` at the optimum: covariance from the scaled Jacobian's SVD."""
+    m, k = jacobian.shape
+    sigma, vt, kept, dof, s2, scaled = _relative_covariance(residual, jacobian, rank_tolerance)  # relative parameters
+    largest = sigma.max() if sigma.size and sigma.max() > 0 else 1.0
     covariance = scaled * np.outer(start, start)
     errors = np.sqrt(np.clip(np.diag(covariance), 0, None))
     # a combination the data see, but so faintly that its standard deviation exceeds SPREAD
