@@ -63,6 +63,7 @@ from gelsurf.geometry import structured_box
 from gelsurf.history import Exponential
 from gelsurf.output import write_json
 from gelsurf.problem import GelProblem
+from gelsurf.solvers import describe
 from gelsurf.stepping import RunStats, StepControl, integrate, time_split
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -253,15 +254,13 @@ def run(boxes=10, threads=None, solvers=False, progress=True, dt=DT, peer_model=
         "native_code": native_code, "dt_growth": growth, "integration_order": integration_order,
         "steps": stats.steps, "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
         "tangent_assemblies": int(sum(history["assemblies"])), "factorisations": p.linear_solver.factorisations,
-        "linear_solver": p.linear_solver.inverse,
+        "linear_solver": describe(),
         "setup_s": setup, "wall_time_s": wall,
         "user_time_s": u1.ru_utime - u0.ru_utime, "system_time_s": u1.ru_stime - u0.ru_stime,
         "time_split_s": split,
         "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "threads": _threads_of_steps(p, threads), "cores": os.cpu_count(),
         "final_volume_ratio": history["volume_ratio"][-1], "final_corner_stretch": history["corner_stretch"][-1],
-        "equilibrium_volume_ratio": equilibrium_volume_ratio(peer_model=peer_model),
-        "peer_final_volume_ratio": "about 4.3-4.5",
         "history": at_report_times(history),
         "history_of_steps": history,
         "history_on_peer_grid": {k: [v[i] for i in on_grid] for k, v in history.items()},

@@ -178,12 +178,34 @@ def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
         solvers.Direct().factor(singular, everything)
 
 
-def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then():
-    """The default direct solver loads scipy's linear algebra (its dense LU) when it is made, so the
-    limit of Newton's solves (``solvers.blas_threads(1)``) holds for scipy's BLAS as for NGSolve's:
-    a controller made before a library was loaded would not limit it."""
+@pytest.mark.skipif(not INSTALLED["pardiso"], reason="pardiso is not installed")
+def test_the_default_direct_solver_takes_pardiso_for_small_tangents_and_the_dense_lu_without_it(swelling_cube,
+                                                                                               monkeypatch):
+    """Up to PARDISO_MAX_DOFS free DOFs the default takes PARDISO (here the coated cube's tangent,
+    solved as UMFPACK solves it), above them its sparse default; without PARDISO the dense LU takes
+    those up to DENSE_MAX_DOFS."""
+    problem = swelling_cube("direct", membrane=True)
+    run(problem, steps=1)
+    K, r, free = tangent_of_the_next_step(problem)
+    assert np.array(free, dtype=bool).sum() <= solvers.PARDISO_MAX_DOFS
+    direct = solvers.Direct()
+    direct.factor(K, free)
+    assert type(direct.analysis[0]).__name__ == "PardisoSolver"
+    assert_solves_alike(None, K, r, free)
+    assert solvers.small_factorisation() == ("pardiso", solvers.PARDISO_MAX_DOFS, 0)
+    assert solvers.small_factorisation("mumps") == (None, 0, 0)
+    monkeypatch.setattr(solvers, "pardiso_installed", lambda: False)
+    assert solvers.small_factorisation() == ("dense LU", 0, solvers.DENSE_MAX_DOFS)
+    assert (solvers.Direct().pardiso_max_dofs, solvers.Direct().dense_max_dofs) == (0, solvers.DENSE_MAX_DOFS)
+
+
+def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then(monkeypatch):
+    """Without PARDISO the default direct solver loads scipy's linear algebra (its dense LU) when it
+    is made, so the limit of Newton's solves (``solvers.blas_threads(1)``) holds for scipy's BLAS as
+    for NGSolve's: a controller made before a library was loaded would not limit it."""
     from threadpoolctl import threadpool_info
 
+    monkeypatch.setattr(solvers, "pardiso_installed", lambda: False)
     solvers.Direct()
     with solvers.blas_threads(1):
         blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]

@@ -78,9 +78,17 @@ def blas_threads(n):
     return blas_controller().limit(limits=n, user_api="blas")
 
 
-# Below this many free DOFs the default direct solver factorises the tangent as a dense matrix
-# (LAPACK's LU): a 3-D tangent of high order that small is 20-40 % full, and the dense LU
-# takes half MUMPS's time (391 free DOFs: 2.5 ms against 5.2 ms; at 729 it is 19 ms against 16).
+# Up to this many free DOFs the default direct solver takes PARDISO where py-mkl-pardiso is
+# installed: the fastest factorisation of the peer cube's tangents there (one BLAS thread; 391 free
+# DOFs: 1.6 ms against the dense LU's 4.6 and MUMPS's 4.4; 2 503: 32 ms against MUMPS's 59; at
+# 3 971 MUMPS is ahead, 54 against 61 ms: docs/small_factorisations.json), and its import costs
+# 0.01 s against 0.10 s for scipy's linear algebra (the dense LU's) and 0.12 s for python-mumps.
+PARDISO_MAX_DOFS = 3000
+
+# Without PARDISO, below this many free DOFs the default direct solver factorises the tangent as
+# a dense matrix (LAPACK's LU): a 3-D tangent of high order that small is 20-40 % full, and the
+# dense LU is ahead of MUMPS (179 free DOFs: 0.7 ms against 1.3; 335: 1.7 against 2.0; at 729,
+# 17 against 12).
 DENSE_MAX_DOFS = 500
 
 # MUMPS factorises on the TaskManager's threads (its BLAS) from this many free DOFs on: smaller
@@ -125,13 +133,15 @@ def describe(name=None):
     """What factorises the tangents of a run with the solver ``name`` (None: "auto"), as
     summary.json's "linear_solver" records it: the name asked for, the sparse factorisation of the
     direct path ("mumps", "pardiso" or "umfpack"; under MPI "petsc-mumps", or "umfpack" of the
-    matrix gathered to rank 0) and the size up to which the dense LU takes a tangent instead (0
-    under MPI)."""
+    matrix gathered to rank 0), and what takes the small tangents instead ("pardiso" or "dense
+    LU") up to how many free DOFs (none under MPI)."""
     requested, kind = check(name), choose(name, 0)
     if parallel.world() is not None:
         return {"requested": requested, "factorisation": "petsc-mumps" if kind == "petsc-mumps" else "umfpack",
-                "dense_lu_max_free_dofs": 0}
-    return {"requested": requested, "factorisation": default_inverse(), "dense_lu_max_free_dofs": DENSE_MAX_DOFS}
+                "small_factorisation": None, "small_max_free_dofs": 0}
+    small, pardiso, dense = small_factorisation()
+    return {"requested": requested, "factorisation": default_inverse(), "small_factorisation": small,
+            "small_max_free_dofs": max(pardiso, dense)}
 
 
 def petsc_bridge():
@@ -154,6 +164,18 @@ def mumps_installed():
 def pardiso_installed():
     """Whether py-mkl-pardiso (oneMKL's PARDISO: the ``pardiso`` extra) is installed."""
     return importlib.util.find_spec("pymklpardiso") is not None
+
+
+def small_factorisation(inverse=None):
+    """(what factorises the small tangents of ``Direct(inverse)``: "pardiso", "dense LU" or None,
+    the most free DOFs PARDISO takes by size (0: none), the most the dense LU takes (0: none)):
+    with ``inverse`` None, PARDISO up to :data:`PARDISO_MAX_DOFS` where it is installed, else the
+    dense LU up to :data:`DENSE_MAX_DOFS`; a named solver takes every size."""
+    if inverse is not None:
+        return None, 0, 0
+    if pardiso_installed():
+        return "pardiso", PARDISO_MAX_DOFS, 0
+    return "dense LU", 0, DENSE_MAX_DOFS
 
 
 def default_inverse():
@@ -184,10 +206,11 @@ def mumps_module():
 class Direct:
     """A direct factorisation of the tangent, kept while Newton reuses it.
 
-    By default (``inverse=None``) a tangent of at most :data:`DENSE_MAX_DOFS` free DOFs is
-    factorised as a dense matrix (LAPACK's LU with partial pivoting), a larger one by
-    :func:`default_inverse`: MUMPS where python-mumps is installed, else PARDISO where
-    py-mkl-pardiso is, else UMFPACK.
+    By default (``inverse=None``) a tangent of at most :data:`PARDISO_MAX_DOFS` free DOFs is
+    factorised by PARDISO where py-mkl-pardiso is installed; without it one of at most
+    :data:`DENSE_MAX_DOFS` as a dense matrix (LAPACK's LU with partial pivoting).  A larger one
+    is factorised by :func:`default_inverse`: MUMPS where python-mumps is installed, else PARDISO
+    where py-mkl-pardiso is, else UMFPACK.
 
     ``inverse="mumps"``: MUMPS with METIS ordering, on the free rows and columns.  Its
     analysis (ordering and symbolic factorisation) is kept while the tangent's sparsity and
@@ -199,7 +222,8 @@ class Direct:
 
     ``inverse="pardiso"``: oneMKL's PARDISO (:data:`PARDISO_IPARM`), sequential, on the free
     rows and columns of the tangent equilibrated as for UMFPACK (below); its analysis is kept as
-    MUMPS's is.
+    MUMPS's is.  A pivot it had to perturb (below 1e-13 of the equilibrated matrix's unit
+    diagonal) makes the tangent singular, as a zero pivot does the dense LU's.
 
     ``inverse="umfpack"`` (the one NGSolve offers for a matrix gathered under MPI): a serial
     matrix K is factorised equilibrated, as ``S K S`` with ``S = |diag K|^(-1/2)`` (1 where
@@ -215,7 +239,7 @@ class Direct:
     name = "direct"
 
     def __init__(self, inverse=None):
-        self.dense_max_dofs = DENSE_MAX_DOFS if inverse is None else 0
+        self.pardiso_max_dofs, self.dense_max_dofs = small_factorisation(inverse)[1:]
         if self.dense_max_dofs:  # its dense LU's BLAS, loaded before Newton limits the BLAS threads
             import scipy.linalg  # noqa: F401
         self.inverse = inverse or default_inverse()
@@ -232,12 +256,12 @@ class Direct:
         if not isinstance(mat, ng.la.SparseMatrixd):
             return mat.Inverse(freedofs, inverse="umfpack" if self.inverse in ("mumps", "pardiso") else self.inverse)
         free = as_mask(freedofs)
-        if self.inverse in ("mumps", "pardiso") or free.sum() <= self.dense_max_dofs:
+        if self.inverse in ("mumps", "pardiso") or free.sum() <= max(self.dense_max_dofs, self.pardiso_max_dofs):
             block = self._free_block(mat, free)
             values = mat.AsVector().FV().NumPy()[block.keep]
             if block.size <= self.dense_max_dofs:
                 return _dense_factorisation(self, mat, block, values)
-            if self.inverse == "pardiso":
+            if self.inverse == "pardiso" or block.size <= self.pardiso_max_dofs:
                 return self._pardiso_factor(mat, block, values)
             return self._mumps_factor(mat, block, values)
         rows, cols, values = (a.NumPy() for a in mat.COO())  # in the order of mat.AsVector()
@@ -290,6 +314,9 @@ class Direct:
         else:
             solver = kept[0]
             solver.refactor(equilibrated)
+        perturbed = solver.get_iparm_value(13)
+        if perturbed:
+            raise LinearSolverFailure(f"singular tangent ({perturbed} pivot(s) of PARDISO's perturbed)")
         return _Factorisation(self, mat, lambda r: scale * solver.solve(scale * r), block.free)
 
 
