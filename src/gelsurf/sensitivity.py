@@ -181,9 +181,9 @@ class Sensitivities:
     def _solve(self, at, time, histories, previous=None):
         """The sensitivities of the solve that converged at ``at`` (a state vector) with the data
         at ``time``: for each theta ``-K^-1 (dR/dtheta + sum_i w_i H(x_i) s_i + K d)``, plus
-        ``d``, the derivative of the Dirichlet data (a bath's value, for a bath's theta; else
-        zero); ``histories`` the (w_i, x_i, s_i (one per theta)) of the states the solve's history
-        reads; ``previous``: the state before, if not the problem's.  K is factorised in the
+        ``d``, the derivative of the held DOFs' values (:meth:`_fixed`); ``histories`` the (w_i,
+        x_i, s_i (one per theta)) of the states the solve's history reads, the first the state's
+        before the step; ``previous``: the state before, if not the problem's.  K is factorised in the
         problem's own form and solver: the next Newton solve starts from this state and reuses it
         as its first chord."""
         p = self.problem
@@ -199,40 +199,33 @@ class Sensitivities:
                 tangent.assemblies += 1
                 with timed(tangent.seconds, "factorisation"):
                     tangent.solver = p.linear_solver.factor(p.form.mat, p.freedofs())
-                rhs, dirichlet = [], []  # per theta: dR/dtheta (+ K d), and d (None: no Dirichlet data)
-                for form, named, scale in zip(self._by_theta, self._data, self._chi_slopes()):
-                    v, d = p.state.vec.CreateVector(), None
+                sticking = p.contacts.held() if p.contacts is not None else None
+                rhs, fixed = [], []  # per theta: dR/dtheta, and d (None: no fixed DOF moves)
+                for form, named, scale, before in zip(self._by_theta, self._data, self._chi_slopes(),
+                                                      histories[0][2]):
+                    v = p.state.vec.CreateVector()
                     v[:] = 0
                     if form is not None:
                         form.Apply(at, v)  # a flux's: dR/dq, times dq/dtheta; a chi law's: dR/dchi dchi/dtheta
                         v.data *= scale
                     if named is not None and isinstance(named[0], Flux):
                         v.data *= _slope(named, time)
-                    elif named is not None:
-                        d = self._dirichlet(named[0], _slope(named, time))
-                        v.data += p.form.mat * d.vec
                     rhs.append(v)
-                    dirichlet.append(d)
+                    fixed.append(self._fixed(named, time, before, sticking))
                 for weight, x, directions in histories:
                     self._history.AssembleLinearization(x)
                     for v, direction in zip(rhs, directions):
                         v.data += weight * (self._history.mat * direction.vec)
-                if p.contacts is not None:  # its stick/slide states held: the sticking DOFs keep s_{n-1}
+                if sticking is not None:  # a sliding edge's viscous force reads the displacement before
                     self._slip.Assemble()
-                    sticking = p.contacts.held()
-                    for j, (v, before) in enumerate(zip(rhs, histories[0][2])):
+                    for v, before in zip(rhs, histories[0][2]):
                         v.data += self._slip.mat * before.vec
-                        d = ng.GridFunction(p.space)
-                        d.vec[:] = 0
-                        d.vec.FV().NumPy()[sticking] = before.vec.FV().NumPy()[sticking]
-                        v.data += p.form.mat * d.vec
-                        if dirichlet[j] is not None:
-                            d.vec.data += dirichlet[j].vec
-                        dirichlet[j] = d
                 out = []
-                for v, d in zip(rhs, dirichlet):
+                for v, d in zip(rhs, fixed):
+                    if d is not None:
+                        v.data += p.form.mat * d.vec
                     value = ng.GridFunction(p.space)
-                    value.vec.data = -1.0 * (tangent.solver * v)  # zero on the Dirichlet DOFs
+                    value.vec.data = -1.0 * (tangent.solver * v)  # zero on the fixed DOFs
                     if d is not None:
                         value.vec.data += d.vec
                     out.append(value)
@@ -240,12 +233,22 @@ class Sensitivities:
             p.previous.vec.data = held
         return out
 
-    def _dirichlet(self, bath, slope):
-        """A state vector of ``slope`` (J/mol per unit theta) on the DOFs of the potential that
-        ``bath`` holds, zero elsewhere: the derivative of the Dirichlet data."""
+    def _fixed(self, named, time, before, sticking):
+        """``d``, the derivative of the values of the DOFs the solve holds, as a state vector (None
+        where none moves): a bath's potential on its DOFs for a bath's number ``named`` (its slope
+        at ``time``, J/mol per unit theta), and with friction (``sticking``, the mask of the sticking
+        edges' DOFs) the sensitivity ``before`` of the state before the step on those DOFs, which
+        keep its displacement."""
         p = self.problem
+        bath = named is not None and not isinstance(named[0], Flux)
+        if not bath and sticking is None:
+            return None
         d = ng.GridFunction(p.space)
-        set_on_boundary(d.components[p.layout.potential_of(bath)], slope / p.mu_scale, region(p.mesh, bath))
+        if bath:
+            set_on_boundary(d.components[p.layout.potential_of(named[0])], _slope(named, time) / p.mu_scale,
+                            region(p.mesh, named[0]))
+        if sticking is not None:
+            d.vec.FV().NumPy()[sticking] = before.vec.FV().NumPy()[sticking]
         return d
 
     def of(self, quantity, boundary=None):
