@@ -280,21 +280,37 @@ def test_fresh_run_into_a_partial_folder_needs_force_and_drops_old_checkpoints(k
     assert not (out / LATEST).exists() and not (out / PREVIOUS).exists()
 
 
-def test_drug_release_resumed_in_the_second_mode_reproduces_the_run(tmp_path):
-    """Killed during the on-off mode: the checkpoint keeps the finished continuous mode; the gel
-    is bit for bit, the drug to round-off (as between two uninterrupted runs)."""
-    argv = ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.radius=2e-3", "--set", "time.dt_max=14400.0",
-            "--set", "time.solute_step=1800.0", "--set", "time.dt_initial=60.0"]  # ~80 steps, 10 between checkpoints
-    reference = tmp_path / "ref"
-    assert main([*argv, "--out", str(reference)]) == 0
+DRUG_RELEASE = ["run", "drug-release", "--mesh", "coarse", "--set", "geometry.radius=2e-3", "--set",
+                "time.dt_max=14400.0", "--set", "time.solute_step=1800.0", "--set", "time.dt_initial=60.0"]
+
+
+@pytest.fixture(scope="module")
+def drug_release_reference(tmp_path_factory):
+    """An uninterrupted run of :data:`DRUG_RELEASE` (~60 steps, 10 between checkpoints)."""
+    reference = tmp_path_factory.mktemp("drug") / "ref"
+    assert main([*DRUG_RELEASE, "--out", str(reference)]) == 0
+    return reference
+
+
+@pytest.mark.parametrize("mode, steps", [("onoff", 10), ("continuous", 20)])
+def test_drug_release_resumed_in_either_mode_reproduces_the_run(drug_release_reference, tmp_path, mode, steps):
+    """Killed during the on-off mode, the checkpoint keeps the finished continuous mode; killed
+    during the continuous mode after the switch-off, it keeps the state the on-off mode starts
+    from.  Resumed, the gel is bit for bit, the drug to round-off (as between two uninterrupted
+    runs), and so are the on-off mode's field files written before the switch-off."""
     out = tmp_path / "run"
-    proc = start([*argv, "--out", str(out)])
-    meta = wait_for_checkpoint(proc, out, steps=10, mode="onoff")
+    proc = start([*DRUG_RELEASE, "--out", str(out)])
+    meta = wait_for_checkpoint(proc, out, steps=steps, mode=mode)
     proc.kill()
     proc.wait()
     _, content = checkpoint.read(out / LATEST)
-    assert content["scenario"]["mode"] == "onoff" and list(content["scenario"]["finished"]) == ["continuous"]
-    assert meta["where"]["mode"] == "onoff"
+    saved = content["scenario"]
+    assert saved["mode"] == meta["where"]["mode"] == mode
+    assert list(saved["finished"]) == (["continuous"] if mode == "onoff" else [])
+    if mode == "continuous":
+        assert saved["current"]["problem"]["time"] > saved["branch"]["problem"]["time"] == 12 * 3600.0
     assert main(["run", "drug-release", "--resume", str(out)]) == 0
-    assert_same_results(out, reference, ["release_continuous.csv", "release_onoff.csv"],
+    assert_same_results(out, drug_release_reference, ["release_continuous.csv", "release_onoff.csv"],
                         drug={"released_percent", "release_rate_percent_per_h"})
+    for name in ("fields_onoff.vtu", "fields_onoff_step00001.vtu", "fields_onoff.pvd"):
+        assert (out / name).read_bytes() == (drug_release_reference / name).read_bytes(), name

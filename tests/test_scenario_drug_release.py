@@ -55,7 +55,9 @@ def test_time_tolerance_gives_the_release_of_the_default_steps(summary, tmp_path
 
 
 def test_both_modes_agree_until_the_switch_off(summary):
-    """Until 12 h both runs are the same problem (same steps): identical to round-off."""
+    """Until 12 h both modes are one problem (the on-off run continues the continuous run's state
+    from there; that it is the same as solving them apart is tested below); the switch-off then
+    slows the release."""
     for h in ("6", "12"):
         assert summary["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["continuous"][h],
                                                                           rel=1e-12, abs=0)
@@ -63,14 +65,16 @@ def test_both_modes_agree_until_the_switch_off(summary):
 
 
 def test_one_mode_alone_is_that_mode_of_both(summary, tmp_path):
-    """model.modes = "onoff" runs the on-off disk only: its release, rates and the coating's
-    J_s delta while off are those of the run of both modes (the same problem, to round-off)."""
+    """model.modes = "onoff" runs the on-off disk only, from t = 0: its release, rates and the
+    coating's J_s delta while off are those of the run of both modes, whose on-off run starts
+    from the continuous run's state at the switch-off (the same problem, to round-off)."""
     scenario = SCENARIOS["drug-release"]
     with ResultDir(tmp_path / "out") as out:
         alone = scenario.run(load_config(scenario.schema, overrides=['model.modes="onoff"']), out,
                              RunOptions(mesh="coarse"))
         out.complete(alone)
     assert list(alone["released_percent"]) == ["onoff"] and list(alone["steps"]) == ["onoff"]
+    assert alone["steps"]["onoff"] > summary["steps"]["onoff"]  # its first 12 h solved again
     for h in HOURS:
         assert alone["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["onoff"][h],
                                                                        rel=1e-10, abs=0)

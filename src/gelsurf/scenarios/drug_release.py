@@ -10,7 +10,9 @@ from 12 h to 24 h).  The switches take ``onoff.switch_time`` (1 min by default) 
 instantaneous: from the closed to the open coating in one step Newton's method does not
 converge on the finer meshes, at any dt (measured), and a minute is 1e-3 of the period
 (an instantaneous ``onoff.history`` steps table gives the same release curves to 0.005 %
-on the coarse mesh, where it converges).
+on the coarse mesh, where it converges).  Until the switch-off both modes are one problem
+with one history, so when both run with these switches the on-off run continues the continuous
+run's state at ``onoff.off_at`` (:class:`Branch`) instead of solving its first 12 h again.
 """
 
 from __future__ import annotations
@@ -149,6 +151,16 @@ def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=
     return problem
 
 
+class Branch:
+    """Where the on-off mode starts when it shares the continuous mode's history until ``at``
+    (``onoff.off_at``, with the built-in switches): the continuous run keeps its state there
+    (``state``: problem, series, snapshots and field-file times, as a checkpoint holds them) and
+    writes the on-off mode's field files until then; the on-off run continues from that state."""
+
+    def __init__(self, at):
+        self.at, self.state = at, None
+
+
 class Mode(NamedTuple):
     """One run of the disk: the problem at its end, the recorded series, the c_dr snapshots
     (by hour) and the stepping statistics."""
@@ -159,9 +171,11 @@ class Mode(NamedTuple):
     stats: object
 
 
-def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, options, ck=None, finished=None):
+def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, options, ck=None, finished=None,
+              branch=None):
     """Run one mode with the run's ``options``; ``ck``: the run's Checkpoints or None, ``finished``:
-    the states of the modes run before (see :func:`_mode_state`), kept in each checkpoint."""
+    the states of the modes run before (see :func:`_mode_state`), kept in each checkpoint; ``branch``:
+    the :class:`Branch` that the continuous mode keeps and the on-off mode starts from, or None."""
     problem = build_problem(cfg, mesh, symmetry, temperature, solver=options.solver, native_code=options.native_code)
     drug, volume = problem.solutes[0], problem.integrate(1.0)
     o = cfg["onoff"]
@@ -179,6 +193,13 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, optio
     fields_base = out.file(f"fields_{name}")
     fields = FieldWriter(problem, fields_base)
     written = []  # times of the VTK files
+    keeps = branch is not None and name == "continuous"  # the state at branch.at, for the on-off mode
+    if keeps:
+        heir_base = out.file("fields_onoff")
+        heir_fields = FieldWriter(problem, heir_base)  # the on-off mode's files until the branch
+
+    def current():
+        return {"problem": problem.checkpoint_state(), "series": series, "snapshots": snapshots, "fields": written}
 
     def record(p):
         series["t_h"].append(p.time / HOUR)
@@ -190,24 +211,35 @@ def _run_mode(cfg, mesh, symmetry, temperature, out, name, snapshot_hours, optio
             snapshots[hour] = plots.section_values(p, drug.c)
             fields.write(p.time)
             written.append(p.time)
+            if keeps and p.time <= branch.at:
+                heir_fields.write(p.time)
+        if keeps and hour == round(branch.at / HOUR, 9):
+            branch.state = {**current(), "series": {k: list(v) for k, v in series.items()},
+                            "snapshots": dict(snapshots), "fields": list(written)}
 
     saved = ck.resumed["current"] if ck and ck.resumed and ck.resumed["mode"] == name else None
-    if saved:
-        problem.restore_state(saved["problem"])
-        series.update(saved["series"])
-        snapshots.update(saved["snapshots"])
-        written.extend(saved["fields"])
+    if keeps and saved:
+        branch.state = ck.resumed.get("branch")
+    start = saved or (branch.state if branch is not None and name == "onoff" else None)
+    if start:
+        problem.restore_state(start["problem"])
+        series.update({k: list(v) for k, v in start["series"].items()})
+        snapshots.update(start["snapshots"])
+        written.extend(start["fields"])
         continue_fields(fields, fields_base, written)
+        if keeps:
+            continue_fields(heir_fields, heir_base, [t for t in written if t <= branch.at])
     else:
         record_start = {"t_h": 0.0, "T": float(temperature(0.0)), "released_percent": 0.0, "Js_delta_mean": 1.0}
         for key, value in record_start.items():
             series[key].append(value)
         fields.write(0.0)
         written.append(0.0)
-    current = lambda: {"problem": problem.checkpoint_state(), "series": series, "snapshots": snapshots,  # noqa: E731
-                       "fields": written}
-    hook = ck.hook(lambda: {"mode": name, "finished": finished, "current": current()}, resume=saved is not None,
-                   mode=name) if ck else None
+        if keeps:
+            heir_fields.write(0.0)
+    kept = lambda: branch.state if branch is not None else None  # noqa: E731
+    hook = ck.hook(lambda: {"mode": name, "finished": finished, "current": current(), "branch": kept()},
+                   resume=saved is not None, mode=name) if ck else None
     control = StepControl(dt_initial=cfg["time"]["dt_initial"], dt_max=cfg["time"]["dt_max"])
     stats = integrate(problem, t_end, control, stops=stops, restarts=switches, on_step=record, progress=sys.stderr,
                       checkpoint=hook, threads=options.threads)
@@ -244,12 +276,15 @@ class DrugRelease(Scenario):
         ck = getattr(out, "checkpoints", None)
         saved = ck.resumed["finished"] if ck and ck.resumed else {}
         results, finished = {}, {}  # finished: the states of the modes done, for the checkpoints
+        o = cfg["onoff"]
+        branch = Branch(o["off_at"]) if list(by_mode) == ["continuous", "onoff"] and o["history"] is None else None
         for name, history in by_mode.items():
             results[name] = (_restore_mode(cfg, mesh, symmetry, history, saved[name], options) if name in saved else
-                             _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, options, ck, finished))
+                             _run_mode(cfg, mesh, symmetry, history, out, name, snapshot_hours, options, ck, finished,
+                                       branch))
             if ck:
                 finished[name] = _mode_state(results[name])
-        o, w = cfg["onoff"], RATE_WINDOW_H
+        w = RATE_WINDOW_H
         off_h, on_h = o["off_at"] / HOUR, o["on_at"] / HOUR
         js_delta = lambda s, h: float(np.interp(h, s["t_h"], s["Js_delta_mean"]))  # noqa: E731
         rates, membrane_js_delta = {}, {}  # of the modes run
