@@ -75,11 +75,12 @@ def relative_l2(mesh, a, b):
 # --- 1, 2: free swelling ends in eq:chemeq2 ----------------------------------------------
 
 
-def relax_cube(cube, body, mu_start, mu_end, *, t_end_tau, lambda_o, chi):
+def relax_cube(cube, body, mu_start, mu_end, *, t_end_tau, lambda_o, chi, **options):
     """1/8 cube (the ``cube`` fixture) with symmetry on the min faces and a bath ramped from
-    mu_start to mu_end (tau_ramp = 0.2 tau) on the max faces, run with adaptive steps to t_end_tau * tau."""
+    mu_start to mu_end (tau_ramp = 0.2 tau) on the max faces, run with adaptive steps to t_end_tau * tau
+    (``options``: GelProblem's)."""
     tau = tau_of(L_CUBE, lambda_o, chi)
-    problem = cube(Exponential(mu_start, mu_end, 0.2 * tau), side=L_CUBE, body=body)
+    problem = cube(Exponential(mu_start, mu_end, 0.2 * tau), side=L_CUBE, body=body, **options)
     assert problem.mu_initial == pytest.approx(mu_start, rel=1e-14)  # default start = reference equilibrium
     assert problem.volume() == pytest.approx(L_CUBE**3, rel=1e-13)
     # Backward Euler is L-stable, so the steps may grow to many tau once the ramp is over.
@@ -110,10 +111,11 @@ def assert_free_swelling_end_state(problem, mu_end, *, lambda_o, chi):
     assert mean_abs_sigma < 1e-5 * G
 
 
-def test_free_swelling_end_state_matches_chemeq2(cube):
-    """mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2."""
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_free_swelling_end_state_matches_chemeq2(cube, formulation):
+    """mu0 -> mu0/2 (swelling to lambda = 1.1039) ends in eq:chemeq2, in either formulation."""
     mu1 = MU0 / 2
-    problem = relax_cube(cube, BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI)
+    problem = relax_cube(cube, BODY, MU0, mu1, t_end_tau=40, lambda_o=LAMBDA_O, chi=CHI, formulation=formulation)
     assert_free_swelling_end_state(problem, mu1, lambda_o=LAMBDA_O, chi=CHI)
 
 
@@ -216,14 +218,16 @@ def test_patch_rigid_rotation_is_stress_free(cells, perturbed):
 STEPS_TAU = (0.02, 0.03, 0.05, 0.05, 0.1, 0.1, 0.15)
 
 
-def test_mass_balance_prescribed_flux():
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_mass_balance_prescribed_flux(formulation):
     """Flux q(t) (a hat in time) on xmax, no bath: backward Euler conserves exactly, so the
-    change of total solvent is sum dt q(t_{n+1}) area."""
+    change of total solvent is sum dt q(t_{n+1}) area.  In u–p–mu the constraint is weak, but
+    its test functions hold the constants: the volume still follows the solvent exactly."""
     tau = tau_of(L_CUBE)
     q_peak = 2 * 0.01 * L_CUBE / (OMEGA * 0.5 * tau)  # about 1 % volume uptake in all
     q = PiecewiseLinear((0.0, 0.25 * tau, 0.5 * tau), (0.0, q_peak, 0.0))
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
-    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Flux("xmax", q)])
+    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Flux("xmax", q)], formulation=formulation)
     N0, V0 = problem.total_solvent(), problem.volume()
     supplied = inflow = 0.0
     for step in STEPS_TAU:
@@ -240,13 +244,14 @@ def test_mass_balance_prescribed_flux():
     assert problem.volume() - V0 == pytest.approx(OMEGA * supplied, rel=1e-10, abs=0)
 
 
-def test_mass_balance_bath_reaction_flux():
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_mass_balance_bath_reaction_flux(formulation):
     """Bath ramped by 3 J/mol on two faces: the total solvent change equals the summed
     reaction inflow problem.last_inflow (solvent balance residual at the bath DOFs)."""
     tau = tau_of(L_CUBE)
     mesh = structured_box(L_CUBE, L_CUBE, L_CUBE, 2, 2, 2)
     bath = PiecewiseLinear((0.0, 0.3 * tau), (MU0, MU0 + 3.0))
-    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax|ymax", bath)])
+    problem = GelProblem(mesh, BODY, CORNER_SYMMETRY + [Bath("xmax|ymax", bath)], formulation=formulation)
     N0 = problem.total_solvent()
     inflows = []
     for step in STEPS_TAU:

@@ -31,11 +31,13 @@ def relax(problem, t_end):
     return integrate(problem, t_end, StepControl(dt_initial=1e-3 * TAU))
 
 
-def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(coated_cube):
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(coated_cube, formulation):
     """Same material: body and membrane end at the same stretch lambda = lambda_s of
-    `eq:chemeq2`, with delta = lambda_s and J_s = lambda_s^2 (measured errors ~1e-13)."""
+    `eq:chemeq2`, with delta = lambda_s and J_s = lambda_s^2 (measured errors ~1e-13), in
+    either formulation of the body."""
     mu1 = MU0 / 2
-    problem = coated_cube(Exponential(MU0, mu1, 0.3 * TAU), coat={"Gs": G}, side=L)
+    problem = coated_cube(Exponential(MU0, mu1, 0.3 * TAU), coat={"Gs": G}, side=L, formulation=formulation)
     relax(problem, 40 * TAU)
     lam = swelling_stretch(mu1, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)
     assert (problem.volume() / L**3) ** (1 / 3) == pytest.approx(lam, rel=1e-6)
@@ -49,7 +51,8 @@ def test_coated_cube_of_the_same_material_reaches_chemeq2_for_body_and_membrane(
     assert S_norm.max() < 1e-6 * G * 1e-5
 
 
-def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathick():
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathick(formulation):
     """A membrane of another gel (Gs = 2G, chi_s = 0.4, lambda_so from the same bath) on the
     face of a laterally confined bar: its in-plane stretch is imposed (J_s = 1), so its
     thickness stretch solves mu_s(delta, J_s = 1) = mu_e (`eq:constmusurf` with
@@ -60,7 +63,8 @@ def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathi
     membrane = Membrane("xmax", Gs=Gs, lambda_so=lambda_so, h=h, Ds=D, chi_s=chi_s)
     mu1 = MU0 + 20.0
     problem = GelProblem(structured_box(L, L / 4, L / 4, 4, 1, 1), BODY,
-                         ROLLERS + [Bath("xmax", Exponential(MU0, mu1, 0.3 * TAU))], membrane=membrane)
+                         ROLLERS + [Bath("xmax", Exponential(MU0, mu1, 0.3 * TAU))], membrane=membrane,
+                         formulation=formulation)
     relax(problem, 40 * TAU)
     props = dict(Gs=Gs, chi_s=chi_s, lambda_so=lambda_so, h=h, omega=OMEGA, T=T)
     delta_exact = brentq(lambda d: fr.membrane_chemical_potential(d, 1.0, **props) - mu1, 0.5, 3.0, xtol=1e-15)
@@ -74,13 +78,15 @@ def test_membrane_constrained_by_a_confined_body_has_the_thickness_of_eq_balathi
     assert problem.volume() / (L * (L / 4) ** 2) == pytest.approx(l_exact, rel=1e-6)
 
 
-def test_supply_on_part_of_the_membrane_is_conserved_and_energy_then_decays():
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_supply_on_part_of_the_membrane_is_conserved_and_energy_then_decays(formulation):
     """Total solvent (body + membrane) changes by exactly the supplied q_e (backward Euler
     is conservative; measured ~1e-15); afterwards, closed, the free energy never rises."""
     membrane = Membrane("xmax|ymax", Gs=G, lambda_so=LO, h=5e-6, Ds=10 * D, chi_s=CHI)
     q = 2e-3
     supply = PiecewiseLinear((0.0, 0.05 * TAU, 0.1 * TAU), (q, q, 0.0))
-    problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY, CORNER + [Flux("xmax", supply)], membrane=membrane)
+    problem = GelProblem(structured_box(L, L, L, 2, 2, 2), BODY, CORNER + [Flux("xmax", supply)], membrane=membrane,
+                         formulation=formulation)
     n0 = problem.total_solvent()
     integrate(problem, 0.1 * TAU, StepControl(dt_initial=0.01 * TAU, dt_max=0.01 * TAU, growth=1.0))
     # backward Euler supplies dt * q(t_{n+1}) per step

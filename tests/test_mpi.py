@@ -135,8 +135,10 @@ def _assert_agree(a, b, folder_a, folder_b):
     ("free-swelling", ["membrane.coated=true", *SHORT]), ("free-swelling", ["geometry.shape='disk'", *SHORT]),
     ("drug-release", []), ("crawler", []), ("bilayer-comparison", ["comparison.chi_s=[0.2, 0.4]"]),
     ("spreading", ["model.axisymmetric=true", "supply.uptake_fraction=0.002", "membrane.Ds_over_D=100"]),
-    ("model", ["time.t_end=50000.0", "time.outputs=5"])],
-    ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading", "model"])
+    ("model", ["time.t_end=50000.0", "time.outputs=5"]),
+    ("free-swelling", ["membrane.coated=true", "model.formulation='u-p-mu'", *SHORT])],
+    ids=["coated-cube", "curved-disk", "drug-release", "crawler", "bilayer-comparison", "spreading", "model",
+         "coated-cube-u-p-mu"])
 @pytest.mark.slow  # each scenario under mpiexec and serially
 def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, settings):
     """``mpiexec -n 3 gelsurf run`` (the mesh made on rank 0 and split over two workers) gives
@@ -148,7 +150,8 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     decisions) and the beam axis evaluated where each rank holds it; bilayer-comparison both
     the membrane and the meshed-layer models; spreading its surface probes (NaN outside); the model
     file the drug capsule example past its switch-off: a Gmsh mesh read on rank 0, curved by its
-    second-order nodes on each rank, and the rigid-body check over all ranks' DOFs."""
+    second-order nodes on each rank, and the rigid-body check over all ranks' DOFs; the coated cube
+    in the u-p-mu formulation the condensed tangent's local solves on each rank."""
     sets = _sets(settings)
     if scenario == "model":
         sets += ["--config", str(Path(__file__).resolve().parents[1] / "examples" / "drug-capsule" / "capsule.toml")]

@@ -155,3 +155,21 @@ def test_instantaneous_switches_as_a_steps_table_give_the_same_release(summary, 
     for h in HOURS:
         assert steps["released_percent"]["onoff"][h] == pytest.approx(summary["released_percent"]["onoff"][h],
                                                                         abs=0.02)
+
+
+def test_the_u_p_mu_formulation_gives_the_release_of_u_mu(summary, tmp_path):
+    """The coated disk in the u–p–mu formulation (the axisymmetric section, a membrane, a solute and
+    the on-off temperature): the same problem discretised otherwise, so the same release within
+    the mesh error (the coarse mesh is within 0.01 points of the fine one; measured 4.9e-5 points
+    apart, the coating's J_s delta 3e-8 apart while off)."""
+    scenario = SCENARIOS["drug-release"]
+    with ResultDir(tmp_path / "out") as out:
+        mixed = scenario.run(load_config(scenario.schema, overrides=['model.formulation="u-p-mu"']), out,
+                             RunOptions(mesh="coarse"))
+        out.complete(mixed)
+    assert mixed["dofs"] > summary["dofs"]  # c and p are fields
+    for mode in ("continuous", "onoff"):
+        for h in HOURS:
+            assert mixed["released_percent"][mode][h] == pytest.approx(summary["released_percent"][mode][h],
+                                                                        rel=0, abs=1e-3), (mode, h)
+    assert mixed["membrane_Js_delta"] == pytest.approx(summary["membrane_Js_delta"], rel=1e-6)

@@ -110,9 +110,9 @@ class Admissibility:
     def __init__(self, problem, sampler):
         self.problem, self.sampler = problem, sampler
         p = problem
-        self.compressible = p.laws.body.compressible
+        self.c_is_field = p.layout.concentration is not None  # the peer's body, u-p-mu
         fields = {"J": p.volume_ratio()}
-        if self.compressible:  # xi = Omega c, solvent volume per reference volume
+        if self.c_is_field:  # xi = Omega c, solvent volume per reference volume
             fields["xi"] = p.laws.body.material.omega * p.concentration()
         if p.membranes:
             fields.update(delta=p.thickness_stretch(), J_s=p.area_stretch())
@@ -135,7 +135,7 @@ class Admissibility:
     def _here(self, time):
         sample, p = self.sampler, self.problem
         J = sample.at_quadrature_points(self.fields["J"], compiled=True)
-        if self.compressible:
+        if self.c_is_field:
             xi = sample.at_quadrature_points(self.fields["xi"], compiled=True)
         else:
             if self._jo is None:  # lambda_o^3 at the quadrature points (per region)
@@ -144,7 +144,7 @@ class Admissibility:
         k, finite = _worst(J, xi)
         if not (finite and xi[k] > 0):
             what = (f"J = {J[k]:.4g} is not finite" if not finite else f"J = {J[k]:.4g} <= 0" if J[k] <= 0
-                    else f"c <= 0 (Omega c = {xi[k]:.4g})" if self.compressible
+                    else f"c <= 0 (Omega c = {xi[k]:.4g})" if self.c_is_field
                     else f"c <= 0 (J = {J[k]:.4g} <= 1/lambda_o^3 = {J[k] / (xi[k] + 1):.4g})")
             return False, f"inadmissible state in the step from t = {time:.6g} s: {what} {sample.describe(k)}"
         if not p.membranes or not self._has_membrane_faces():

@@ -93,6 +93,8 @@ def residual_terms(fields, params, previous, stage, integration_order=None):
     if excess is not None:  # the peer's potential is the energy's less this (per xi = Omega c: / Omega)
         terms.append(Term(-excess / body.material.omega * test[layout.concentration] * w, dx, False, 1))
     W = body.grand_energy(F, mus * mu_hat, c)
+    if layout.pressure is not None:  # u–p–mu: the swelling constraint held by the pressure
+        W -= trial[layout.pressure] * body.constraint(F, c)
     terms.append(Term((W + c_prev * mus * mu_hat) * w, dx, True, 2))
     grad_mu = kin.grad(mu_hat)
     if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT
@@ -167,7 +169,7 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False, 
         The order of the volume and membrane quadrature (None: NGSolve's, twice the
         displacement's order).
     """
-    a = ng.BilinearForm(fields.layout.space, symmetric=False)
+    a = ng.BilinearForm(fields.layout.space, symmetric=False, condense=fields.layout.condensed)
     for term in residual_terms(fields, params, previous, stage, integration_order):
         integrand = term.integrand if term.maxderiv is None else native.compiled(term.integrand, native_code,
                                                                                  term.maxderiv)

@@ -101,6 +101,42 @@ class IncompressibleBody:
         return m.G / m.lambda_o, slope / m.omega, slope
 
 
+class ConstrainedBody(IncompressibleBody):
+    """The paper's body in the u–p–mu formulation (docs/theory.md#the-u-p-mu-formulation): c is a
+    field of its own, ``xi = Omega c``, and the swelling constraint `eq:swellingconstr` is held
+    by the pressure p as a Lagrange multiplier: ``W = psi(F, c) - mu c - p (J - 1 - Omega (c - c_o))``
+    is stationary in c where `eq:constbody`_2 holds, in p where the constraint does, and its
+    F-derivative is the stress of `eq:constbody`_1 (the network's alone less ``p J F^-T``)."""
+
+    def concentration(self, F, xi=None):
+        """c per reference volume, ``xi / Omega``."""
+        return xi / self.material.omega
+
+    def _free_energy(self, F, c):
+        m = self.material
+        return fr.body_energy(ng.InnerProduct(F, F), fr.volume_ratio(c, m.lambda_o, m.omega), G=m.G, chi=self.chi,
+                              lambda_o=m.lambda_o, omega=m.omega, T=self.T)
+
+    def grand_energy(self, F, mu, c):
+        """``psi(F, c) - mu c``: with c its own field, the constraint is the form's (:meth:`constraint`)."""
+        return self._free_energy(F, c) - mu * c
+
+    def constraint(self, F, c):
+        """``J - 1 - Omega (c - c_o)``, zero where `eq:swellingconstr` holds."""
+        m = self.material
+        return ng.Det(F) - fr.volume_ratio(c, m.lambda_o, m.omega)
+
+    def free_energy(self, F, c):
+        return self._free_energy(F, c)
+
+    def pressure(self, F, mu, c):
+        """``p = (mu - dpsi/dc)/Omega`` of `eq:constbody`_2 at the field's c (the multiplier's value
+        at a solution)."""
+        m = self.material
+        return fr.body_pressure(mu, fr.volume_ratio(c, m.lambda_o, m.omega), chi=self.chi, lambda_o=m.lambda_o,
+                                omega=m.omega, T=self.T)
+
+
 class CompressibleBody(IncompressibleBody):
     """The peer's body of compressible constituents (:mod:`gelsurf.compressible`): c is a field
     of its own, ``xi = Omega c``, and ``W = psi(F, c) - mu c`` is stationary in it where
@@ -228,9 +264,12 @@ class Laws:
     parameters : sequence of str
         Names of :data:`DIFFERENTIABLE` that the laws take as Parameters (``self.parameters``,
         name -> Parameter), for one body material and at most one membrane.
+    formulation : str
+        "u-mu" or "u-p-mu" (:data:`gelsurf.layout.FORMULATIONS`): the body's law then is a
+        :class:`ConstrainedBody`.
     """
 
-    def __init__(self, mesh, body, materials, membranes, T0, parameters=()):
+    def __init__(self, mesh, body, materials, membranes, T0, parameters=(), formulation="u-mu"):
         self.T = ng.Parameter(T0)
         self._chi_laws = [(ng.Parameter(float(m.chi(T0))), m.chi) for m in materials.values()]
         chi = (self._chi_laws[0][0] if len(self._chi_laws) == 1 else
@@ -257,7 +296,8 @@ class Laws:
             if not attribute.startswith("chi"):
                 names[of].append(attribute)
         material = Parametrised(body, names["body"]) if names["body"] else body
-        kind = CompressibleBody if math.isfinite(body.bulk_modulus) else IncompressibleBody
+        kind = (CompressibleBody if math.isfinite(body.bulk_modulus) else
+                ConstrainedBody if formulation == "u-p-mu" else IncompressibleBody)
         self.body = kind(material, self.T, chi)
         self.membranes = tuple(MembraneLaw(Parametrised(m, names["membrane"]) if names["membrane"] else m, self.T,
                                            ng.Parameter(float(m.chi_s(T0)))) for m in membranes)

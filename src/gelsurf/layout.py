@@ -4,7 +4,9 @@ Dirichlet sets that the boundary conditions make (docs/theory.md#the-u-mu-formul
 The fields, in this order: the displacement u (P``order``), the scaled chemical potential
 ``mu / mu_scale`` (P``order - 1``), then per membrane its thickness stretch delta
 (`eq:balathick`) and, with an interface resistance k > 0, its own ``mu_s / mu_scale``; last,
-for a compressible body, ``xi = Omega c``.
+for a compressible body, ``xi = Omega c``, and in the u–p–mu formulation ``xi = Omega c``
+(discontinuous P``order - 1``) and the pressure p (P``order - 1``,
+docs/theory.md#the-u-p-mu-formulation).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from .membrane import Membrane
 BATHS, FLUXES = (Bath, EdgeBath), (Flux, EdgeFlux)
 SUPPORTS = (EdgeSupport, DirectionalFriction)  # edge conditions of the body, not of ∂S
 DISPLACEMENT, POTENTIAL = 0, 1  # the indices of u and mu / mu_scale
+# u–mu: c follows from J (`eq:swellingconstr`); u–p–mu: c and the constraint's pressure are fields
+FORMULATIONS = ("u-mu", "u-p-mu")
 
 
 def is_edge(bc):
@@ -131,14 +135,18 @@ class FieldLayout:
     order : int
         The displacement's polynomial order; potentials take ``order - 1``, delta ``order``.
     compressible : bool
-        Whether the body's concentration is a field of its own.
+        Whether the body's concentration is a field of its own (the peer's compressible body).
+    formulation : str
+        One of :data:`FORMULATIONS`; "u-p-mu" adds the fields xi and p.
 
     Attributes
     ----------
     surface : tuple of (int, int or None)
         Per membrane, the indices of its delta and of its own mu_s (None: the trace of mu).
     concentration : int or None
-        The index of ``xi = Omega c`` (compressible bodies only).
+        The index of ``xi = Omega c`` (compressible bodies and u–p–mu only).
+    pressure : int or None
+        The index of the pressure p (u–p–mu only).
     bath_dofs : numpy.ndarray of bool
         The DOFs whose potential a bath prescribes.
     bath_weights : numpy.ndarray
@@ -146,10 +154,13 @@ class FieldLayout:
         solvent taken up through the baths.
     free : numpy.ndarray of bool
         The space's free DOFs (those no condition prescribes).
+    condensed : bool
+        Whether the tangent's element-local DOFs (u–p–mu's xi) are condensed statically.
     """
 
-    def __init__(self, mesh, bcs, membranes, *, order, compressible):
+    def __init__(self, mesh, bcs, membranes, *, order, compressible, formulation="u-mu"):
         self.mesh, self.bcs, self.membranes, self.order = mesh, list(bcs), tuple(membranes), order
+        self.formulation = formulation
         fixed = {0: [], 1: [], 2: []}
         fixed_edges = {0: [], 1: [], 2: []}
         for bc in self.bcs:
@@ -177,11 +188,18 @@ class FieldLayout:
             if s is not None:
                 spaces.append(ng.H1(mesh, order=order - 1, definedon=on_s, dirichlet=_union(baths[s, False]),
                                     dirichlet_bbnd=_union(baths[s, True])))
-        self.concentration = None
+        self.concentration = self.pressure = None
         if compressible:
             self.concentration = len(spaces)
             spaces.append(ng.H1(mesh, order=order - 1))
+        if formulation == "u-p-mu":
+            self.concentration, self.pressure = len(spaces), len(spaces) + 1
+            spaces += [ng.L2(mesh, order=order - 1), ng.H1(mesh, order=order - 1)]
         self.space = ng.FESpace(spaces)
+        self.condensed = formulation == "u-p-mu"  # xi lies within each element: condensed out of the tangent
+        if self.condensed:
+            xi = self.space.Range(self.concentration)
+            self.space.SetCouplingType(ng.IntRange(xi.start, xi.stop), ng.COUPLING_TYPE.LOCAL_DOF)
         self.free = as_mask(self.space.FreeDofs())
         self.bath_dofs = np.zeros(self.space.ndof, dtype=bool)
         for bc in self.bcs:
@@ -194,13 +212,16 @@ class FieldLayout:
                 one.components[s].Set(1.0, ng.BND, definedon=mesh.Boundaries(m.region))
         self.bath_weights = one.vec.FV().NumPy()[self.bath_dofs].copy()
 
-    def initial_state(self, gf, mu_hat, xi=None):
+    def initial_state(self, gf, mu_hat, xi=None, p=None):
         """Set ``gf`` to the uniform initial state: u = 0 (or a clamp's value), the scaled potential
-        ``mu_hat`` on every potential field, delta = 1, and ``xi = Omega c`` (compressible bodies)."""
+        ``mu_hat`` on every potential field, delta = 1, ``xi = Omega c`` (compressible bodies, u–p–mu)
+        and the pressure ``p`` (u–p–mu)."""
         gf.vec[:] = 0
         gf.components[POTENTIAL].Set(mu_hat)
         if self.concentration is not None:
             gf.components[self.concentration].Set(xi)
+        if self.pressure is not None:
+            gf.components[self.pressure].Set(p)
         for m, (d, s) in zip(self.membranes, self.surface):
             on_s = self.mesh.Boundaries(m.region)
             gf.components[d].Set(1.0, ng.BND, definedon=on_s)
@@ -218,6 +239,10 @@ class FieldLayout:
     def is_potential(self, index):
         """Whether field ``index`` is a chemical potential (mu or a membrane's mu_s)."""
         return index == POTENTIAL or any(index == s for _, s in self.surface)
+
+    def is_algebraic(self, index):
+        """Whether field ``index`` carries no time derivative: a chemical potential or the pressure."""
+        return self.is_potential(index) or index == self.pressure
 
     def dofs_on(self, index, region):
         """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""

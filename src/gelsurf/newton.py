@@ -66,6 +66,45 @@ REFRESH_COST = 10
 DIVERGENCE = 2.0
 
 
+class Condensed(ng.BaseMatrix):
+    """The inverse of a tangent whose element-local DOFs the form condenses statically
+    (``BilinearForm(condense=True)``): ``inverse`` factorises the Schur complement ``form.mat`` on
+    the coupling DOFs, and the form's harmonic extension and inner solve give the local DOFs.
+    Those are the form's own, of its last linearisation: Newton factorises after every assembly."""
+
+    def __init__(self, form, inverse):
+        super().__init__()
+        self.form, self.inverse = form, inverse
+
+    def Height(self):
+        return self.form.mat.height
+
+    def Width(self):
+        return self.form.mat.width
+
+    def CreateColVector(self):
+        return self.form.mat.CreateColVector()
+
+    def CreateRowVector(self):
+        return self.form.mat.CreateRowVector()
+
+    def Mult(self, r, du):
+        f = self.form
+        rhs = r.CreateVector()
+        rhs.data = r + f.harmonic_extension_trans * r
+        du.data = self.inverse * rhs
+        du.data += f.harmonic_extension * du
+        du.data += f.inner_solve * r
+
+
+def factorise(form, linear, freedofs):
+    """``linear``'s factorisation of the tangent ``form.mat`` on ``freedofs``; of a condensing form,
+    on its coupling DOFs, as a :class:`Condensed` inverse of the whole tangent."""
+    if not form.condense:
+        return linear.factor(form.mat, freedofs)
+    return Condensed(form, linear.factor(form.mat, freedofs & form.space.FreeDofs(True)))
+
+
 def keeps_tangent(energy, previous, tolerance, futile_refreshes=0):
     """Whether an iteration with a reused tangent, whose correction has ``|du.r| = energy``
     after ``previous`` (None at the solve's first iteration), is taken rather than redone
@@ -167,7 +206,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
             tangent.assemblies += 1
             try:
                 with timed(tangent.seconds, "factorisation"):
-                    tangent.solver = linear.factor(form.mat, freedofs)
+                    tangent.solver = factorise(form, linear, freedofs)
             except Exception as err:  # the factorisation reports a singular tangent
                 fail(f"singular tangent ({err})")
         with timed(tangent.seconds, "solve"):

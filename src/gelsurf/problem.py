@@ -29,6 +29,7 @@ from .laws import Laws, reference_bath
 from .layout import (
     BATHS,
     FLUXES,
+    FORMULATIONS,
     FieldLayout,
     as_membranes,
     check_boundaries,
@@ -91,14 +92,19 @@ class GelProblem(StateFields):
     differentiable : sequence of str
         Material constants (names of :data:`gelsurf.laws.DIFFERENTIABLE`, e.g. "body.chi") that
         the forms carry as Parameters, for :class:`gelsurf.sensitivity.Sensitivities`.
+    formulation : str
+        "u-mu" (default: c follows from J) or "u-p-mu" (c and the swelling constraint's pressure
+        are fields too; docs/theory.md#the-u-p-mu-formulation).
     """
 
     def __init__(self, mesh, body: BodyMaterial | dict, bcs, *, axisymmetric=False, temperature=ROOM_TEMPERATURE,
                  mu_initial=None, membrane=None, solutes=(), solute_step=None, solute_order=None,
                  solute_scheme="euler", order=2, tolerance=None, newton_options=None, solver=None,
                  time_scheme="euler", time_tolerance=None, native_code=False, integration_order=None,
-                 differentiable=()):
+                 differentiable=(), formulation="u-mu"):
         schemes.check(time_scheme, time_tolerance, bcs)
+        if formulation not in FORMULATIONS:
+            raise ConfigError(f"formulation {formulation!r} is not one of {', '.join(map(repr, FORMULATIONS))}")
         materials = body if isinstance(body, dict) else {None: body}
         self.body = BodyRegions(mesh, body) if isinstance(body, dict) else body
         self.mesh, self.bcs, self.membranes = mesh, list(bcs), as_membranes(membrane)
@@ -113,6 +119,10 @@ class GelProblem(StateFields):
         if integration_order is not None and not (isinstance(integration_order, int) and integration_order >= 1):
             raise ConfigError(f"integration_order = {integration_order!r} must be an integer >= 1")
         self.integration_order = integration_order
+        if self.compressible and formulation != "u-mu":
+            raise ConfigError(f"formulation {formulation!r}: the peer's compressible body (body.bulk_modulus = "
+                              f"{self.body.bulk_modulus:g} Pa) has its own concentration field; use 'u-mu'")
+        self.formulation = formulation
         if self.compressible and (self.membranes or solutes):
             raise ConfigError("a membrane or a solute needs the paper's incompressible constituents "
                               "(body.bulk_modulus = inf)")
@@ -127,8 +137,9 @@ class GelProblem(StateFields):
             mu_initial = reference_bath(materials, T0)
         self.mu_initial = float(mu_initial)
 
-        self.layout = FieldLayout(mesh, self.bcs, self.membranes, order=order, compressible=self.compressible)
-        self.laws = Laws(mesh, self.body, materials, self.membranes, T0, differentiable)
+        self.layout = FieldLayout(mesh, self.bcs, self.membranes, order=order, compressible=self.compressible,
+                                  formulation=formulation)
+        self.laws = Laws(mesh, self.body, materials, self.membranes, T0, differentiable, formulation)
         self.params = forms.StepParameters(self.bcs)
         self.scheme = schemes.make(time_scheme, time_tolerance, self.layout)
         self.space = self.layout.space
@@ -146,9 +157,14 @@ class GelProblem(StateFields):
                                        self.native_code, integration_order)
         self.tolerance = schemes.newton_tolerance(tolerance, time_tolerance)**2 * self.energy_scale
         self.sampler = PointSampler(mesh, self.membrane_region, axisymmetric)
-        xi0 = self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega) if self.compressible \
-            else None
-        self.layout.initial_state(self.state, self.mu_initial / self.mu_scale, xi0)
+        xi0 = p0 = None
+        if self.compressible:
+            xi0 = self.body.omega * cm.initial_concentration(self.body.lambda_o, self.body.omega)
+        elif formulation == "u-p-mu":  # the reference state's c_o and its pressure in the initial potential
+            c_o = fr.reference_concentration(self.body.lambda_o, self.body.omega)
+            xi0 = self.body.omega * c_o
+            p0 = self.laws.body.pressure(ng.Id(3), ng.CF(self.mu_initial), c_o)
+        self.layout.initial_state(self.state, self.mu_initial / self.mu_scale, xi0, p0)
         self.previous.vec.data = self.state.vec
         self._inflow = 0.0
         self.last_assemblies = 0
@@ -332,7 +348,9 @@ class GelProblem(StateFields):
         """What the next step reads, as arrays and numbers (see :mod:`gelsurf.checkpoint`),
         with the matrix of the reused tangent (``form.mat`` holds what Newton factorised)."""
         vector = lambda v: None if v is None else v.FV().NumPy().copy()  # noqa: E731
-        tangent = None if self.tangent.solver is None else vector(self.form.mat.AsVector())
+        # a condensed tangent also holds the form's local solves: none is kept, the next step assembles
+        kept = self.tangent.solver is not None and not self.layout.condensed
+        tangent = vector(self.form.mat.AsVector()) if kept else None
         return {"time": self.time, "last_dt": self.last_dt, "state": vector(self.state.vec),
                 "previous": vector(self.previous.vec), "tangent": tangent,
                 "futile_refreshes": self.tangent.futile_refreshes,

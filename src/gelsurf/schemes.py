@@ -216,7 +216,7 @@ class SDIRK2:
             offset = part.stop
             unknown = free[part]
             count = parallel.total(int(unknown.sum()), mesh)
-            if count == 0 or self.layout.is_potential(k):
+            if count == 0 or self.layout.is_algebraic(k):
                 continue
             size = parallel.largest(np.abs(np.concatenate([now[part], before[part]])), mesh)
             mean_square = parallel.total(float(np.sum(estimate[part][unknown] ** 2)), mesh) / count

@@ -459,6 +459,8 @@ def _unsupported(problem):
     """Why ``problem`` has no sensitivities here (None if it has)."""
     if problem.compressible:
         return "the peer's compressible body is not differentiated (body.bulk_modulus = inf needed)"
+    if problem.layout.condensed:
+        return "the u-p-mu formulation is not differentiated (its tangent is condensed): use formulation 'u-mu'"
     if not isinstance(problem.linear_solver, (Direct, PetscMumps)):
         return ("they need a direct solver of the tangent (solver 'direct' or 'petsc-mumps', or 'auto' on a problem "
                 "that small)")

@@ -594,13 +594,14 @@ class _PetscSolve(_ShapedLikeK):
 
 def make(name, problem):
     """The linear solver object for ``problem`` by ``name`` (None: "auto", see :func:`choose`); a
-    compressible body (whose concentration field the block preconditioner does not know) is solved
-    directly."""
+    compressible body or the u–p–mu formulation (whose concentration and pressure fields the block
+    preconditioner does not know) is solved directly."""
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
-    if kind == "iterative" and getattr(problem, "compressible", False):
+    if kind == "iterative" and problem.layout.concentration is not None:
         if check(name) == "iterative":
-            raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; "
-                              "a compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
+            raise ConfigError("solver 'iterative' is built for the u-mu fields of the paper's incompressible "
+                              "constituents; a compressible body (finite body.bulk_modulus) or formulation "
+                              "'u-p-mu' takes 'direct' or 'auto'")
         kind = "direct"
     if kind == "iterative":
         return Iterative(problem)

@@ -8,6 +8,7 @@ from ..config import REQUIRED, Field, not_above, not_below
 from ..equilibrium import bath_potential, reference_stretch
 from ..errors import ConfigError
 from ..flory_rehner import R_GAS
+from ..layout import FORMULATIONS
 from ..membrane import Membrane
 
 # The range of each kind of physical input: stated in --help-config (the range, and in the
@@ -107,6 +108,13 @@ def time_tolerance_field():
                    "time error allowed per step, relative to each field's size: sdirk2 (order 2) with steps sized "
                    "by its error estimate (default none: backward Euler, steps grown while Newton converges easily)",
                    default=None)
+
+
+def formulation_field():
+    """``model.formulation``: the fields the body is solved for (docs/theory.md#the-u-p-mu-formulation)."""
+    return Field("model.formulation", str, default="u-mu", choices=FORMULATIONS,
+                 doc="u-mu: displacement and chemical potential, c from J; u-p-mu: also c and the swelling "
+                     "constraint's pressure p (the constraint held by p)")
 
 
 def time_stepping(cfg):

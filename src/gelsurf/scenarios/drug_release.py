@@ -44,6 +44,7 @@ from .common import (
     bounded,
     chi_field,
     coating,
+    formulation_field,
     temperature_field,
     time_field,
     time_stepping,
@@ -95,6 +96,7 @@ SCHEMA = Schema(
               doc="drug time stepping: backward Euler or BDF2"),
         time_field("time.dt_initial", 10.0, "first step, and first step after each switch"),
         time_tolerance_field(),
+        formulation_field(),
     ],
     sections={"body": "the gel disk", "membrane": "the thermo-responsive coating", "drug": "the drug",
               "onoff": "the on-off temperature history", "geometry": "the disk", "time": "time span and steps"},
@@ -147,7 +149,8 @@ def build_problem(cfg, mesh, symmetry, temperature, *, solver=None, native_code=
                          membrane=membrane, solutes=[drug], solute_step=cfg["time"]["solute_step"],
                          solute_order=d["order"] or (2 if cfg["model"]["axisymmetric"] else 3),
                          solute_scheme=cfg["time"]["solute_scheme"], solver=solver, native_code=native_code,
-                         differentiable=differentiable, **time_stepping(cfg))
+                         differentiable=differentiable, formulation=cfg["model"]["formulation"],
+                         **time_stepping(cfg))
     return problem
 
 

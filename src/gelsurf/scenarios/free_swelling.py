@@ -31,6 +31,7 @@ from .common import (
     body_material,
     bounded,
     coating,
+    formulation_field,
     membrane_fields,
     series_checkpoints,
     temperature_field,
@@ -60,6 +61,7 @@ SCHEMA = Schema(
         time_field("time.t_end", None, "end time (default 4 L^2/c_v, L = cube side or disk radius)"),
         Field("time.outputs", int, default=40, low=2, high=1000, doc="number of recorded times"),
         time_tolerance_field(),
+        formulation_field(),
     ],
     sections={"body": "the gel", "membrane": "the coating (swelling material surface)", "bath": "the new bath",
               "geometry": "shape and size", "time": "time span"},
@@ -117,7 +119,8 @@ class FreeSwelling(Scenario):
         membrane = coating(cfg["membrane"], bath_faces, mu0, T, body.omega) if coated else None
         problem = GelProblem(mesh, body, sym + [Bath(bath_faces, bath)], axisymmetric=cfg["model"]["axisymmetric"],
                              temperature=Constant(T), mu_initial=mu0, membrane=membrane, order=cfg["model"]["order"],
-                             solver=options.solver, native_code=options.native_code, **time_stepping(cfg))
+                             solver=options.solver, native_code=options.native_code,
+                             formulation=cfg["model"]["formulation"], **time_stepping(cfg))
 
         volume0 = problem.integrate(1.0)  # the mesh's own reference volume
         stops = np.geomspace(1e-3 * tau, t_end, cfg["time"]["outputs"])

@@ -41,6 +41,7 @@ from .common import (
     body_material,
     bounded,
     coating,
+    formulation_field,
     membrane_fields,
     series_checkpoints,
     time_field,
@@ -154,6 +155,7 @@ SCHEMA = Schema(
         Field("time.solute_scheme", str, default="bdf2", choices=("euler", "bdf2"),
               doc="the solutes' time stepping: backward Euler or BDF2"),
         time_tolerance_field(),
+        formulation_field(),
     ],
     sections={"mesh": "the mesh file", "materials": "one table per region of the mesh: [materials.NAME]",
               "membrane": "swelling material surfaces: [[membrane]]", "bc": "boundary conditions: [[bc]]",
@@ -429,7 +431,7 @@ def build(cfg, *, solver=None, native_code=False, differentiable=()):
                          solutes=list(solutes.values()), solute_step=t["solute_step"],
                          solute_order=cfg["model"]["solute_order"], solute_scheme=t["solute_scheme"],
                          solver=solver, native_code=native_code, differentiable=differentiable,
-                         **time_stepping(cfg))
+                         formulation=cfg["model"]["formulation"], **time_stepping(cfg))
     if free := _free_motions(problem):
         given = ", ".join(f"bc.{k} {bc['type']} on {bc['on']!r}" for k, bc in enumerate(cfg["bc"], 1))
         raise ConfigError(f"the model can move as a rigid body ({'; '.join(free)}): "

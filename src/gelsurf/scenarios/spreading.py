@@ -50,6 +50,7 @@ from .base import Scenario
 from .common import (
     bounded,
     chi_field,
+    formulation_field,
     series_checkpoints,
     temperature_field,
     time_field,
@@ -114,6 +115,7 @@ SCHEMA = Schema(
         temperature_field("temperature.T", 298.0, "temperature"),
         Field("time.outputs", int, default=20, low=2, high=1000, doc="number of recorded times in [0, tau]"),
         time_tolerance_field(),
+        formulation_field(),
         Field("solver.stall_factor", default=1e4, low=1, high=1e12,
               doc="Newton also stops on a stalled |du.r| below this times its tolerance (gelsurf.newton; at most "
                   "1e12)"),
@@ -241,7 +243,8 @@ class Spreading(Scenario):
                              temperature=Constant(T), mu_initial=mu_e, membrane=membrane,
                              newton_options={"update_tolerance": 1e-10,
                                              "stall_factor": cfg["solver"]["stall_factor"]},
-                             solver=options.solver, native_code=options.native_code, **time_stepping(cfg))
+                             solver=options.solver, native_code=options.native_code,
+                             formulation=cfg["model"]["formulation"], **time_stepping(cfg))
         volume = problem.integrate(1.0)  # the model's reference volume (quarter or section)
         disc_area = problem.integrate(1.0, boundary="supply")
         cs0 = fr.concentration(1.0, membrane.lambda_so, membrane.omega_s)
