@@ -95,12 +95,13 @@ def test_sdirk2_in_u_p_mu_ends_in_chemeq2_with_the_pressure_of_free_swelling():
     stats = integrate(problem, 30 * TAU, StepControl(dt_initial=1e-3 * TAU))
     lam = swelling_stretch(MU0 / 2, G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T)
     assert (problem.volume() / L**3) ** (1 / 3) == pytest.approx(lam, rel=1e-6)
-    p = problem.sampler.at_quadrature_points(problem.state.components[problem.layout.pressure])
+    p = problem.sampler.at_quadrature_points(problem.pressure())
     np.testing.assert_allclose(p, G / (LO * lam), rtol=1e-5)
     assert stats.steps < 200  # the steps grow to the relaxation's time scale
 
 
 @pytest.mark.parametrize("options, named", [({"formulation": "u-p"}, "'u-p'"),
+                                            ({"formulation": "u-p-mu", "solver": "iterative"}, "'u-p-mu' takes"),
                                             ({"formulation": "u-p-mu", "body": BodyMaterial(
                                                 G=G, lambda_o=LO, D=D, chi=CHI, bulk_modulus=1e6)}, "bulk_modulus")])
 def test_a_formulation_that_does_not_apply_is_one_clear_error(options, named):

@@ -94,7 +94,7 @@ def residual_terms(fields, params, previous, stage, integration_order=None):
         terms.append(Term(-excess / body.material.omega * test[layout.concentration] * w, dx, False, 1))
     W = body.grand_energy(F, mus * mu_hat, c)
     if layout.pressure is not None:  # u–p–mu: the swelling constraint held by the pressure
-        W -= trial[layout.pressure] * body.constraint(F, c)
+        W -= fields.pressure_scale * trial[layout.pressure] * body.constraint(F, c)
     terms.append(Term((W + c_prev * mus * mu_hat) * w, dx, True, 2))
     grad_mu = kin.grad(mu_hat)
     if body.current_mobility:  # c D/RT C^-1 (the peer's) instead of `eq:flux3d`'s c D/RT

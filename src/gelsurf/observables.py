@@ -18,9 +18,9 @@ from .layout import DISPLACEMENT, FLUXES, POTENTIAL, region
 class StateFields:
     """The fields of a state, through its :class:`~gelsurf.layout.FieldLayout` and
     :class:`~gelsurf.laws.Laws`.  The base of :class:`gelsurf.problem.GelProblem`, which sets
-    ``mesh``, ``kin``, ``layout``, ``laws``, ``membranes``, ``mu_scale``, ``state`` and ``solutes``, and
-    for the solvent accounting ``bcs``, ``form``, ``params``, ``last_dt`` and ``_inflow`` (None: not yet
-    evaluated for the last step)."""
+    ``mesh``, ``kin``, ``layout``, ``laws``, ``membranes``, ``mu_scale``, ``pressure_scale``, ``state`` and
+    ``solutes``, and for the solvent accounting ``bcs``, ``form``, ``params``, ``last_dt`` and ``_inflow``
+    (None: not yet evaluated for the last step)."""
 
     def _gf(self, gf):
         return self.state if gf is None else gf
@@ -46,6 +46,9 @@ class StateFields:
         return self.laws.body.concentration(self.deformation_gradient(gf), xi)
 
     def pressure(self, gf=None):
+        """p of `eq:constbody`: in u–p–mu the field (the constraint's multiplier), else from mu and c."""
+        if self.layout.pressure is not None:
+            return self.pressure_scale * self._gf(gf).components[self.layout.pressure]
         return self.laws.body.pressure(self.deformation_gradient(gf), self.chemical_potential(gf),
                                        self.concentration(gf))
 

@@ -130,6 +130,8 @@ class GelProblem(StateFields):
         if not (math.isfinite(T0) and T0 > 0):
             raise ConfigError(f"the temperature T = {T0:g} K at t = 0 must be a finite number > 0")
         self.mu_scale = fr.R_GAS * T0
+        # u–p–mu's unknown is p / pressure_scale: Omega p is of the order of mu, so the blocks are alike
+        self.pressure_scale = self.mu_scale * self.integrate(1.0) / self.integrate(self.body.omega)
         if mu_initial is None and self.compressible:  # the peer's: the mixing part alone
             mu_initial = cm.bath_potential(self.body.lambda_o, chi=float(self.body.chi(T0)), T=T0)
         self.mu_initial_derived = mu_initial is None  # the reference bath of the body's constants
@@ -163,7 +165,7 @@ class GelProblem(StateFields):
         elif formulation == "u-p-mu":  # the reference state's c_o and its pressure in the initial potential
             c_o = fr.reference_concentration(self.body.lambda_o, self.body.omega)
             xi0 = self.body.omega * c_o
-            p0 = self.laws.body.pressure(ng.Id(3), ng.CF(self.mu_initial), c_o)
+            p0 = self.laws.body.pressure(ng.Id(3), ng.CF(self.mu_initial), c_o) / self.pressure_scale
         self.layout.initial_state(self.state, self.mu_initial / self.mu_scale, xi0, p0)
         self.previous.vec.data = self.state.vec
         self._inflow = 0.0

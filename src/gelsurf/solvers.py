@@ -599,9 +599,9 @@ def make(name, problem):
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
     if kind == "iterative" and problem.layout.concentration is not None:
         if check(name) == "iterative":
-            raise ConfigError("solver 'iterative' is built for the u-mu fields of the paper's incompressible "
-                              "constituents; a compressible body (finite body.bulk_modulus) or formulation "
-                              "'u-p-mu' takes 'direct' or 'auto'")
+            raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents in the u-mu "
+                              "formulation; a compressible body (finite body.bulk_modulus) or formulation 'u-p-mu' "
+                              "takes 'direct' or 'auto'")
         kind = "direct"
     if kind == "iterative":
         return Iterative(problem)
