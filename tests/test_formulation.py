@@ -5,9 +5,10 @@ the u–mu ones (tests/test_fe_body.py, tests/test_membrane.py, parametrised by 
 import ngsolve as ng
 import numpy as np
 import pytest
+from conftest import BATH_FACES, CORNER, CUBE_SIDE, GEL
 
 from gelsurf.body import BodyMaterial
-from gelsurf.boundary import Bath, Symmetry
+from gelsurf.boundary import Bath
 from gelsurf.equilibrium import bath_potential, swelling_stretch
 from gelsurf.errors import ConfigError
 from gelsurf.geometry import structured_box
@@ -17,18 +18,16 @@ from gelsurf.membrane import Membrane
 from gelsurf.problem import GelProblem
 from gelsurf.stepping import StepControl, integrate
 
-G, CHI, LO, OMEGA, T, D = 1e4, 0.2, 1.5, 6e-5, 298.0, 1e-9
-BODY = BodyMaterial(G=G, lambda_o=LO, D=D, chi=CHI)
+BODY, L, T = GEL, CUBE_SIDE, 298.0
+G, CHI, LO, OMEGA, D = BODY.G, float(BODY.chi(T)), BODY.lambda_o, BODY.omega, BODY.D
 MU0 = bath_potential(LO, G=G, chi=CHI, omega=OMEGA, T=T)
-L = 2e-4
 TAU = L**2 / consolidation_coefficient(G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T=T, D=D)
-CORNER = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z")]
 
 
 def swelling_cube(n, formulation, **options):
     """The 1/8 cube on n^3 boxes, its outer faces in a bath lowered to MU0/2 (tau_ramp = tau/50)."""
     return GelProblem(structured_box(L, L, L, n, n, n), BODY,
-                      CORNER + [Bath("xmax|ymax|zmax", Exponential(MU0, MU0 / 2, 0.02 * TAU))],
+                      CORNER + [Bath(BATH_FACES, Exponential(MU0, MU0 / 2, 0.02 * TAU))],
                       formulation=formulation, **options)
 
 
