@@ -37,7 +37,7 @@ def _positions(problem):
     return tuple(problem.contacts.position(e) for e in EDGES)
 
 
-def _swelling_cycle(mesh, forward, backward, viscosity=0.0):
+def _swelling_cycle(mesh, forward, backward, viscosity=0.0, formulation="u-mu"):
     """Swell the beam in a bath raised from mu_0 to mu_1 over 1000 s, held, then lowered
     back and held: each hold lets it reach the equilibrium (to ~1e-12 in strain).  Returns the
     stretch of mu_1, the edge positions when swollen and at the end, the problem."""
@@ -46,7 +46,7 @@ def _swelling_cycle(mesh, forward, backward, viscosity=0.0):
     bath = PiecewiseLinear((0.0, 1e3, 2e3, 3e3, 4e3), (mu0, mu1, mu1, mu0, mu0))
     frictions = [DirectionalFriction(e, forward, backward, viscosity=viscosity) for e in EDGES]
     problem = GelProblem(mesh, _body(), _supports() + frictions + [Bath("anterior|posterior|side_back|top|bottom",
-                                                                        bath)])
+                                                                        bath)], formulation=formulation)
     marks = {}
     integrate(problem, 4e3, StepControl(dt_initial=100.0, dt_max=100.0), stops=(1e3, 2e3, 3e3),
               on_step=lambda p: marks.setdefault(round(p.time), _positions(p)))
@@ -54,11 +54,13 @@ def _swelling_cycle(mesh, forward, backward, viscosity=0.0):
     return stretch, marks[2000], marks[4000], problem
 
 
-def test_ratchet_swelling_cycle_advances_by_the_stretch(mesh):
+@pytest.mark.parametrize("formulation", ["u-mu", "u-p-mu"])
+def test_ratchet_swelling_cycle_advances_by_the_stretch(mesh, formulation):
     """Ratchet (forward free, backward blocked): while the beam swells its posterior edge
     holds and the anterior slides forward by (lambda - 1) L; while it deswells the
-    anterior holds and the posterior follows: one cycle advances it by (lambda - 1) L."""
-    stretch, swollen, back, problem = _swelling_cycle(mesh, 0.0, math.inf)
+    anterior holds and the posterior follows: one cycle advances it by (lambda - 1) L (in
+    either formulation)."""
+    stretch, swollen, back, problem = _swelling_cycle(mesh, 0.0, math.inf, formulation=formulation)
     assert stretch > 1.05
     assert swollen[0] == pytest.approx(0.0, abs=1e-9 * L)
     assert swollen[1] == pytest.approx(stretch * L, rel=1e-7)
