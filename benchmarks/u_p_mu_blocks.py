@@ -11,10 +11,12 @@ u–p–mu: GMRES (scipy, no restart) on the condensed tangent in (u, p, mu), ri
 preconditioned block lower-triangularly:
 
 - u: the auxiliary elasticity of the network alone, 2 (G/lambda_o) eps:eps, by NGSolve's BDDC (on P2,
-  whose wirebasket is every DOF: in effect its Cholesky factorisation; the AMG that replaces it at
-  scale is not chosen here);
+  whose wirebasket is every DOF: in effect its Cholesky factorisation), or with ``--amg`` by one
+  V-cycle of pyamg's smoothed aggregation given the six rigid-body modes;
 - (p, mu): the tangent's own (p, mu) block with -(Omega-scaled) M_p lambda_o/G added to its p block
-  (the displacement's Schur complement, -B A^-1 B^T ~ -M_p/(G/lambda_o)), factorised (SuperLU).
+  (the displacement's Schur complement, -B A^-1 B^T ~ -M_p/(G/lambda_o)), factorised (SuperLU), or
+  with ``--amg`` by one V-cycle of smoothed aggregation on its (negated, symmetric part), given each
+  field's constants.
 
 u–mu: ``Iterative`` as it is (GMRES, BDDC on the drained elasticity, h1amg or a factorisation on
 dt K + beta M), on the u–mu tangent of the same state.
@@ -22,7 +24,7 @@ dt K + beta M), on the u–mu tangent of the same state.
 Recorded per case: iterations to 1e-6 and to 1e-10 of the right-hand side (300 = not converged),
 the free DOFs, the wall time.
 
-    python benchmarks/u_p_mu_blocks.py [--boxes 2 4 8 12] [--ratios 3 556 1e4] [--out docs/u_p_mu_blocks.json]
+    python benchmarks/u_p_mu_blocks.py [--boxes 2 4 8 12] [--ratios 3 556 1e4] [--amg] [--out docs/u_p_mu_blocks.json]
 """
 
 from __future__ import annotations
@@ -97,16 +99,28 @@ def gmres_counts(A, apply_preconditioner, size, seed=0):
     return reached(1e-6), reached(1e-10)
 
 
-def u_p_mu_case(n, G):
+def sparse(mat, keep):
+    """The rows and columns ``keep`` of an NGSolve sparse matrix, as scipy CSR."""
+    rows, cols, values = (a.NumPy() for a in mat.COO())
+    return sp.csr_matrix((values, (rows, cols)), shape=(mat.height, mat.width))[keep][:, keep].tocsr()
+
+
+def amg_cycle(A, near_null):
+    """One V-cycle of pyamg's smoothed aggregation on the symmetric part of ``A``, given its
+    near-null space (columns of ``near_null``)."""
+    import pyamg
+
+    symmetric = (0.5 * (A + A.T)).tocsr()
+    return pyamg.smoothed_aggregation_solver(symmetric, B=near_null, max_coarse=500).aspreconditioner(cycle="V")
+
+
+def u_p_mu_case(n, G, amg=False):
     problem = linearised(n, G, "u-p-mu")
-    K = problem.form.mat
-    rows, cols, values = (a.NumPy() for a in K.COO())
-    A = sp.csr_matrix((values, (rows, cols)), shape=(K.height, K.width))
     free = as_mask(problem.space.FreeDofs(True))
     offsets = np.cumsum([0] + [c.ndof for c in problem.space.components])
     dofs = [np.flatnonzero(free[offsets[k]:offsets[k + 1]]) + offsets[k] for k in (0, problem.layout.pressure, 1)]
     every = np.concatenate(dofs)
-    Af = A[every][:, every].tocsr()
+    Af = sparse(problem.form.mat, every)
     nu = len(dofs[0])
     shear = G / LO
     V = problem.space.components[0]
@@ -114,28 +128,39 @@ def u_p_mu_case(n, G):
     eps = lambda w: 0.5 * (ng.Grad(w) + ng.Grad(w).trans)  # noqa: E731
     aux = ng.BilinearForm(V, symmetric=True)
     aux += 2 * shear * ng.InnerProduct(eps(u), eps(v)) * ng.dx
-    bddc = ng.Preconditioner(aux, "bddc")
+    bddc = None if amg else ng.Preconditioner(aux, "bddc")
     aux.Assemble()
     Q = problem.space.components[problem.layout.pressure]
     p, q = Q.TnT()
-    mass = ng.BilinearForm(p * q * ng.dx).Assemble()
-    r, c, m = (a.NumPy() for a in mass.mat.COO())
-    pl = dofs[1] - offsets[problem.layout.pressure]
-    Mp = sp.csr_matrix((m, (r, c)), shape=(Q.ndof, Q.ndof))[pl][:, pl]
+    Mp = sparse(ng.BilinearForm(p * q * ng.dx).Assemble().mat, dofs[1] - offsets[problem.layout.pressure])
     pm = (Af[nu:, nu:] - sp.block_diag([Mp * problem.pressure_scale**2 / shear,
                                         sp.csr_matrix((len(dofs[2]), len(dofs[2])))])).tocsc()
-    pm_lu = spla.splu(pm)
     below = Af[nu:, :nu]
     x, y = ng.BaseVector(V.ndof), ng.BaseVector(V.ndof)
     ui = dofs[0]
+    if amg:  # u: the rigid-body modes; (p, mu): the constants of each field (the block is negative)
+        rigid, mode = [], ng.GridFunction(V)
+        for cf in [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-ng.y, ng.x, 0), (0, -ng.z, ng.y), (ng.z, 0, -ng.x)]:
+            mode.Set(ng.CF(cf))
+            rigid.append(mode.vec.FV().NumPy()[ui].copy())
+        u_cycle = amg_cycle(sparse(aux.mat, ui), np.column_stack(rigid))
+        constants = np.zeros((pm.shape[0], 2))
+        constants[:len(dofs[1]), 0] = constants[len(dofs[1]):, 1] = 1.0
+        pm_cycle = amg_cycle(-pm.tocsr(), constants)
+        u_solve, pm_solve = (lambda r: u_cycle @ r), (lambda r: -(pm_cycle @ r))
+    else:
+        pm_solve = spla.splu(pm).solve
+
+        def u_solve(r):
+            x.FV().NumPy()[:] = 0
+            x.FV().NumPy()[ui] = r
+            y.data = bddc * x
+            return y.FV().NumPy()[ui].copy()
 
     def precondition(rhs):
         out = np.empty_like(rhs)
-        x.FV().NumPy()[:] = 0
-        x.FV().NumPy()[ui] = rhs[:nu]
-        y.data = bddc * x
-        out[:nu] = y.FV().NumPy()[ui]
-        out[nu:] = pm_lu.solve(rhs[nu:] - below @ out[:nu])
+        out[:nu] = u_solve(rhs[:nu])
+        out[nu:] = pm_solve(rhs[nu:] - below @ out[:nu])
         return out
 
     return gmres_counts(Af, precondition, len(every)), len(every)
@@ -146,12 +171,9 @@ def u_mu_case(n, G):
     solver = Iterative(problem)
     free = problem.space.FreeDofs()
     inverse = solver.factor(problem.form.mat, free)
-    mask = as_mask(free)
     K = problem.form.mat
-    rows, cols, values = (a.NumPy() for a in K.COO())
-    A = sp.csr_matrix((values, (rows, cols)), shape=(K.height, K.width))
-    every = np.flatnonzero(mask)
-    Af = A[every][:, every].tocsr()
+    every = np.flatnonzero(as_mask(free))
+    Af = sparse(K, every)
     pre = inverse.pre
     x, y = K.CreateColVector(), K.CreateColVector()
 
@@ -168,17 +190,23 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--boxes", type=int, nargs="+", default=[2, 4, 8, 12])
     parser.add_argument("--ratios", type=float, nargs="+", default=[3.0, 556.0, 1e4])
+    parser.add_argument("--amg", action="store_true",
+                        help="u-p-mu's blocks by one V-cycle of pyamg's smoothed aggregation each (pip install pyamg); "
+                             "u-mu is then left out")
     parser.add_argument("--out", default="docs/u_p_mu_blocks.json")
     args = parser.parse_args(argv)
+    runs = [("u-p-mu", lambda n, G: u_p_mu_case(n, G, amg=True))] if args.amg else \
+        [("u-p-mu", u_p_mu_case), ("u-mu", u_mu_case)]
     ng.SetNumThreads(1)
     cases = []
     for ratio in args.ratios:
         G = shear_modulus(ratio)
         for n in args.boxes:
-            for formulation, case in (("u-p-mu", u_p_mu_case), ("u-mu", u_mu_case)):
+            for formulation, case in runs:
                 start = time.perf_counter()
                 (to_1e6, to_1e10), dofs = case(n, G)
-                record = {"formulation": formulation, "boxes": n, "stiffness_ratio": stiffness_ratio(G), "G_Pa": G,
+                record = {"formulation": formulation, "blocks": "amg" if args.amg else "factorised", "boxes": n,
+                          "stiffness_ratio": stiffness_ratio(G), "G_Pa": G,
                           "free_dofs": dofs, "iterations_1e-6": to_1e6, "iterations_1e-10": to_1e10,
                           "wall_s": time.perf_counter() - start}
                 cases.append(record)
