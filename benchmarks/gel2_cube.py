@@ -178,14 +178,14 @@ def compare_solvers(p, solvers=("mumps", "mumps, analysis kept", "pardiso", "par
                                  "umfpack raw", "superlu", "sparsecholesky")):
     """Factorisation and back-substitution times (s) of the tangent at ``p``'s state for each
     direct solver, one BLAS thread, with the relative residual of the solve.  "mumps", "pardiso"
-    and "umfpack" are gelsurf's :class:`gelsurf.solvers.Direct` (MUMPS with METIS and PARDISO,
+    and "umfpack" are gelsurf's :class:`gelsurf.direct.Direct` (MUMPS with METIS and PARDISO,
     analysis included; ", analysis kept": a second factorisation on that analysis, as Newton's
     next tangent; UMFPACK of the equilibrated tangent); the others are NGSolve's ``Inverse``
     of the raw tangent: sparsecholesky factorises the lower triangle only (LDL^T), while the
     tangent of the u-mu form is indefinite and, through the mobility c(J), nonsymmetric."""
     from threadpoolctl import threadpool_limits
 
-    from gelsurf.solvers import Direct
+    from gelsurf.direct import Direct
 
     form, free = p.form, p.space.FreeDofs()
     form.AssembleLinearization(p.state.vec)

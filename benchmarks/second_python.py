@@ -5,7 +5,7 @@ the environment `make` builds for it, side by side.
         [--out docs/second_python.json]
 
 For each interpreter: its Python and NumPy, the direct solver it takes by default
-(:func:`gelsurf.solvers.default_inverse`), and two runs with its defaults, each its own process:
+(:func:`gelsurf.direct.default_inverse`), and two runs with its defaults, each its own process:
 
 - the peer's cube, 5^3 boxes (``benchmarks/gel2_cube.py --peer-model --boxes 5``): V/L^3 and
   the corner stretch at 0.5, 1, ..., 3 h;
@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-PROBE = ("import sys, numpy; from gelsurf import solvers; "
-         "print(sys.version.split()[0], numpy.__version__, solvers.default_inverse())")
+PROBE = ("import sys, numpy; from gelsurf import direct; "
+         "print(sys.version.split()[0], numpy.__version__, direct.default_inverse())")
 
 
 def _run(argv):

@@ -5,7 +5,7 @@ what importing each costs a run.
 
 - **Factorisations.** The peer cube's tangent at its reference state (gel2_cube's ``--peer-model``
   problem, sdirk2) on 1-5 boxes of P2-P5, the free block factorised by each of
-  ``gelsurf.solvers.Direct``'s paths on one BLAS thread (Newton's), the mean of repeats after one
+  ``gelsurf.direct.Direct``'s paths on one BLAS thread (Newton's), the mean of repeats after one
   warm-up (which makes MUMPS's and PARDISO's analysis: Newton keeps it, as here).
 - **Imports.** Each module imported alone in a fresh interpreter after NGSolve (whose import every
   run pays): scipy's linear algebra (the dense LU's), python-mumps, py-mkl-pardiso.
@@ -25,8 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import gel2_cube  # noqa: E402
 
+from gelsurf.direct import Direct  # noqa: E402
 from gelsurf.newton import one_blas_thread  # noqa: E402
-from gelsurf.solvers import Direct  # noqa: E402
 
 SIZES = ((1, 3), (2, 2), (1, 4), (1, 5), (3, 2), (2, 3), (2, 4), (5, 2))  # (boxes, order)
 IMPORTS = ("scipy.linalg", "mumps", "pymklpardiso")

@@ -46,14 +46,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mpi_smoke  # noqa: E402  (the cube and the default body)
 import petsc_iterative  # noqa: E402  (the coupled tangents)
 
+from gelsurf.direct import Direct, ShapedLikeK  # noqa: E402
 from gelsurf.output import write_json  # noqa: E402
-from gelsurf.solvers import Direct, Iterative, _ShapedLikeK, petsc_bridge  # noqa: E402
+from gelsurf.solvers import Iterative, petsc_bridge  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "docs" / "u_block_amg.json"
 SYMMETRY = {"dirichletx": "xmin", "dirichlety": "ymin", "dirichletz": "zmin"}
 
 
-class PetscPC(_ShapedLikeK):
+class PetscPC(ShapedLikeK):
     """One application of a PETSc preconditioner (``options``) built on the NGSolve matrix ``mat``
     over ``free``, with ``modes`` (NGSolve vectors) as its near-null space."""
 
@@ -88,7 +89,7 @@ class PetscPC(_ShapedLikeK):
         self.mapping.ngsVec(self.y, x)
 
 
-class TwoLevel(_ShapedLikeK):
+class TwoLevel(ShapedLikeK):
     """A symmetric two-level cycle for the P2 matrix ``A``: ``sweeps`` Gauss–Seidel sweeps (point-wise, or
     over ``blocks`` of DOFs), the coarse correction ``P coarse P^T`` (``P`` the P1 -> P2 interpolation),
     ``sweeps`` backward sweeps."""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from gelsurf import solvers
+from gelsurf import direct
 from gelsurf.cli import main
 from gelsurf.config import Field, Schema
 from gelsurf.errors import ConvergenceError
@@ -147,8 +147,8 @@ def test_run_writes_complete_summary(fake, tmp_path, capsys):
     assert s["status"] == "complete" and s["headline"] == 6e4 and s["dofs"] == 42
     assert s["scenario"] == "fake" and s["mesh_level"] == "coarse"
     assert s["parameters"] == {"body": {"G": 3e4}, "time": {"steps": 5}}
-    small, pardiso, dense = solvers.small_factorisation()
-    assert s["linear_solver"] == {"requested": "auto", "factorisation": solvers.default_inverse(),
+    small, pardiso, dense = direct.small_factorisation()
+    assert s["linear_solver"] == {"requested": "auto", "factorisation": direct.default_inverse(),
                                   "small_factorisation": small, "small_max_free_dofs": max(pardiso, dense)}
     assert (out / "timeseries.csv").read_text().splitlines() == ["step", "0", "1", "2", "3", "4"]
     assert str(out) in capsys.readouterr().out

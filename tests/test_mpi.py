@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gelsurf import solvers
+from gelsurf import direct
 from gelsurf.output import PROCESS_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -164,10 +164,10 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
     a, b = (_flat(json.loads((f / "summary.json").read_text())) for f in (serial, distributed))
     assert b.pop("mpi_ranks") == 3 and b["status"] == "complete"
     assert b.pop("linear_solver.factorisation") == ("petsc-mumps" if PETSC else "umfpack")
-    assert a.pop("linear_solver.factorisation") == solvers.default_inverse()
+    assert a.pop("linear_solver.factorisation") == direct.default_inverse()
     assert b.pop("linear_solver.small_max_free_dofs") == 0 and a.pop("linear_solver.small_max_free_dofs") > 0
     assert b.pop("linear_solver.small_factorisation") is None
-    assert a.pop("linear_solver.small_factorisation") == solvers.small_factorisation()[0]
+    assert a.pop("linear_solver.small_factorisation") == direct.small_factorisation()[0]
     _assert_agree(a, b, serial, distributed)
     if (distributed / "timings.json").exists():  # the time split of every rank: rank 0 assembles nothing
         by_rank = json.loads((distributed / "timings.json").read_text())["time_split_s"]["by_rank"]

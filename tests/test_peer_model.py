@@ -11,7 +11,7 @@ import pytest
 from scipy.optimize import brentq
 
 from gelsurf import compressible as cm
-from gelsurf import solvers
+from gelsurf import direct
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.errors import ConfigError
@@ -118,4 +118,4 @@ def test_bad_options_are_one_clear_error():
         GelProblem(mesh, peer_body(), CORNER, membrane=membrane)
     with pytest.raises(ConfigError, match="solver 'iterative' is built for the paper's incompressible constituents"):
         GelProblem(mesh, peer_body(), CORNER, solver="iterative")
-    assert isinstance(GelProblem(mesh, peer_body(), CORNER, solver="auto").linear_solver, solvers.Direct)
+    assert isinstance(GelProblem(mesh, peer_body(), CORNER, solver="auto").linear_solver, direct.Direct)

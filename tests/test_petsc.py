@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from gelsurf import solvers
+from gelsurf import direct, solvers
 from gelsurf.cli import main
 from gelsurf.history import Exponential
 
@@ -35,7 +35,7 @@ def test_petsc_mumps_solves_the_tangent_as_direct_and_a_replaced_factorisation_r
     first = petsc.factor(K, free)
     x, y = r.CreateVector(), r.CreateVector()
     x.data = first * r
-    y.data = solvers.Direct().factor(K, free) * r
+    y.data = direct.Direct().factor(K, free) * r
     assert relative_residual(K, x, r, free) <= 1e-12
     a, b = x.FV().NumPy(), y.FV().NumPy()
     assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
@@ -81,7 +81,7 @@ def test_petsc_options_reach_the_factorisation(coated_cube):
         options.delValue("pc_factor_mat_solver_type")
     x, y = r.CreateVector(), r.CreateVector()
     x.data = inverse * r
-    y.data = solvers.Direct().factor(K, free) * r
+    y.data = direct.Direct().factor(K, free) * r
     assert relative_residual(K, x, r, free) <= 1e-12 and solver.factor_MB == 0
     a, b = x.FV().NumPy(), y.FV().NumPy()
     assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()

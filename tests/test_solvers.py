@@ -7,7 +7,7 @@ import ngsolve as ng
 import numpy as np
 import pytest
 
-from gelsurf import geometry, runner, solvers
+from gelsurf import direct, geometry, runner, solvers
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from gelsurf.cli import build_parser, main
@@ -53,10 +53,10 @@ def test_iterative_path_gives_the_direct_solution(swelling_cube, membrane, k):
     """Free swelling of a small cube (bare, coated, coated with an interface resistance), three
     steps: GMRES (relative tolerance 1e-10, no direct fallback on these sizes) reaches the
     direct path's states to the Newton and solver tolerances."""
-    direct, iterative = swelling_cube("direct", membrane, k), swelling_cube("iterative", membrane, k)
-    assert isinstance(direct.linear_solver, solvers.Direct)
+    factorised, iterative = swelling_cube("direct", membrane, k), swelling_cube("iterative", membrane, k)
+    assert isinstance(factorised.linear_solver, direct.Direct)
     assert isinstance(iterative.linear_solver, solvers.Iterative)
-    for a, b in zip(run(direct), run(iterative)):
+    for a, b in zip(run(factorised), run(iterative)):
         scale = np.abs(a).max()
         assert np.abs(a - b).max() <= 1e-6 * scale
     linear = iterative.linear_solver
@@ -79,8 +79,8 @@ def relative_residual(K, x, r, free):
     return np.linalg.norm(residual.FV().NumPy()[mask]) / np.linalg.norm(r.FV().NumPy()[mask])
 
 
-needs_mumps = pytest.mark.skipif(solvers.mumps_module() is None, reason="python-mumps is not installed")
-INSTALLED = {"mumps": solvers.mumps_installed(), "pardiso": solvers.pardiso_installed()}
+needs_mumps = pytest.mark.skipif(direct.mumps_module() is None, reason="python-mumps is not installed")
+INSTALLED = {"mumps": direct.mumps_installed(), "pardiso": direct.pardiso_installed()}
 SPARSE = [pytest.param(name, marks=pytest.mark.skipif(not INSTALLED[name], reason=f"{name} is not installed"))
           for name in INSTALLED]
 
@@ -92,7 +92,7 @@ def assert_solves_alike(name, K, r, free):
     solutions = {}
     for solver in (name, "umfpack"):
         x = r.CreateVector()
-        x.data = solvers.Direct(solver).factor(K, free) * r
+        x.data = direct.Direct(solver).factor(K, free) * r
         assert relative_residual(K, x, r, free) <= 1e-12, solver
         solutions[solver] = x.FV().NumPy().copy()
     a, b = solutions[name], solutions["umfpack"]
@@ -132,12 +132,12 @@ def test_sparse_direct_solvers_keep_their_analysis_while_the_pattern_and_free_do
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     mask = np.array(free, dtype=bool)
-    direct = solvers.Direct(name)
-    first = direct.factor(K, free)
-    analysis = direct.analysis[0]
+    solver = direct.Direct(name)
+    first = solver.factor(K, free)
+    analysis = solver.analysis[0]
     K.AsVector().FV().NumPy()[:] *= np.linspace(1.0, 2.0, len(K.AsVector()))  # new values, same pattern
-    second = direct.factor(K, free)
-    assert direct.analysis[0] is analysis
+    second = solver.factor(K, free)
+    assert solver.analysis[0] is analysis
     x = r.CreateVector()
     x.data = second * r
     assert relative_residual(K, x, r, free) <= 1e-12
@@ -145,8 +145,8 @@ def test_sparse_direct_solvers_keep_their_analysis_while_the_pattern_and_free_do
         x.data = first * r
     fewer = ng.BitArray(free)
     fewer.Clear(int(np.flatnonzero(mask)[0]))
-    direct.factor(K, fewer)
-    assert direct.analysis[0] is not analysis
+    solver.factor(K, fewer)
+    assert solver.analysis[0] is not analysis
 
 
 @needs_mumps
@@ -158,12 +158,12 @@ def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
     mask = np.array(free, dtype=bool)
-    dense = solvers.Direct()
+    dense = direct.Direct()
     dense.dense_max_dofs = int(mask.sum())
     x, y = r.CreateVector(), r.CreateVector()
     first = dense.factor(K, free)
     x.data = first * r
-    y.data = solvers.Direct("mumps").factor(K, free) * r
+    y.data = direct.Direct("mumps").factor(K, free) * r
     a, b = x.FV().NumPy(), y.FV().NumPy()
     assert relative_residual(K, x, r, free) <= 1e-12
     assert np.all(a[~mask] == 0) and np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
@@ -174,8 +174,8 @@ def test_the_dense_lu_of_a_small_tangent_solves_it_as_mumps_does(swelling_cube):
     singular = ng.la.SparseMatrixd.CreateFromCOO([0, 1, 2], [0, 1, 2], [1.0, 2.0, 3.0], n, n)  # row 3 empty
     everything = ng.BitArray(n)
     everything.Set()
-    with pytest.raises(solvers.LinearSolverFailure, match="singular tangent"):
-        solvers.Direct().factor(singular, everything)
+    with pytest.raises(direct.LinearSolverFailure, match="singular tangent"):
+        direct.Direct().factor(singular, everything)
 
 
 @pytest.mark.skipif(not INSTALLED["pardiso"], reason="pardiso is not installed")
@@ -187,27 +187,27 @@ def test_the_default_direct_solver_takes_pardiso_for_small_tangents_and_the_dens
     problem = swelling_cube("direct", membrane=True)
     run(problem, steps=1)
     K, r, free = tangent_of_the_next_step(problem)
-    assert np.array(free, dtype=bool).sum() <= solvers.PARDISO_MAX_DOFS
-    direct = solvers.Direct()
-    direct.factor(K, free)
-    assert type(direct.analysis[0]).__name__ == "PardisoSolver"
+    assert np.array(free, dtype=bool).sum() <= direct.PARDISO_MAX_DOFS
+    solver = direct.Direct()
+    solver.factor(K, free)
+    assert type(solver.analysis[0]).__name__ == "PardisoSolver"
     assert_solves_alike(None, K, r, free)
-    assert solvers.small_factorisation() == ("pardiso", solvers.PARDISO_MAX_DOFS, 0)
-    assert solvers.small_factorisation("mumps") == (None, 0, 0)
-    monkeypatch.setattr(solvers, "pardiso_installed", lambda: False)
-    assert solvers.small_factorisation() == ("dense LU", 0, solvers.DENSE_MAX_DOFS)
-    assert (solvers.Direct().pardiso_max_dofs, solvers.Direct().dense_max_dofs) == (0, solvers.DENSE_MAX_DOFS)
+    assert direct.small_factorisation() == ("pardiso", direct.PARDISO_MAX_DOFS, 0)
+    assert direct.small_factorisation("mumps") == (None, 0, 0)
+    monkeypatch.setattr(direct, "pardiso_installed", lambda: False)
+    assert direct.small_factorisation() == ("dense LU", 0, direct.DENSE_MAX_DOFS)
+    assert (direct.Direct().pardiso_max_dofs, direct.Direct().dense_max_dofs) == (0, direct.DENSE_MAX_DOFS)
 
 
 def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then(monkeypatch):
     """Without PARDISO the default direct solver loads scipy's linear algebra (its dense LU) when it
-    is made, so the limit of Newton's solves (``solvers.blas_threads(1)``) holds for scipy's BLAS as
+    is made, so the limit of Newton's solves (``direct.blas_threads(1)``) holds for scipy's BLAS as
     for NGSolve's: a controller made before a library was loaded would not limit it."""
     from threadpoolctl import threadpool_info
 
-    monkeypatch.setattr(solvers, "pardiso_installed", lambda: False)
-    solvers.Direct()
-    with solvers.blas_threads(1):
+    monkeypatch.setattr(direct, "pardiso_installed", lambda: False)
+    direct.Direct()
+    with direct.blas_threads(1):
         blas = [lib for lib in threadpool_info() if lib["user_api"] == "blas"]
         assert any("scipy" in lib["filepath"] for lib in blas)
         assert all(lib["num_threads"] == 1 for lib in blas), blas
@@ -216,13 +216,13 @@ def test_newtons_one_blas_thread_holds_for_every_blas_loaded_by_then(monkeypatch
 def test_the_default_direct_solver_is_mumps_else_pardiso_else_umfpack_and_a_missing_one_a_clear_error(
         monkeypatch):
     for mumps, pardiso, expected in ((True, True, "mumps"), (False, True, "pardiso"), (False, False, "umfpack")):
-        monkeypatch.setattr(solvers, "mumps_installed", lambda mumps=mumps: mumps)
-        monkeypatch.setattr(solvers, "pardiso_installed", lambda pardiso=pardiso: pardiso)
-        assert solvers.Direct().inverse == expected
+        monkeypatch.setattr(direct, "mumps_installed", lambda mumps=mumps: mumps)
+        monkeypatch.setattr(direct, "pardiso_installed", lambda pardiso=pardiso: pardiso)
+        assert direct.Direct().inverse == expected
     with pytest.raises(ConfigError, match=r"python-mumps: pip install 'gelsurf\[mumps\]'"):
-        solvers.Direct("mumps")
+        direct.Direct("mumps")
     with pytest.raises(ConfigError, match=r"py-mkl-pardiso: pip install 'gelsurf\[pardiso\]'"):
-        solvers.Direct("pardiso")
+        direct.Direct("pardiso")
 
 
 def test_iterative_solve_of_one_tangent_matches_the_factorisation(swelling_cube):
@@ -234,7 +234,7 @@ def test_iterative_solve_of_one_tangent_matches_the_factorisation(swelling_cube)
     iterative = solvers.Iterative(problem)
     K, r, free = tangent_of_the_next_step(problem)
     exact, approx = r.CreateVector(), r.CreateVector()
-    exact.data = solvers.Direct().factor(K, free) * r
+    exact.data = direct.Direct().factor(K, free) * r
     approx.data = iterative.factor(K, free) * r
     x, y = exact.FV().NumPy(), approx.FV().NumPy()
     offsets = np.cumsum([0] + [c.ndof for c in problem.space.components])
@@ -259,11 +259,11 @@ def test_auxiliary_elasticity_on_p1_is_its_p2_form_on_the_vertex_functions(swell
     fine.Assemble()
     coarse.Assemble()
     P = ng.ConvertOperator(V1, problem.space.components[0])
-    x, galerkin, direct = coarse.mat.CreateColVector(), coarse.mat.CreateColVector(), coarse.mat.CreateColVector()
+    x, galerkin, assembled = coarse.mat.CreateColVector(), coarse.mat.CreateColVector(), coarse.mat.CreateColVector()
     x.FV().NumPy()[:] = np.random.default_rng(0).standard_normal(V1.ndof)
     galerkin.data = P.T @ fine.mat @ P * x
-    direct.data = coarse.mat * x
-    a, b = galerkin.FV().NumPy(), direct.FV().NumPy()
+    assembled.data = coarse.mat * x
+    a, b = galerkin.FV().NumPy(), assembled.FV().NumPy()
     assert np.abs(a - b).max() <= 1e-12 * np.abs(b).max() and np.abs(b).max() > 0
 
 
@@ -276,13 +276,13 @@ def test_auto_chooses_by_size_and_dimension(swelling_cube):
     assert solvers.choose("iterative", 10) == "iterative"
     # the default is "auto", and every test problem is far below the threshold: direct
     assert solvers.check(None) == "auto"
-    assert isinstance(swelling_cube(None).linear_solver, solvers.Direct)
+    assert isinstance(swelling_cube(None).linear_solver, direct.Direct)
 
 
 def test_a_problem_without_a_solver_takes_auto(swelling_cube, monkeypatch):
     monkeypatch.setattr(solvers, "AUTO_MIN_DOFS", 1)  # "auto" is then iterative for every 3-D problem
     assert isinstance(swelling_cube(None).linear_solver, solvers.Iterative)
-    assert isinstance(swelling_cube("direct").linear_solver, solvers.Direct)
+    assert isinstance(swelling_cube("direct").linear_solver, direct.Direct)
 
 
 def test_bad_solver_name_is_a_clear_error(swelling_cube, monkeypatch, capsys):
@@ -314,14 +314,14 @@ def test_petsc_mumps_without_petsc_is_one_clear_error_before_any_run(monkeypatch
     assert not out.exists()
 
 
-@pytest.mark.skipif(solvers.mumps_module() is None, reason="python-mumps is not installed")
+@pytest.mark.skipif(direct.mumps_module() is None, reason="python-mumps is not installed")
 def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(monkeypatch):
     """The BLAS threads MUMPS factorises on: the TaskManager's from BLAS_THREADS_MIN_DOFS free DOFs on,
     one below it and outside a TaskManager (Newton's rule)."""
     def blas():
-        return max(lib["num_threads"] for lib in solvers.blas_controller().info() if lib["user_api"] == "blas")
+        return max(lib["num_threads"] for lib in direct.blas_controller().info() if lib["user_api"] == "blas")
 
-    with solvers.blas_threads(2):
+    with direct.blas_threads(2):
         if blas() < 2:
             pytest.skip("BLAS runs on one thread only here (one core, or OPENBLAS_NUM_THREADS=1)")
     seen = []
@@ -333,22 +333,22 @@ def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(mon
         def factor(self, A, reuse_analysis):
             seen.append(blas())
 
-    monkeypatch.setattr(solvers, "mumps_module", lambda: type("mumps", (), {"Context": Context}))
+    monkeypatch.setattr(direct, "mumps_module", lambda: type("mumps", (), {"Context": Context}))
 
     def factor(n):
         diagonal = ng.la.SparseMatrixd.CreateFromCOO(list(range(n)), list(range(n)), [1.0] * n, n, n)
         free = ng.BitArray(n)
         free.Set()
-        solvers.Direct("mumps").factor(diagonal, free)
+        direct.Direct("mumps").factor(diagonal, free)
 
     threads = ng.GetNumThreads()
     ng.SetNumThreads(2)
     try:
-        with solvers.blas_threads(1):  # as inside Newton
+        with direct.blas_threads(1):  # as inside Newton
             with ng.TaskManager():
-                factor(solvers.BLAS_THREADS_MIN_DOFS)
-                factor(solvers.BLAS_THREADS_MIN_DOFS - 1)
-            factor(solvers.BLAS_THREADS_MIN_DOFS)
+                factor(direct.BLAS_THREADS_MIN_DOFS)
+                factor(direct.BLAS_THREADS_MIN_DOFS - 1)
+            factor(direct.BLAS_THREADS_MIN_DOFS)
     finally:
         ng.SetNumThreads(threads)
     assert seen == [2, 1, 1]

@@ -10,8 +10,8 @@ import ngsolve as ng
 import numpy as np
 
 from . import parallel
+from .direct import Direct, ShapedLikeK, blas_threads
 from .layout import as_mask
-from .solvers import Direct, blas_threads
 
 
 def one_blas_thread():
@@ -66,7 +66,7 @@ REFRESH_COST = 10
 DIVERGENCE = 2.0
 
 
-class Condensed(ng.BaseMatrix):
+class Condensed(ShapedLikeK):
     """The inverse of a tangent whose element-local DOFs the form condenses statically
     (``BilinearForm(condense=True)``): ``inverse`` factorises the Schur complement ``form.mat`` on
     the coupling DOFs, and the form's harmonic extension and inner solve give the local DOFs.
@@ -74,19 +74,7 @@ class Condensed(ng.BaseMatrix):
 
     def __init__(self, form, inverse):
         super().__init__()
-        self.form, self.inverse = form, inverse
-
-    def Height(self):
-        return self.form.mat.height
-
-    def Width(self):
-        return self.form.mat.width
-
-    def CreateColVector(self):
-        return self.form.mat.CreateColVector()
-
-    def CreateRowVector(self):
-        return self.form.mat.CreateRowVector()
+        self.form, self.K, self.inverse = form, form.mat, inverse
 
     def Mult(self, r, du):
         f = self.form
@@ -145,7 +133,7 @@ def newton(form, state, freedofs, *, admissible, tolerance, tangent=None, max_it
     fresh one's that many times.
 
     ``linear`` (a :mod:`gelsurf.solvers` object with ``factor(mat, freedofs)``) solves with the
-    tangent; by default ``solvers.Direct()``, UMFPACK's factorisation of the assembled matrix."""
+    tangent; by default a :class:`gelsurf.direct.Direct`."""
     with one_blas_thread():
         return _newton(form, state, freedofs, admissible=admissible, tolerance=tolerance,
                        tangent=tangent or Tangent(), max_iterations=max_iterations,

@@ -31,12 +31,13 @@ from . import forms, schemes
 from .body import area_stretch
 from .boundary import Bath, Flux
 from .chi import ConstantChi
+from .direct import Direct
 from .errors import ConfigError
 from .laws import law_number, reference_bath
 from .layout import POTENTIAL, region, set_on_boundary
 from .newton import one_blas_thread, timed
 from .solute import same_permeability, solute_factorisation
-from .solvers import Direct, PetscMumps
+from .solvers import PetscMumps
 from .stepping import integrate
 
 # The relative step of the central differences of closed forms: the initial potential (the
