@@ -100,7 +100,6 @@ def test_sdirk2_in_u_p_mu_ends_in_chemeq2_with_the_pressure_of_free_swelling():
 
 
 @pytest.mark.parametrize("options, named", [({"formulation": "u-p"}, "'u-p'"),
-                                            ({"formulation": "u-p-mu", "solver": "iterative"}, "'u-p-mu' takes"),
                                             ({"formulation": "u-p-mu", "body": BodyMaterial(
                                                 G=G, lambda_o=LO, D=D, chi=CHI, bulk_modulus=1e6)}, "bulk_modulus")])
 def test_a_formulation_that_does_not_apply_is_one_clear_error(options, named):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from gelsurf import direct, geometry, runner, solvers
+from gelsurf.amg_blocks import BlockAMG
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, DirectionalFriction, EdgeSupport, Symmetry
 from gelsurf.cli import build_parser, main
@@ -26,14 +27,15 @@ TAU = L**2 / consolidation_coefficient(G=G, chi=CHI, lambda_o=LO, omega=OMEGA, T
 
 @pytest.fixture
 def swelling_cube(cube, coated_cube):
-    """``swelling_cube(solver, membrane=False, k=0.0, n=2)``: the suite's cube (conftest.py), bare
-    or coated (interface resistance ``k``), in a bath whose mu drops to mu0/2."""
+    """``swelling_cube(solver, membrane=False, k=0.0, n=2, **options)``: the suite's cube
+    (conftest.py), bare or coated (interface resistance ``k``), in a bath whose mu drops to mu0/2;
+    ``options`` go to GelProblem."""
 
-    def build(solver, membrane=False, k=0.0, n=2):
+    def build(solver, membrane=False, k=0.0, n=2, **options):
         bath = Exponential(MU0, MU0 / 2, 0.3 * TAU)
         if membrane:
-            return coated_cube(bath, coat={"k": k}, n=n, solver=solver)
-        return cube(bath, n=n, solver=solver)
+            return coated_cube(bath, coat={"k": k}, n=n, solver=solver, **options)
+        return cube(bath, n=n, solver=solver, **options)
 
     return build
 
@@ -47,15 +49,18 @@ def run(problem, steps=3):
     return states
 
 
-@pytest.mark.parametrize("membrane, k", [(False, 0.0), (True, 0.0), (True, 1e-3)],
-                         ids=["bare", "coated", "coated-resistive"])
-def test_iterative_path_gives_the_direct_solution(swelling_cube, membrane, k):
-    """Free swelling of a small cube (bare, coated, coated with an interface resistance), three
-    steps: GMRES (relative tolerance 1e-10, no direct fallback on these sizes) reaches the
-    direct path's states to the Newton and solver tolerances."""
-    factorised, iterative = swelling_cube("direct", membrane, k), swelling_cube("iterative", membrane, k)
+@pytest.mark.parametrize("formulation, membrane, k, kind",
+                         [("u-mu", False, 0.0, solvers.Iterative), ("u-mu", True, 0.0, solvers.Iterative),
+                          ("u-mu", True, 1e-3, solvers.Iterative), ("u-p-mu", False, 0.0, BlockAMG)],
+                         ids=["bare", "coated", "coated-resistive", "bare-u-p-mu"])
+def test_iterative_path_gives_the_direct_solution(swelling_cube, membrane, k, formulation, kind):
+    """Free swelling of a small cube (bare, coated, coated with an interface resistance; bare in
+    u–p–mu), three steps: GMRES (relative tolerance 1e-10, no direct fallback on these
+    sizes) reaches the direct path's states to the Newton and solver tolerances."""
+    factorised = swelling_cube("direct", membrane, k, formulation=formulation)
+    iterative = swelling_cube("iterative", membrane, k, formulation=formulation)
     assert isinstance(factorised.linear_solver, direct.Direct)
-    assert isinstance(iterative.linear_solver, solvers.Iterative)
+    assert isinstance(iterative.linear_solver, kind)
     for a, b in zip(run(factorised), run(iterative)):
         scale = np.abs(a).max()
         assert np.abs(a - b).max() <= 1e-6 * scale
@@ -282,6 +287,11 @@ def test_auto_chooses_by_size_and_dimension(swelling_cube):
 def test_a_problem_without_a_solver_takes_auto(swelling_cube, monkeypatch):
     monkeypatch.setattr(solvers, "AUTO_MIN_DOFS", 1)  # "auto" is then iterative for every 3-D problem
     assert isinstance(swelling_cube(None).linear_solver, solvers.Iterative)
+    assert isinstance(swelling_cube(None, formulation="u-p-mu").linear_solver, BlockAMG)
+    # u-p-mu's block preconditioner does not take membranes: "auto" factorises, "iterative" is refused
+    assert isinstance(swelling_cube(None, membrane=True, formulation="u-p-mu").linear_solver, direct.Direct)
+    with pytest.raises(ConfigError, match="'u-p-mu' is built for a body without membranes"):
+        swelling_cube("iterative", membrane=True, formulation="u-p-mu")
     assert isinstance(swelling_cube("direct").linear_solver, direct.Direct)
 
 

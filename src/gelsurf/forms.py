@@ -180,13 +180,17 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False, 
     return a
 
 
-def auxiliary_elasticity(fields, symmetric=True, space=None):
+def auxiliary_elasticity(fields, symmetric=True, space=None, drained=True):
     """The linear-elastic form that stands for the tangent's displacement block in the block
-    preconditioner (shear and drained longitudinal moduli of the reference state), not
-    assembled, on the displacement's space (or on ``space``, a VectorH1 on the same mesh)."""
+    preconditioner, not assembled, on the displacement's space (or on ``space``, a VectorH1 on the
+    same mesh): of the reference state's shear and drained longitudinal moduli (u–mu), or with
+    ``drained=False`` of the network alone, ``2 (G/lambda_o) eps:eps`` (u–p–mu, whose p carries the
+    swelling constraint)."""
     kin = fields.kin
     V = fields.layout.space.components[DISPLACEMENT] if space is None else space
     shear, longitudinal, _ = fields.laws.body.reference_moduli()
+    if not drained:
+        longitudinal = 2 * shear
     u, v = V.TnT()
     eps = lambda w: 0.5 * ((kin.F(w) - ng.Id(3)) + (kin.F(w) - ng.Id(3)).trans)  # noqa: E731
     a = ng.BilinearForm(V, symmetric=symmetric)

@@ -31,7 +31,6 @@ factorised directly instead (counted in ``fallbacks``), so Newton's convergence 
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import ngsolve as ng
@@ -40,6 +39,7 @@ import numpy as np
 from . import forms, parallel
 from .direct import Direct, ShapedLikeK, default_inverse, small_factorisation
 from .errors import ConfigError
+from .krylov import BlockSequence, GmresInverse
 from .layout import as_mask
 
 SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
@@ -102,55 +102,6 @@ def petsc_bridge():
     except ImportError:
         return None
     return ngsPETSc
-
-
-class _Sequence(ShapedLikeK):
-    """x = 0; for each block b: x += P_b (r - K x): a multiplicative (block Gauss–Seidel)
-    preconditioner with the approximate block inverses P_b (each acting on full vectors)."""
-
-    def __init__(self, K, blocks, keep=()):
-        super().__init__()
-        self.K, self.blocks = K, blocks
-        self.keep = keep  # what the blocks need alive (their forms and preconditioners)
-        self.res, self.tmp = K.CreateColVector(), K.CreateColVector()
-
-    def Mult(self, r, x):
-        x[:] = 0
-        for i, block in enumerate(self.blocks):
-            if i == 0:
-                self.res.data = r
-            else:
-                self.res.data = r - self.K * x
-            self.tmp.data = block * self.res
-            x.data += self.tmp
-
-
-class _Solve(ShapedLikeK):
-    """``K^-1`` by GMRES with the preconditioner ``pre``.  When GMRES misses the tolerance, K is
-    factorised (UMFPACK) and that factorisation serves this and every later solve with K."""
-
-    def __init__(self, owner, K, pre, freedofs):
-        super().__init__()
-        self.owner, self.K, self.pre, self.freedofs = owner, K, pre, freedofs
-        self.direct = None
-
-    def Mult(self, r, x):
-        from ngsolve.krylovspace import GMResSolver
-
-        owner = self.owner
-        if self.direct is None:  # right-preconditioned: K P y = r, x = P y, on the true residual
-            gmres = GMResSolver(self.K @ self.pre, freedofs=self.freedofs, tol=owner.rtol, maxiter=owner.maxiter)
-            y = gmres.Solve(rhs=r)
-            x.data = self.pre * y
-            owner.iterations.append(gmres.iterations)
-            res = gmres.residuals
-            if res and np.isfinite(res[-1]) and (res[0] == 0 or res[-1] <= owner.rtol * res[0]):
-                return
-            owner.fallbacks += 1
-            start = time.perf_counter()
-            self.direct = Direct().factor(self.K, self.freedofs)
-            owner.fallback_seconds += time.perf_counter() - start
-        x.data = self.direct * r
 
 
 class Iterative:
@@ -228,8 +179,8 @@ class Iterative:
         keep.append(mu_forms)
         if surface:
             blocks.append(blocks[0])
-        pre = _Sequence(mat, blocks, keep)
-        return _Solve(self, mat, pre, freedofs)
+        pre = BlockSequence(mat, blocks, keep)
+        return GmresInverse(self, mat, pre, freedofs)
 
 
 class PetscMumps:
@@ -295,15 +246,25 @@ class _PetscSolve(ShapedLikeK):
 
 
 def make(name, problem):
-    """The linear solver object for ``problem`` by ``name`` (None: "auto", see :func:`choose`); a
-    compressible body or the u–p–mu formulation (whose concentration and pressure fields the block
-    preconditioner does not know) is solved directly."""
+    """The linear solver object for ``problem`` by ``name`` (None: "auto", see :func:`choose`).  The
+    iterative path of the u–p–mu formulation is :class:`gelsurf.amg_blocks.BlockAMG`, for a body
+    without membranes; a compressible body (whose concentration field the block preconditioners do
+    not know) and u–p–mu with membranes are solved directly."""
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
+    if kind == "iterative" and problem.layout.pressure is not None and problem.layout.membranes:
+        if check(name) == "iterative":
+            raise ConfigError("solver 'iterative' in formulation 'u-p-mu' is built for a body without membranes "
+                              "(their thickness stretch defeats its block preconditioner); take 'direct' or "
+                              "'auto', or formulation 'u-mu'")
+        kind = "direct"
+    if kind == "iterative" and problem.layout.pressure is not None:
+        from .amg_blocks import BlockAMG
+
+        return BlockAMG(problem)
     if kind == "iterative" and problem.layout.concentration is not None:
         if check(name) == "iterative":
-            raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents in the u-mu "
-                              "formulation; a compressible body (finite body.bulk_modulus) or formulation 'u-p-mu' "
-                              "takes 'direct' or 'auto'")
+            raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; a "
+                              "compressible body (finite body.bulk_modulus) takes 'direct' or 'auto'")
         kind = "direct"
     if kind == "iterative":
         return Iterative(problem)
