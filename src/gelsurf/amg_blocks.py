@@ -83,11 +83,21 @@ class _Block(ShapedLikeK):
 
 class BlockAMG:
     """GMRES with the block preconditioner of the module docstring, for a
-    :class:`gelsurf.problem.GelProblem` ``problem`` in the u–p–mu formulation."""
+    :class:`gelsurf.problem.GelProblem` ``problem`` in the u–p–mu formulation, to the relative
+    tolerance ``rtol`` in at most ``maxiter`` iterations.
+
+    ``rtol`` is an inexact Newton's forcing term: Newton's residual is exact, so a correction
+    accurate to 1e-4 reaches the same state in as many iterations as one accurate to 1e-10
+    (measured: the 4^3 cube's three steps, 15 Newton iterations either way, volumes equal to
+    1e-14), at a third of GMRES's iterations."""
 
     name = "iterative"
+    # Newton assembles a fresh tangent at every iteration rather than reuse one (its chord method):
+    # a GMRES solve costs as much with a kept tangent as with a new one, and full Newton takes
+    # fewer of them (15 solves against 24 for the 4^3 cube's three steps, benchmarks/u_p_mu_solvers.py)
+    fresh_tangents = True
 
-    def __init__(self, problem, rtol=1e-10, maxiter=300):
+    def __init__(self, problem, rtol=1e-4, maxiter=300):
         self.problem, self.rtol, self.maxiter = problem, rtol, maxiter
         self.iterations, self.fallbacks, self.fallback_seconds = [], 0, 0.0
         self._u = None  # (free u DOFs, V-cycle) of the network's elasticity, built on first use

@@ -174,7 +174,8 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     ``tangent`` (from an earlier iteration or solve) is reused while each iteration with it
     shrinks ``|du . r|`` enough (:func:`keeps_tangent`) and stays admissible (a chord
     method); an iteration whose reused tangent does not is redone, from the same state, with
-    a fresh tangent."""
+    a fresh tangent.  A linear solver whose ``fresh_tangents`` is true (an iterative one, whose
+    solves cost the same with a kept tangent) gets a fresh tangent at every iteration."""
     r = state.vec.CreateVector()
     r_next = state.vec.CreateVector()  # the residual at the updated state
     du = state.vec.CreateVector()
@@ -215,7 +216,7 @@ def _newton(form, state, freedofs, *, admissible, tolerance, tangent, max_iterat
     with timed(tangent.seconds, "residual"):
         form.Apply(state.vec, r)
     for iteration in range(1, max_iterations + 1):
-        fresh = tangent.solver is None
+        fresh = tangent.solver is None or getattr(linear, "fresh_tangents", False)
         energy = correction(fresh)
         if not fresh and not keeps_tangent(energy, previous, tolerance, tangent.futile_refreshes):
             chord, fresh = energy, True
