@@ -8,15 +8,15 @@ stiffness ratio (lambda + 2 mu)/mu = (d mu/dJ)/(Omega G/lambda_o) of the referen
 shear modulus G (``--ratios``: the G that gives each).
 
 u–p–mu: GMRES (scipy, no restart) on the condensed tangent in (u, p, mu), right-hand side random,
-preconditioned block lower-triangularly:
+preconditioned block lower-triangularly with factorised blocks:
 
 - u: the auxiliary elasticity of the network alone, 2 (G/lambda_o) eps:eps, by NGSolve's BDDC (on P2,
-  whose wirebasket is every DOF: in effect its Cholesky factorisation), or with ``--amg`` by one
-  V-cycle of pyamg's smoothed aggregation given the six rigid-body modes;
+  whose wirebasket is every DOF: in effect its Cholesky factorisation);
 - (p, mu): the tangent's own (p, mu) block with -(Omega-scaled) M_p lambda_o/G added to its p block
-  (the displacement's Schur complement, -B A^-1 B^T ~ -M_p/(G/lambda_o)), factorised (SuperLU), or
-  with ``--amg`` by one V-cycle of smoothed aggregation on its (negated, symmetric part), given each
-  field's constants.
+  (the displacement's Schur complement, -B A^-1 B^T ~ -M_p/(G/lambda_o)), factorised (SuperLU).
+
+With ``--amg``, u–p–mu is preconditioned as the iterative solver does it (gelsurf.amg_blocks: a
+block symmetric Gauss–Seidel sweep u, (p, mu), u, each block by one V-cycle of smoothed aggregation).
 
 u–mu: ``Iterative`` as it is (GMRES, BDDC on the drained elasticity, h1amg or a factorisation on
 dt K + beta M), on the u–mu tangent of the same state.
@@ -43,6 +43,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from gelsurf import flory_rehner as fr
+from gelsurf.amg_blocks import BlockAMG
 from gelsurf.body import BodyMaterial
 from gelsurf.boundary import Bath, Symmetry
 from gelsurf.equilibrium import bath_potential
@@ -105,17 +106,26 @@ def sparse(mat, keep):
     return sp.csr_matrix((values, (rows, cols)), shape=(mat.height, mat.width))[keep][:, keep].tocsr()
 
 
-def amg_cycle(A, near_null):
-    """One V-cycle of pyamg's smoothed aggregation on the symmetric part of ``A``, given its
-    near-null space (columns of ``near_null``)."""
-    import pyamg
+def preconditioned_counts(K, pre, free):
+    """:func:`gmres_counts` of the free block of the NGSolve matrix ``K`` with the NGSolve
+    preconditioner ``pre`` (acting on full vectors); and the number of free DOFs."""
+    every = np.flatnonzero(as_mask(free))
+    x, y = K.CreateColVector(), K.CreateColVector()
 
-    symmetric = (0.5 * (A + A.T)).tocsr()
-    return pyamg.smoothed_aggregation_solver(symmetric, B=near_null, max_coarse=500).aspreconditioner(cycle="V")
+    def precondition(rhs):
+        x.FV().NumPy()[:] = 0
+        x.FV().NumPy()[every] = rhs
+        y.data = pre * x
+        return y.FV().NumPy()[every].copy()
+
+    return gmres_counts(sparse(K, every), precondition, len(every)), len(every)
 
 
 def u_p_mu_case(n, G, amg=False):
     problem = linearised(n, G, "u-p-mu")
+    if amg:  # the solver's own preconditioner (gelsurf.amg_blocks)
+        free = problem.freedofs() & problem.space.FreeDofs(True)
+        return preconditioned_counts(problem.form.mat, BlockAMG(problem).factor(problem.form.mat, free).pre, free)
     free = as_mask(problem.space.FreeDofs(True))
     offsets = np.cumsum([0] + [c.ndof for c in problem.space.components])
     dofs = [np.flatnonzero(free[offsets[k]:offsets[k + 1]]) + offsets[k] for k in (0, problem.layout.pressure, 1)]
@@ -128,7 +138,7 @@ def u_p_mu_case(n, G, amg=False):
     eps = lambda w: 0.5 * (ng.Grad(w) + ng.Grad(w).trans)  # noqa: E731
     aux = ng.BilinearForm(V, symmetric=True)
     aux += 2 * shear * ng.InnerProduct(eps(u), eps(v)) * ng.dx
-    bddc = None if amg else ng.Preconditioner(aux, "bddc")
+    bddc = ng.Preconditioner(aux, "bddc")
     aux.Assemble()
     Q = problem.space.components[problem.layout.pressure]
     p, q = Q.TnT()
@@ -138,24 +148,13 @@ def u_p_mu_case(n, G, amg=False):
     below = Af[nu:, :nu]
     x, y = ng.BaseVector(V.ndof), ng.BaseVector(V.ndof)
     ui = dofs[0]
-    if amg:  # u: the rigid-body modes; (p, mu): the constants of each field (the block is negative)
-        rigid, mode = [], ng.GridFunction(V)
-        for cf in [(1, 0, 0), (0, 1, 0), (0, 0, 1), (-ng.y, ng.x, 0), (0, -ng.z, ng.y), (ng.z, 0, -ng.x)]:
-            mode.Set(ng.CF(cf))
-            rigid.append(mode.vec.FV().NumPy()[ui].copy())
-        u_cycle = amg_cycle(sparse(aux.mat, ui), np.column_stack(rigid))
-        constants = np.zeros((pm.shape[0], 2))
-        constants[:len(dofs[1]), 0] = constants[len(dofs[1]):, 1] = 1.0
-        pm_cycle = amg_cycle(-pm.tocsr(), constants)
-        u_solve, pm_solve = (lambda r: u_cycle @ r), (lambda r: -(pm_cycle @ r))
-    else:
-        pm_solve = spla.splu(pm).solve
+    pm_solve = spla.splu(pm).solve
 
-        def u_solve(r):
-            x.FV().NumPy()[:] = 0
-            x.FV().NumPy()[ui] = r
-            y.data = bddc * x
-            return y.FV().NumPy()[ui].copy()
+    def u_solve(r):
+        x.FV().NumPy()[:] = 0
+        x.FV().NumPy()[ui] = r
+        y.data = bddc * x
+        return y.FV().NumPy()[ui].copy()
 
     def precondition(rhs):
         out = np.empty_like(rhs)
@@ -168,22 +167,8 @@ def u_p_mu_case(n, G, amg=False):
 
 def u_mu_case(n, G):
     problem = linearised(n, G, "u-mu")
-    solver = Iterative(problem)
     free = problem.space.FreeDofs()
-    inverse = solver.factor(problem.form.mat, free)
-    K = problem.form.mat
-    every = np.flatnonzero(as_mask(free))
-    Af = sparse(K, every)
-    pre = inverse.pre
-    x, y = K.CreateColVector(), K.CreateColVector()
-
-    def precondition(rhs):
-        x.FV().NumPy()[:] = 0
-        x.FV().NumPy()[every] = rhs
-        y.data = pre * x
-        return y.FV().NumPy()[every].copy()
-
-    return gmres_counts(Af, precondition, len(every)), len(every)
+    return preconditioned_counts(problem.form.mat, Iterative(problem).factor(problem.form.mat, free).pre, free)
 
 
 def main(argv=None):
@@ -191,8 +176,8 @@ def main(argv=None):
     parser.add_argument("--boxes", type=int, nargs="+", default=[2, 4, 8, 12])
     parser.add_argument("--ratios", type=float, nargs="+", default=[3.0, 556.0, 1e4])
     parser.add_argument("--amg", action="store_true",
-                        help="u-p-mu's blocks by one V-cycle of pyamg's smoothed aggregation each (pip install pyamg); "
-                             "u-mu is then left out")
+                        help="u-p-mu by the iterative solver's own preconditioner (gelsurf.amg_blocks); u-mu is then "
+                             "left out")
     parser.add_argument("--out", default="docs/u_p_mu_blocks.json")
     args = parser.parse_args(argv)
     runs = [("u-p-mu", lambda n, G: u_p_mu_case(n, G, amg=True))] if args.amg else \

@@ -177,6 +177,31 @@ def test_mpiexec_gelsurf_run_gives_the_serial_result(tmp_path, scenario, setting
         assert sorted(set(re.findall(r'part="(\d+)"', pvd.read_text()))) == ["1", "2"], pvd.name
 
 
+@pytest.mark.skipif(not PETSC, reason="petsc-iterative needs PETSc (make test-petsc)")
+@pytest.mark.slow  # mpiexec runs
+def test_mpiexec_petsc_iterative_gives_the_serial_petsc_iterative_result(tmp_path):
+    """The bare cube's first 50 s in u–p–mu by GMRES with PETSc's PCFIELDSPLIT and GAMG
+    (gelsurf.petsc_blocks), on 3 ranks and on one: the same steps, every number of the summary
+    to 1e-8 and every CSV value to 1e-8 of its column's size.  GAMG aggregates each rank's part
+    apart, so GMRES's iterations and Newton's (whose corrections are solved to 1e-4) may differ
+    between the two; the states agree to Newton's tolerance."""
+    sets = _sets(["model.formulation='u-p-mu'", "time.t_end=50.0", "time.outputs=2"])
+    folders = {}
+    for ranks in (None, 3):
+        folders[ranks] = tmp_path / f"ranks-{ranks or 1}"
+        proc = _gelsurf("run", "free-swelling", "--mesh", "coarse", *sets, "--solver", "petsc-iterative",
+                        "--out", str(folders[ranks]), ranks=ranks)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+    a, b = (json.loads((folders[r] / "summary.json").read_text()) for r in (None, 3))
+    assert a["steps"] == b["steps"] and b["mpi_ranks"] == 3
+    for key, value in a.items():
+        if isinstance(value, float) and key not in WALL_CLOCK and not key.endswith("balance_error"):
+            assert b[key] == pytest.approx(value, rel=1e-8, abs=1e-14), key
+    ta, tb = (np.genfromtxt(folders[r] / "timeseries.csv", delimiter=",", names=True) for r in (None, 3))
+    for column in ta.dtype.names:
+        assert np.all(np.abs(tb[column] - ta[column]) <= 1e-8 * np.abs(ta[column]).max()), column
+
+
 def test_mpiexec_user_errors_are_one_message_and_exit_2(tmp_path):
     proc = _gelsurf("run", "free-swelling", "--set", "body.G=-1", "--out", str(tmp_path / "bad"), ranks=3,
                     timeout=120)

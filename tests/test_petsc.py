@@ -88,3 +88,32 @@ def test_petsc_options_reach_the_factorisation(coated_cube):
     solver.release()
     with pytest.raises(RuntimeError, match="released"):
         x.data = inverse * r
+
+
+def test_petsc_iterative_gives_the_serial_iterative_and_the_direct_solution(cube):
+    """The bare cube in u–p–mu, three steps of fixed size: GMRES with PETSc's PCFIELDSPLIT and
+    GAMG on the blocks (gelsurf.petsc_blocks) reaches the direct path's states, as the serial
+    block preconditioner on pyamg does (tests/test_solvers.py), without a fallback to MUMPS."""
+    from test_solvers import MU0, TAU, run
+
+    from gelsurf.petsc_blocks import PetscBlockAMG
+
+    bath = Exponential(MU0, MU0 / 2, 0.3 * TAU)
+    factorised, petsc = (cube(bath, solver=name, formulation="u-p-mu") for name in ("direct", "petsc-iterative"))
+    assert isinstance(petsc.linear_solver, PetscBlockAMG)
+    for a, b in zip(run(factorised), run(petsc)):
+        assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
+    linear = petsc.linear_solver
+    assert linear.iterations and linear.fallbacks == 0 and max(linear.iterations) < linear.maxiter
+
+
+def test_petsc_iterative_is_refused_where_it_does_not_apply(cube, coated_cube):
+    from test_solvers import MU0, TAU
+
+    from gelsurf.errors import ConfigError
+
+    bath = Exponential(MU0, MU0 / 2, 0.3 * TAU)
+    with pytest.raises(ConfigError, match="'petsc-iterative' is built for formulation 'u-p-mu'"):
+        cube(bath, solver="petsc-iterative")
+    with pytest.raises(ConfigError, match="'petsc-iterative' in formulation 'u-p-mu' is built for a body without"):
+        coated_cube(bath, solver="petsc-iterative", formulation="u-p-mu")

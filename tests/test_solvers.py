@@ -362,3 +362,18 @@ def test_mumps_factorises_on_the_task_managers_threads_from_the_threshold_on(mon
     finally:
         ng.SetNumThreads(threads)
     assert seen == [2, 1, 1]
+
+
+def test_u_p_mu_iterative_path_gives_the_direct_solution_on_an_axisymmetric_section(disk):
+    """A disk's axisymmetric half-section in u–p–mu, three steps: the block preconditioner, given
+    the plane's translations and rotation as near-null vectors (of which only the axial
+    translation is a mode of the axisymmetric strain), converges without a fallback and reaches
+    the direct path's states."""
+    bath = Exponential(MU0, MU0 / 2, 0.3 * TAU)
+    problems = [disk(bath, radius=4e-4, thickness=2e-4, maxh=6e-5, solver=solver, formulation="u-p-mu")
+                for solver in ("direct", "iterative")]
+    assert isinstance(problems[1].linear_solver, BlockAMG)
+    for a, b in zip(*map(run, problems)):
+        assert np.abs(a - b).max() <= 1e-6 * np.abs(a).max()
+    linear = problems[1].linear_solver
+    assert linear.iterations and linear.fallbacks == 0 and max(linear.iterations) < linear.maxiter

@@ -54,7 +54,7 @@ def rigid_body_modes(space):
 
 
 def scipy_csr(mat):
-    """An NGSolve sparse matrix as scipy CSR (sharing its values)."""
+    """An NGSolve sparse matrix as scipy CSR, sharing its memory: valid while ``mat`` lives."""
     values, columns, rows = mat.CSR()
     return sp.csr_matrix((values, columns, rows), shape=(mat.height, mat.width))
 
@@ -86,47 +86,39 @@ class BlockAMG:
     :class:`gelsurf.problem.GelProblem` ``problem`` in the u–p–mu formulation, to the relative
     tolerance ``rtol`` in at most ``maxiter`` iterations.
 
-    ``rtol`` is an inexact Newton's forcing term: Newton's residual is exact, so a correction
-    accurate to 1e-4 reaches the same state in as many iterations as one accurate to 1e-10
-    (measured: the 4^3 cube's three steps, 15 Newton iterations either way, volumes equal to
-    1e-14), at a third of GMRES's iterations."""
+    ``rtol`` is an inexact Newton's forcing term: Newton's residual is exact, so the corrections
+    need not be, and the iterative and direct paths end at the same state (to 1e-12 in
+    docs/u_p_mu_solvers.json) with about half of GMRES's iterations to 1e-10."""
 
     name = "iterative"
     # Newton assembles a fresh tangent at every iteration rather than reuse one (its chord method):
-    # a GMRES solve costs as much with a kept tangent as with a new one, and full Newton takes
-    # fewer of them (15 solves against 24 for the 4^3 cube's three steps, benchmarks/u_p_mu_solvers.py)
+    # a GMRES solve costs as much with a kept tangent as with a new one, and full Newton needs
+    # fewer solves (docs/u_p_mu_solvers.json: 15 iterations where the direct path's chord takes 19-21)
     fresh_tangents = True
 
     def __init__(self, problem, rtol=1e-4, maxiter=300):
         self.problem, self.rtol, self.maxiter = problem, rtol, maxiter
         self.iterations, self.fallbacks, self.fallback_seconds = [], 0, 0.0
         self._u = None  # (free u DOFs, V-cycle) of the network's elasticity, built on first use
-        self._mass = None  # s^2 M_p / (G/lambda_o), assembled on first use
-
-    def _offset(self, index):
-        return sum(c.ndof for c in self.problem.space.components[:index])
+        self._blocks = None  # the network's elasticity and s^2 M_p / (G/lambda_o), assembled on first use
 
     def _dofs(self, free, index):
         """The free DOFs of field ``index`` (indices into the product space)."""
-        offset = self._offset(index)
+        offset = sum(c.ndof for c in self.problem.space.components[:index])
         return np.flatnonzero(free[offset:offset + self.problem.space.components[index].ndof]) + offset
 
     def _u_cycle(self, u):
         if self._u is None or not np.array_equal(self._u[0], u):
-            a = forms.auxiliary_elasticity(self.problem, drained=False).Assemble()
             modes = rigid_body_modes(self.problem.space.components[DISPLACEMENT])
-            self._u = (u, v_cycle(scipy_csr(a.mat)[u][:, u], modes[u]))
+            self._u = (u, v_cycle(self._network()[u][:, u], modes[u]))
         return self._u[1]
 
-    def _pressure_mass(self):
-        if self._mass is None:
-            p = self.problem
-            Q = p.space.components[p.layout.pressure]
-            shear = p.laws.body.reference_moduli()[0]
-            q, w = Q.TnT()
-            mass = ng.BilinearForm(p.pressure_scale**2 / shear * q * w * p.kin.weight * ng.dx).Assemble()
-            self._mass = scipy_csr(mass.mat).copy()
-        return self._mass
+    def _network(self):
+        """:func:`gelsurf.forms.network_blocks`, assembled once, as scipy CSR."""
+        if self._blocks is None:
+            form = forms.network_blocks(self.problem).Assemble()
+            self._blocks = scipy_csr(form.mat).copy()
+        return self._blocks
 
     def factor(self, mat, freedofs):
         p = self.problem
@@ -134,10 +126,8 @@ class BlockAMG:
         u = self._dofs(free, DISPLACEMENT)
         pressure, potential = self._dofs(free, layout.pressure), self._dofs(free, POTENTIAL)
         pm = np.concatenate([pressure, potential])
-        local = pressure - self._offset(layout.pressure)
         block = -scipy_csr(mat)[pm][:, pm]
-        block = 0.5 * (block + block.T) + sp.block_diag([self._pressure_mass()[local][:, local],
-                                                         sp.csr_matrix((len(potential),) * 2)])
+        block = 0.5 * (block + block.T) + self._network()[pm][:, pm]
         constants = np.zeros((len(pm), 2))
         constants[:len(pressure), 0] = constants[len(pressure):, 1] = 1.0
         pm_cycle = v_cycle(block.tocsr(), constants)

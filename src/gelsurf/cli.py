@@ -293,7 +293,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "configuration recorded there")
     run.add_argument("--solver", choices=solvers.SOLVERS,
                      help="linear solver of the Newton tangent: direct (MUMPS, or UMFPACK), iterative (GMRES with a "
-                          "block preconditioner), petsc-mumps (MUMPS through PETSc, distributed under mpiexec) or "
+                          "block preconditioner), petsc-mumps (MUMPS through PETSc, distributed under mpiexec), "
+                          "petsc-iterative (u-p-mu: GMRES with algebraic multigrid through PETSc) or "
                           f"auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D; under mpiexec "
                           "petsc-mumps where PETSc is installed, else direct)")
     run.add_argument("--native-code", action="store_true",

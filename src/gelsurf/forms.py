@@ -180,22 +180,43 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False, 
     return a
 
 
+def _elasticity(fields, u, v, drained):
+    """The integrand of the linear-elastic stand-in for the displacement block (see
+    :func:`auxiliary_elasticity`) in the trial and test functions ``u``, ``v``."""
+    kin = fields.kin
+    shear, longitudinal, _ = fields.laws.body.reference_moduli()
+    if not drained:
+        longitudinal = 2 * shear
+    eps = lambda w: 0.5 * ((kin.F(w) - ng.Id(3)) + (kin.F(w) - ng.Id(3)).trans)  # noqa: E731
+    return (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
+            * ng.Trace(eps(v))) * kin.weight
+
+
 def auxiliary_elasticity(fields, symmetric=True, space=None, drained=True):
     """The linear-elastic form that stands for the tangent's displacement block in the block
     preconditioner, not assembled, on the displacement's space (or on ``space``, a VectorH1 on the
     same mesh): of the reference state's shear and drained longitudinal moduli (u–mu), or with
     ``drained=False`` of the network alone, ``2 (G/lambda_o) eps:eps`` (u–p–mu, whose p carries the
     swelling constraint)."""
-    kin = fields.kin
     V = fields.layout.space.components[DISPLACEMENT] if space is None else space
-    shear, longitudinal, _ = fields.laws.body.reference_moduli()
-    if not drained:
-        longitudinal = 2 * shear
     u, v = V.TnT()
-    eps = lambda w: 0.5 * ((kin.F(w) - ng.Id(3)) + (kin.F(w) - ng.Id(3)).trans)  # noqa: E731
     a = ng.BilinearForm(V, symmetric=symmetric)
-    a += (2 * shear * ng.InnerProduct(eps(u), eps(v)) + (longitudinal - 2 * shear) * ng.Trace(eps(u))
-          * ng.Trace(eps(v))) * kin.weight * ng.dx
+    a += _elasticity(fields, u, v, drained) * ng.dx
+    return a
+
+
+def network_blocks(fields):
+    """The u–p–mu block preconditioner's stand-ins on the whole product space, not assembled (its
+    other fields' blocks zero): the network's elasticity ``2 (G/lambda_o) eps:eps`` in the u block
+    and ``s^2 M_p / (G/lambda_o)`` in the p block, minus the displacement's Schur complement
+    ``-B A^-1 B^T`` through the pressure mass matrix (s the pressure's scale, ``pressure_scale``)."""
+    layout = fields.layout
+    trial, test = layout.space.TnT()
+    shear = fields.laws.body.reference_moduli()[0]
+    p, q = trial[layout.pressure], test[layout.pressure]
+    a = ng.BilinearForm(layout.space, symmetric=False)
+    a += (_elasticity(fields, trial[DISPLACEMENT], test[DISPLACEMENT], drained=False)
+          + fields.pressure_scale**2 / shear * p * q * fields.kin.weight) * ng.dx
     return a
 
 

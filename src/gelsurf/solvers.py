@@ -42,7 +42,7 @@ from .errors import ConfigError
 from .krylov import BlockSequence, GmresInverse
 from .layout import as_mask
 
-SOLVERS = ("auto", "direct", "iterative", "petsc-mumps")
+SOLVERS = ("auto", "direct", "iterative", "petsc-mumps", "petsc-iterative")
 
 # "auto" takes the iterative path for 3-D problems of at least this many unknowns: below it the
 # direct factorisation is faster per Newton iteration, near it its memory reaches 24 GiB, where
@@ -59,14 +59,14 @@ def check(name=None):
 
 
 def choose(name, ndof, dim=3):
-    """"direct", "iterative" or "petsc-mumps" for a problem of ``ndof`` unknowns on a ``dim``-D
-    mesh by ``name``, one of :data:`SOLVERS` (None: "auto").  Under MPI "auto" is "petsc-mumps"
-    where PETSc is installed (the tangent factorised in parallel, docs/mpi.md), else "direct"
-    (UMFPACK on the matrix gathered to rank 0); the iterative path's preconditioner works on
-    serial matrices only."""
+    """"direct", "iterative", "petsc-mumps" or "petsc-iterative" for a problem of ``ndof`` unknowns
+    on a ``dim``-D mesh by ``name``, one of :data:`SOLVERS` (None: "auto").  Under MPI "auto" is
+    "petsc-mumps" where PETSc is installed (the tangent factorised in parallel, docs/mpi.md), else
+    "direct" (UMFPACK on the matrix gathered to rank 0); "iterative"'s preconditioners work on
+    serial matrices only, "petsc-iterative" (u–p–mu) on distributed ones."""
     name = check(name)
-    if name == "petsc-mumps" and petsc_bridge() is None:
-        raise ConfigError("solver 'petsc-mumps' needs PETSc's petsc4py and ngspetsc "
+    if name.startswith("petsc-") and petsc_bridge() is None:
+        raise ConfigError(f"solver {name!r} needs PETSc's petsc4py and ngspetsc "
                           "(docs/mpi.md: make test-petsc, or the site's PETSc on a cluster)")
     if parallel.world() is not None:
         if name == "iterative":
@@ -86,7 +86,7 @@ def describe(name=None):
     LU") up to how many free DOFs (none under MPI)."""
     requested, kind = check(name), choose(name, 0)
     if parallel.world() is not None:
-        return {"requested": requested, "factorisation": "petsc-mumps" if kind == "petsc-mumps" else "umfpack",
+        return {"requested": requested, "factorisation": "petsc-mumps" if kind.startswith("petsc-") else "umfpack",
                 "small_factorisation": None, "small_max_free_dofs": 0}
     small, pardiso, dense = small_factorisation()
     return {"requested": requested, "factorisation": default_inverse(), "small_factorisation": small,
@@ -251,16 +251,23 @@ def make(name, problem):
     without membranes; a compressible body (whose concentration field the block preconditioners do
     not know) and u–p–mu with membranes are solved directly."""
     kind = choose(name, problem.space.ndof, problem.mesh.dim)
-    if kind == "iterative" and problem.layout.pressure is not None and problem.layout.membranes:
-        if check(name) == "iterative":
-            raise ConfigError("solver 'iterative' in formulation 'u-p-mu' is built for a body without membranes "
+    if kind in ("iterative", "petsc-iterative") and problem.layout.pressure is not None and problem.layout.membranes:
+        if check(name) == kind:
+            raise ConfigError(f"solver {kind!r} in formulation 'u-p-mu' is built for a body without membranes "
                               "(their thickness stretch defeats its block preconditioner); take 'direct' or "
                               "'auto', or formulation 'u-mu'")
         kind = "direct"
+    if kind == "petsc-iterative" and problem.layout.pressure is None:
+        raise ConfigError("solver 'petsc-iterative' is built for formulation 'u-p-mu' (model.formulation); "
+                          "u-mu takes 'petsc-mumps', 'direct' or 'iterative'")
     if kind == "iterative" and problem.layout.pressure is not None:
         from .amg_blocks import BlockAMG
 
         return BlockAMG(problem)
+    if kind == "petsc-iterative":
+        from .petsc_blocks import PetscBlockAMG
+
+        return PetscBlockAMG(problem, petsc_bridge(), PetscMumps)
     if kind == "iterative" and problem.layout.concentration is not None:
         if check(name) == "iterative":
             raise ConfigError("solver 'iterative' is built for the paper's incompressible constituents; a "

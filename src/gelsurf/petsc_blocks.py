@@ -1,0 +1,178 @@
+"""The u–p–mu iterative solver on PETSc, serially or distributed over MPI ranks (``solver =
+"petsc-iterative"``): the block preconditioner of :mod:`gelsurf.amg_blocks` built from the same
+description on PETSc's PCFIELDSPLIT, so that no rank holds the whole tangent.
+
+- the fields: u, and (p, mu) together, as two index sets of PETSc's numbering of the free DOFs;
+- the sweep: symmetric multiplicative (u, then (p, mu), then u), the residual between the blocks
+  by the tangent itself;
+- u: one V-cycle of PETSc's smoothed-aggregation AMG (GAMG) on the network's elasticity
+  ``2 (G/lambda_o) eps:eps`` (:func:`gelsurf.forms.network_blocks`), given its rigid-body modes;
+- (p, mu): one V-cycle of GAMG on the symmetric part of minus the tangent's own (p, mu) block with
+  ``s^2 M_p / (G/lambda_o)`` added to its p block, given each field's constants.
+
+GMRES (right-preconditioned, so that its tolerance is on the true residual) runs to ``rtol``; where
+it misses it, the tangent is factorised by MUMPS instead (:class:`gelsurf.solvers.PetscMumps`), for
+this and every later solve with it.  PETSc objects are destroyed collectively, on every rank at once.
+"""
+
+from __future__ import annotations
+
+import ngsolve as ng
+import numpy as np
+
+from . import forms
+from .amg_blocks import rigid_body_modes
+from .direct import ShapedLikeK
+from .layout import DISPLACEMENT, POTENTIAL
+
+
+class PetscBlockAMG:
+    """GMRES with the PCFIELDSPLIT block preconditioner of the module docstring, for a
+    :class:`gelsurf.problem.GelProblem` ``problem`` in the u–p–mu formulation, to the relative
+    tolerance ``rtol`` (an inexact Newton's forcing term, as :class:`gelsurf.amg_blocks.BlockAMG`'s)
+    in at most ``maxiter`` iterations; ``bridge`` is ngsPETSc, and ``fallback()`` makes the direct
+    solver of a tangent that GMRES missed (:class:`gelsurf.solvers.PetscMumps`)."""
+
+    name = "petsc-iterative"
+    fresh_tangents = True  # as BlockAMG's: a solve costs the same with a kept tangent
+
+    def __init__(self, problem, bridge, fallback, rtol=1e-4, maxiter=300):
+        self.problem, self.bridge, self.fallback, self.rtol, self.maxiter = problem, bridge, fallback, rtol, maxiter
+        self.iterations, self.fallbacks = [], 0
+        self._network = None  # forms.network_blocks, assembled on first use
+        self.current = None  # the PETSc objects of the last tangent, destroyed with the next
+        self.direct = self.direct_inverse = None  # the factorisation of a tangent that GMRES missed
+
+    def release(self):
+        """Destroy the PETSc objects of the last tangent (collective)."""
+        for obj in self.current or ():
+            obj.destroy()
+        self.current = None
+        if self.direct is not None:
+            self.direct.release()
+
+    def _fields(self, mapping, template):
+        """The PETSc vector over the free DOFs whose entries are each DOF's field (0 u, 1 p, 2 mu,
+        3 the rest), from an NGSolve vector shaped like ``template``."""
+        p = self.problem
+        marks = template.CreateVector()
+        values = marks.FV().NumPy()
+        values[:] = 3
+        offsets = np.cumsum([0] + [c.ndof for c in p.space.components])
+        for field, k in ((0, DISPLACEMENT), (1, p.layout.pressure), (2, POTENTIAL)):
+            values[offsets[k]:offsets[k + 1]] = field
+        if hasattr(marks, "SetParallelStatus"):
+            marks.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
+        return mapping.petscVec(marks)
+
+    def _modes(self, mapping, template, is_u):
+        """The rigid-body modes of u on its index set, orthonormalised (PETSc vectors)."""
+        p = self.problem
+        modes = rigid_body_modes(p.space.components[DISPLACEMENT])
+        gf = template.CreateVector()
+        vectors = []
+        for column in modes.T:
+            gf.FV().NumPy()[:] = 0
+            gf.FV().NumPy()[:len(column)] = column  # u is the product space's first field
+            if hasattr(gf, "SetParallelStatus"):
+                gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
+            whole = mapping.petscVec(gf)
+            part = whole.getSubVector(is_u)
+            v = part.copy()
+            whole.restoreSubVector(is_u, part)
+            for w in vectors:  # Gram–Schmidt, twice for round-off
+                v.axpy(-v.dot(w), w)
+            for w in vectors:
+                v.axpy(-v.dot(w), w)
+            v.scale(1 / v.norm())
+            vectors.append(v)
+        return vectors
+
+    def factor(self, mat, freedofs):
+        from petsc4py import PETSc
+
+        bridge = self.bridge
+        self.release()
+        self.direct = None
+        if self._network is None:
+            self._network = forms.network_blocks(self.problem).Assemble()
+        dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
+        A = bridge.Matrix(mat, (dofs, freedofs, None)).mat
+        N = bridge.Matrix(self._network.mat, (dofs, freedofs, None)).mat  # the same numbering
+        mapping = bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
+        fields = self._fields(mapping, mat.CreateColVector())
+        start, _ = fields.getOwnershipRange()
+        owned = fields.getArray()
+        comm = A.getComm()
+        is_u = PETSc.IS().createGeneral((start + np.flatnonzero(owned == 0)).astype(PETSc.IntType), comm=comm)
+        is_pm = PETSc.IS().createGeneral((start + np.flatnonzero((owned == 1) | (owned == 2))).astype(PETSc.IntType),
+                                         comm=comm)
+        P_u = N.createSubMatrix(is_u, is_u)
+        P_u.setNearNullSpace(PETSc.NullSpace().create(vectors=self._modes(mapping, mat.CreateColVector(), is_u),
+                                                      comm=comm))
+        A_pm = A.createSubMatrix(is_pm, is_pm)
+        different = PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN
+        P_pm = A_pm.transpose()
+        P_pm.axpy(1.0, A_pm, different)
+        P_pm.scale(-0.5)
+        P_pm.axpy(1.0, N.createSubMatrix(is_pm, is_pm), different)
+        pm_fields = fields.getSubVector(is_pm)
+        marks = pm_fields.getArray()
+        constants = []
+        for field in (1, 2):
+            v = pm_fields.duplicate()
+            v.setArray((marks == field).astype(float))
+            v.scale(1 / v.norm())
+            constants.append(v)
+        fields.restoreSubVector(is_pm, pm_fields)
+        P_pm.setNearNullSpace(PETSc.NullSpace().create(vectors=constants, comm=comm))
+        ksp = PETSc.KSP().create(comm=comm)
+        ksp.setOperators(A)
+        ksp.setType("gmres")
+        ksp.setGMRESRestart(self.maxiter)
+        ksp.setPCSide(PETSc.PC.Side.RIGHT)
+        ksp.setTolerances(rtol=self.rtol, atol=0.0, max_it=self.maxiter)
+        pc = ksp.getPC()
+        pc.setType("fieldsplit")
+        pc.setFieldSplitIS(("u", is_u), ("pm", is_pm))
+        pc.setFieldSplitType(PETSc.PC.CompositeType.SYMMETRIC_MULTIPLICATIVE)
+        pc.setUp()
+        for sub, P in zip(pc.getFieldSplitSubKSP(), (P_u, P_pm)):
+            sub.setOperators(P, P)
+            sub.setType("preonly")
+            sub.getPC().setType("gamg")
+            sub.setFromOptions()  # PETSc's options database (PETSC_OPTIONS), prefixes fieldsplit_u_, fieldsplit_pm_
+        x, b = A.createVecs()
+        self.current = (ksp, A, N, P_u, A_pm, P_pm, is_u, is_pm, fields, x, b, *constants)
+        return _PetscGmres(self, mat, mapping, freedofs)
+
+
+class _PetscGmres(ShapedLikeK):
+    """``K^-1`` by the PETSc GMRES of ``owner`` (a :class:`PetscBlockAMG`), zero on the fixed DOFs,
+    until it sets up the next tangent."""
+
+    def __init__(self, owner, K, mapping, freedofs):
+        super().__init__()
+        self.owner, self.K, self.mapping, self.freedofs = owner, K, mapping, freedofs
+        self.current = owner.current
+
+    def Mult(self, r, x):
+        owner = self.owner
+        if owner.current is not self.current:
+            raise RuntimeError("this tangent's solver was replaced by a later one")
+        if owner.direct is not None:
+            x.data = owner.direct_inverse * r
+            return
+        ksp, _, _, _, _, _, _, _, _, px, pb = self.current[:11]
+        self.mapping.petscVec(r, pb)
+        ksp.solve(pb, px)
+        owner.iterations.append(ksp.getIterationNumber())
+        if ksp.getConvergedReason() > 0:
+            self.mapping.ngsVec(px, x)
+            if hasattr(x, "SetParallelStatus"):
+                x.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
+            return
+        owner.fallbacks += 1
+        owner.direct = owner.fallback()
+        owner.direct_inverse = owner.direct.factor(self.K, self.freedofs)
+        x.data = owner.direct_inverse * r
