@@ -66,7 +66,7 @@ def cube_geometry():
     return OCCGeometry(shape, dim=3)
 
 
-def make_problem(mesh, coated, mu0, mu1, ramp, solver=None, differentiable=()):
+def make_problem(mesh, coated, mu0, mu1, ramp, solver=None, differentiable=(), formulation="u-mu"):
     body = BodyMaterial(**BODY)
     bcs = [Symmetry("xmin", "x"), Symmetry("ymin", "y"), Symmetry("zmin", "z"),
            Bath(BATH, Exponential(mu0, mu1, ramp))]
@@ -74,7 +74,8 @@ def make_problem(mesh, coated, mu0, mu1, ramp, solver=None, differentiable=()):
     if coated:
         lambda_so = float(reference_stretch(mu0, G=1e4, chi=0.2, omega=BODY["omega"], T=T))
         membrane = Membrane(BATH, Gs=1e4, lambda_so=lambda_so, h=1e-5, Ds=1e-9, omega=BODY["omega"], chi_s=0.2)
-    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver, differentiable=differentiable)
+    return GelProblem(mesh, body, bcs, mu_initial=mu0, membrane=membrane, solver=solver, differentiable=differentiable,
+                      formulation=formulation)
 
 
 def bath_and_time():

@@ -1,9 +1,11 @@
-"""Memory and time per rank of the distributed direct solve: the coated cube of
+"""Memory and time per rank of the distributed solves: the coated cube of
 benchmarks/mpi_smoke.py (1/8 cube, membrane on the bath faces) with ``--divisions`` elements
 along an edge, ``--steps`` backward-Euler steps of 1e-3 tau (cut where Newton fails), factorised by MUMPS through PETSc
-(``solver="petsc-mumps"``), on 1, 2, 3, ... ranks.
+(``solver="petsc-mumps"``), on 1, 2, 3, ... ranks; with ``--solver petsc-iterative`` the bare cube in
+the u–p–mu formulation, solved by GMRES with PETSc's PCFIELDSPLIT and GAMG (gelsurf.petsc_blocks).
 
-    python benchmarks/petsc_ranks.py [--divisions 14] [--steps 2] [--ranks 1 2 3] [--out FILE]
+    python benchmarks/petsc_ranks.py [--divisions 14] [--steps 2] [--ranks 1 2 3] [--solver petsc-mumps]
+        [--out FILE]
 
 Needs the PETSc route (docs/mpi.md, ``make test-petsc`` builds it: Debian's PETSc and Open MPI).
 Each rank count runs in its own ``mpiexec -n N`` (1: no launcher), so that peak memory is that
@@ -38,22 +40,27 @@ from gelsurf.stepping import RunStats, StepControl, integrate, time_split  # noq
 OUT = Path(__file__).resolve().parents[1] / "docs" / "petsc_ranks.json"
 
 
-def one_run(divisions, steps):
+def one_run(divisions, steps, solver):
     """This process's part of one run (under mpiexec, or alone): a dict per rank, on rank 0."""
     started = time.perf_counter()
     mesh = parallel.mesh(lambda: mpi_smoke.cube_geometry().GenerateMesh(maxh=mpi_smoke.L / divisions))
-    problem, tau = mpi_smoke.coated_cube(mesh, solver="petsc-mumps")
+    if solver == "petsc-mumps":
+        problem, tau = mpi_smoke.coated_cube(mesh, solver=solver)
+    else:  # the bare cube in u-p-mu, whose iterative path takes no membranes
+        mu0, tau = mpi_smoke.bath_and_time()
+        problem = mpi_smoke.make_problem(mesh, False, mu0, -50.0, 0.1 * tau, solver=solver, formulation="u-p-mu")
     setup = time.perf_counter() - started
     stats = RunStats()  # one thread per rank; steps cut where Newton fails (the bath's first jump)
     integrate(problem, steps * 1e-3 * tau, StepControl(dt_initial=1e-3 * tau, growth=1.0), stats=stats)
     wall = time.perf_counter() - started
     mine = {"elements": mesh.ne, "peak_memory_MiB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "mumps_factor_MB": problem.linear_solver.factor_MB, "setup_s": setup, "wall_s": wall,
+            "mumps_factor_MB": getattr(problem.linear_solver, "factor_MB", None), "setup_s": setup, "wall_s": wall,
             "time_split_s": {k: v for k, v in time_split(wall, stats).items() if k != "by_rank"}}
     every = parallel.gather(mine)
     return {"ranks": parallel.ranks(), "dofs": problem.space.ndofglobal, "steps": stats.steps,
             "rejected_steps": stats.rejected, "newton_iterations": stats.newton_iterations,
-            "factorisations": problem.linear_solver.factorisations, "volume_m3": problem.volume(),
+            "factorisations": getattr(problem.linear_solver, "factorisations", None),
+            "gmres_iterations": getattr(problem.linear_solver, "iterations", None), "volume_m3": problem.volume(),
             "by_rank": every}
 
 
@@ -62,17 +69,19 @@ def main(argv=None):
     parser.add_argument("--divisions", type=int, default=14, help="elements along an edge: maxh = L / divisions")
     parser.add_argument("--steps", type=int, default=2, help="backward-Euler steps of 1e-3 tau")
     parser.add_argument("--ranks", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--solver", choices=["petsc-mumps", "petsc-iterative"], default="petsc-mumps")
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # a run of its own (internal)
     args = parser.parse_args(argv)
     if args.one:
-        result = one_run(args.divisions, args.steps)
+        result = one_run(args.divisions, args.steps, args.solver)
         if parallel.is_root():
             print("RESULT " + json.dumps(result), flush=True)
         return 0
     runs = []
     for ranks in args.ranks:
-        command = [sys.executable, __file__, "--one", "--divisions", str(args.divisions), "--steps", str(args.steps)]
+        command = [sys.executable, __file__, "--one", "--divisions", str(args.divisions), "--steps", str(args.steps),
+                   "--solver", args.solver]
         launcher = ["mpiexec", "-n", str(ranks)] if ranks > 1 else []
         started = time.perf_counter()
         proc = subprocess.run(launcher + command, capture_output=True, text=True,
@@ -85,11 +94,13 @@ def main(argv=None):
         for k, rank in enumerate(runs[-1]["by_rank"]):
             print(f"  rank {k}: {rank['elements']} elements, peak {rank['peak_memory_MiB']:.0f} MiB, "
                   f"MUMPS factor {rank['mumps_factor_MB']} MB, split {rank['time_split_s']}", flush=True)
-    write_json(args.out, {"case": "coated cube (benchmarks/mpi_smoke.py), petsc-mumps", "divisions": args.divisions,
+    case = "coated cube" if args.solver == "petsc-mumps" else "bare cube, u-p-mu"
+    write_json(args.out, {"case": f"{case} (benchmarks/mpi_smoke.py), {args.solver}", "divisions": args.divisions,
                           "steps": args.steps, "machine": f"{platform.machine()} {os.cpu_count()} cores, "
                           f"Python {platform.python_version()}, NGSolve {ng.__version__}", "runs": runs,
                           "command": ["python", "benchmarks/petsc_ranks.py", "--divisions", str(args.divisions),
-                                      "--steps", str(args.steps), "--ranks", *map(str, args.ranks)]})
+                                      "--steps", str(args.steps), "--ranks", *map(str, args.ranks),
+                                      "--solver", args.solver]})
     return 0
 
 

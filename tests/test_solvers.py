@@ -279,6 +279,9 @@ def test_auto_chooses_by_size_and_dimension(swelling_cube):
     assert solvers.choose("auto", 10 * n, dim=2) == "direct"  # axisymmetric sections: always direct
     assert solvers.choose("direct", 10 * n) == "direct"
     assert solvers.choose("iterative", 10) == "iterative"
+    m = solvers.AUTO_MIN_DOFS_U_P_MU  # u-p-mu's iterative path pays from a larger size on
+    assert m > n and solvers.choose("auto", m - 1, formulation="u-p-mu") == "direct"
+    assert solvers.choose("auto", m, formulation="u-p-mu") == "iterative"
     # the default is "auto", and every test problem is far below the threshold: direct
     assert solvers.check(None) == "auto"
     assert isinstance(swelling_cube(None).linear_solver, direct.Direct)
@@ -286,6 +289,7 @@ def test_auto_chooses_by_size_and_dimension(swelling_cube):
 
 def test_a_problem_without_a_solver_takes_auto(swelling_cube, monkeypatch):
     monkeypatch.setattr(solvers, "AUTO_MIN_DOFS", 1)  # "auto" is then iterative for every 3-D problem
+    monkeypatch.setattr(solvers, "AUTO_MIN_DOFS_U_P_MU", 1)
     assert isinstance(swelling_cube(None).linear_solver, solvers.Iterative)
     assert isinstance(swelling_cube(None, formulation="u-p-mu").linear_solver, BlockAMG)
     # u-p-mu's block preconditioner does not take membranes: "auto" factorises, "iterative" is refused

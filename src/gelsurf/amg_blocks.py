@@ -1,6 +1,6 @@
 """The iterative solver of the u–p–mu tangent: GMRES with a block preconditioner of algebraic
 multigrid (pyamg's smoothed aggregation), whose iterations do not grow with the drained bulk
-stiffness and only slowly with the mesh (docs/theory.md, "Iterative solves of u–p–mu").
+stiffness and only slowly with the mesh (docs/theory.md#the-u-p-mu-formulation).
 
 The tangent, condensed statically (the concentration xi eliminated element by element, see
 :class:`gelsurf.newton.Condensed`), couples the displacement u, the pressure p and the chemical
@@ -21,7 +21,7 @@ sweep over u and delta apart nor delta's Schur complement with a lumped delta bl
 membranes take the direct path (:func:`gelsurf.solvers.make`).
 
 GMRES runs to ``rtol`` on the true residual and falls back to a factorisation where it misses it
-(:class:`gelsurf.krylov.GmresInverse`).  Measured: BENCHMARKS.md, "Iterative solves of u–p–mu".
+(:class:`gelsurf.krylov.GmresInverse`).  Measured: BENCHMARKS.md, "Iterative solves of u–p–μ".
 """
 
 from __future__ import annotations

@@ -295,7 +295,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="linear solver of the Newton tangent: direct (MUMPS, or UMFPACK), iterative (GMRES with a "
                           "block preconditioner), petsc-mumps (MUMPS through PETSc, distributed under mpiexec), "
                           "petsc-iterative (u-p-mu: GMRES with algebraic multigrid through PETSc) or "
-                          f"auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D; under mpiexec "
+                          f"auto (default: iterative from {solvers.AUTO_MIN_DOFS} DOFs in 3-D, "
+                          f"{solvers.AUTO_MIN_DOFS_U_P_MU} in u-p-mu without membranes; under mpiexec "
                           "petsc-mumps where PETSc is installed, else direct)")
     run.add_argument("--native-code", action="store_true",
                      help="compile the forms to machine code: a tangent of a 5^3 cube assembles in 0.21 s "

@@ -44,12 +44,13 @@ class PetscBlockAMG:
         self.direct = self.direct_inverse = None  # the factorisation of a tangent that GMRES missed
 
     def release(self):
-        """Destroy the PETSc objects of the last tangent (collective)."""
+        """Destroy the PETSc objects of the last tangent and of its fallback (collective)."""
         for obj in self.current or ():
             obj.destroy()
         self.current = None
         if self.direct is not None:
             self.direct.release()
+        self.direct = self.direct_inverse = None
 
     def _fields(self, mapping, template):
         """The PETSc vector over the free DOFs whose entries are each DOF's field (0 u, 1 p, 2 mu,
@@ -65,72 +66,70 @@ class PetscBlockAMG:
             marks.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
         return mapping.petscVec(marks)
 
-    def _modes(self, mapping, template, is_u):
-        """The rigid-body modes of u on its index set, orthonormalised (PETSc vectors)."""
-        p = self.problem
-        modes = rigid_body_modes(p.space.components[DISPLACEMENT])
-        gf = template.CreateVector()
+    def _near_null(self, PETSc, whole, part, keep):
+        """A near-null space on the index set ``part``: the columns of ``whole`` (PETSc vectors
+        over the free DOFs) restricted to it, orthonormalised; its objects appended to ``keep``."""
         vectors = []
-        for column in modes.T:
-            gf.FV().NumPy()[:] = 0
-            gf.FV().NumPy()[:len(column)] = column  # u is the product space's first field
-            if hasattr(gf, "SetParallelStatus"):
-                gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
-            whole = mapping.petscVec(gf)
-            part = whole.getSubVector(is_u)
-            v = part.copy()
-            whole.restoreSubVector(is_u, part)
-            for w in vectors:  # Gram–Schmidt, twice for round-off
-                v.axpy(-v.dot(w), w)
-            for w in vectors:
-                v.axpy(-v.dot(w), w)
+        for w in whole:
+            piece = w.getSubVector(part)
+            v = piece.copy()
+            w.restoreSubVector(part, piece)
+            for _ in range(2):  # Gram–Schmidt, twice for round-off
+                for q in vectors:
+                    v.axpy(-v.dot(q), q)
             v.scale(1 / v.norm())
             vectors.append(v)
-        return vectors
+        space = PETSc.NullSpace().create(vectors=vectors, comm=part.getComm())
+        keep += [*whole, *vectors, space]
+        return space
 
     def factor(self, mat, freedofs):
         from petsc4py import PETSc
 
-        bridge = self.bridge
         self.release()
-        self.direct = None
         if self._network is None:
             self._network = forms.network_blocks(self.problem).Assemble()
+        p, keep = self.problem, []
         dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
-        A = bridge.Matrix(mat, (dofs, freedofs, None)).mat
-        N = bridge.Matrix(self._network.mat, (dofs, freedofs, None)).mat  # the same numbering
-        mapping = bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
+        A = self.bridge.Matrix(mat, (dofs, freedofs, None)).mat
+        N = self.bridge.Matrix(self._network.mat, (dofs, freedofs, None)).mat  # the tangent's numbering
+        mapping = self.bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
         fields = self._fields(mapping, mat.CreateColVector())
         start, _ = fields.getOwnershipRange()
-        owned = fields.getArray()
-        comm = A.getComm()
-        is_u = PETSc.IS().createGeneral((start + np.flatnonzero(owned == 0)).astype(PETSc.IntType), comm=comm)
-        is_pm = PETSc.IS().createGeneral((start + np.flatnonzero((owned == 1) | (owned == 2))).astype(PETSc.IntType),
-                                         comm=comm)
+        owned, comm = fields.getArray(), A.getComm()
+
+        def index_set(mask):
+            return PETSc.IS().createGeneral((start + np.flatnonzero(mask)).astype(PETSc.IntType), comm=comm)
+
+        is_u, is_pm = index_set(owned == 0), index_set((owned == 1) | (owned == 2))
+        # u: the network's elasticity, its near-null space the rigid-body modes
         P_u = N.createSubMatrix(is_u, is_u)
-        P_u.setNearNullSpace(PETSc.NullSpace().create(vectors=self._modes(mapping, mat.CreateColVector(), is_u),
-                                                      comm=comm))
-        A_pm = A.createSubMatrix(is_pm, is_pm)
+        modes, gf = [], mat.CreateColVector()
+        for column in rigid_body_modes(p.space.components[DISPLACEMENT]).T:
+            gf.FV().NumPy()[:] = 0
+            gf.FV().NumPy()[:len(column)] = column  # u is the product space's first field
+            if hasattr(gf, "SetParallelStatus"):
+                gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
+            modes.append(mapping.petscVec(gf))
+        P_u.setNearNullSpace(self._near_null(PETSc, modes, is_u, keep))
+        # (p, mu): minus the tangent's own block, symmetrised, with s^2 M_p / (G/lambda_o); each field's constants
         different = PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN
+        A_pm, N_pm = A.createSubMatrix(is_pm, is_pm), N.createSubMatrix(is_pm, is_pm)
         P_pm = A_pm.transpose()
         P_pm.axpy(1.0, A_pm, different)
         P_pm.scale(-0.5)
-        P_pm.axpy(1.0, N.createSubMatrix(is_pm, is_pm), different)
-        pm_fields = fields.getSubVector(is_pm)
-        marks = pm_fields.getArray()
+        P_pm.axpy(1.0, N_pm, different)
         constants = []
         for field in (1, 2):
-            v = pm_fields.duplicate()
-            v.setArray((marks == field).astype(float))
-            v.scale(1 / v.norm())
+            v = fields.duplicate()
+            v.setArray((owned == field).astype(float))
             constants.append(v)
-        fields.restoreSubVector(is_pm, pm_fields)
-        P_pm.setNearNullSpace(PETSc.NullSpace().create(vectors=constants, comm=comm))
+        P_pm.setNearNullSpace(self._near_null(PETSc, constants, is_pm, keep))
         ksp = PETSc.KSP().create(comm=comm)
         ksp.setOperators(A)
         ksp.setType("gmres")
         ksp.setGMRESRestart(self.maxiter)
-        ksp.setPCSide(PETSc.PC.Side.RIGHT)
+        ksp.setPCSide(PETSc.PC.Side.RIGHT)  # the tolerance on the true residual
         ksp.setTolerances(rtol=self.rtol, atol=0.0, max_it=self.maxiter)
         pc = ksp.getPC()
         pc.setType("fieldsplit")
@@ -143,7 +142,7 @@ class PetscBlockAMG:
             sub.getPC().setType("gamg")
             sub.setFromOptions()  # PETSc's options database (PETSC_OPTIONS), prefixes fieldsplit_u_, fieldsplit_pm_
         x, b = A.createVecs()
-        self.current = (ksp, A, N, P_u, A_pm, P_pm, is_u, is_pm, fields, x, b, *constants)
+        self.current = (ksp, x, b, A, N, P_u, A_pm, N_pm, P_pm, is_u, is_pm, fields, *keep)
         return _PetscGmres(self, mat, mapping, freedofs)
 
 
@@ -163,7 +162,7 @@ class _PetscGmres(ShapedLikeK):
         if owner.direct is not None:
             x.data = owner.direct_inverse * r
             return
-        ksp, _, _, _, _, _, _, _, _, px, pb = self.current[:11]
+        ksp, px, pb = self.current[:3]
         self.mapping.petscVec(r, pb)
         ksp.solve(pb, px)
         owner.iterations.append(ksp.getIterationNumber())

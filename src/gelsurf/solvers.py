@@ -48,6 +48,10 @@ SOLVERS = ("auto", "direct", "iterative", "petsc-mumps", "petsc-iterative")
 # direct factorisation is faster per Newton iteration, near it its memory reaches 24 GiB, where
 # the iterative path needs less than half (BENCHMARKS.md, "Solvers and scaling").
 AUTO_MIN_DOFS = 250_000
+# u–p–mu's iterative path (gelsurf.amg_blocks) takes as long as its direct solve at 417 285 DOFs
+# (435 s against 454 s, 2.0 against 7.9 GB) and is slower below (1.4x at 215 941): "auto" takes it
+# from this many unknowns on (docs/u_p_mu_solvers_20.json, BENCHMARKS.md "Iterative solves of u–p–μ").
+AUTO_MIN_DOFS_U_P_MU = 400_000
 
 
 def check(name=None):
@@ -58,9 +62,10 @@ def check(name=None):
     return name
 
 
-def choose(name, ndof, dim=3):
+def choose(name, ndof, dim=3, formulation="u-mu"):
     """"direct", "iterative", "petsc-mumps" or "petsc-iterative" for a problem of ``ndof`` unknowns
-    on a ``dim``-D mesh by ``name``, one of :data:`SOLVERS` (None: "auto").  Under MPI "auto" is
+    on a ``dim``-D mesh in ``formulation`` by ``name``, one of :data:`SOLVERS` (None: "auto", from
+    :data:`AUTO_MIN_DOFS` or :data:`AUTO_MIN_DOFS_U_P_MU` unknowns in 3-D).  Under MPI "auto" is
     "petsc-mumps" where PETSc is installed (the tangent factorised in parallel, docs/mpi.md), else
     "direct" (UMFPACK on the matrix gathered to rank 0); "iterative"'s preconditioners work on
     serial matrices only, "petsc-iterative" (u–p–mu) on distributed ones."""
@@ -74,7 +79,8 @@ def choose(name, ndof, dim=3):
                               "'petsc-mumps' or 'auto'")
         return ("petsc-mumps" if petsc_bridge() else "direct") if name == "auto" else name
     if name == "auto":
-        return "iterative" if dim == 3 and ndof >= AUTO_MIN_DOFS else "direct"
+        least = AUTO_MIN_DOFS_U_P_MU if formulation == "u-p-mu" else AUTO_MIN_DOFS
+        return "iterative" if dim == 3 and ndof >= least else "direct"
     return name
 
 
@@ -250,7 +256,8 @@ def make(name, problem):
     iterative path of the u–p–mu formulation is :class:`gelsurf.amg_blocks.BlockAMG`, for a body
     without membranes; a compressible body (whose concentration field the block preconditioners do
     not know) and u–p–mu with membranes are solved directly."""
-    kind = choose(name, problem.space.ndof, problem.mesh.dim)
+    kind = choose(name, problem.space.ndof, problem.mesh.dim,
+                  "u-p-mu" if problem.layout.pressure is not None else "u-mu")
     if kind in ("iterative", "petsc-iterative") and problem.layout.pressure is not None and problem.layout.membranes:
         if check(name) == kind:
             raise ConfigError(f"solver {kind!r} in formulation 'u-p-mu' is built for a body without membranes "
