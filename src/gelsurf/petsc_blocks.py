@@ -8,7 +8,9 @@ description on PETSc's PCFIELDSPLIT, so that no rank holds the whole tangent.
 - u: one V-cycle of PETSc's smoothed-aggregation AMG (GAMG) on the network's elasticity
   ``2 (G/lambda_o) eps:eps`` (:func:`gelsurf.forms.network_blocks`), given its rigid-body modes;
 - (p, mu): one V-cycle of GAMG on the symmetric part of minus the tangent's own (p, mu) block with
-  ``s^2 M_p / (G/lambda_o)`` added to its p block, given each field's constants.
+  ``s^2 M_p / (G/lambda_o)`` added to its p block, given each field's constants.  The system's
+  (p, mu) rows are negated for it (``D K x = D r``), so that the block the sweep inverts is that
+  positive one (serially, :class:`gelsurf.amg_blocks.BlockAMG` negates the cycle instead).
 
 GMRES (right-preconditioned, so that its tolerance is on the true residual) runs to ``rtol``; where
 it misses it, the tangent is factorised by MUMPS instead (:class:`gelsurf.solvers.PetscMumps`), for
@@ -102,6 +104,11 @@ class PetscBlockAMG:
             return PETSc.IS().createGeneral((start + np.flatnonzero(mask)).astype(PETSc.IntType), comm=comm)
 
         is_u, is_pm = index_set(owned == 0), index_set((owned == 1) | (owned == 2))
+        # the (p, mu) rows negated (D A x = D b): the block that GAMG then sees is minus the tangent's own,
+        # positive where its own is negative; right-preconditioned GMRES's residual norm is unchanged
+        signs = fields.duplicate()
+        signs.setArray(np.where((owned == 1) | (owned == 2), -1.0, 1.0))
+        A.diagonalScale(L=signs)
         # u: the network's elasticity, its near-null space the rigid-body modes
         P_u = N.createSubMatrix(is_u, is_u)
         modes, gf = [], mat.CreateColVector()
@@ -112,12 +119,12 @@ class PetscBlockAMG:
                 gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
             modes.append(mapping.petscVec(gf))
         P_u.setNearNullSpace(self._near_null(PETSc, modes, is_u, keep))
-        # (p, mu): minus the tangent's own block, symmetrised, with s^2 M_p / (G/lambda_o); each field's constants
+        # (p, mu): minus the tangent's own block (the negated rows' block), symmetrised, with s^2 M_p / (G/lambda_o)
         different = PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN
         A_pm, N_pm = A.createSubMatrix(is_pm, is_pm), N.createSubMatrix(is_pm, is_pm)
         P_pm = A_pm.transpose()
         P_pm.axpy(1.0, A_pm, different)
-        P_pm.scale(-0.5)
+        P_pm.scale(0.5)
         P_pm.axpy(1.0, N_pm, different)
         constants = []
         for field in (1, 2):
@@ -142,7 +149,7 @@ class PetscBlockAMG:
             sub.getPC().setType("gamg")
             sub.setFromOptions()  # PETSc's options database (PETSC_OPTIONS), prefixes fieldsplit_u_, fieldsplit_pm_
         x, b = A.createVecs()
-        self.current = (ksp, x, b, A, N, P_u, A_pm, N_pm, P_pm, is_u, is_pm, fields, *keep)
+        self.current = (ksp, x, b, signs, A, N, P_u, A_pm, N_pm, P_pm, is_u, is_pm, fields, *keep)
         return _PetscGmres(self, mat, mapping, freedofs)
 
 
@@ -162,8 +169,9 @@ class _PetscGmres(ShapedLikeK):
         if owner.direct is not None:
             x.data = owner.direct_inverse * r
             return
-        ksp, px, pb = self.current[:3]
+        ksp, px, pb, signs = self.current[:4]
         self.mapping.petscVec(r, pb)
+        pb.pointwiseMult(pb, signs)
         ksp.solve(pb, px)
         owner.iterations.append(ksp.getIterationNumber())
         if ksp.getConvergedReason() > 0:
