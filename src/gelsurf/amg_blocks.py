@@ -8,8 +8,8 @@ potential mu.  One application of the preconditioner is a block symmetric Gaussâ
 (:class:`gelsurf.krylov.BlockSequence`) u, (p, mu), u:
 
 - u: one V-cycle of smoothed aggregation on the network's elasticity ``2 (G/lambda_o) eps:eps``
-  of the reference state (:func:`gelsurf.forms.auxiliary_elasticity`, ``drained=False``), given
-  its rigid-body modes; set up once per problem.  With p a field the u block carries no drained
+  of the reference state (:func:`gelsurf.forms.network_blocks`), given its rigid-body modes; set
+  up once per problem.  With p a field the u block carries no drained
   bulk stiffness, which is what defeats multigrid on uâ€“mu's displacement block;
 - (p, mu): one V-cycle on the symmetric part of minus the tangent's own (p, mu) block, with
   ``s^2 M_p / (G/lambda_o)`` added to its p block (the displacement's Schur complement
@@ -87,8 +87,8 @@ class BlockAMG:
     tolerance ``rtol`` in at most ``maxiter`` iterations.
 
     ``rtol`` is an inexact Newton's forcing term: Newton's residual is exact, so the corrections
-    need not be, and the iterative and direct paths end at the same state (to 1e-12 in
-    docs/u_p_mu_solvers.json) with about half of GMRES's iterations to 1e-10."""
+    need not be: the iterative and direct paths end at the same state (to 1e-13 in
+    docs/u_p_mu_solvers.json), with fewer than half of the iterations that 1e-10 takes."""
 
     name = "iterative"
     # Newton assembles a fresh tangent at every iteration rather than reuse one (its chord method):

@@ -181,8 +181,10 @@ def residual(fields, params, previous, stage, contacts=None, native_code=False, 
 
 
 def _elasticity(fields, u, v, drained):
-    """The integrand of the linear-elastic stand-in for the displacement block (see
-    :func:`auxiliary_elasticity`) in the trial and test functions ``u``, ``v``."""
+    """The integrand of the linear-elastic stand-in for the displacement block in the trial and
+    test functions ``u``, ``v``: of the reference state's shear and drained longitudinal moduli
+    (u–mu), or with ``drained=False`` of the network alone, ``2 (G/lambda_o) eps:eps`` (u–p–mu,
+    whose p holds the swelling constraint)."""
     kin = fields.kin
     shear, longitudinal, _ = fields.laws.body.reference_moduli()
     if not drained:
@@ -192,16 +194,14 @@ def _elasticity(fields, u, v, drained):
             * ng.Trace(eps(v))) * kin.weight
 
 
-def auxiliary_elasticity(fields, symmetric=True, space=None, drained=True):
-    """The linear-elastic form that stands for the tangent's displacement block in the block
-    preconditioner, not assembled, on the displacement's space (or on ``space``, a VectorH1 on the
-    same mesh): of the reference state's shear and drained longitudinal moduli (u–mu), or with
-    ``drained=False`` of the network alone, ``2 (G/lambda_o) eps:eps`` (u–p–mu, whose p carries the
-    swelling constraint)."""
+def auxiliary_elasticity(fields, symmetric=True, space=None):
+    """The linear-elastic form that stands for the u–mu tangent's displacement block in the block
+    preconditioner (shear and drained longitudinal moduli of the reference state), not assembled,
+    on the displacement's space (or on ``space``, a VectorH1 on the same mesh)."""
     V = fields.layout.space.components[DISPLACEMENT] if space is None else space
     u, v = V.TnT()
     a = ng.BilinearForm(V, symmetric=symmetric)
-    a += _elasticity(fields, u, v, drained) * ng.dx
+    a += _elasticity(fields, u, v, drained=True) * ng.dx
     return a
 
 
