@@ -104,8 +104,8 @@ class BlockAMG:
 
     def _dofs(self, free, index):
         """The free DOFs of field ``index`` (indices into the product space)."""
-        offset = sum(c.ndof for c in self.problem.space.components[:index])
-        return np.flatnonzero(free[offset:offset + self.problem.space.components[index].ndof]) + offset
+        where = self.problem.layout.field_slice(index)
+        return np.flatnonzero(free[where]) + where.start
 
     def _u_cycle(self, u):
         if self._u is None or not np.array_equal(self._u[0], u):

@@ -244,12 +244,15 @@ class FieldLayout:
         """Whether field ``index`` carries no time derivative: a chemical potential or the pressure."""
         return self.is_potential(index) or index == self.pressure
 
+    def field_slice(self, index):
+        """Where field ``index``'s DOFs lie in the product space's vectors."""
+        offset = sum(c.ndof for c in self.space.components[:index])
+        return slice(offset, offset + self.space.components[index].ndof)
+
     def dofs_on(self, index, region):
         """Mask (over the product space) of the DOFs of field ``index`` on ``region``."""
         mask = np.zeros(self.space.ndof, dtype=bool)
-        component = self.space.components[index]
-        offset = sum(c.ndof for c in self.space.components[:index])
-        mask[offset:offset + component.ndof] = np.array(component.GetDofs(region))
+        mask[self.field_slice(index)] = np.array(self.space.components[index].GetDofs(region))
         return mask
 
     def _surface_layout(self):

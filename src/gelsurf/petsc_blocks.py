@@ -61,9 +61,8 @@ class PetscBlockAMG:
         marks = template.CreateVector()
         values = marks.FV().NumPy()
         values[:] = 3
-        offsets = np.cumsum([0] + [c.ndof for c in p.space.components])
         for field, k in ((0, DISPLACEMENT), (1, p.layout.pressure), (2, POTENTIAL)):
-            values[offsets[k]:offsets[k + 1]] = field
+            values[p.layout.field_slice(k)] = field
         if hasattr(marks, "SetParallelStatus"):
             marks.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
         return mapping.petscVec(marks)

@@ -49,7 +49,7 @@ SOLVERS = ("auto", "direct", "iterative", "petsc-mumps", "petsc-iterative")
 # the iterative path needs less than half (BENCHMARKS.md, "Solvers and scaling").
 AUTO_MIN_DOFS = 250_000
 # u–p–mu's iterative path (gelsurf.amg_blocks) takes as long as its direct solve at 417 285 DOFs
-# (435 s against 454 s, 2.0 against 7.9 GB) and is slower below (1.4x at 215 941): "auto" takes it
+# (435 s against 454 s, 1 981 against 7 924 MiB) and is slower below (1.4x at 215 941): "auto" takes it
 # from this many unknowns on (docs/u_p_mu_solvers_20.json, BENCHMARKS.md "Iterative solves of u–p–μ").
 AUTO_MIN_DOFS_U_P_MU = 400_000
 
@@ -124,17 +124,13 @@ class Iterative:
 
     # --- the blocks ----------------------------------------------------------------
 
-    def _offsets(self):
-        sizes = [c.ndof for c in self.problem.space.components]
-        return np.cumsum([0] + sizes)
-
     def _mask(self, freedofs, components):
         """BitArray over the product space: the free DOFs of ``components``."""
-        offsets = self._offsets()
         free = as_mask(freedofs)
         mask = np.zeros(len(free), dtype=bool)
         for k in components:
-            mask[offsets[k]:offsets[k + 1]] = free[offsets[k]:offsets[k + 1]]
+            where = self.problem.layout.field_slice(k)
+            mask[where] = free[where]
         bits = ng.BitArray(len(free))
         bits.Clear()
         for i in np.flatnonzero(mask):
@@ -142,8 +138,8 @@ class Iterative:
         return bits
 
     def _embedding(self, k):
-        offsets = self._offsets()
-        return ng.la.Embedding(int(offsets[-1]), ng.IntRange(int(offsets[k]), int(offsets[k + 1])))
+        where = self.problem.layout.field_slice(k)
+        return ng.la.Embedding(self.problem.space.ndof, ng.IntRange(where.start, where.stop))
 
     def auxiliary_elasticity(self, symmetric=True, space=None):
         """The auxiliary linear-elastic form of the displacement block (item 2 above), not assembled
