@@ -8,17 +8,19 @@ potential mu.  One application of the preconditioner is a block symmetric Gauss�
 (:class:`gelsurf.krylov.BlockSequence`) u, (p, mu), u:
 
 - u: one V-cycle of smoothed aggregation on the network's elasticity ``2 (G/lambda_o) eps:eps``
-  of the reference state (:func:`gelsurf.forms.network_blocks`), given its rigid-body modes; set
-  up once per problem.  With p a field the u block carries no drained
+  of the reference state (:func:`gelsurf.forms.network_elasticity`), given its rigid-body modes;
+  set up once per problem.  With p a field the u block carries no drained
   bulk stiffness, which is what defeats multigrid on u–mu's displacement block;
 - (p, mu): one V-cycle on the symmetric part of minus the tangent's own (p, mu) block, with
   ``s^2 M_p / (G/lambda_o)`` added to its p block (the displacement's Schur complement
   ``-B A^-1 B^T`` through the pressure mass matrix M_p, s the pressure's scale), given each
   field's constants; set up anew with each fresh tangent.
 
-A membrane's thickness stretch is so strongly coupled to u (through J_s delta) that neither a
-sweep over u and delta apart nor delta's Schur complement with a lumped delta block converges:
-membranes take the direct path (:func:`gelsurf.solvers.make`).
+Membranes take the direct path (:func:`gelsurf.solvers.make`).  Their thickness stretch is so
+strongly coupled to u (through J_s delta) that no sweep over u and delta apart converges; and
+where the membrane's volume ratio J_s delta is the unknown instead, the u block still defeats
+this sweep: the network's elasticity lacks the membrane's in-plane stiffness, and the tangent's
+own u block, which holds it, is indefinite at a fixed pressure (BENCHMARKS.md).
 
 GMRES runs to ``rtol`` on the true residual and falls back to a factorisation where it misses it
 (:class:`gelsurf.krylov.GmresInverse`).  Measured: BENCHMARKS.md, "Iterative solves of u–p–μ".
@@ -99,8 +101,11 @@ class BlockAMG:
     def __init__(self, problem, rtol=1e-4, maxiter=300):
         self.problem, self.rtol, self.maxiter = problem, rtol, maxiter
         self.iterations, self.fallbacks, self.fallback_seconds = [], 0, 0.0
-        self._u = None  # (free u DOFs, V-cycle) of the network's elasticity, built on first use
-        self._blocks = None  # the network's elasticity and s^2 M_p / (G/lambda_o), assembled on first use
+        self._mass = None  # s^2 M_p / (G/lambda_o) as scipy CSR, assembled on first use
+        # the u cycle now, before any tangent exists: its set-up's transient memory (pyamg's products
+        # of the largest block) then never adds to the tangent's
+        self._u = None  # (free u DOFs, V-cycle) of the network's elasticity
+        self._u_cycle(self._dofs(as_mask(problem.freedofs() & problem.space.FreeDofs(True)), DISPLACEMENT))
 
     def _dofs(self, free, index):
         """The free DOFs of field ``index`` (indices into the product space)."""
@@ -108,17 +113,21 @@ class BlockAMG:
         return np.flatnonzero(free[where]) + where.start
 
     def _u_cycle(self, u):
+        """The V-cycle on :func:`gelsurf.forms.network_elasticity` at the free u DOFs ``u`` (u is
+        the product space's first field): the cycle keeps its own copy of them, the form is dropped."""
         if self._u is None or not np.array_equal(self._u[0], u):
             modes = rigid_body_modes(self.problem.space.components[DISPLACEMENT])
-            self._u = (u, v_cycle(self._network()[u][:, u], modes[u]))
+            form = forms.network_elasticity(self.problem).Assemble()
+            self._u = (u, v_cycle(scipy_csr(form.mat)[u][:, u], modes[u]))
         return self._u[1]
 
-    def _network(self):
-        """:func:`gelsurf.forms.network_blocks`, assembled once, as scipy CSR."""
-        if self._blocks is None:
-            form = forms.network_blocks(self.problem).Assemble()
-            self._blocks = scipy_csr(form.mat).copy()
-        return self._blocks
+    def _pressure_mass(self, pressure):
+        """:func:`gelsurf.forms.pressure_mass` at the free pressure DOFs ``pressure``."""
+        if self._mass is None:
+            form = forms.pressure_mass(self.problem).Assemble()
+            self._mass = scipy_csr(form.mat).copy()
+        offset = self.problem.layout.field_slice(self.problem.layout.pressure).start
+        return self._mass[pressure - offset][:, pressure - offset]
 
     def factor(self, mat, freedofs):
         p = self.problem
@@ -127,7 +136,8 @@ class BlockAMG:
         pressure, potential = self._dofs(free, layout.pressure), self._dofs(free, POTENTIAL)
         pm = np.concatenate([pressure, potential])
         block = -scipy_csr(mat)[pm][:, pm]
-        block = 0.5 * (block + block.T) + self._network()[pm][:, pm]
+        stand_in = sp.block_diag([self._pressure_mass(pressure), sp.csr_matrix((len(potential),) * 2)])
+        block = 0.5 * (block + block.T) + stand_in
         constants = np.zeros((len(pm), 2))
         constants[:len(pressure), 0] = constants[len(pressure):, 1] = 1.0
         pm_cycle = v_cycle(block.tocsr(), constants)

@@ -205,18 +205,43 @@ def auxiliary_elasticity(fields, symmetric=True, space=None):
     return a
 
 
+def _pressure_mass(fields, p, q):
+    """The integrand of ``s^2 M_p / (G/lambda_o)``: minus the displacement's Schur complement
+    ``-B A^-1 B^T`` through the pressure mass matrix M_p (s the pressure's scale, ``pressure_scale``)."""
+    shear = fields.laws.body.reference_moduli()[0]
+    return fields.pressure_scale**2 / shear * p * q * fields.kin.weight
+
+
 def network_blocks(fields):
     """The u–p–mu block preconditioner's stand-ins on the whole product space, not assembled (its
     other fields' blocks zero): the network's elasticity ``2 (G/lambda_o) eps:eps`` in the u block
-    and ``s^2 M_p / (G/lambda_o)`` in the p block, minus the displacement's Schur complement
-    ``-B A^-1 B^T`` through the pressure mass matrix (s the pressure's scale, ``pressure_scale``)."""
+    and ``s^2 M_p / (G/lambda_o)`` in the p block (:func:`_pressure_mass`), in the tangent's own
+    numbering (for PETSc's sub-matrices).  Serially, :func:`network_elasticity` and
+    :func:`pressure_mass` are the same on each field's own space, without the product space's
+    couplings of every field."""
     layout = fields.layout
     trial, test = layout.space.TnT()
-    shear = fields.laws.body.reference_moduli()[0]
     p, q = trial[layout.pressure], test[layout.pressure]
     a = ng.BilinearForm(layout.space, symmetric=False)
     a += (_elasticity(fields, trial[DISPLACEMENT], test[DISPLACEMENT], drained=False)
-          + fields.pressure_scale**2 / shear * p * q * fields.kin.weight) * ng.dx
+          + _pressure_mass(fields, p, q)) * ng.dx
+    return a
+
+
+def network_elasticity(fields):
+    """The network's elasticity ``2 (G/lambda_o) eps:eps`` on the displacement's space, not assembled."""
+    V = fields.layout.space.components[DISPLACEMENT]
+    u, v = V.TnT()
+    a = ng.BilinearForm(V, symmetric=False)
+    a += _elasticity(fields, u, v, drained=False) * ng.dx
+    return a
+
+
+def pressure_mass(fields):
+    """``s^2 M_p / (G/lambda_o)`` on the pressure's space, not assembled."""
+    p, q = fields.layout.space.components[fields.layout.pressure].TnT()
+    a = ng.BilinearForm(p.space, symmetric=False)
+    a += _pressure_mass(fields, p, q) * ng.dx
     return a
 
 
