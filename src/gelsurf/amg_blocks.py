@@ -20,7 +20,8 @@ Membranes take the direct path (:func:`gelsurf.solvers.make`).  Their thickness 
 strongly coupled to u (through J_s delta) that no sweep over u and delta apart converges; and
 where the membrane's volume ratio J_s delta is the unknown instead, the u block still defeats
 this sweep: the network's elasticity lacks the membrane's in-plane stiffness, and the tangent's
-own u block, which holds it, is indefinite at a fixed pressure (BENCHMARKS.md).
+own u block, which holds it, is indefinite at a fixed pressure (its dilatations): multigrid on
+either needs ever more iterations as the mesh is refined.
 
 GMRES runs to ``rtol`` on the true residual and falls back to a factorisation where it misses it
 (:class:`gelsurf.krylov.GmresInverse`).  Measured: BENCHMARKS.md, "Iterative solves of u–p–μ".

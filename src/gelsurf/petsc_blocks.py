@@ -7,6 +7,7 @@ description on PETSc's PCFIELDSPLIT, so that no rank holds the whole tangent.
   by the tangent itself;
 - u: one V-cycle of PETSc's smoothed-aggregation AMG (GAMG) on the network's elasticity
   ``2 (G/lambda_o) eps:eps`` (:func:`gelsurf.forms.network_blocks`), given its rigid-body modes;
+  converted and set up once, at the first tangent, and kept as long as the free DOFs stay;
 - (p, mu): one V-cycle of GAMG on the symmetric part of minus the tangent's own (p, mu) block with
   ``s^2 M_p / (G/lambda_o)`` added to its p block, given each field's constants.  The system's
   (p, mu) rows are negated for it (``D K x = D r``), so that the block the sweep inverts is that
@@ -14,7 +15,8 @@ description on PETSc's PCFIELDSPLIT, so that no rank holds the whole tangent.
 
 GMRES (right-preconditioned, so that its tolerance is on the true residual) runs to ``rtol``; where
 it misses it, the tangent is factorised by MUMPS instead (:class:`gelsurf.solvers.PetscMumps`), for
-this and every later solve with it.  PETSc objects are destroyed collectively, on every rank at once.
+this and every later solve with it.  A tangent's PETSc objects are destroyed collectively, on
+every rank at once, when the next is set up.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from . import forms
 from .amg_blocks import rigid_body_modes
 from .direct import ShapedLikeK
-from .layout import DISPLACEMENT, POTENTIAL
+from .layout import DISPLACEMENT, POTENTIAL, as_mask
 
 
 class PetscBlockAMG:
@@ -41,7 +43,7 @@ class PetscBlockAMG:
     def __init__(self, problem, bridge, fallback, rtol=1e-4, maxiter=300):
         self.problem, self.bridge, self.fallback, self.rtol, self.maxiter = problem, bridge, fallback, rtol, maxiter
         self.iterations, self.fallbacks = [], 0
-        self._network = None  # forms.network_blocks, assembled on first use
+        self._kept = None  # (free DOFs, what stays from tangent to tangent, its near-null objects)
         self.current = None  # the PETSc objects of the last tangent, destroyed with the next
         self.direct = self.direct_inverse = None  # the factorisation of a tangent that GMRES missed
 
@@ -84,31 +86,28 @@ class PetscBlockAMG:
         keep += [*whole, *vectors, space]
         return space
 
-    def factor(self, mat, freedofs):
-        from petsc4py import PETSc
-
-        self.release()
-        if self._network is None:
-            self._network = forms.network_blocks(self.problem).Assemble()
+    def _network_blocks(self, PETSc, mat, freedofs, dofs, mapping):
+        """What stays from tangent to tangent, built at the first: the field marks and index sets of
+        u and (p, mu), the network's stand-ins (:func:`gelsurf.forms.network_blocks`) as PETSc
+        matrices, the (p, mu) constants and the u block's GAMG, set up once.  Kept (``self._kept``)
+        as long as the free DOFs stay."""
+        free = as_mask(freedofs)
+        if self._kept is not None and np.array_equal(self._kept[0], free):
+            return self._kept[1]
         p, keep = self.problem, []
-        dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
-        A = self.bridge.Matrix(mat, (dofs, freedofs, None)).mat
-        N = self.bridge.Matrix(self._network.mat, (dofs, freedofs, None)).mat  # the tangent's numbering
-        mapping = self.bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
+        network = forms.network_blocks(p).Assemble()
+        N = self.bridge.Matrix(network.mat, (dofs, freedofs, None)).mat  # the tangent's numbering
         fields = self._fields(mapping, mat.CreateColVector())
         start, _ = fields.getOwnershipRange()
-        owned, comm = fields.getArray(), A.getComm()
+        owned, comm = fields.getArray(), N.getComm()
 
         def index_set(mask):
             return PETSc.IS().createGeneral((start + np.flatnonzero(mask)).astype(PETSc.IntType), comm=comm)
 
         is_u, is_pm = index_set(owned == 0), index_set((owned == 1) | (owned == 2))
-        # the (p, mu) rows negated (D A x = D b): the block that GAMG then sees is minus the tangent's own,
-        # positive where its own is negative; right-preconditioned GMRES's residual norm is unchanged
         signs = fields.duplicate()
         signs.setArray(np.where((owned == 1) | (owned == 2), -1.0, 1.0))
-        A.diagonalScale(L=signs)
-        # u: the network's elasticity, its near-null space the rigid-body modes
+        # u: the network's elasticity, its near-null space the rigid-body modes, GAMG set up once
         P_u = N.createSubMatrix(is_u, is_u)
         modes, gf = [], mat.CreateColVector()
         for column in rigid_body_modes(p.space.components[DISPLACEMENT]).T:
@@ -118,20 +117,45 @@ class PetscBlockAMG:
                 gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
             modes.append(mapping.petscVec(gf))
         P_u.setNearNullSpace(self._near_null(PETSc, modes, is_u, keep))
-        # (p, mu): minus the tangent's own block (the negated rows' block), symmetrised, with s^2 M_p / (G/lambda_o)
-        different = PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN
-        A_pm, N_pm = A.createSubMatrix(is_pm, is_pm), N.createSubMatrix(is_pm, is_pm)
-        P_pm = A_pm.transpose()
-        P_pm.axpy(1.0, A_pm, different)
-        P_pm.scale(0.5)
-        P_pm.axpy(1.0, N_pm, different)
+        u_pc = PETSc.PC().create(comm=comm)
+        u_pc.setOptionsPrefix("fieldsplit_u_")  # PETSC_OPTIONS reach it as they reach the sub-solvers
+        u_pc.setOperators(P_u, P_u)
+        u_pc.setType("gamg")
+        u_pc.setFromOptions()
+        u_pc.setUp()
+        u_pc.setReusePreconditioner(True)
         constants = []
         for field in (1, 2):
             v = fields.duplicate()
             v.setArray((owned == field).astype(float))
             constants.append(v)
-        P_pm.setNearNullSpace(self._near_null(PETSc, constants, is_pm, keep))
-        ksp = PETSc.KSP().create(comm=comm)
+        pm_null = self._near_null(PETSc, constants, is_pm, keep)
+        blocks = {"is_u": is_u, "is_pm": is_pm, "signs": signs, "P_u": P_u, "u_pc": u_pc,
+                  "N_pm": N.createSubMatrix(is_pm, is_pm), "pm_null": pm_null}
+        N.destroy()
+        self._kept = (free, blocks, keep)
+        return blocks
+
+    def factor(self, mat, freedofs):
+        from petsc4py import PETSc
+
+        self.release()
+        dofs = getattr(mat, "row_pardofs", None)  # None for a serial matrix
+        A = self.bridge.Matrix(mat, (dofs, freedofs, None)).mat
+        mapping = self.bridge.VectorMapping((dofs, freedofs, {"bsize": [1]}))
+        kept = self._network_blocks(PETSc, mat, freedofs, dofs, mapping)
+        # the (p, mu) rows negated (D A x = D b): the block that GAMG then sees is minus the tangent's own,
+        # positive where its own is negative; right-preconditioned GMRES's residual norm is unchanged
+        A.diagonalScale(L=kept["signs"])
+        # (p, mu): minus the tangent's own block (the negated rows' block), symmetrised, with s^2 M_p / (G/lambda_o)
+        different = PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN
+        A_pm = A.createSubMatrix(kept["is_pm"], kept["is_pm"])
+        P_pm = A_pm.transpose()
+        P_pm.axpy(1.0, A_pm, different)
+        P_pm.scale(0.5)
+        P_pm.axpy(1.0, kept["N_pm"], different)
+        P_pm.setNearNullSpace(kept["pm_null"])
+        ksp = PETSc.KSP().create(comm=A.getComm())
         ksp.setOperators(A)
         ksp.setType("gmres")
         ksp.setGMRESRestart(self.maxiter)
@@ -139,26 +163,29 @@ class PetscBlockAMG:
         ksp.setTolerances(rtol=self.rtol, atol=0.0, max_it=self.maxiter)
         pc = ksp.getPC()
         pc.setType("fieldsplit")
-        pc.setFieldSplitIS(("u", is_u), ("pm", is_pm))
+        pc.setFieldSplitIS(("u", kept["is_u"]), ("pm", kept["is_pm"]))
         pc.setFieldSplitType(PETSc.PC.CompositeType.SYMMETRIC_MULTIPLICATIVE)
         pc.setUp()
-        for sub, P in zip(pc.getFieldSplitSubKSP(), (P_u, P_pm)):
-            sub.setOperators(P, P)
-            sub.setType("preonly")
-            sub.getPC().setType("gamg")
-            sub.setFromOptions()  # PETSc's options database (PETSC_OPTIONS), prefixes fieldsplit_u_, fieldsplit_pm_
+        sub_u, sub_pm = pc.getFieldSplitSubKSP()
+        sub_u.setPC(kept["u_pc"])  # the network's GAMG of the first tangent, not set up again
+        sub_u.setOperators(kept["P_u"], kept["P_u"])
+        sub_u.setType("preonly")
+        sub_pm.setOperators(P_pm, P_pm)
+        sub_pm.setType("preonly")
+        sub_pm.getPC().setType("gamg")
+        sub_pm.setFromOptions()  # PETSc's options database (PETSC_OPTIONS), prefix fieldsplit_pm_
         x, b = A.createVecs()
-        self.current = (ksp, x, b, signs, A, N, P_u, A_pm, N_pm, P_pm, is_u, is_pm, fields, *keep)
-        return _PetscGmres(self, mat, mapping, freedofs)
+        self.current = (ksp, x, b, A, A_pm, P_pm)
+        return _PetscGmres(self, mat, mapping, freedofs, kept["signs"])
 
 
 class _PetscGmres(ShapedLikeK):
     """``K^-1`` by the PETSc GMRES of ``owner`` (a :class:`PetscBlockAMG`), zero on the fixed DOFs,
     until it sets up the next tangent."""
 
-    def __init__(self, owner, K, mapping, freedofs):
+    def __init__(self, owner, K, mapping, freedofs, signs):
         super().__init__()
-        self.owner, self.K, self.mapping, self.freedofs = owner, K, mapping, freedofs
+        self.owner, self.K, self.mapping, self.freedofs, self.signs = owner, K, mapping, freedofs, signs
         self.current = owner.current
 
     def Mult(self, r, x):
@@ -168,9 +195,9 @@ class _PetscGmres(ShapedLikeK):
         if owner.direct is not None:
             x.data = owner.direct_inverse * r
             return
-        ksp, px, pb, signs = self.current[:4]
+        ksp, px, pb = self.current[:3]
         self.mapping.petscVec(r, pb)
-        pb.pointwiseMult(pb, signs)
+        pb.pointwiseMult(pb, self.signs)
         ksp.solve(pb, px)
         owner.iterations.append(ksp.getIterationNumber())
         if ksp.getConvergedReason() > 0:
