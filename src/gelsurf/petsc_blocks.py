@@ -94,6 +94,9 @@ class PetscBlockAMG:
         free = as_mask(freedofs)
         if self._kept is not None and np.array_equal(self._kept[0], free):
             return self._kept[1]
+        if self._kept is not None:  # the free DOFs changed (a friction edge sticks or slips)
+            for obj in [*self._kept[1].values(), *self._kept[2]]:
+                obj.destroy()
         p, keep = self.problem, []
         network = forms.network_blocks(p).Assemble()
         N = self.bridge.Matrix(network.mat, (dofs, freedofs, None)).mat  # the tangent's numbering
@@ -133,7 +136,7 @@ class PetscBlockAMG:
         blocks = {"is_u": is_u, "is_pm": is_pm, "signs": signs, "P_u": P_u, "u_pc": u_pc,
                   "N_pm": N.createSubMatrix(is_pm, is_pm), "pm_null": pm_null}
         N.destroy()
-        self._kept = (free, blocks, keep)
+        self._kept = (free, blocks, [fields, *keep])
         return blocks
 
     def factor(self, mat, freedofs):
