@@ -48,8 +48,8 @@ SOLVERS = ("auto", "direct", "iterative", "petsc-mumps", "petsc-iterative")
 # direct factorisation is faster per Newton iteration, near it its memory reaches 24 GiB, where
 # the iterative path needs less than half (BENCHMARKS.md, "Solvers and scaling").
 AUTO_MIN_DOFS = 250_000
-# u–p–mu's iterative path (gelsurf.amg_blocks) takes as long as its direct solve at 417 285 DOFs
-# (435 s against 454 s, 1 981 against 7 924 MiB) and is slower below (1.4x at 215 941): "auto" takes it
+# u–p–mu's iterative path (gelsurf.amg_blocks) is faster than its direct solve at 417 285 DOFs
+# (403 s against 453 s, 1 211 against 7 925 MiB) and slower below (1.3x at 215 941): "auto" takes it
 # from this many unknowns on (docs/u_p_mu_solvers_20.json, BENCHMARKS.md "Iterative solves of u–p–μ").
 AUTO_MIN_DOFS_U_P_MU = 400_000
 
