@@ -71,7 +71,8 @@ class PetscBlockAMG:
 
     def _near_null(self, PETSc, whole, part, keep):
         """A near-null space on the index set ``part``: the columns of ``whole`` (PETSc vectors
-        over the free DOFs) restricted to it, orthonormalised; its objects appended to ``keep``."""
+        over the free DOFs) restricted to it, orthonormalised; ``whole`` and the restricted vectors
+        appended to ``keep`` (the space itself is the caller's)."""
         vectors = []
         for w in whole:
             piece = w.getSubVector(part)
@@ -83,7 +84,7 @@ class PetscBlockAMG:
             v.scale(1 / v.norm())
             vectors.append(v)
         space = PETSc.NullSpace().create(vectors=vectors, comm=part.getComm())
-        keep += [*whole, *vectors, space]
+        keep += [*whole, *vectors]
         return space
 
     def _network_blocks(self, PETSc, mat, freedofs, dofs, mapping):
@@ -119,7 +120,8 @@ class PetscBlockAMG:
             if hasattr(gf, "SetParallelStatus"):
                 gf.SetParallelStatus(ng.la.PARALLEL_STATUS.CUMULATED)
             modes.append(mapping.petscVec(gf))
-        P_u.setNearNullSpace(self._near_null(PETSc, modes, is_u, keep))
+        u_null = self._near_null(PETSc, modes, is_u, keep)
+        P_u.setNearNullSpace(u_null)
         u_pc = PETSc.PC().create(comm=comm)
         u_pc.setOptionsPrefix("fieldsplit_u_")  # PETSC_OPTIONS reach it as they reach the sub-solvers
         u_pc.setOperators(P_u, P_u)
@@ -136,7 +138,7 @@ class PetscBlockAMG:
         blocks = {"is_u": is_u, "is_pm": is_pm, "signs": signs, "P_u": P_u, "u_pc": u_pc,
                   "N_pm": N.createSubMatrix(is_pm, is_pm), "pm_null": pm_null}
         N.destroy()
-        self._kept = (free, blocks, [fields, *keep])
+        self._kept = (free, blocks, [fields, u_null, *keep])
         return blocks
 
     def factor(self, mat, freedofs):
